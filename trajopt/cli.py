@@ -1,0 +1,58 @@
+"""Command line: ``trajopt info``, ``trajopt plan TASK.toml``, ``trajopt reproduce --out DIR``."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from .errors import TrajoptError
+
+
+def _cmd_info(args) -> int:
+    from .robots import irb6
+    from .tasks import thesis_task
+
+    robot = irb6()
+    print(robot.summary())
+    print("\nInverse kinematics of the thesis task (Table 4.1, x1 = 0.715 m as in the BLOCK DATA):")
+    task = thesis_task()
+    for p, q in zip(task.points, task.joint_points(robot), strict=True):
+        print(f"  {p.name}: position {p.position_m} m, rpy {p.rpy_deg} deg -> q = "
+              + ", ".join(f"{math.degrees(x):8.3f}" for x in q) + " deg")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``trajopt`` command."""
+    parser = argparse.ArgumentParser(prog="trajopt", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("info", help="print the IRB-6 model summary and the IK of the thesis task")
+    p.set_defaults(func=_cmd_info)
+    try:
+        from . import cli_plan
+
+        cli_plan.register(sub)
+    except ImportError:  # pragma: no cover - the planner is part of the package
+        pass
+    try:
+        from . import cli_reproduce
+
+        cli_reproduce.register(sub)
+    except ImportError:  # pragma: no cover
+        pass
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``trajopt`` command."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except TrajoptError as exc:
+        print(f"trajopt: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

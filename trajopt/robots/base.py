@@ -1,0 +1,95 @@
+"""What a planner needs from a robot: the interface every arm (IRB-6, a URDF arm later) implements.
+
+Planning coordinates ``q`` are the robot's independent joint angles [rad] (for the IRB-6: the chain-1 angles
+theta1..theta6 of Table A.6). Torques are *motor* torques [N m], which may differ from the generalized
+forces in ``q`` when actuators sit on a closed chain (the IRB-6 drives theta1' instead of theta3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Joint position, speed and motor-torque limits.
+
+    Attributes:
+        q_lower_rad: lower joint position limits [rad], shape (n,).
+        q_upper_rad: upper joint position limits [rad], shape (n,).
+        qd_max_rad_s: joint speed limits |q_dot| <= qd_max [rad/s], shape (n,).
+        tau_max_nm: motor torque limits |tau| <= tau_max [N m], shape (n,).
+    """
+
+    q_lower_rad: np.ndarray
+    q_upper_rad: np.ndarray
+    qd_max_rad_s: np.ndarray
+    tau_max_nm: np.ndarray
+
+    def __post_init__(self):
+        for name in ("q_lower_rad", "q_upper_rad", "qd_max_rad_s", "tau_max_nm"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.q_lower_rad)
+
+    def with_speed(self, qd_max_rad_s) -> JointLimits:
+        """Return a copy with other joint speed limits [rad/s]."""
+        return JointLimits(self.q_lower_rad, self.q_upper_rad, np.broadcast_to(qd_max_rad_s, (self.n,)),
+                           self.tau_max_nm)
+
+    def with_torque(self, tau_max_nm) -> JointLimits:
+        """Return a copy with other motor torque limits [N m]."""
+        return JointLimits(self.q_lower_rad, self.q_upper_rad, self.qd_max_rad_s,
+                           np.broadcast_to(tau_max_nm, (self.n,)))
+
+
+@runtime_checkable
+class SerialRobot(Protocol):
+    """The robot interface used by planners, baselines and the validator.
+
+    All arrays are float64; ``q``, ``v``, ``a`` are planning coordinates [rad], [rad/s], [rad/s^2].
+    """
+
+    name: str
+    nq: int
+    limits: JointLimits
+
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        """Motor torques [N m], shape (nq,)."""
+        ...
+
+    def inverse_dynamics_split(self, q, v, a) -> tuple[np.ndarray, np.ndarray]:
+        """Motor torques split as (gravity part G(q), the rest M(q) a + C(q, v) v) [N m]."""
+        ...
+
+    def inverse_dynamics_batch(self, Q, V, A) -> np.ndarray:
+        """Motor torques [N m] for stacked states, shape (N, nq)."""
+        ...
+
+    def forward_kinematics(self, q) -> np.ndarray:
+        """Hand pose in the base frame, 4x4 homogeneous matrix [m]."""
+        ...
+
+    def hand_position_rpy(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """Hand position [m] and roll-pitch-yaw [deg] (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+        ...
+
+    def inverse_kinematics(self, position_m, rpy_deg, *, point_name: str = "pose", q_ref=None) -> np.ndarray:
+        """Joint vector [rad] inside the joint limits reaching the pose; raises a TrajoptError otherwise."""
+        ...
+
+    def hand_jacobian(self, q) -> np.ndarray:
+        """6 x nq Jacobian mapping q_dot to (linear [m/s], angular [rad/s]) hand velocity in the base frame."""
+        ...
+
+    def hand_jacobian_dot(self, q, v) -> np.ndarray:
+        """Time derivative of :meth:`hand_jacobian` along velocity v, 6 x nq."""
+        ...

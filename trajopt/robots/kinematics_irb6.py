@@ -1,0 +1,121 @@
+"""Closed-form inverse kinematics of the IRB-6 (appendix C.2; the Fortran's INVKIN).
+
+The derivation follows appendix C.2 with the wrist written in vector form, which avoids INVKIN's
+case analysis for theta5 (and the OCR damage there: the lost statement that sets theta5 from S5, C5, and the
+swapped names E and F). All eight branches (theta1 or theta1 + pi, the two wrist flips, elbow up or down)
+are enumerated, wrapped into the joint limits modulo 2 pi, checked by forward kinematics, and the ones
+inside the limits are kept. At a wrist singularity (z5 parallel to z3) theta6 is set to pi/2 as in INVKIN.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import JointLimitError, UnreachablePoseError
+from .base import JointLimits
+
+IK_FK_TOLERANCE_M = 1e-9  # [m] a branch is a solution when FK(q) reproduces the pose to this
+REACH_TOLERANCE = 1e-12  # |cos theta3| may exceed 1 by round-off only
+WRIST_SINGULAR_TOLERANCE = 1e-9  # |sin theta5| below this: wrist singular, theta6 := pi/2 (INVKIN)
+
+
+@dataclass(frozen=True)
+class Irb6Geometry:
+    """DH lengths of chain 1 [m]: d1 = L1, a2 = L2, a3 = L3, d5 = L5, a6 = L6 (Table A.2)."""
+
+    L1: float
+    L2: float
+    L3: float
+    L5: float
+    L6: float
+
+
+def wrap_into(theta: float, lower: float, upper: float) -> float | None:
+    """The representative of theta modulo 2 pi inside [lower, upper], or None if there is none."""
+    two_pi = 2.0 * math.pi
+    k = math.ceil((lower - theta) / two_pi - 1e-12)
+    t = theta + k * two_pi
+    if t < lower - 1e-12:
+        t += two_pi
+    return t if t <= upper + 1e-12 else None
+
+
+def _branches(g: Irb6Geometry, p: np.ndarray, R6: np.ndarray):
+    """Yield raw joint vectors (unwrapped) of all IK branches for frame 6 at (p, R6)."""
+    x6, y6, z6 = R6[:, 0], R6[:, 1], R6[:, 2]
+    w = p - g.L6 * x6  # origin of frame 5: in the arm's vertical plane
+    if math.hypot(w[0], w[1]) < 1e-12:
+        raise UnreachablePoseError("wrist centre on the axis of joint 1 (shoulder singularity)")
+    th1_0 = math.atan2(w[1], w[0])
+    for th1 in (th1_0, th1_0 + math.pi):
+        c1, s1 = math.cos(th1), math.sin(th1)
+        h = np.array([c1, s1, 0.0])
+        z3 = np.array([s1, -c1, 0.0])
+        a6, b6 = float(x6 @ z3), float(-y6 @ z3)  # = s5 c6, s5 s6
+        if math.hypot(a6, b6) < WRIST_SINGULAR_TOLERANCE:
+            th6_list = (math.pi / 2,)
+        else:
+            th6_0 = math.atan2(b6, a6)
+            th6_list = (th6_0, th6_0 + math.pi)
+        for th6 in th6_list:
+            c6, s6 = math.cos(th6), math.sin(th6)
+            x5 = c6 * x6 - s6 * y6
+            z4 = s6 * x6 + c6 * y6  # = y5
+            th5 = math.atan2(float(z3 @ x5), float(-(z3 @ z6)))
+            th234 = math.atan2(float(z4 @ h), float(-z4[2]))
+            p3 = w - g.L5 * z4  # origin of frame 3 (= frame 4)
+            r, zz = float(p3 @ h), float(p3[2] - g.L1)
+            c3 = (r * r + zz * zz - g.L2 ** 2 - g.L3 ** 2) / (2.0 * g.L2 * g.L3)
+            if abs(c3) > 1.0 + REACH_TOLERANCE:
+                continue
+            c3 = max(-1.0, min(1.0, c3))
+            for s3 in (-math.sqrt(1.0 - c3 * c3), math.sqrt(1.0 - c3 * c3)):
+                th3 = math.atan2(s3, c3)
+                th2 = math.atan2(zz, r) - math.atan2(g.L3 * s3, g.L2 + g.L3 * c3)
+                yield np.array([th1, th2, th3, th234 - th2 - th3, th5, th6])
+
+
+def inverse_kinematics_irb6(g: Irb6Geometry, p: np.ndarray, R6: np.ndarray, limits: JointLimits, *,
+                            point_name: str, q_ref, fk: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """Joint vector [rad] inside ``limits`` placing frame 6 at (p [m], R6); see the module docstring."""
+    from .irb6 import HAND_IN_FRAME6_ROTATION
+
+    target = np.eye(4)
+    target[:3, :3] = R6 @ HAND_IN_FRAME6_ROTATION
+    target[:3, 3] = p
+    lo, hi = limits.q_lower_rad, limits.q_upper_rad
+    found, outside, n_branches = [], [], 0
+    try:
+        branches = list(_branches(g, p, R6))
+    except UnreachablePoseError as exc:
+        raise UnreachablePoseError(f"{point_name}: position {p.tolist()} m: {exc}") from None
+    for raw in branches:
+        n_branches += 1
+        wrapped = [wrap_into(raw[i], lo[i], hi[i]) for i in range(6)]
+        bad = [i for i in range(6) if wrapped[i] is None]
+        if bad:
+            outside.append((raw, bad))
+            continue
+        q = np.array(wrapped)
+        X = fk(q)
+        if np.max(np.abs(X - target)) < 1e3 * IK_FK_TOLERANCE_M:
+            found.append(q)
+    if n_branches == 0:
+        raise UnreachablePoseError(
+            f"{point_name}: position {np.round(p, 4).tolist()} m is out of reach of the arm (no elbow angle "
+            f"reaches it); move the point closer to the shoulder")
+    if not found:
+        desc = "; ".join(
+            "branch " + ", ".join(f"theta{i + 1}={math.degrees(raw[i]) % 360:.1f} deg outside "
+                                  f"[{math.degrees(lo[i]):.0f}, {math.degrees(hi[i]):.0f}]" for i in bad)
+            for raw, bad in outside)
+        raise JointLimitError(f"{point_name}: every inverse-kinematics solution of position "
+                              f"{np.round(p, 4).tolist()} m violates a joint limit ({desc}); change the pose")
+    if q_ref is not None and len(found) > 1:
+        q_ref = np.asarray(q_ref, dtype=float)
+        found.sort(key=lambda q: float(np.sum((q - q_ref) ** 2)))
+    return found[0]

@@ -1,0 +1,39 @@
+"""Roll-pitch-yaw conventions of the thesis (annex C): R = Rz(yaw) Ry(pitch) Rx(roll), angles in degrees."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def rpy_deg_to_matrix(rpy_deg) -> np.ndarray:
+    """Rotation matrix from (roll, pitch, yaw) [deg], R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    r, p, y = np.radians(np.asarray(rpy_deg, dtype=float))
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def matrix_to_rpy_deg(R) -> np.ndarray:
+    """(roll, pitch, yaw) [deg] of a rotation matrix, pitch in [-90, 90] (the inverse of rpy_deg_to_matrix).
+
+    Note that (roll, pitch, yaw) and (roll + 180, 180 - pitch, yaw + 180) give the same matrix; Table 4.1's
+    pitch of 135 deg is returned as (180, 45, 180).
+    """
+    R = np.asarray(R, dtype=float)
+    pitch = np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0]))
+    if np.hypot(R[0, 0], R[1, 0]) < 1e-12:  # gimbal lock: put all of the rotation in roll
+        yaw = 0.0
+        roll = np.arctan2(R[0, 1] * np.sign(-R[2, 0]), R[1, 1])
+    else:
+        yaw = np.arctan2(R[1, 0], R[0, 0])
+        roll = np.arctan2(R[2, 1], R[2, 2])
+    return np.degrees([roll, pitch, yaw])
+
+
+def rotation_angle_rad(R1, R2) -> float:
+    """Angle [rad] of the rotation R1^T R2 (0 when the orientations agree)."""
+    c = (np.trace(np.asarray(R1).T @ np.asarray(R2)) - 1.0) / 2.0
+    return float(np.arccos(np.clip(c, -1.0, 1.0)))

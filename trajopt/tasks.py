@@ -1,0 +1,169 @@
+"""Tasks: via points (Cartesian pose or joint vector) with the thesis's VAL command for each segment.
+
+A point's ``command`` is the command that *moves to* that point (the VAL program of the thesis, section 4.1):
+MOVEA (joint motion, no rectification point) or MOVEL (rectified: the planner may add a rectification point
+in the segment ending there). The first point's command is ignored.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from enum import StrEnum
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InvalidInputError, check_vector
+
+SAME_POINT_TOLERANCE_RAD = 1e-9  # [rad] consecutive via points closer than this (every joint) are identical
+
+
+class Command(StrEnum):
+    """VAL motion commands of the thesis (BLOCK DATA: 1 = MOVEA, 2 = MOVEL)."""
+
+    MOVEA = "MOVEA"
+    MOVEL = "MOVEL"
+
+
+@dataclass(frozen=True)
+class ViaPoint:
+    """A via point: a Cartesian pose (position [m], roll-pitch-yaw [deg]) or a joint vector [rad]."""
+
+    position_m: tuple[float, float, float] | None = None
+    rpy_deg: tuple[float, float, float] | None = None
+    q_rad: tuple[float, ...] | None = None
+    command: Command = Command.MOVEL
+    name: str = ""
+
+    def __post_init__(self):
+        cartesian = self.position_m is not None or self.rpy_deg is not None
+        if cartesian == (self.q_rad is not None):
+            raise InvalidInputError(f"{self.name or 'via point'}: give either position_m and rpy_deg, or q_rad "
+                                    f"(got position_m={self.position_m}, rpy_deg={self.rpy_deg}, q={self.q_rad})")
+        if cartesian:
+            if self.position_m is None or self.rpy_deg is None:
+                raise InvalidInputError(f"{self.name or 'via point'}: a Cartesian point needs both position_m "
+                                        "and rpy_deg")
+            object.__setattr__(self, "position_m",
+                               tuple(check_vector(f"{self.name}: position_m", self.position_m, 3).tolist()))
+            object.__setattr__(self, "rpy_deg",
+                               tuple(check_vector(f"{self.name}: rpy_deg", self.rpy_deg, 3).tolist()))
+        else:
+            q = np.asarray(self.q_rad, dtype=float)
+            if q.ndim != 1 or not np.all(np.isfinite(q)):
+                raise InvalidInputError(f"{self.name or 'via point'}: q_rad must be a finite vector, got "
+                                        f"{self.q_rad!r}")
+            object.__setattr__(self, "q_rad", tuple(q.tolist()))
+        object.__setattr__(self, "command", Command(self.command))
+
+    @property
+    def is_cartesian(self) -> bool:
+        """True when the point is given as a Cartesian pose."""
+        return self.position_m is not None
+
+
+@dataclass(frozen=True)
+class Task:
+    """An ordered list of via points; segment j goes from point j to point j + 1."""
+
+    points: tuple[ViaPoint, ...]
+    name: str = "task"
+    robot: str = "irb6"
+    _cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "points", tuple(self.points))
+        if len(self.points) < 2:
+            raise InvalidInputError(f"task {self.name!r} has {len(self.points)} point(s); a trajectory needs at "
+                                    "least two via points")
+
+    @property
+    def n_segments(self) -> int:
+        """Number of segments (points - 1)."""
+        return len(self.points) - 1
+
+    @property
+    def commands(self) -> tuple[Command, ...]:
+        """The command of each segment (that of the point it ends at)."""
+        return tuple(p.command for p in self.points[1:])
+
+    def with_commands(self, command: Command | str) -> Task:
+        """The same points with one command for every segment (case A: MOVEA, case B: MOVEL)."""
+        pts = tuple(ViaPoint(p.position_m, p.rpy_deg, p.q_rad, Command(command), p.name) for p in self.points)
+        return Task(pts, name=f"{self.name}-{Command(command).value}", robot=self.robot)
+
+    def joint_points(self, robot) -> np.ndarray:
+        """Via points in joint space [rad], shape (n_points, nq); IK of Cartesian points (cached).
+
+        Raises InvalidInputError if two consecutive points are the same configuration.
+        """
+        key = id(robot)
+        if key not in self._cache:
+            qs, q_prev = [], None
+            for k, p in enumerate(self.points):
+                label = p.name or f"point {k + 1}"
+                if p.is_cartesian:
+                    q = robot.inverse_kinematics(p.position_m, p.rpy_deg, point_name=label, q_ref=q_prev)
+                else:
+                    q = check_vector(f"{label}: q_rad", p.q_rad, robot.nq)
+                    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+                    bad = np.flatnonzero((q < lo - 1e-12) | (q > hi + 1e-12))
+                    if bad.size:
+                        from .errors import JointLimitError
+
+                        i = int(bad[0])
+                        raise JointLimitError(f"{label}: theta{i + 1} = {math.degrees(q[i]):.2f} deg is outside "
+                                              f"[{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
+                if q_prev is not None and np.all(np.abs(q - q_prev) < SAME_POINT_TOLERANCE_RAD):
+                    raise InvalidInputError(f"{label} is identical to the previous point (segment {k} has zero "
+                                            "length); remove one of them")
+                qs.append(q)
+                q_prev = q
+            self._cache[key] = np.array(qs)
+        return self._cache[key].copy()
+
+
+# Table 4.1 (seed lines 998-1006), with x1 = 0.715 m as in the Fortran's BLOCK DATA (Table 4.1 prints 0.72).
+THESIS_POINTS = (
+    ((0.715, 0.0, 0.85), (0.0, 135.0, 0.0)),
+    ((0.80, 0.0, 1.74), (0.0, 79.5, 0.0)),
+    ((1.02, 0.0, 1.22), (0.0, 135.0, 0.0)),
+    ((0.0, 1.02, 1.22), (0.0, 135.0, 90.0)),
+)
+
+
+def thesis_task(command: Command | str = Command.MOVEL) -> Task:
+    """The built-in task of Table 4.1: case A with MOVEA everywhere, case B (BLOCK DATA default) with MOVEL."""
+    pts = tuple(ViaPoint(position_m=p, rpy_deg=r, command=Command(command), name=f"P{k + 1}")
+                for k, (p, r) in enumerate(THESIS_POINTS))
+    return Task(pts, name="thesis")
+
+
+def load_task(path: str | Path) -> Task:
+    """Read a task from a TOML file (``robot``, ``[[points]]`` with position_m/rpy_deg or q_deg, command)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise InvalidInputError(f"cannot read task file {path}: {exc}") from None
+    raw = data.get("points")
+    if not isinstance(raw, list):
+        raise InvalidInputError(f"{path}: no [[points]] table")
+    pts = []
+    for k, entry in enumerate(raw):
+        name = entry.get("name", f"point {k + 1}")
+        unknown = set(entry) - {"position_m", "rpy_deg", "q_deg", "q_rad", "command", "name"}
+        if unknown:
+            raise InvalidInputError(f"{path}: {name}: unknown keys {sorted(unknown)}; valid: position_m, rpy_deg, "
+                                    "q_deg, q_rad, command, name")
+        command = str(entry.get("command", "MOVEL")).upper()
+        if command not in Command.__members__:
+            raise InvalidInputError(f"{path}: {name}: unknown command {command!r}; valid: MOVEA, MOVEL")
+        q = entry.get("q_rad")
+        if "q_deg" in entry:
+            q = np.radians(np.asarray(entry["q_deg"], dtype=float))
+        pts.append(ViaPoint(entry.get("position_m"), entry.get("rpy_deg"), None if q is None else tuple(q),
+                            Command(command), name))
+    return Task(tuple(pts), name=path.stem, robot=str(data.get("robot", "irb6")))

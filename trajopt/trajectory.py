@@ -1,0 +1,178 @@
+"""One joint-trajectory type for every method: piecewise polynomials in time.
+
+Piece k covers [t_k, t_{k+1}] and holds, for every joint, a polynomial in the local time tau = t - t_k:
+q_i(t) = sum_m c[k, i, m] tau^m. Evaluation is vectorised over t.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InvalidInputError
+
+DEFAULT_SAMPLE_STEP_S = 1e-3  # [s] CSV export and dense validation step
+KNOT_MERGE_TOLERANCE_S = 1e-12  # [s] sample times closer than this to a knot are replaced by the knot
+
+
+@dataclass
+class Trajectory:
+    """Piecewise-polynomial joint trajectory.
+
+    Attributes:
+        breakpoints_s: knot times [s], shape (K + 1,), strictly increasing, starting at 0.
+        coefficients: shape (K, n, M + 1); coefficients[k, i, m] multiplies (t - t_k)^m [rad / s^m].
+        via_times_s: times [s] at which the via points are (meant to be) visited, first 0, last the duration.
+        continuity_order: highest derivative the method claims continuous (1: q and q_dot, 2: also q_ddot).
+    """
+
+    breakpoints_s: np.ndarray
+    coefficients: np.ndarray
+    via_times_s: np.ndarray
+    continuity_order: int = 2
+    joint_names: tuple[str, ...] = field(default=())
+
+    def __post_init__(self):
+        self.breakpoints_s = np.asarray(self.breakpoints_s, dtype=float)
+        self.coefficients = np.asarray(self.coefficients, dtype=float)
+        self.via_times_s = np.asarray(self.via_times_s, dtype=float)
+        t, c = self.breakpoints_s, self.coefficients
+        if c.ndim != 3 or t.ndim != 1 or len(t) != c.shape[0] + 1 or c.shape[0] == 0:
+            raise InvalidInputError(f"trajectory: need K >= 1 pieces with K + 1 breakpoints, got "
+                                    f"{len(t)} breakpoints and coefficients of shape {c.shape}")
+        if not np.all(np.isfinite(t)) or not np.all(np.isfinite(c)):
+            raise InvalidInputError("trajectory: breakpoints and coefficients must be finite")
+        if np.any(np.diff(t) <= 0):
+            k = int(np.argmax(np.diff(t) <= 0))
+            raise InvalidInputError(f"trajectory: breakpoints must increase strictly (piece {k}: "
+                                    f"{t[k]} -> {t[k + 1]} s)")
+        if not self.joint_names:
+            self.joint_names = tuple(f"q{i + 1}" for i in range(c.shape[1]))
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def from_pieces(cls, durations_s, coefficients, via_times_s, continuity_order: int = 2) -> Trajectory:
+        """Build from piece durations [s] and local coefficients (K, n, M + 1)."""
+        durations_s = np.asarray(durations_s, dtype=float)
+        if np.any(durations_s <= 0):
+            raise InvalidInputError(f"trajectory: piece durations must be > 0, got {durations_s.tolist()}")
+        return cls(np.concatenate([[0.0], np.cumsum(durations_s)]), coefficients, via_times_s, continuity_order)
+
+    # ----------------------------------------------------------------- queries
+    @property
+    def n_joints(self) -> int:
+        """Number of joints."""
+        return self.coefficients.shape[1]
+
+    @property
+    def duration_s(self) -> float:
+        """Motion time [s]."""
+        return float(self.breakpoints_s[-1] - self.breakpoints_s[0])
+
+    def _locate(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        k = np.clip(np.searchsorted(self.breakpoints_s, t, side="right") - 1, 0, len(self.breakpoints_s) - 2)
+        return t, k, t - self.breakpoints_s[k]
+
+    def evaluate(self, t, derivative: int = 0) -> np.ndarray:
+        """Q (derivative 0), q_dot (1) or q_ddot (2) at times t [s]; shape (len(t), n). t is clamped to the ends."""
+        t, k, tau = self._locate(np.clip(t, self.breakpoints_s[0], self.breakpoints_s[-1]))
+        c = self.coefficients[k]  # (N, n, M+1)
+        deg = c.shape[2] - 1
+        for _ in range(derivative):
+            c = c[:, :, 1:] * np.arange(1, c.shape[2])[None, None, :]
+        if c.shape[2] == 0:
+            return np.zeros((len(t), self.n_joints))
+        out = c[:, :, -1].copy()
+        for m in range(c.shape[2] - 2, -1, -1):
+            out = out * tau[:, None] + c[:, :, m]
+        del deg
+        return out
+
+    def q(self, t) -> np.ndarray:
+        """Joint positions [rad] at t [s], shape (N, n)."""
+        return self.evaluate(t, 0)
+
+    def qd(self, t) -> np.ndarray:
+        """Joint speeds [rad/s] at t [s], shape (N, n)."""
+        return self.evaluate(t, 1)
+
+    def qdd(self, t) -> np.ndarray:
+        """Joint accelerations [rad/s^2] at t [s], shape (N, n)."""
+        return self.evaluate(t, 2)
+
+    def sample_times(self, step_s: float = DEFAULT_SAMPLE_STEP_S) -> np.ndarray:
+        """Times [s] every step_s, with every knot and via-point time included exactly."""
+        if not step_s > 0:
+            raise InvalidInputError(f"sample step must be > 0 s, got {step_s}")
+        t0, t1 = self.breakpoints_s[0], self.breakpoints_s[-1]
+        n = int(np.floor((t1 - t0) / step_s + 1e-9))
+        grid = t0 + step_s * np.arange(n + 1)
+        special = np.concatenate([self.breakpoints_s, self.via_times_s])
+        t = np.union1d(grid, special)
+        keep = np.ones(len(t), dtype=bool)
+        for s in special:  # drop grid points within round-off of a knot
+            near = (np.abs(t - s) < KNOT_MERGE_TOLERANCE_S) & (t != s)
+            keep &= ~near
+        return t[keep]
+
+    def sample(self, step_s: float = DEFAULT_SAMPLE_STEP_S):
+        """(t, q, q_dot, q_ddot) sampled at :meth:`sample_times`."""
+        t = self.sample_times(step_s)
+        return t, self.q(t), self.qd(t), self.qdd(t)
+
+    def to_csv(self, path: str | Path, step_s: float = DEFAULT_SAMPLE_STEP_S) -> Path:
+        """Write ``t,q1..qn,v1..vn,a1..an`` (SI units: s, rad, rad/s, rad/s^2), 1 ms steps by default."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        t, q, v, a = self.sample(step_s)
+        n = self.n_joints
+        header = ",".join(["t"] + [f"q{i + 1}" for i in range(n)] + [f"v{i + 1}" for i in range(n)]
+                          + [f"a{i + 1}" for i in range(n)])
+        np.savetxt(path, np.column_stack([t, q, v, a]), delimiter=",", header=header, comments="", fmt="%.10g")
+        return path
+
+    def knot_jumps(self) -> np.ndarray:
+        """|left - right| of (q, q_dot, q_ddot) at every interior knot, shape (K - 1, 3, n)."""
+        K = self.coefficients.shape[0]
+        out = np.zeros((max(K - 1, 0), 3, self.n_joints))
+        for k in range(K - 1):
+            h = self.breakpoints_s[k + 1] - self.breakpoints_s[k]
+            c_left = self.coefficients[k]
+            c_right = self.coefficients[k + 1]
+            for d in range(3):
+                cl, cr = c_left, c_right
+                for _ in range(d):
+                    cl = cl[:, 1:] * np.arange(1, cl.shape[1])
+                    cr = cr[:, 1:] * np.arange(1, cr.shape[1])
+                left = np.polynomial.polynomial.polyval(h, cl.T) if cl.shape[1] else np.zeros(self.n_joints)
+                right = cr[:, 0] if cr.shape[1] else np.zeros(self.n_joints)
+                out[k, d] = np.abs(left - right)
+        return out
+
+
+def read_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Read a trajectory CSV written by :meth:`Trajectory.to_csv`: (t, q, q_dot, q_ddot)."""
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    n = (data.shape[1] - 1) // 3
+    return data[:, 0], data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n], data[:, 1 + 2 * n:]
+
+
+def quintic_hermite_piece(q0, v0, a0, q1, v1, a1, h: float) -> np.ndarray:
+    """Local coefficients (n, 6) of the quintic matching (q, q_dot, q_ddot) at both ends of a piece of h [s]."""
+    q0, v0, a0, q1, v1, a1 = (np.asarray(x, dtype=float) for x in (q0, v0, a0, q1, v1, a1))
+    dq = q1 - q0 - v0 * h - 0.5 * a0 * h * h
+    dv = v1 - v0 - a0 * h
+    da = a1 - a0
+    c3 = (10 * dq - 4 * dv * h + 0.5 * da * h * h) / h ** 3
+    c4 = (-15 * dq + 7 * dv * h - da * h * h) / h ** 4
+    c5 = (6 * dq - 3 * dv * h + 0.5 * da * h * h) / h ** 5
+    return np.stack([q0, v0, 0.5 * a0, c3, c4, c5], axis=-1)
+
+
+def double_integrator_piece(q0, v0, a, h: float | None = None) -> np.ndarray:
+    """Local coefficients (n, 3) of constant acceleration a from (q0, v0)."""
+    q0, v0, a = (np.asarray(x, dtype=float) for x in (q0, v0, a))
+    return np.stack([q0, v0, 0.5 * a], axis=-1)

@@ -1,0 +1,170 @@
+"""The validator shared by every method: continuity, via points, limits on dense sampling, deviation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .result import ConstraintSet
+from .trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Named tolerances of the validator.
+
+    Attributes:
+        continuity_q_rad: allowed jump of q at a knot [rad].
+        continuity_qd_rad_s: allowed jump of q_dot at a knot [rad/s].
+        continuity_qdd_rad_s2: allowed jump of q_ddot at a knot [rad/s^2] (only if the method claims it).
+        via_joint_rad: allowed joint error at a via time [rad].
+        torque_ratio: allowed peak |tau| / tau_max (1.05: the thesis's "within 5%", its convergence tolerance).
+        speed_ratio: allowed peak |q_dot| / q_dot_max under ``torque+speed``.
+        position_rad: allowed excursion beyond a joint position limit [rad].
+        rest_rad_s: allowed |q_dot| at start and end [rad/s].
+    """
+
+    continuity_q_rad: float = 1e-9
+    continuity_qd_rad_s: float = 1e-7
+    continuity_qdd_rad_s2: float = 1e-5
+    via_joint_rad: float = 1e-9
+    torque_ratio: float = 1.05
+    speed_ratio: float = 1.01
+    position_rad: float = 1e-9
+    rest_rad_s: float = 1e-9
+
+
+DEFAULT_TOLERANCES = Tolerances()
+
+
+@dataclass
+class ValidationReport:
+    """What the validator found; ``passed`` is the verdict, ``failures`` says why not."""
+
+    duration_s: float
+    max_jumps: dict[str, float]
+    via_joint_error_rad: np.ndarray
+    via_cartesian_error_m: np.ndarray
+    peak_speed_ratio: np.ndarray
+    peak_torque_ratio: np.ndarray
+    position_violation_rad: np.ndarray
+    deviation_cm: np.ndarray
+    rest_speed_rad_s: float
+    n_samples: int
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        """True when no check failed."""
+        return not self.failures
+
+    @property
+    def visits_via_points(self) -> bool:
+        """True when every via point is reached within the tolerance at its via time."""
+        return bool(np.all(self.via_joint_error_rad <= DEFAULT_TOLERANCES.via_joint_rad * 1e3))
+
+    @property
+    def max_deviation_cm(self) -> float:
+        """Largest hand deviation from the straight lines between via points [cm]."""
+        return float(np.max(self.deviation_cm)) if self.deviation_cm.size else 0.0
+
+    @property
+    def verdict(self) -> str:
+        """``"pass"`` or ``"FAIL: ..."``."""
+        return "pass" if self.passed else "FAIL: " + "; ".join(self.failures)
+
+    def summary(self) -> dict:
+        """A JSON-friendly summary."""
+        return {"passed": self.passed, "failures": list(self.failures), "duration_s": self.duration_s,
+                "max_jumps": self.max_jumps, "via_joint_error_rad": self.via_joint_error_rad.tolist(),
+                "via_cartesian_error_m": self.via_cartesian_error_m.tolist(),
+                "peak_speed_ratio": self.peak_speed_ratio.tolist(),
+                "peak_torque_ratio": self.peak_torque_ratio.tolist(),
+                "max_deviation_cm": self.max_deviation_cm, "deviation_cm": self.deviation_cm.tolist(),
+                "n_samples": self.n_samples}
+
+
+def segment_deviation_m(hand_xyz: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Distances [m] of hand positions (N, 3) from the straight segment start -> end."""
+    d = end - start
+    L2 = float(d @ d)
+    s = np.clip(((hand_xyz - start) @ d) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(hand_xyz))
+    return np.linalg.norm(hand_xyz - (start + s[:, None] * d), axis=1)
+
+
+def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
+             constraint_set: ConstraintSet | str = ConstraintSet.TORQUE, require_via: bool = True,
+             require_rest: bool = True, step_s: float = DEFAULT_SAMPLE_STEP_S,
+             tolerances: Tolerances = DEFAULT_TOLERANCES) -> ValidationReport:
+    """Check a trajectory against the robot's limits on dense sampling (every knot included).
+
+    Args:
+        trajectory: the trajectory to check.
+        robot: a :class:`~trajopt.robots.SerialRobot`.
+        via_points_q: the via points in joint space [rad], (n_points, nq).
+        constraint_set: ``torque`` checks torques and positions; ``torque+speed`` checks joint speeds too
+            (speed ratios are reported in both cases).
+        require_via: fail if the via points are not visited at the via times (ILA case A does not visit them).
+        require_rest: fail if q_dot is not zero at start and end.
+        step_s: sampling step [s].
+        tolerances: the named tolerances.
+    """
+    constraint_set = ConstraintSet(constraint_set)
+    tol = tolerances
+    via_points_q = np.asarray(via_points_q, dtype=float)
+    failures: list[str] = []
+    lim = robot.limits
+
+    jumps = trajectory.knot_jumps()
+    max_jumps = {name: float(jumps[:, d].max()) if jumps.size else 0.0
+                 for d, name in enumerate(("q_rad", "qd_rad_s", "qdd_rad_s2"))}
+    if max_jumps["q_rad"] > tol.continuity_q_rad:
+        failures.append(f"q jumps by {max_jumps['q_rad']:.3g} rad at a knot")
+    if max_jumps["qd_rad_s"] > tol.continuity_qd_rad_s:
+        failures.append(f"q_dot jumps by {max_jumps['qd_rad_s']:.3g} rad/s at a knot")
+    if trajectory.continuity_order >= 2 and max_jumps["qdd_rad_s2"] > tol.continuity_qdd_rad_s2:
+        failures.append(f"q_ddot jumps by {max_jumps['qdd_rad_s2']:.3g} rad/s^2 at a knot (claimed continuous)")
+
+    vt = trajectory.via_times_s
+    if len(vt) != len(via_points_q):
+        failures.append(f"{len(vt)} via times for {len(via_points_q)} via points")
+        via_err = np.full(len(via_points_q), np.inf)
+        cart_err = np.full(len(via_points_q), np.inf)
+    else:
+        qv = trajectory.q(vt)
+        via_err = np.max(np.abs(qv - via_points_q), axis=1)
+        cart_err = np.linalg.norm(robot.hand_positions(qv) - robot.hand_positions(via_points_q), axis=1)
+        if require_via and np.any(via_err > tol.via_joint_rad):
+            k = int(np.argmax(via_err))
+            failures.append(f"via point {k + 1} missed by {via_err[k]:.3g} rad ({cart_err[k] * 100:.3g} cm)")
+
+    t, q, qd, qdd = trajectory.sample(step_s)
+    speed_ratio = np.max(np.abs(qd), axis=0) / lim.qd_max_rad_s
+    tau = robot.inverse_dynamics_batch(q, qd, qdd)
+    torque_ratio = np.max(np.abs(tau), axis=0) / lim.tau_max_nm
+    pos_viol = np.maximum(np.max(q - lim.q_upper_rad, axis=0), np.max(lim.q_lower_rad - q, axis=0)).clip(0.0)
+    if np.any(torque_ratio > tol.torque_ratio):
+        i = int(np.argmax(torque_ratio))
+        failures.append(f"motor {i + 1} torque reaches {torque_ratio[i]:.3f} x its limit "
+                        f"{lim.tau_max_nm[i]:g} N m (t = {t[np.argmax(np.abs(tau[:, i]))]:.3f} s)")
+    if constraint_set is ConstraintSet.TORQUE_SPEED and np.any(speed_ratio > tol.speed_ratio):
+        i = int(np.argmax(speed_ratio))
+        failures.append(f"joint {i + 1} speed reaches {speed_ratio[i]:.3f} x its limit {lim.qd_max_rad_s[i]:g} rad/s")
+    if np.any(pos_viol > tol.position_rad):
+        i = int(np.argmax(pos_viol))
+        failures.append(f"joint {i + 1} leaves its position limits by {np.degrees(pos_viol[i]):.3g} deg")
+    rest = float(max(np.max(np.abs(qd[0])), np.max(np.abs(qd[-1]))))
+    if require_rest and rest > tol.rest_rad_s:
+        failures.append(f"not at rest at start/end (|q_dot| = {rest:.3g} rad/s)")
+
+    hand = robot.hand_positions(q)
+    via_xyz = robot.hand_positions(via_points_q)
+    dev = np.zeros(max(len(via_points_q) - 1, 0))
+    if len(vt) == len(via_points_q):
+        for j in range(len(dev)):
+            sel = (t >= vt[j]) & (t <= vt[j + 1])
+            if np.any(sel):
+                dev[j] = 100.0 * float(np.max(segment_deviation_m(hand[sel], via_xyz[j], via_xyz[j + 1])))
+    return ValidationReport(trajectory.duration_s, max_jumps, via_err, cart_err, speed_ratio, torque_ratio,
+                            pos_viol, dev, rest, len(t), failures)
