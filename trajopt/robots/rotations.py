@@ -35,5 +35,7 @@ def matrix_to_rpy_deg(R) -> np.ndarray:
 
 def rotation_angle_rad(R1, R2) -> float:
     """Angle [rad] of the rotation R1^T R2 (0 when the orientations agree)."""
-    c = (np.trace(np.asarray(R1).T @ np.asarray(R2)) - 1.0) / 2.0
-    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+    R = np.asarray(R1).T @ np.asarray(R2)
+    s = 0.5 * np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    c = (np.trace(R) - 1.0) / 2.0
+    return float(np.arctan2(s, c))  # well conditioned near 0, unlike arccos

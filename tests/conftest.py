@@ -1,0 +1,21 @@
+import numpy as np
+import pytest
+
+from trajopt.robots import irb6
+
+
+@pytest.fixture(scope="session")
+def robot():
+    return irb6()
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261212)
+
+
+def random_state(rng, robot):
+    """A random joint state inside the joint limits, with speeds up to 3 rad/s, accelerations up to 10 rad/s^2."""
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    q = lo + (hi - lo) * rng.uniform(0.05, 0.95, size=6)
+    return q, rng.uniform(-3.0, 3.0, 6), rng.uniform(-10.0, 10.0, 6)

@@ -1,0 +1,85 @@
+"""The Pinocchio IRB-6 against independent formulations: the thesis's Newton-Euler with Lagrange closure,
+and the energy balance."""
+
+import numpy as np
+import pinocchio as pin
+from conftest import random_state
+
+from tests.reference.thesis_newton_euler import thesis_motor_torques
+from trajopt.robots.irb6 import GRAVITY_M_S2
+
+TORQUE_AGREEMENT_NM = 1e-9  # [N m] Pinocchio tree + coupling vs NEWTON/CHAINE/INIT2 port (both float64)
+ENERGY_BALANCE_REL = 1e-6  # d/dt(T + V) vs sum(tau_u * u_dot), relative to the peak power
+FD_STEP_S = 1e-3  # [s] step of the 5-point derivative of the energy (error O(h^4))
+
+
+def test_gravity_is_the_thesis_value(robot):
+    assert robot.model.gravity.linear[2] == -GRAVITY_M_S2 == -9.80621
+
+
+def test_motor_torques_match_thesis_newton_euler(robot, rng):
+    for _ in range(50):
+        q, v, a = random_state(rng, robot)
+        tau_ref, tau_g_ref = thesis_motor_torques(q, v, a)
+        tau = robot.inverse_dynamics(q, v, a)
+        g, rest = robot.inverse_dynamics_split(q, v, a)
+        np.testing.assert_allclose(tau, tau_ref, rtol=0, atol=TORQUE_AGREEMENT_NM)
+        np.testing.assert_allclose(g, tau_g_ref, rtol=0, atol=TORQUE_AGREEMENT_NM)
+        np.testing.assert_allclose(g + rest, tau, rtol=0, atol=TORQUE_AGREEMENT_NM)
+
+
+def test_static_torques_at_first_task_point_match_oracle(robot):
+    # Oracle (thesis-task/main/caseA/summary.txt, sample 1 at rest): -0.000 -26.167 37.933 10.184 -0.000 -0.000
+    q = np.radians([0.0, 97.501, 234.749, 72.750, 270.0, 90.0])
+    tau = robot.inverse_dynamics(q, np.zeros(6), np.zeros(6))
+    np.testing.assert_allclose(tau, [0.0, -26.167, 37.933, 10.184, 0.0, 0.0], atol=2e-3)  # print precision + angles
+
+
+def test_batch_dynamics_equals_single(robot, rng):
+    Q, V, A = (np.array(x) for x in zip(*[random_state(rng, robot) for _ in range(7)], strict=True))
+    batch = robot.inverse_dynamics_batch(Q, V, A)
+    single = np.array([robot.inverse_dynamics(Q[k], V[k], A[k]) for k in range(7)])
+    np.testing.assert_allclose(batch, single, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(robot.gravity_torque_batch(Q), [robot.gravity_torque(x) for x in Q], atol=1e-12)
+
+
+def _smooth_trajectory(rng, robot):
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    mid, amp = (lo + hi) / 2, (hi - lo) / 6
+    w = rng.uniform(1.0, 4.0, size=(3, 6))
+    ph = rng.uniform(0, 2 * np.pi, size=(3, 6))
+
+    def q(t):
+        return mid + amp * np.sum(np.sin(w * t + ph), axis=0) / 3
+
+    def qd(t):
+        return amp * np.sum(w * np.cos(w * t + ph), axis=0) / 3
+
+    def qdd(t):
+        return -amp * np.sum(w ** 2 * np.sin(w * t + ph), axis=0) / 3
+
+    return q, qd, qdd
+
+
+def test_energy_balance_along_random_trajectory(robot, rng):
+    q, qd, qdd = _smooth_trajectory(rng, robot)
+    h = FD_STEP_S
+
+    def energy(t):
+        return robot.mechanical_energy(q(t), qd(t))
+
+    ts = np.linspace(0.1, 2.0, 25)
+    dE = np.array([(-energy(t + 2 * h) + 8 * energy(t + h) - 8 * energy(t - h) + energy(t - 2 * h)) / (12 * h)
+                   for t in ts])
+    power = np.array([robot.inverse_dynamics(q(t), qd(t), qdd(t)) @ (robot.motor_from_q @ qd(t)) for t in ts])
+    assert np.max(np.abs(power)) > 10.0  # the trajectory does work: the check is not vacuous
+    np.testing.assert_allclose(dE, power, rtol=0, atol=ENERGY_BALANCE_REL * np.max(np.abs(power)))
+
+
+def test_potential_energy_uses_explicit_gravity(robot):
+    q = np.radians([0.0, 90.0, 270.0, 90.0, 0.0, 90.0])
+    qt = robot.tree_from_q @ q + robot.tree_offset
+    total_mass = sum(inertia.mass for inertia in robot.model.inertias)
+    com_z = pin.centerOfMass(robot.model, robot.data, qt)[2]
+    np.testing.assert_allclose(pin.computePotentialEnergy(robot.model, robot.data, qt),
+                               total_mass * GRAVITY_M_S2 * com_z, rtol=1e-12)

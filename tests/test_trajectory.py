@@ -1,0 +1,66 @@
+"""The shared trajectory type: derivatives, sampling, CSV."""
+
+import numpy as np
+import pytest
+
+from trajopt.errors import InvalidInputError
+from trajopt.trajectory import Trajectory, quintic_hermite_piece, read_csv
+
+FD_STEP_S = 1e-6
+FD_TOL = 1e-6
+
+
+def _random_quintic_trajectory(rng, n_pieces=4, n=6):
+    durations = rng.uniform(0.2, 0.7, n_pieces)
+    states = rng.normal(size=(n_pieces + 1, 3, n))
+    states[0, 1:] = 0.0
+    states[-1, 1:] = 0.0
+    coeffs = np.array([quintic_hermite_piece(*states[k], *states[k + 1], durations[k]) for k in range(n_pieces)])
+    via = np.concatenate([[0.0], np.cumsum(durations)])
+    return Trajectory.from_pieces(durations, coeffs, via), states, via
+
+
+def test_quintic_pieces_interpolate_and_are_c2(rng):
+    traj, states, via = _random_quintic_trajectory(rng)
+    np.testing.assert_allclose(traj.q(via), states[:, 0], atol=1e-12)
+    np.testing.assert_allclose(traj.qd(via), states[:, 1], atol=1e-10)
+    np.testing.assert_allclose(traj.qdd(via), states[:, 2], atol=1e-8)
+    assert traj.knot_jumps().max() < 1e-8
+
+
+def test_derivatives_match_finite_differences(rng):
+    traj, _, _ = _random_quintic_trajectory(rng)
+    t = rng.uniform(0.01, traj.duration_s - 0.01, 50)
+    h = FD_STEP_S
+    np.testing.assert_allclose(traj.qd(t), (traj.q(t + h) - traj.q(t - h)) / (2 * h), atol=FD_TOL)
+    np.testing.assert_allclose(traj.qdd(t), (traj.qd(t + h) - traj.qd(t - h)) / (2 * h), atol=1e-4)
+
+
+def test_sampling_contains_every_knot(rng):
+    traj, _, via = _random_quintic_trajectory(rng)
+    t = traj.sample_times(0.01)
+    for knot in traj.breakpoints_s:
+        assert np.any(t == knot)
+    assert np.all(np.diff(t) > 0) and np.max(np.diff(t)) <= 0.01 + 1e-12
+    assert t[0] == 0.0 and t[-1] == traj.duration_s
+
+
+def test_csv_header_and_round_trip(tmp_path, rng):
+    traj, _, _ = _random_quintic_trajectory(rng)
+    path = traj.to_csv(tmp_path / "traj.csv")
+    header = path.read_text().splitlines()[0]
+    assert header == "t," + ",".join([f"q{i}" for i in range(1, 7)] + [f"v{i}" for i in range(1, 7)]
+                                     + [f"a{i}" for i in range(1, 7)])
+    t, q, v, a = read_csv(path)
+    assert abs(np.diff(t[:3]).max() - 1e-3) < 1e-9  # 1 ms default
+    np.testing.assert_allclose(q, traj.q(t), atol=1e-8)
+    np.testing.assert_allclose(a, traj.qdd(t), rtol=1e-8, atol=1e-6)
+
+
+def test_bad_trajectories_are_rejected():
+    with pytest.raises(InvalidInputError, match="increase"):
+        Trajectory(np.array([0.0, 1.0, 1.0]), np.zeros((2, 6, 4)), np.array([0.0, 1.0]))
+    with pytest.raises(InvalidInputError, match="finite"):
+        Trajectory(np.array([0.0, 1.0]), np.full((1, 6, 4), np.nan), np.array([0.0, 1.0]))
+    with pytest.raises(InvalidInputError, match="breakpoints"):
+        Trajectory(np.array([0.0, 1.0]), np.zeros((2, 6, 4)), np.array([0.0, 1.0]))
