@@ -1,0 +1,92 @@
+"""Figures of chapter 4: hand paths in three views (figs. 4.2-4.5, 4.7) and motor torques (fig. 4.6).
+
+The only module of the core package that imports matplotlib.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .trajectory import Trajectory  # noqa: E402
+
+VIEWS = (("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2))
+
+
+def plot_hand_path(robot, trajectory: Trajectory, via_points_q, title: str = "", ax=None, step_s: float = 5e-3):
+    """Three projections of the hand's Cartesian path [m] with the via points and the straight segments."""
+    t = trajectory.sample_times(step_s)
+    hand = robot.hand_positions(trajectory.q(t))
+    via = robot.hand_positions(np.asarray(via_points_q))
+    if ax is None:
+        fig, ax = plt.subplots(1, 3, figsize=(13, 4.2))
+    else:
+        fig = ax[0].figure
+    for a, (n1, n2, i, j) in zip(ax, VIEWS, strict=True):
+        a.plot(via[:, i], via[:, j], "k--", lw=0.8, label="straight segments")
+        a.plot(hand[:, i], hand[:, j], lw=1.6, label="hand")
+        a.plot(via[:, i], via[:, j], "ko", ms=4)
+        for k, p in enumerate(via):
+            a.annotate(f"{k + 1}", (p[i], p[j]), textcoords="offset points", xytext=(4, 4))
+        a.set_xlabel(f"{n1} [m]")
+        a.set_ylabel(f"{n2} [m]")
+        a.set_aspect("equal", adjustable="datalim")
+        a.grid(alpha=0.3)
+    ax[0].legend(loc="best", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_motor_torques(robot, trajectory: Trajectory, title: str = "", step_s: float = 2e-3):
+    """The six motor torques [N m] against their limits, via-point times dashed (fig. 4.6)."""
+    t, q, qd, qdd = trajectory.sample(step_s)
+    tau = robot.inverse_dynamics_batch(q, qd, qdd)
+    lim = robot.limits.tau_max_nm
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True)
+    for i, a in enumerate(axes.flat):
+        a.plot(t, tau[:, i], lw=1.4)
+        a.axhline(lim[i], color="r", lw=0.8)
+        a.axhline(-lim[i], color="r", lw=0.8)
+        for tv in trajectory.via_times_s[1:-1]:
+            a.axvline(tv, color="k", ls=":", lw=0.8)
+        a.set_title(f"motor {i + 1} (|tau| <= {lim[i]:g} N m)", fontsize=9)
+        a.set_ylabel("torque [N m]")
+        a.grid(alpha=0.3)
+    for a in axes[1]:
+        a.set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_time_vs_deviation(df, frontier=None, title: str = "shape factor trade-off"):
+    """Motion time [s] against max deviation [cm] (epsilon sweep), with an optional optimal frontier."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    ok = df[df["status"] == "ok"] if "status" in df else df
+    sc = ax.scatter(ok["max_deviation_cm"], ok["duration_s"], c=ok["epsilon"], cmap="viridis", label="AP (epsilon)")
+    fig.colorbar(sc, ax=ax, label="epsilon")
+    if frontier is not None and len(frontier):
+        f = frontier.sort_values("max_deviation_cm")
+        ax.plot(f["max_deviation_cm"], f["duration_s"], "r.-", label="CasADi optimum, same deviation bound")
+    ax.set_xlabel("max deviation from straight segments [cm]")
+    ax.set_ylabel("motion time [s]")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def save(fig, path: str | Path) -> Path:
+    """Save and close a figure."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
