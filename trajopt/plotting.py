@@ -90,3 +90,22 @@ def save(fig, path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_suboptimality(breakdown: list[dict], title: str = "where the thesis planner loses time (set: torque)"):
+    """Stacked bars: optimum, path and via-speed loss, time-scaling loss [s], per case."""
+    rows = [b for b in breakdown if "time_scaling_loss_s" in b]
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    x = np.arange(len(rows))
+    opt = [b["T_casadi_free_s"] for b in rows]
+    path = [b["path_and_via_speed_loss_s"] for b in rows]
+    scal = [b["time_scaling_loss_s"] for b in rows]
+    ax.bar(x, opt, label="CasADi free-path optimum")
+    ax.bar(x, path, bottom=opt, label="path + via-point speeds")
+    ax.bar(x, scal, bottom=np.add(opt, path), label="time scaling (TOPP-RA on AP's path)")
+    ax.set_xticks(x, [f"AP case {b['case']}" for b in rows])
+    ax.set_ylabel("motion time [s]")
+    ax.legend()
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
