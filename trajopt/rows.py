@@ -1,0 +1,99 @@
+"""The rows of the main job's table (see :mod:`trajopt.reproduce`): one registered function per row.
+
+Row keys follow issue 7: ILA cases (``ila_*``), the thesis planner (``ap_*``: variant listing; ``ap_text_*``:
+eq. 3.13), TOPP-RA / convex re-timing of AP's own paths and of a spline, and the CasADi optima. Each row names
+its constraint set through its result; ratios to the optimum are taken within a set only.
+"""
+
+from __future__ import annotations
+
+from .reproduce import Context, register
+from .result import ConstraintSet
+
+TORQUE, TORQUE_SPEED = ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED
+QUICK_CASADI_NODES = 10  # nodes per phase in the quick configuration (tests, notebooks)
+TABLE_CASADI_NODES = 20  # nodes per phase in the full table (see benchmarks/bench_casadi.py for N vs 2N)
+QUICK_TOPP_GRID = 150  # TOPP grid intervals in the quick configuration
+TABLE_TOPP_GRID = 400
+
+
+def _ila(ctx: Context, case: str):
+    from baselines.ila import ila_thesis_cases
+
+    if "_ila" not in ctx.results:
+        ctx.results["_ila"] = ila_thesis_cases(ctx.robot, ctx.task("MOVEL"))
+    return ctx.results["_ila"][case]
+
+
+def _ap(ctx: Context, command: str, variant: str, **options):
+    from .planner import PlannerOptions, plan_ap
+
+    return plan_ap(ctx.robot, ctx.task(command), PlannerOptions(variant=variant, **options))
+
+
+def _retime(ctx: Context, row: str, constraint_set, solver: str = "toppra"):
+    from baselines.topp import retime_trajectory
+
+    src = ctx.get(row)
+    return retime_trajectory(ctx.robot, src.trajectory, constraint_set=constraint_set, solver=solver,
+                             n_grid=QUICK_TOPP_GRID if ctx.quick else TABLE_TOPP_GRID,
+                             visits_via_points=src.visits_via_points)
+
+
+def _spline(ctx: Context, constraint_set):
+    from baselines.topp import spline_toppra
+
+    return spline_toppra(ctx.robot, ctx.joint_points, constraint_set=constraint_set,
+                         n_grid=QUICK_TOPP_GRID if ctx.quick else TABLE_TOPP_GRID)
+
+
+def _casadi(ctx: Context, constraint_set, warm_row: str, **kwargs):
+    from baselines.casadi_optimal import plan_casadi
+
+    return plan_casadi(ctx.robot, ctx.joint_points, constraint_set=constraint_set,
+                       n_nodes_per_phase=QUICK_CASADI_NODES if ctx.quick else TABLE_CASADI_NODES,
+                       warm_start=ctx.get(warm_row).trajectory, **kwargs)
+
+
+# (key, method, case, description, how to run it)
+ROW_TABLE = [
+    ("ila_a", "ila", "A", "ILA, no stop",
+     lambda ctx: _ila(ctx, "A")),
+    ("ila_b", "ila", "B", "ILA, stops + added point",
+     lambda ctx: _ila(ctx, "B")),
+    ("ila_c", "ila", "C", "ILA, stops, also at added point",
+     lambda ctx: _ila(ctx, "C")),
+    ("ap_a", "ap", "A", "thesis planner, listing, MOVEA",
+     lambda ctx: _ap(ctx, "MOVEA", "listing")),
+    ("ap_b", "ap", "B", "thesis planner, listing, MOVEL",
+     lambda ctx: _ap(ctx, "MOVEL", "listing")),
+    ("ap_text_a", "ap_text", "A", "thesis planner, eq. 3.13, MOVEA",
+     lambda ctx: _ap(ctx, "MOVEA", "text")),
+    ("ap_text_b", "ap_text", "B", "thesis planner, eq. 3.13, MOVEL",
+     lambda ctx: _ap(ctx, "MOVEL", "text")),
+    ("ap_a_speed", "ap", "A", "thesis planner, listing, speed limits kept",
+     lambda ctx: _ap(ctx, "MOVEA", "listing", keep_speed_limits=True)),
+    ("toppra_ap_a", "toppra", "AP A path", "TOPP-RA on AP case A's path",
+     lambda ctx: _retime(ctx, "ap_a", TORQUE)),
+    ("toppra_ap_b", "toppra", "AP B path", "TOPP-RA on AP case B's path",
+     lambda ctx: _retime(ctx, "ap_b", TORQUE)),
+    ("convex_ap_b", "convex_topp", "AP B path", "convex TOPP on AP case B's path",
+     lambda ctx: _retime(ctx, "ap_b", TORQUE, solver="convex")),
+    ("toppra_ila_b", "toppra", "ILA B path", "TOPP-RA on ILA case B's path (speed kept)",
+     lambda ctx: _retime(ctx, "ila_b", TORQUE_SPEED)),
+    ("toppra_spline", "toppra", "spline", "cubic spline + TOPP-RA",
+     lambda ctx: _spline(ctx, TORQUE)),
+    ("toppra_spline_speed", "toppra", "spline", "cubic spline + TOPP-RA, speed limits",
+     lambda ctx: _spline(ctx, TORQUE_SPEED)),
+    ("casadi_free", "casadi", "free path", "CasADi optimum, free path",
+     lambda ctx: _casadi(ctx, TORQUE, "ap_a")),
+    ("casadi_free_speed", "casadi", "free path", "CasADi optimum, free path, speed limits",
+     lambda ctx: _casadi(ctx, TORQUE_SPEED, "ap_a")),
+    ("casadi_dev3cm", "casadi", "deviation <= 3 cm", "CasADi optimum, hand within 3 cm of the lines",
+     lambda ctx: _casadi(ctx, TORQUE, "ap_b", max_deviation_m=0.03)),
+    ("casadi_stop", "casadi", "stop at via points", "CasADi optimum, stopping at every via point",
+     lambda ctx: _casadi(ctx, TORQUE, "ila_b", stop_at_via=True)),
+]
+
+for _key, _method, _case, _description, _run in ROW_TABLE:
+    register(_key, _method, _case, _description)(_run)
