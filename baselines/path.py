@@ -1,0 +1,236 @@
+"""Geometric joint paths q(s), s in [0, 1]: what a time-optimal path parameterisation re-times.
+
+A :class:`JointPath` is piecewise polynomial in the path parameter s: piece k covers [s_k, s_{k+1}] and holds, for
+every joint, q_i(s) = sum_m c[k, i, m] (s - s_k)^m [rad]. Two constructors:
+
+- :meth:`JointPath.from_trajectory`: the path a timed :class:`~trajopt.trajectory.Trajectory` traces, with
+  s = t / T, so q'(s) = T q_dot(t) and q''(s) = T^2 q_ddot(t) (exact: the trajectory's own polynomials, rescaled);
+- :meth:`JointPath.cubic_spline`: a cubic spline through via points at chord-length parameters (normalised
+  cumulative joint-space distance), so every via point lies exactly on the path at a known s.
+
+The via-point parameters are kept so the time grid of a re-timed trajectory visits them at grid points.
+Derivatives may jump at the piece knots (e.g. q'' of a cubic spline is continuous but q''' is not, a trajectory
+with continuity order 1 has jumps of q''); :meth:`JointPath.evaluate` takes the side at a knot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from trajopt.errors import InvalidInputError, JointLimitError
+from trajopt.trajectory import Trajectory
+
+KNOT_SNAP_TOLERANCE = 1e-12  # a via parameter this close to a knot is that knot
+ZERO_LENGTH_TOLERANCE_RAD = 1e-9  # [rad] a path whose points all lie within this of the start has zero length
+STATIONARY_RELATIVE_TOLERANCE = 1e-9  # |q'| below this times the typical |q'| marks a stationary point
+MIN_INTERVALS_PER_SPAN = 2  # grid intervals at least in every span between knots / via parameters
+STATIONARY_GRADING = 0.15  # near a stationary point, grid intervals are at most this times their distance to it
+STATIONARY_REFINE_LEVELS = 6  # the graded grid stops at 2^-6 times the local spacing from a stationary point
+LIMIT_CHECK_SAMPLES = 2001  # samples of s used to check a path against the joint position limits
+POSITION_LIMIT_TOLERANCE_RAD = 1e-9  # [rad] allowed excursion of a path beyond a joint position limit
+
+
+@dataclass
+class JointPath:
+    """Piecewise-polynomial geometric joint path q(s), s in [breakpoints[0], breakpoints[-1]] = [0, 1].
+
+    Attributes:
+        breakpoints: piece knots in s, shape (K + 1,), strictly increasing, 0 first, 1 last.
+        coefficients: shape (K, n, M + 1); coefficients[k, i, m] multiplies (s - s_k)^m [rad].
+        via_parameters: the values of s at which the via points lie, first 0 and last 1.
+        name: a label for messages.
+    """
+
+    breakpoints: np.ndarray
+    coefficients: np.ndarray
+    via_parameters: np.ndarray
+    name: str = "path"
+
+    def __post_init__(self):
+        self.breakpoints = np.asarray(self.breakpoints, dtype=float)
+        self.coefficients = np.asarray(self.coefficients, dtype=float)
+        self.via_parameters = np.asarray(self.via_parameters, dtype=float)
+        s, c = self.breakpoints, self.coefficients
+        if c.ndim != 3 or s.ndim != 1 or len(s) != c.shape[0] + 1 or c.shape[0] == 0:
+            raise InvalidInputError(f"{self.name}: need K >= 1 pieces with K + 1 breakpoints, got {len(s)} "
+                                    f"breakpoints and coefficients of shape {c.shape}")
+        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(c)) and np.all(np.isfinite(self.via_parameters))):
+            bad = np.argwhere(~np.isfinite(c))
+            where = f" (piece {bad[0][0]}, joint {bad[0][1] + 1})" if bad.size else ""
+            raise InvalidInputError(f"{self.name}: non-finite path data{where}; every path point must be finite")
+        if np.any(np.diff(s) <= 0) or s[0] != 0.0 or abs(s[-1] - 1.0) > 1e-12:
+            raise InvalidInputError(f"{self.name}: breakpoints must increase strictly from 0 to 1, got "
+                                    f"{s[0]} .. {s[-1]} (min step {np.diff(s).min():.3g})")
+        self.breakpoints[-1] = 1.0
+        v = self.via_parameters
+        if len(v) < 2 or v[0] != 0.0 or abs(v[-1] - 1.0) > 1e-12 or np.any(np.diff(v) <= 0):
+            raise InvalidInputError(f"{self.name}: via parameters must increase strictly from 0 to 1, got {v}")
+        self.via_parameters[-1] = 1.0
+        k = np.clip(np.searchsorted(s, v), 1, len(s) - 1)  # snap via parameters to knots within round-off
+        for nb in (k - 1, k):
+            close = np.abs(s[nb] - v) <= KNOT_SNAP_TOLERANCE
+            v[close] = s[nb][close]
+        if self.length_rad() <= ZERO_LENGTH_TOLERANCE_RAD:
+            raise InvalidInputError(f"{self.name}: the path has zero length (every point within "
+                                    f"{ZERO_LENGTH_TOLERANCE_RAD:g} rad of the start); nothing to re-time")
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def from_trajectory(cls, trajectory: Trajectory, name: str = "trajectory path") -> JointPath:
+        """The path a trajectory traces, with s = t / T (its knots and via times become path knots and vias).
+
+        Pieces during which the trajectory does not move (dwells) are left out: they are no part of the path.
+        """
+        t = trajectory.breakpoints_s - trajectory.breakpoints_s[0]
+        h = np.diff(t)
+        c = trajectory.coefficients
+        motion = np.max(np.sum(np.abs(c[:, :, 1:]) * h[:, None, None] ** np.arange(1, c.shape[2]), axis=2), axis=1)
+        keep = motion > ZERO_LENGTH_TOLERANCE_RAD
+        if not np.any(keep):
+            raise InvalidInputError(f"{name}: the trajectory never moves; the path has zero length, nothing to re-time")
+        dwell_before = np.concatenate([[0.0], np.cumsum(np.where(keep, 0.0, h))])  # dwell time before each knot
+        via_t = np.asarray(trajectory.via_times_s, dtype=float) - trajectory.breakpoints_s[0]
+        via_t = via_t - np.interp(via_t, t, dwell_before)
+        t_kept = np.concatenate([[0.0], np.cumsum(h[keep])])
+        T = t_kept[-1]
+        scale = T ** np.arange(c.shape[2])  # d^m q / ds^m = T^m d^m q / dt^m
+        via = np.clip(via_t / T, 0.0, 1.0)
+        via[0], via[-1] = 0.0, 1.0
+        return cls(t_kept / T, c[keep] * scale, via, name=name)
+
+    @classmethod
+    def cubic_spline(cls, points, *, bc_type: str = "natural", name: str = "cubic spline") -> JointPath:
+        """Cubic spline through joint points (n_points, n) [rad] at chord-length parameters in [0, 1].
+
+        Args:
+            points: via points in joint space [rad], at least two, consecutive points distinct.
+            bc_type: scipy CubicSpline end condition (``"natural"``: q'' = 0 at both ends; ``"clamped"``: q' = 0).
+            name: a label for messages.
+        """
+        P = np.asarray(points, dtype=float)
+        if P.ndim != 2 or P.shape[0] < 2:
+            raise InvalidInputError(f"{name}: need an (n_points >= 2, n) array of joint points, got shape {P.shape}")
+        bad = np.argwhere(~np.isfinite(P))
+        if bad.size:
+            k, i = bad[0]
+            raise InvalidInputError(f"{name}: via point {k + 1}, joint {i + 1} is not finite ({P[k, i]})")
+        chord = np.linalg.norm(np.diff(P, axis=0), axis=1)
+        if np.all(chord <= ZERO_LENGTH_TOLERANCE_RAD):
+            raise InvalidInputError(f"{name}: all via points are the same configuration; the path has zero length")
+        if np.any(chord <= ZERO_LENGTH_TOLERANCE_RAD):
+            k = int(np.argmax(chord <= ZERO_LENGTH_TOLERANCE_RAD))
+            raise InvalidInputError(f"{name}: via points {k + 1} and {k + 2} coincide (segment {k + 1} has zero "
+                                    "length); remove one of them")
+        s = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+        s[-1] = 1.0
+        spline = CubicSpline(s, P, bc_type=bc_type, axis=0)
+        coefficients = np.transpose(spline.c[::-1], (1, 2, 0))  # (4, K, n) descending -> (K, n, 4) ascending
+        return cls(s, coefficients, s.copy(), name=name)
+
+    # ----------------------------------------------------------------- queries
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+        return self.coefficients.shape[1]
+
+    def evaluate(self, s, derivative: int = 0, side: str = "right") -> np.ndarray:
+        """d^derivative q / ds^derivative at s, shape (len(s), n); at a knot, the piece on ``side`` is used."""
+        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
+        k = np.searchsorted(self.breakpoints, s, side="right" if side == "right" else "left") - 1
+        k = np.clip(k, 0, len(self.breakpoints) - 2)
+        c = self.coefficients[k]
+        for _ in range(derivative):
+            c = c[:, :, 1:] * np.arange(1, c.shape[2])[None, None, :]
+        if c.shape[2] == 0:
+            return np.zeros((len(s), self.dof))
+        sigma = s - self.breakpoints[k]
+        out = c[:, :, -1].copy()
+        for m in range(c.shape[2] - 2, -1, -1):
+            out = out * sigma[:, None] + c[:, :, m]
+        return out
+
+    def via_points(self) -> np.ndarray:
+        """The path at its via parameters, (n_via, n) [rad]."""
+        return self.evaluate(self.via_parameters)
+
+    def length_rad(self, samples: int = 401) -> float:
+        """Joint-space length of the path (polygon through ``samples`` points) [rad]."""
+        q = self.evaluate(np.union1d(np.linspace(0.0, 1.0, samples), self.breakpoints))
+        return float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
+
+    def check_position_limits(self, limits, samples: int = LIMIT_CHECK_SAMPLES) -> None:
+        """Raise :class:`JointLimitError` if the path leaves the joint position limits (on dense s samples)."""
+        s = np.union1d(np.linspace(0.0, 1.0, samples), self.breakpoints)
+        q = self.evaluate(s)
+        over = q - limits.q_upper_rad
+        under = limits.q_lower_rad - q
+        viol = np.maximum(over, under)
+        if np.max(viol) > POSITION_LIMIT_TOLERANCE_RAD:
+            j, i = np.unravel_index(np.argmax(viol), viol.shape)
+            raise JointLimitError(f"{self.name}: joint {i + 1} leaves its position limits by "
+                                  f"{np.degrees(viol[j, i]):.3g} deg at s = {s[j]:.4f} "
+                                  f"(q = {np.degrees(q[j, i]):.2f} deg); choose another path or via points")
+
+    def stationary_parameters(self, mandatory: np.ndarray | None = None) -> np.ndarray:
+        """Knots and via parameters where q' = 0 on either side (the path's own rest points, e.g. stops)."""
+        s = np.union1d(self.breakpoints, self.via_parameters) if mandatory is None else mandatory
+        speed = np.maximum(np.linalg.norm(self.evaluate(s, 1, "left"), axis=1),
+                           np.linalg.norm(self.evaluate(s, 1, "right"), axis=1))
+        typical = np.max(np.linalg.norm(self.evaluate(np.linspace(0, 1, 101), 1), axis=1))
+        return s[speed <= STATIONARY_RELATIVE_TOLERANCE * typical]
+
+    def grid(self, n_intervals: int, *, grading: float = STATIONARY_GRADING,
+             refine_levels: int = STATIONARY_REFINE_LEVELS) -> np.ndarray:
+        """A grid of s containing every knot and via parameter, about ``n_intervals`` intervals in all.
+
+        Each span between consecutive mandatory parameters (knots, vias) gets a number of equal intervals
+        proportional to its joint-space length (at least one). Around a stationary parameter s0 (q' = 0, e.g.
+        the rest at both ends of a trajectory's path, or its stops) the path's coefficients change on the scale
+        of the distance to s0 and the optimal s_dot grows without bound when q'' = 0 there too; the grid is graded
+        there: points at distances d_k = (h / grading) (1 - grading)^k from s0, h the local spacing, down to
+        h 2^-refine_levels, so that every interval is at most ``grading`` times its distance to s0.
+        """
+        if int(n_intervals) < 1:
+            raise InvalidInputError(f"{self.name}: the grid needs at least 1 interval, got {n_intervals}")
+        if not 0.0 < grading < 1.0:
+            raise InvalidInputError(f"{self.name}: grid grading must be in (0, 1), got {grading}")
+        mandatory = np.union1d(self.breakpoints, self.via_parameters)
+        span_len = np.array([self._span_length(mandatory[j], mandatory[j + 1]) for j in range(len(mandatory) - 1)])
+        # share of the intervals: the mean of the span's share of joint-space length, of s, and of the turning
+        # of the tangent (integral of |q''| ds), so that short, sharply curved pieces (blends) are resolved too
+        turn = np.array([self._span_length(mandatory[j], mandatory[j + 1], derivative=1)
+                         for j in range(len(mandatory) - 1)])
+        shares = [x / x.sum() for x in (span_len, np.diff(mandatory), turn) if x.sum() > 0]
+        weight = np.mean(shares, axis=0)
+        counts = np.maximum(MIN_INTERVALS_PER_SPAN, np.round(weight * int(n_intervals)).astype(int))
+        parts = [np.linspace(mandatory[j], mandatory[j + 1], counts[j] + 1)[:-1] for j in range(len(counts))]
+        grid = np.concatenate(parts + [[1.0]])
+        for s0 in self.stationary_parameters(mandatory):
+            k = int(np.searchsorted(grid, s0))
+            j = int(np.searchsorted(mandatory, s0))
+            for side in (-1, 1):
+                if not (0 <= k + side < len(grid) and 0 <= j + side < len(mandatory)):
+                    continue
+                h = abs(grid[k + side] - s0)
+                reach = min(abs(mandatory[j + side] - s0), h / grading)
+                d = h / grading * (1.0 - grading) ** np.arange(int(np.ceil(np.log(0.5 ** refine_levels * grading)
+                                                                           / np.log(1.0 - grading))) + 1)
+                d = d[(d >= h * 0.5 ** refine_levels) & (d < reach * (1.0 - 0.5 * grading))]
+                dist = side * (grid - s0)
+                inside = (dist > 0) & (dist < reach) & ~np.isin(grid, mandatory)
+                grid = np.union1d(grid[~inside], s0 + side * d)
+        return grid
+
+    def _span_length(self, s0: float, s1: float, samples: int = 33, derivative: int = 0) -> float:
+        s = np.linspace(s0, s1, samples)
+        s[-1] = s1
+        q = self.evaluate(s, derivative, side="right")
+        q[-1] = self.evaluate(s1, derivative, side="left")[0]
+        return float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
+
+    def piece_index(self, s: np.ndarray) -> np.ndarray:
+        """Index of the piece holding [s_j, s_{j+1}) for each grid value s_j (right side at knots)."""
+        return np.clip(np.searchsorted(self.breakpoints, s, side="right") - 1, 0, len(self.breakpoints) - 2)

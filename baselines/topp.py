@@ -1,0 +1,114 @@
+"""Time-optimal path parameterisation entry points: re-time a trajectory's path, or spline + TOPP-RA.
+
+Both solvers (:func:`~baselines.toppra_baseline.solve_toppra`, :func:`~baselines.convex_topp.solve_convex_topp`)
+solve the same discrete problem on the same grid (:mod:`baselines.topp_common`): torque rows at both ends and
+the midpoint of every interval (``n_sub = 2``), s_dot = 0 at the ends and at stationary points of the path.
+Measured on the thesis paths (``benchmarks/bench_topp.py``, 400-480 intervals): durations agree within
+1e-4 relative (the convex optimum is the shorter one: TOPP-RA's greedy pass is not exactly optimal for rows that
+couple x_i and x_{i+1}, and its rest bound is 1e-9 rather than 0).
+
+Grid (``DEFAULT_N_GRID`` and :meth:`JointPath.grid`): about 400 intervals, every path knot and via parameter
+included, shared between spans by the mean of their shares of joint-space length, of s and of tangent turning
+(at least 2 per span), graded near stationary points (rest ends of a trajectory's path, stops). No limit
+tightening is used. Measured peak ratios on dense 1 ms sampling of the exact reconstruction: torque 1.0000
+(spline), 1.0065 (AP case A), 1.0039 (AP case B), 1.0001 (ILA); speed (torque+speed) at most 1.004. All within
+the validator's 1.01. ``torque_margin`` and ``speed_margin`` tighten the limits during the solve if a path needs it.
+"""
+
+from __future__ import annotations
+
+from trajopt.errors import InvalidInputError
+from trajopt.result import ConstraintSet, PlanResult
+from trajopt.trajectory import Trajectory
+
+from .convex_topp import solve_convex_topp
+from .path import JointPath
+from .topp_common import DEFAULT_N_SUB, check_statically_feasible, torque_limits
+from .toppra_baseline import solve_toppra
+
+DEFAULT_N_GRID = 400  # grid intervals (see the module docstring for the measured dense-sampling margin)
+SOLVERS = {"toppra": solve_toppra, "convex": solve_convex_topp}
+
+
+def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, solver: str = "toppra",
+                n_grid: int = DEFAULT_N_GRID, n_sub: int = DEFAULT_N_SUB, torque_margin: float = 0.0,
+                speed_margin: float = 0.0) -> PlanResult:
+    """Time-optimal rest-to-rest motion along ``path`` with ``solver`` (``"toppra"`` or ``"convex"``).
+
+    Args:
+        robot: a :class:`~trajopt.robots.SerialRobot`.
+        path: the geometric path.
+        constraint_set: ``torque`` or ``torque+speed``.
+        solver: ``"toppra"`` (method ``"toppra"``) or ``"convex"`` (method ``"convex_topp"``).
+        n_grid: about this many grid intervals (plus the path's knots and via parameters).
+        n_sub: torque check sub-intervals per grid interval.
+        torque_margin: fraction by which the torque limits are tightened during the solve.
+        speed_margin: fraction by which the speed limits are tightened during the solve.
+
+    Raises:
+        InvalidInputError: unknown solver, bad grid size.
+        JointLimitError: the path leaves the joint position limits.
+        InfeasibleError: the limits admit no motion along the path (gravity alone, or the solver's verdict).
+        SolverError: the solver failed otherwise.
+    """
+    try:
+        solve = SOLVERS[solver]
+    except KeyError:
+        raise InvalidInputError(f"unknown TOPP solver {solver!r}; valid: {sorted(SOLVERS)}") from None
+    path.check_position_limits(robot.limits)
+    grid = path.grid(n_grid)
+    check_statically_feasible(robot, path, grid, torque_limits(robot, torque_margin))
+    result = solve(robot, path, grid, constraint_set=constraint_set, n_sub=n_sub, torque_margin=torque_margin,
+                   speed_margin=speed_margin)
+    result.diagnostics["grid_request"] = int(n_grid)
+    return result
+
+
+def retime_trajectory(robot, trajectory: Trajectory, *, constraint_set: ConstraintSet | str,
+                      solver: str = "toppra", n_grid: int = DEFAULT_N_GRID, n_sub: int = DEFAULT_N_SUB,
+                      torque_margin: float = 0.0, speed_margin: float = 0.0,
+                      visits_via_points: bool = True) -> PlanResult:
+    """Re-time the geometric path a trajectory traces (s = t / T), time-optimally, rest to rest.
+
+    The trajectory's knots and via times are grid points, so the result passes its via configurations at the
+    corresponding times. A time-optimal parameterisation is never slower than any feasible timing of the same
+    path, in particular the given trajectory's own timing (if that one respects the limits).
+
+    Args:
+        robot: a :class:`~trajopt.robots.SerialRobot`.
+        trajectory: any shared :class:`~trajopt.trajectory.Trajectory` (AP, ILA, ...).
+        constraint_set: ``torque`` or ``torque+speed``.
+        solver: ``"toppra"`` or ``"convex"``.
+        n_grid: about this many grid intervals (plus the trajectory's knots).
+        n_sub: torque check sub-intervals per grid interval.
+        torque_margin: fraction by which the torque limits are tightened during the solve.
+        speed_margin: fraction by which the speed limits are tightened during the solve.
+        visits_via_points: whether the source trajectory passes through its via points (ILA case A does not);
+            copied into the result.
+    """
+    result = retime_path(robot, JointPath.from_trajectory(trajectory), constraint_set=constraint_set, solver=solver,
+                         n_grid=n_grid, n_sub=n_sub, torque_margin=torque_margin, speed_margin=speed_margin)
+    result.visits_via_points = bool(visits_via_points)
+    result.diagnostics["source_duration_s"] = trajectory.duration_s
+    return result
+
+
+def spline_toppra(robot, joint_points, *, constraint_set: ConstraintSet | str, solver: str = "toppra",
+                  n_grid: int = DEFAULT_N_GRID, n_sub: int = DEFAULT_N_SUB, bc_type: str = "natural",
+                  torque_margin: float = 0.0, speed_margin: float = 0.0) -> PlanResult:
+    """The field's default: a cubic spline through the joint via points, then time-optimal parameterisation.
+
+    Args:
+        robot: a :class:`~trajopt.robots.SerialRobot`.
+        joint_points: via points in joint space (n_points, nq) [rad], e.g. ``task.joint_points(robot)``.
+        constraint_set: ``torque`` or ``torque+speed``.
+        solver: ``"toppra"`` or ``"convex"``.
+        n_grid: about this many grid intervals.
+        n_sub: torque check sub-intervals per grid interval.
+        bc_type: spline end condition (``"natural"`` or ``"clamped"``).
+        torque_margin: fraction by which the torque limits are tightened during the solve.
+        speed_margin: fraction by which the speed limits are tightened during the solve.
+    """
+    path = JointPath.cubic_spline(joint_points, bc_type=bc_type)
+    return retime_path(robot, path, constraint_set=constraint_set, solver=solver, n_grid=n_grid, n_sub=n_sub,
+                       torque_margin=torque_margin, speed_margin=speed_margin)

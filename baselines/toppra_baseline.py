@@ -1,0 +1,197 @@
+"""TOPP-RA (toppra's reachability-analysis algorithm) on a joint path, with the shared model's motor torques.
+
+The torque constraint is toppra's :class:`~toppra.constraint.JointTorqueConstraint` fed by the robot's motor
+inverse dynamics ``robot.inverse_dynamics(q, v, a)`` (closed chain included: its outputs are the 6 motor torques,
+limited by ``tau_max``), with the *interpolation* discretisation; the optional speed constraint is toppra's
+:class:`~toppra.constraint.JointVelocityConstraint`. On a path whose q' or q'' jump at a knot on the grid,
+the stock constraint would evaluate both sides of the knot with the right-hand derivatives; there
+:class:`OneSidedJointTorqueConstraint` (same callable, same limits) uses the left-hand ones for the rows at the
+end of the interval before the knot. See :mod:`baselines.topp_common` for the discretisation and reconstruction.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import time
+
+import numpy as np
+import toppra
+import toppra.algorithm
+import toppra.constraint
+from toppra.algorithm.algorithm import ParameterizationReturnCode
+from toppra.constraint import DiscretizationType, JointTorqueConstraint, LinearConstraint
+from toppra.interpolator import AbstractGeometricPath
+
+from trajopt.errors import InfeasibleError, SolverError, TrajoptError
+from trajopt.result import ConstraintSet, PlanResult
+
+from .path import JointPath
+from .topp_common import (
+    DEFAULT_N_SUB,
+    MAX_SQUARED_PATH_SPEED,
+    check_points,
+    one_sided_knots,
+    profile_duration_s,
+    reconstruct,
+    rest_mask,
+    stage_rows,
+    stops_at_via_points,
+    torque_limits,
+    uses_speed,
+)
+
+try:
+    TOPPRA_VERSION = importlib.metadata.version("toppra")
+except importlib.metadata.PackageNotFoundError:  # pragma: no cover - toppra imported from a source tree
+    TOPPRA_VERSION = "unknown"
+TOPPRA_SOLVER_WRAPPER = "seidel"  # toppra's exact 2-variable LP solver (no external QP library)
+REST_X_BOUND = 1e-9  # x_r bound at interior rest points: 0 up to round-off (an exact 0 meets a 1e-15 lower bound)
+TOPPRA_PARAMETER_SCALE = 0.05  # toppra works in r = 0.05 s (see ToppraPath)
+
+
+class ToppraPath(AbstractGeometricPath):
+    """A :class:`JointPath` seen through toppra's geometric-path interface, with parameter r = scale * s.
+
+    Toppra bounds the path acceleration internally (|u| <= 1e4, ``toppra.constants.MAXU``); next to a rest point
+    with q' = q'' = 0 (a trajectory at rest with zero acceleration) the optimal d^2 s / dt^2 in s in [0, 1]
+    exceeds that on the refined grid. In r, u_r = scale * u_s and x_r = scale^2 x_s.
+    """
+
+    def __init__(self, path: JointPath, scale: float = 1.0):
+        self.joint_path = path
+        self.scale = float(scale)
+
+    def __call__(self, path_positions, order: int = 0) -> np.ndarray:
+        """Q (order 0), dq/dr (1) or d2q/dr2 (2) at r (right-hand values at knots); (n,) for a scalar r."""
+        out = self.joint_path.evaluate(np.asarray(path_positions) / self.scale, order) / self.scale ** order
+        return out[0] if np.ndim(path_positions) == 0 else out
+
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+        return self.joint_path.dof
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        """Start and end of r."""
+        return np.array([0.0, self.scale])
+
+
+class SampledJointTorqueConstraint(JointTorqueConstraint):
+    """JointTorqueConstraint whose stage-i rows check the torque at ``n_sub + 1`` points of [s_i, s_{i+1}].
+
+    With x linear in s on an interval, the torque at s_i + theta h_i is m u_i + c (x_i + 2 theta h_i u_i) + g,
+    linear in the stage variables (u_i, x_i); toppra takes such rows as they are. Rows at theta = 1 use the
+    left-hand path derivatives at a knot where they jump. With ``n_sub = 1`` on a path with continuous q', q''
+    the rows are exactly toppra's interpolation rows (tested).
+    """
+
+    def __init__(self, inv_dyn, tau_lim, fs_coef, n_sub: int = 1):
+        super().__init__(inv_dyn, tau_lim, fs_coef, discretization_scheme=DiscretizationType.Interpolation)
+        self.n_sub = int(n_sub)
+
+    def compute_constraint_params(self, path, gridpoints):
+        """Toppra's linear-constraint parameters (a, b, c, F, g, None, None), F and g identical on the grid."""
+        lam = path.scale
+        gridpoints = np.asarray(gridpoints) / lam  # rows in s, then in r = lam s: u_s = u_r / lam, x_s = x_r / lam^2
+        pts = check_points(path.joint_path, gridpoints, self.n_sub)
+        zero = np.zeros(pts.q.shape[1])
+        g0 = np.array([self.inv_dyn(q, zero, zero) for q in pts.q])
+        m = np.array([self.inv_dyn(q, zero, d) for q, d in zip(pts.q, pts.dq, strict=True)]) - g0
+        c = np.array([self.inv_dyn(q, d, dd) for q, d, dd in zip(pts.q, pts.dq, pts.ddq, strict=True)]) - g0
+        g0 = g0 + self.fs_coef[None, :] * np.sign(pts.dq)
+        A, B, C = stage_rows(pts, gridpoints, m, c, g0)
+        rows = [r.reshape(len(gridpoints) - 1, -1) for r in (A / lam, B / lam ** 2, C)]
+        a_, b_, c_ = (np.vstack([r, np.zeros((1, r.shape[1]))]) for r in rows)  # stage N: no interval, no row
+        dof, R = pts.q.shape[1], len(pts.theta)
+        F = np.kron(np.eye(R), np.vstack([np.eye(dof), -np.eye(dof)]))  # per check point: tau <= hi, -tau <= -lo
+        g = np.tile(np.concatenate([self.tau_lim[:, 1], -self.tau_lim[:, 0]]), R)
+        return a_, b_, c_, F, g, None, None
+
+
+class RestConstraint(LinearConstraint):
+    """x = s_dot^2 = 0 at the grid points of :func:`~baselines.topp_common.rest_mask` (a bound on x only)."""
+
+    def __init__(self, dof: int):
+        super().__init__()
+        self.dof = int(dof)
+
+    def compute_constraint_params(self, path, gridpoints):
+        """Toppra's parameters: only xbound, (N + 1, 2)."""
+        xbound = np.column_stack([np.zeros(len(gridpoints)), np.full(len(gridpoints), MAX_SQUARED_PATH_SPEED)])
+        xbound[rest_mask(path.joint_path, np.asarray(gridpoints) / path.scale), 1] = REST_X_BOUND
+        return None, None, None, None, None, None, xbound
+
+
+def toppra_constraints(robot, *, constraint_set, n_sub: int, torque_margin: float, speed_margin: float) -> list:
+    """The toppra constraint objects: motor torques (stock or one-sided) and, under torque+speed, joint speeds."""
+    tau = torque_limits(robot, torque_margin)
+    tau_lim = np.column_stack([-tau, tau])
+    fs = np.zeros(robot.nq)
+    constraints = [SampledJointTorqueConstraint(robot.inverse_dynamics, tau_lim, fs, n_sub=n_sub),
+                   RestConstraint(robot.nq)]
+    if uses_speed(constraint_set):
+        vmax = np.asarray(robot.limits.qd_max_rad_s, dtype=float) * (1.0 - speed_margin)
+        constraints.append(toppra.constraint.JointVelocityConstraint(np.column_stack([-vmax, vmax])))
+    return constraints
+
+
+def solve_toppra(robot, path: JointPath, grid: np.ndarray, *, constraint_set: ConstraintSet | str,
+                 n_sub: int = DEFAULT_N_SUB, torque_margin: float = 0.0, speed_margin: float = 0.0) -> PlanResult:
+    """Time-optimal rest-to-rest parameterisation of ``path`` on ``grid`` with TOPP-RA.
+
+    Args:
+        robot: a :class:`~trajopt.robots.SerialRobot`.
+        path: the geometric path.
+        grid: s values containing every knot and via parameter of the path (see :meth:`JointPath.grid`).
+        constraint_set: ``torque`` or ``torque+speed``.
+        n_sub: torque check sub-intervals per grid interval (rows at n_sub + 1 points, both ends included).
+        torque_margin: fraction by which the torque limits are tightened during the solve.
+        speed_margin: fraction by which the speed limits are tightened during the solve.
+
+    Raises:
+        InfeasibleError: the limits admit no motion along the path (toppra: ``FailUncontrollable``).
+        SolverError: toppra failed otherwise (its return code in the message).
+    """
+    constraint_set = ConstraintSet(constraint_set)
+    grid = np.asarray(grid, dtype=float)
+    t0 = time.perf_counter()
+    try:
+        constraints = toppra_constraints(robot, constraint_set=constraint_set, n_sub=n_sub,
+                                         torque_margin=torque_margin, speed_margin=speed_margin)
+        instance = toppra.algorithm.TOPPRA(constraints, ToppraPath(path, TOPPRA_PARAMETER_SCALE),
+                                           gridpoints=grid * TOPPRA_PARAMETER_SCALE,
+                                           solver_wrapper=TOPPRA_SOLVER_WRAPPER)
+        t1 = time.perf_counter()
+        _, sd, _ = instance.compute_parameterization(0.0, 0.0)
+    except TrajoptError:
+        raise
+    except Exception as exc:  # toppra raises ValueError/AssertionError/its own errors on bad data
+        raise SolverError(f"toppra failed on {path.name} ({type(exc).__name__}: {exc})", "exception") from exc
+    t2 = time.perf_counter()
+    code = instance.problem_data.return_code
+    if code is ParameterizationReturnCode.FailUncontrollable:
+        K = instance.problem_data.K
+        where = ""
+        if K is not None and np.isnan(K).any():
+            i = int(np.flatnonzero(np.isnan(K).any(axis=1)).max())
+            where = f" (controllable set empty at s = {grid[i]:.4f})"
+        raise InfeasibleError(f"toppra: {path.name} is not controllable under the {constraint_set.value} limits"
+                              f"{where}: no rest-to-rest motion along it respects them [{code.name}]; raise the "
+                              "limits or change the path")
+    if code is not ParameterizationReturnCode.Ok or sd is None or not np.all(np.isfinite(sd)):
+        raise SolverError(f"toppra could not parameterise {path.name}", code.name)
+    x = (np.asarray(sd, dtype=float) / TOPPRA_PARAMETER_SCALE) ** 2
+    x[0] = x[-1] = 0.0
+    trajectory = reconstruct(path, grid, x)
+    t3 = time.perf_counter()
+    return PlanResult("toppra", trajectory, constraint_set, status="ok", build_time_s=t1 - t0,
+                      solve_time_s=t3 - t1, stops_at_via_points=stops_at_via_points(trajectory),
+                      visits_via_points=True,
+                      diagnostics={"solver": f"toppra {TOPPRA_VERSION} TOPPRA/{TOPPRA_SOLVER_WRAPPER}",
+                                   "return_code": code.name, "path": path.name, "n_intervals": len(grid) - 1,
+                                   "torque_margin": torque_margin, "speed_margin": speed_margin,
+                                   "n_sub": n_sub, "one_sided_knots": int(np.sum(one_sided_knots(path, grid))),
+                                   "profile_duration_s": profile_duration_s(grid, x),
+                                   "parameterisation_time_s": t2 - t1, "reconstruct_time_s": t3 - t2,
+                                   "grid": grid, "x": x})

@@ -1,0 +1,228 @@
+"""TOPP-RA and convex time-optimal path parameterisation on the shared model (issue 5)."""
+
+import numpy as np
+import pytest
+from toppra.constraint import DiscretizationType, JointTorqueConstraint
+
+from baselines.convex_topp import solve_convex_topp
+from baselines.path import JointPath
+from baselines.topp import retime_path, retime_trajectory, spline_toppra
+from baselines.topp_common import path_dynamics, reconstruct
+from baselines.toppra_baseline import SampledJointTorqueConstraint, ToppraPath, solve_toppra
+from trajopt.errors import InfeasibleError, InvalidInputError, JointLimitError
+from trajopt.result import ConstraintSet
+from trajopt.robots import irb6
+from trajopt.tasks import thesis_task
+from trajopt.trajectory import Trajectory, quintic_hermite_piece
+from trajopt.validation import Tolerances, validate
+
+SOLVER_AGREEMENT_REL = 0.01  # issue 5: TOPP-RA and the convex solver agree on the duration within 1 %
+DENSE_TOLERANCES = Tolerances(torque_ratio=1.01)  # issue 5: torque ratio at most 1.01 on 1 ms sampling
+FEASIBLE_TIMING = Tolerances(torque_ratio=1.0, speed_ratio=1.0)  # a reference timing must respect the limits
+CHAIN_RULE_TOL = 1e-9  # q, q_dot, q_ddot of the reconstruction vs the chain rule on the path (round-off)
+ON_PATH_TOL_RAD = 1e-12  # retimed trajectory at its grid times vs the source trajectory's path
+LINEARITY_TOL_NM = 1e-9  # tau = m s_ddot + c s_dot^2 + g vs the inverse dynamics
+FD_STEP = 1e-6  # finite-difference step in s
+FD_TOL = 1e-6  # path derivative vs central difference
+CONSTRAINT_SETS = (ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED)
+
+
+@pytest.fixture(scope="module")
+def points(robot):
+    return thesis_task().joint_points(robot)
+
+
+@pytest.fixture(scope="module")
+def spline(points):
+    return JointPath.cubic_spline(points)
+
+
+def scaled_until_feasible(robot, points, build, constraint_set):
+    """Smallest duration scale (steps of 5 %) at which ``build(scale)`` respects the limits on dense sampling."""
+    scale = 1.0
+    for _ in range(200):
+        traj = build(scale)
+        if validate(traj, robot, points, constraint_set=constraint_set, tolerances=FEASIBLE_TIMING).passed:
+            return traj
+        scale *= 1.05
+    raise AssertionError("no feasible timing found")
+
+
+def stop_and_go_quintic(robot, points, scale):
+    """Rest-to-rest quintic per segment (stops at every via point), segment time from the speed limits."""
+    dq = np.diff(points, axis=0)
+    durations = scale * 1.875 * np.max(np.abs(dq) / robot.limits.qd_max_rad_s, axis=1)
+    coeffs = np.array([quintic_hermite_piece(p0, 0 * p0, 0 * p0, p1, 0 * p1, 0 * p1, h)
+                       for p0, p1, h in zip(points[:-1], points[1:], durations, strict=True)])
+    return Trajectory.from_pieces(durations, coeffs, np.concatenate([[0.0], np.cumsum(durations)]))
+
+
+def stop_and_go_trapezoid(robot, points, scale):
+    """Straight joint lines with trapezoidal speed (acceleration a quarter of the time): q_ddot jumps at knots."""
+    durations, coeffs, vias = [], [], [0.0]
+    for p0, p1 in zip(points[:-1], points[1:], strict=True):
+        d = p1 - p0
+        D = scale * (4.0 / 3.0) * np.max(np.abs(d) / robot.limits.qd_max_rad_s)
+        ta = D / 4.0
+        A = 1.0 / (ta * (D - ta))
+        V = A * ta
+        la, lb = 0.5 * A * ta ** 2, 0.5 * A * ta ** 2 + V * (D - 2 * ta)
+        coeffs += [np.stack([p0, 0 * d, 0.5 * A * d], -1), np.stack([p0 + la * d, V * d, 0 * d], -1),
+                   np.stack([p0 + lb * d, V * d, -0.5 * A * d], -1)]
+        durations += [ta, D - 2 * ta, ta]
+        vias.append(vias[-1] + D)
+    return Trajectory.from_pieces(durations, np.array(coeffs), vias, continuity_order=1)
+
+
+# ----------------------------------------------------------------------------- path
+def test_spline_path_visits_via_points_and_derivatives_match_fd(spline, points, rng):
+    assert np.max(np.abs(spline.via_points() - points)) < 1e-12
+    s = rng.uniform(0.01, 0.99, 20)
+    for d in (1, 2):
+        fd = (spline.evaluate(s + FD_STEP, d - 1) - spline.evaluate(s - FD_STEP, d - 1)) / (2 * FD_STEP)
+        assert np.max(np.abs(spline.evaluate(s, d) - fd)) < FD_TOL * (1 + np.max(np.abs(fd)))
+
+
+def test_trajectory_path_is_the_trajectory_rescaled(robot, points, rng):
+    traj = stop_and_go_trapezoid(robot, points, 1.0)
+    path = JointPath.from_trajectory(traj)
+    T = traj.duration_s
+    s = rng.uniform(0, 1, 50)
+    assert np.allclose(path.evaluate(s), traj.q(s * T), atol=1e-12)
+    assert np.allclose(path.evaluate(s, 1), T * traj.qd(s * T), atol=1e-10)
+    assert np.allclose(path.evaluate(s, 2), T ** 2 * traj.qdd(s * T), atol=1e-8)
+    assert np.allclose(path.via_parameters * T, traj.via_times_s, atol=1e-12)
+
+
+def test_torque_is_linear_in_path_acceleration_and_squared_speed(robot, spline, rng):
+    grid = spline.grid(40)
+    dyn = path_dynamics(robot, spline, grid, 2)
+    s_mid = 0.5 * (grid[:-1] + grid[1:])
+    q, dq, ddq = spline.evaluate(s_mid), spline.evaluate(s_mid, 1), spline.evaluate(s_mid, 2)
+    for _ in range(5):
+        sd, sdd = rng.uniform(0.1, 2.0), rng.uniform(-3.0, 3.0)
+        x_mid = sd ** 2 + np.diff(grid) * sdd  # x = s_dot^2 at the midpoint when s_dot = sd at s_i
+        tau = robot.inverse_dynamics_batch(q, dq * np.sqrt(x_mid)[:, None], ddq * x_mid[:, None] + dq * sdd)
+        rows = dyn.A[:, 1] * sdd + dyn.B[:, 1] * sd ** 2 + dyn.C[:, 1]
+        assert np.max(np.abs(rows - tau)) < LINEARITY_TOL_NM
+
+
+def test_sampled_constraint_with_one_sub_interval_equals_stock_interpolation(robot, spline):
+    grid = spline.grid(30)
+    tau_lim = np.column_stack([-robot.limits.tau_max_nm, robot.limits.tau_max_nm])
+    stock = JointTorqueConstraint(robot.inverse_dynamics, tau_lim, np.zeros(6), DiscretizationType.Interpolation)
+    ours = SampledJointTorqueConstraint(robot.inverse_dynamics, tau_lim, np.zeros(6), n_sub=1)
+    a0, b0, c0, F0, g0, _, _ = stock.compute_constraint_params(ToppraPath(spline), grid)
+    a1, b1, c1, F1, g1, _, _ = ours.compute_constraint_params(ToppraPath(spline), grid)
+    for x, y in ((a0, a1), (b0, b1), (c0, c1)):  # stage N has no interval: toppra never uses its row
+        assert np.allclose(x[:-1], y[:-1], rtol=1e-12, atol=1e-9)
+    assert np.array_equal(F0, F1) and np.allclose(g0, g1)
+
+
+def test_toppra_rows_equal_convex_rows(robot, spline):
+    grid = spline.grid(30)
+    tau_lim = np.column_stack([-robot.limits.tau_max_nm, robot.limits.tau_max_nm])
+    ours = SampledJointTorqueConstraint(robot.inverse_dynamics, tau_lim, np.zeros(6), n_sub=3)
+    a, b, c, *_ = ours.compute_constraint_params(ToppraPath(spline), grid)
+    dyn = path_dynamics(robot, spline, grid, 3)
+    N = len(grid) - 1
+    for x, y in ((a, dyn.A), (b, dyn.B), (c, dyn.C)):
+        assert np.allclose(x[:-1], y.reshape(N, -1), rtol=1e-12, atol=1e-9)
+
+
+# ----------------------------------------------------------------------------- thesis spline
+@pytest.mark.parametrize("constraint_set", CONSTRAINT_SETS)
+def test_spline_toppra_and_convex_agree_and_validate(robot, points, constraint_set):
+    results = [spline_toppra(robot, points, constraint_set=constraint_set, solver=s) for s in ("toppra", "convex")]
+    T_ra, T_cvx = (r.duration_s for r in results)
+    assert abs(T_ra - T_cvx) <= SOLVER_AGREEMENT_REL * T_cvx
+    for res, method in zip(results, ("toppra", "convex_topp"), strict=True):
+        assert res.method == method and res.constraint_set is constraint_set
+        report = validate(res.trajectory, robot, points, constraint_set=constraint_set, tolerances=DENSE_TOLERANCES)
+        assert report.passed, report.verdict
+    if constraint_set is ConstraintSet.TORQUE:  # the torque-only optimum exceeds the 1.75 rad/s the speed set keeps
+        speed = validate(results[0].trajectory, robot, points).peak_speed_ratio
+        assert np.max(speed) > 1.0
+
+
+def test_speed_limits_never_shorten_the_motion(robot, points):
+    T = {cs: spline_toppra(robot, points, constraint_set=cs).duration_s for cs in CONSTRAINT_SETS}
+    assert T[ConstraintSet.TORQUE_SPEED] >= T[ConstraintSet.TORQUE]
+
+
+def test_reconstruction_follows_the_chain_rule(robot, spline, rng):
+    res = retime_path(robot, spline, constraint_set="torque", n_grid=60)
+    grid, x = res.diagnostics["grid"], res.diagnostics["x"]
+    traj = res.trajectory
+    t = rng.uniform(0, traj.duration_s, 200)
+    k = np.clip(np.searchsorted(traj.breakpoints_s, t, side="right") - 1, 0, len(grid) - 2)
+    tau = t - traj.breakpoints_s[k]
+    sd0 = np.sqrt(x[k])
+    u = (x[k + 1] - x[k]) / (2 * np.diff(grid)[k])
+    s, sd = grid[k] + sd0 * tau + 0.5 * u * tau ** 2, sd0 + u * tau
+    assert np.max(np.abs(traj.q(t) - spline.evaluate(s))) < CHAIN_RULE_TOL
+    assert np.max(np.abs(traj.qd(t) - spline.evaluate(s, 1) * sd[:, None])) < CHAIN_RULE_TOL
+    qdd = spline.evaluate(s, 2) * sd[:, None] ** 2 + spline.evaluate(s, 1) * u[:, None]
+    assert np.max(np.abs(traj.qdd(t) - qdd)) < CHAIN_RULE_TOL * 1e3
+
+
+# ----------------------------------------------------------------------------- never slower
+@pytest.mark.parametrize("build", [stop_and_go_quintic, stop_and_go_trapezoid])
+@pytest.mark.parametrize("constraint_set", CONSTRAINT_SETS)
+def test_time_optimal_is_never_slower_than_a_feasible_timing(robot, points, build, constraint_set):
+    source = scaled_until_feasible(robot, points, lambda sc: build(robot, points, sc), constraint_set)
+    results = [retime_trajectory(robot, source, constraint_set=constraint_set, solver=s)
+               for s in ("toppra", "convex")]
+    for res in results:
+        assert res.duration_s <= source.duration_s
+        report = validate(res.trajectory, robot, points, constraint_set=constraint_set, tolerances=DENSE_TOLERANCES)
+        assert report.passed, report.verdict
+        grid = res.diagnostics["grid"]  # same geometric path: the grid points are reached in order
+        assert np.max(np.abs(res.trajectory.q(res.trajectory.breakpoints_s) - source.q(grid * source.duration_s))) \
+            < ON_PATH_TOL_RAD
+    assert abs(results[0].duration_s - results[1].duration_s) <= SOLVER_AGREEMENT_REL * results[1].duration_s
+    assert results[0].stops_at_via_points  # the source path has corners at the via points
+    if build is stop_and_go_trapezoid:
+        assert results[0].diagnostics["one_sided_knots"] > 0
+
+
+# ----------------------------------------------------------------------------- bad input
+def test_non_finite_path_point_is_rejected(robot, points):
+    bad = points.copy()
+    bad[1, 2] = np.nan
+    with pytest.raises(InvalidInputError, match="via point 2, joint 3"):
+        spline_toppra(robot, bad, constraint_set="torque")
+
+
+def test_zero_length_paths_are_rejected(robot, points):
+    with pytest.raises(InvalidInputError, match="zero length"):
+        spline_toppra(robot, np.repeat(points[:1], 3, axis=0), constraint_set="torque")
+    still = Trajectory.from_pieces([1.0], np.repeat(points[0][None, :, None], 1, axis=0), [0.0, 1.0])
+    with pytest.raises(InvalidInputError, match="zero length"):
+        retime_trajectory(robot, still, constraint_set="torque")
+
+
+@pytest.mark.parametrize("solve", [solve_toppra, solve_convex_topp])
+def test_torque_limits_below_gravity_are_infeasible(points, solve):
+    weak = irb6()
+    weak.limits = weak.limits.with_torque(weak.limits.tau_max_nm * 0.05)  # motor 2 needs > 25 N m against gravity
+    path = JointPath.cubic_spline(points)
+    with pytest.raises(InfeasibleError, match="gravity"):
+        spline_toppra(weak, points, constraint_set="torque")
+    with pytest.raises(InfeasibleError, match="FailUncontrollable|infeasible"):  # the solver's own verdict
+        solve(weak, path, path.grid(50), constraint_set="torque")
+
+
+def test_unknown_solver_and_path_outside_limits(robot, points):
+    with pytest.raises(InvalidInputError, match="unknown TOPP solver"):
+        spline_toppra(robot, points, constraint_set="torque", solver="bobrow")
+    near = points.copy()
+    near[1, 2] = robot.limits.q_upper_rad[2] - 1e-3  # the spline overshoots the point towards the limit
+    with pytest.raises(JointLimitError, match="joint 3"):
+        spline_toppra(robot, near, constraint_set="torque")
+
+
+def test_reconstruct_rejects_a_profile_that_never_moves(spline):
+    grid = spline.grid(10)
+    with pytest.raises(InfeasibleError, match="path speed is zero"):
+        reconstruct(spline, grid, np.zeros_like(grid))
