@@ -1,0 +1,50 @@
+"""``trajopt plan TASK.toml --method ap --variant listing|text --out DIR``."""
+
+import json
+
+import pytest
+
+from trajopt.cli import main
+from trajopt.trajectory import read_csv
+
+TASK = """robot = "irb6"
+[[points]]
+position_m = [0.715, 0.0, 0.85]
+rpy_deg = [0.0, 135.0, 0.0]
+command = "MOVEA"
+[[points]]
+position_m = [0.80, 0.0, 1.74]
+rpy_deg = [0.0, 79.5, 0.0]
+command = "MOVEA"
+[[points]]
+position_m = [1.02, 0.0, 1.22]
+rpy_deg = [0.0, 135.0, 0.0]
+command = "MOVEA"
+[[points]]
+position_m = [0.0, 1.02, 1.22]
+rpy_deg = [0.0, 135.0, 90.0]
+command = "MOVEA"
+"""
+
+
+@pytest.mark.parametrize("variant,expect_s", [("listing", 1.7285), ("text", 1.5730)])
+def test_plan_command_writes_csv_and_summary(tmp_path, variant, expect_s):
+    task = tmp_path / "task.toml"
+    task.write_text(TASK)
+    out = tmp_path / "out"
+    assert main(["plan", str(task), "--method", "ap", "--variant", variant, "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("duration_s", "via_times_s", "limiting_joints", "iterations", "peak_torque_ratio",
+                "peak_speed_ratio"):
+        assert key in s
+    assert s["duration_s"] == pytest.approx(expect_s, rel=1e-3)
+    assert len(s["peak_torque_ratio"]) == 6 and len(s["via_times_s"]) == 4
+    t, q, v, a = read_csv(out / "trajectory.csv")
+    assert t[-1] == pytest.approx(s["duration_s"], abs=1e-9) and q.shape[1] == 6
+
+
+def test_plan_command_bad_method(tmp_path, capsys):
+    task = tmp_path / "task.toml"
+    task.write_text(TASK)
+    assert main(["plan", str(task), "--method", "nope", "--out", str(tmp_path / "o")]) == 2
+    assert "unknown method" in capsys.readouterr().err

@@ -1,0 +1,324 @@
+"""The planner's driver: MOVELA of appendix E (``tetreault_asea.F`` lines 838-1035) and :func:`plan_ap`.
+
+Phase 1 (MOVELA's first loop), repeated until step 6 changes no bound by more than the tolerance: for every
+segment, the via-point speed (step 2: STEP2, STEP3), the fastest profile of every joint and the limiting joint
+(step 3: STEP4), the coordination of the others (step 4: STEP5; if one cannot be coordinated the segment is
+redone with zero speed at its end via point), and the dynamic time scaling (step 6: STEP7).
+Phase 2 (the second loop): the rectification test of every MOVEL segment, then for the rectified segments the
+limiting joint's profile (STEP4), the rectification point (step 5: STEP6) and the time scaling (STEP7), repeated
+until converged. Durations are those of the limiting joints (CTRPL).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError
+from ..result import ConstraintSet, PlanResult
+from ..tasks import Command
+from ..trajectory import Trajectory
+from .coordination import step5_coordinate
+from .limiting import step4_limiting_profile
+from .options import PlannerOptions
+from .rectification import deviation_from_line, mid_time_state, step6_add_rectification_point
+from .segment import SegmentModel, to_trajectory
+from .shape import ShapeConstraints, step1_shape_constraints
+from .time_scaling import admissible_scale, split_dynamics, step7_time_scaling
+from .via_speed import step2_via_speed, step3_decouple
+
+POSITION_CHECK_STEP_S = 1e-3  # [s] sampling of the position-limit check (the validator's default step)
+POSITION_LIMIT_TOLERANCE_RAD = 1e-9  # [rad] excursion beyond a joint limit that counts as leaving it
+
+
+class _StopAtViaPoint(Exception):  # noqa: N818 - internal signal, never leaves the package
+    """STEP5 failed with zero speed at the segment's end: the start via point must be at rest too."""
+
+    def __init__(self, point: int):
+        super().__init__(point)
+        self.point = point
+
+
+@dataclass
+class MovelaState:
+    """What MOVELA leaves: the segment model, limiting joints (0-based), segment times, diagnostics."""
+
+    model: SegmentModel
+    lent: np.ndarray
+    tlent: np.ndarray
+    iterations: dict = field(default_factory=dict)
+    rectified: np.ndarray | None = None
+    rectification_test: np.ndarray | None = None
+    cases: list = field(default_factory=list)
+    scale: list = field(default_factory=list)
+    zero_speed_retries: list = field(default_factory=list)
+    forced_stops: frozenset = frozenset()
+
+
+def _coordinate_segment(model, robot, shape, options, j, fixed, state) -> None:
+    """Steps 2-4 for segment j (MOVELA's loop 90): via speed, limiting joint, coordination, zero-speed retry."""
+    ew = shape.joint_unit_velocity
+    rk = step2_via_speed(model, j, ew, shape.delta)
+    rk = step3_decouple(model, j, rk, ew, options.decoupling_count)
+    if j + 1 in state.forced_stops:
+        rk = 0.0
+    while True:
+        model.C[:, j + 1, 0] = rk * ew[j + 1]
+        best, lent, cases = 0.0, -1, []
+        for i in range(model.nq):
+            cases.append(step4_limiting_profile(model, i, j))
+            t1 = float(model.T[i, j, 0:3].sum())
+            if t1 > best:
+                best, lent = t1, i
+        state.lent[j] = lent
+        state.cases[j] = cases
+        if fixed is None:
+            state.tlent[j], coord_lent = 2.0 * best, lent
+        else:
+            state.tlent[j], coord_lent = fixed[j], -1
+        failed = None
+        for i in range(model.nq):
+            if step5_coordinate(model, i, j, 0, False, coord_lent, state.tlent[j])[1]:
+                failed = i
+                break
+        if failed is None:
+            return
+        if rk == 0.0:
+            if j > 0 and np.any(model.C[:, j, 0] != 0.0):
+                raise _StopAtViaPoint(j)
+            raise InfeasibleError(f"segment {j + 1}: joint {failed + 1} cannot be coordinated to "
+                                  f"{state.tlent[j]:.4f} s even with zero via-point speed (STEP5); "
+                                  + ("lengthen the fixed duration" if fixed is not None else
+                                     "check the joint bounds"))
+        state.zero_speed_retries.append(j + 1)
+        rk = 0.0
+
+
+def _phase1(model, robot, shape, options, state, fixed=None) -> int:
+    """MOVELA's first loop; returns its pass count."""
+    cap = options.max_iterations_phase1
+    speed_cap = np.asarray(robot.limits.qd_max_rad_s, float) if options.keep_speed_limits else None
+    for itera in range(1, cap + 1):
+        fin = True
+        state.scale = []
+        for j in range(model.m):
+            _coordinate_segment(model, robot, shape, options, j, fixed, state)
+            conv, info = step7_time_scaling(model, robot, j, state.tlent[j], tolerance=options.tolerance,
+                                            jerk=options.jerk, speed_cap=speed_cap,
+                                            scale_last=options.scale_last_blend)
+            state.scale.append(info)
+            fin = fin and conv
+        if fin:
+            return itera
+    raise ConvergenceError(f"phase 1 (steps 2-6) did not converge in {cap} passes (tolerance "
+                           f"{options.tolerance:g}; segment times {np.round(state.tlent, 4).tolist()} s); "
+                           "raise max_iterations_phase1 or the tolerance")
+
+
+def _phase2(model, robot, shape, options, state, fixed=None) -> int:
+    """MOVELA's second loop (rectification); returns its pass count (0 when no segment is rectified)."""
+    m = model.m
+    lpoint = np.array([c is Command.MOVEL for c in shape.commands])
+    tdl_all = np.zeros((m, model.nq))
+    test = np.full((m, 2), np.nan)
+    for j in range(m):
+        if lpoint[j]:
+            tl, tdl_all[j] = mid_time_state(model, j, state.tlent[j])
+            test[j] = deviation_from_line(robot, tl, shape.poses[j], shape.poses[j + 1])
+            lpoint[j] = bool(np.any(test[j] > shape.rectification_distance_m[j]))
+    state.rectified, state.rectification_test = lpoint, test
+    if not lpoint.any():
+        return 0
+    q_rect = {j: shape.rectification_q_of(j) for j in np.flatnonzero(lpoint)}
+    speed_cap = np.asarray(robot.limits.qd_max_rad_s, float) if options.keep_speed_limits else None
+    cap = options.max_iterations_phase2
+    for itera in range(1, cap + 1):
+        fin = True
+        before = state.tlent.copy()
+        for j in np.flatnonzero(lpoint):
+            if fixed is None:
+                lent = int(state.lent[j])
+                step4_limiting_profile(model, lent, j)
+                state.tlent[j] = 2.0 * float(model.T[lent, j, 0:3].sum())
+            else:
+                lent = -1
+            step6_add_rectification_point(model, j, lent, state.tlent[j], q_rect[j], tdl_all[j])
+            conv, info = step7_time_scaling(model, robot, j, state.tlent[j], tolerance=options.tolerance,
+                                            jerk=options.jerk, speed_cap=speed_cap,
+                                            scale_last=options.scale_last_blend)
+            state.scale[j] = info
+            fin = fin and conv
+        if options.phase2_time_convergence and np.max(np.abs(state.tlent / before - 1.0)) <= options.tolerance:
+            fin = True
+        if fin:
+            return itera
+    raise ConvergenceError(f"phase 2 (rectification, steps 3, 5, 6) did not converge in {cap} passes "
+                           f"(segments {(np.flatnonzero(lpoint) + 1).tolist()}); raise max_iterations_phase2")
+
+
+def movela(robot, shape: ShapeConstraints, options: PlannerOptions, forced_stops=frozenset()) -> MovelaState:
+    """MOVELA: both loops of the planner on the shape constraints of step 1.
+
+    ``forced_stops``: 0-based indices of via points given zero speed (``keep_position_limits``).
+    """
+    q_pts = shape.joint_points
+    m = len(q_pts) - 1
+    nq = q_pts.shape[1]
+    model = SegmentModel.initial(q_pts, np.full(nq, options.initial_speed_rad_s),
+                                 np.full(nq, options.initial_acceleration_rad_s2))
+    state = MovelaState(model, np.full(m, -1), np.zeros(m), cases=[None] * m, forced_stops=frozenset(forced_stops))
+    state.iterations["phase1"] = _phase1(model, robot, shape, options, state)
+    fixed = options.fixed_durations_s
+    if fixed is not None:
+        if len(fixed) != m:
+            raise InvalidInputError(f"fixed_durations_s has {len(fixed)} values for {m} segments")
+        short = [j for j in range(m) if fixed[j] < state.tlent[j] * (1.0 - 1e-9)]
+        if short:
+            j = short[0]
+            raise InfeasibleError(f"segment {j + 1}: the fixed duration {fixed[j]:.4f} s is shorter than the "
+                                  f"planner's torque-limited time {state.tlent[j]:.4f} s (limiting joint "
+                                  f"{state.lent[j] + 1}); lengthen it")
+        state.iterations["phase1_free"] = state.iterations["phase1"]
+        state.iterations["phase1"] = _phase1(model, robot, shape, options, state, fixed=np.asarray(fixed))
+    state.iterations["phase2"] = _phase2(model, robot, shape, options, state, fixed=fixed)
+    return state
+
+
+def position_limit_stops(robot, traj, model: SegmentModel) -> set[int]:
+    """Via points (0-based) whose nonzero speed lets a joint leave its position limits in an adjacent segment.
+
+    Checked on samples every POSITION_CHECK_STEP_S (knots included), as the validator does. Returns the empty set
+    when no joint leaves its limits.
+
+    Raises:
+        JointLimitError: a joint leaves its limits in a segment whose ends are already at rest (or are the
+            first and last points): stopping cannot help (the rectification point's halves, for instance).
+    """
+    t, q, _, _ = traj.sample(POSITION_CHECK_STEP_S)
+    lo, hi = np.asarray(robot.limits.q_lower_rad, float), np.asarray(robot.limits.q_upper_rad, float)
+    over = np.maximum(q - hi, lo - q)
+    bad_s, bad_i = np.nonzero(over > POSITION_LIMIT_TOLERANCE_RAD)
+    if bad_s.size == 0:
+        return set()
+    seg = np.clip(np.searchsorted(traj.via_times_s, t[bad_s], side="right") - 1, 0, model.m - 1)
+    stops: set[int] = set()
+    for j, i in set(zip(seg.tolist(), bad_i.tolist(), strict=True)):
+        cand = [p for p in (j, j + 1) if 0 < p < model.m and model.C[i, p, 0] != 0.0]
+        if cand:  # the via point nearest in time to the worst excursion of this joint in this segment
+            sel = (seg == j) & (bad_i == i)
+            t_worst = t[bad_s[sel]][np.argmax(over[bad_s[sel], i])]
+            stops.add(min(cand, key=lambda p: abs(traj.via_times_s[p] - t_worst)))
+    if not stops:
+        s = int(bad_s[0])
+        i, j = int(bad_i[0]), int(seg[0])
+        raise JointLimitError(f"segment {j + 1}: joint {i + 1} reaches {np.degrees(q[s, i]):.2f} deg at "
+                              f"t = {t[s]:.4f} s, outside [{np.degrees(lo[i]):.1f}, {np.degrees(hi[i]):.1f}] deg, "
+                              "with its via points at rest; plan the segment with MOVEA or move its via points")
+    return stops
+
+
+def uniform_torque_rescale(robot, traj, ratio: float):
+    """Slow the whole trajectory by 1/k when its peak torque ratio exceeds ``ratio``; returns (trajectory, k).
+
+    k^2 is the smallest admissible factor of Table A.1 over samples every POSITION_CHECK_STEP_S (knots
+    included): with q(t) -> q(k t), tau = G + k^2 (M q_ddot + C q_dot) stays within the limits at every sample.
+    """
+    t, q, qd, qdd = traj.sample(POSITION_CHECK_STEP_S)
+    g, rest = split_dynamics(robot, q, qd, qdd)
+    tau_max = np.asarray(robot.limits.tau_max_nm, float)
+    if np.max(np.abs(g + rest) / tau_max) <= ratio:
+        return traj, 1.0
+    k = math.sqrt(float(np.min(admissible_scale(g, rest, tau_max, t, "whole motion"))))
+    if k >= 1.0:
+        return traj, 1.0
+    powers = k ** np.arange(traj.coefficients.shape[2])
+    scaled = Trajectory(traj.breakpoints_s / k, traj.coefficients * powers, traj.via_times_s / k,
+                        traj.continuity_order)
+    return scaled, k
+
+
+def check_rest_gravity(robot, q_pts: np.ndarray) -> None:
+    """The motion starts and ends at rest: gravity there must be within the torque limits (Table A.1)."""
+    tau_max = np.asarray(robot.limits.tau_max_nm, float)
+    nq = q_pts.shape[1]
+    for k in (0, len(q_pts) - 1):
+        g = robot.inverse_dynamics(q_pts[k], np.zeros(nq), np.zeros(nq))
+        bad = np.flatnonzero(np.abs(g) > tau_max)
+        if bad.size:
+            i = int(bad[0])
+            raise InfeasibleError(f"via point {k + 1} (at rest): motor {i + 1} gravity torque {g[i]:.2f} N m "
+                                  f"exceeds its limit {tau_max[i]:g} N m (Table A.1: infeasible); raise the "
+                                  "torque limit or move the point")
+
+
+def plan_ap(robot, task, options: PlannerOptions | None = None) -> PlanResult:
+    """Plan a task with the thesis planner (PLT, chapter 3), method ``"ap"``.
+
+    Args:
+        robot: a :class:`~trajopt.robots.SerialRobot`.
+        task: the :class:`~trajopt.tasks.Task` (MOVEA / MOVEL per segment).
+        options: :class:`PlannerOptions` (thesis defaults).
+
+    Returns:
+        A :class:`~trajopt.result.PlanResult` with a C2 trajectory through the via points at the segment end
+        times and the diagnostics listed in the package docstring.
+
+    Raises:
+        InvalidInputError, JointLimitError, UnreachablePoseError, InfeasibleError, ConvergenceError.
+    """
+    options = options or PlannerOptions()
+    t0 = time.perf_counter()
+    q_pts = task.joint_points(robot)
+    check_rest_gravity(robot, q_pts)
+    shape = step1_shape_constraints(robot, task, q_pts, epsilon=options.epsilon, variant=options.variant)
+    t1 = time.perf_counter()
+    forced: set[int] = set()
+    while True:
+        try:
+            state = movela(robot, shape, options, frozenset(forced))
+        except _StopAtViaPoint as stop:  # the listing would loop forever here (MOVELA's label 90)
+            forced.add(stop.point)
+            continue
+        traj = to_trajectory(state.model, state.tlent)
+        if not options.keep_position_limits:
+            break
+        new = position_limit_stops(robot, traj, state.model) - forced
+        if new is None or not new:
+            break
+        forced |= new
+    uniform_scale = 1.0
+    if options.rescale_torque_ratio is not None:
+        traj, uniform_scale = uniform_torque_rescale(robot, traj, options.rescale_torque_ratio)
+    t2 = time.perf_counter()
+    model = state.model
+    qd_max = np.asarray(robot.limits.qd_max_rad_s, float)
+    used = model.T[:, :-1, :] > 0.0
+    speeds = np.where(used, np.abs(model.C[:, :-1, :]), 0.0).max(axis=(1, 2)) * uniform_scale
+    diagnostics = {
+        "variant": options.variant,
+        "iterations": dict(state.iterations),
+        "limiting_joints": [int(x) + 1 for x in state.lent],
+        "via_times_s": [float(x) for x in traj.via_times_s[1:]],
+        "segment_durations_s": [float(x) for x in np.diff(traj.via_times_s)],
+        "profile_cases": [list(c) for c in state.cases],
+        "rectified_segments": [int(j) + 1 for j in np.flatnonzero(state.rectified)],
+        "rectification_test": None if state.rectification_test is None else state.rectification_test.tolist(),
+        "scaling_factors": [s["min_scale"] for s in state.scale],
+        "uniform_rescale": uniform_scale,
+        "scaling_per_subsegment": [s["scale"].tolist() for s in state.scale],
+        "zero_speed_retries": sorted(set(state.zero_speed_retries)),
+        "forced_stops": sorted(int(p) + 1 for p in forced),
+        "peak_speed_ratio_model": (speeds / qd_max).tolist(),
+        "via_speeds_rad_s": model.C[:, :, 0].T.tolist(),
+        "shape": shape,
+        "segment_model": model,
+        "build_time_s": t1 - t0,
+        "solve_time_s": t2 - t1,
+    }
+    cs = ConstraintSet.TORQUE_SPEED if options.keep_speed_limits else ConstraintSet.TORQUE
+    stops = bool(np.all(model.C[:, 1:-1, 0] == 0.0))
+    return PlanResult("ap", traj, cs, "ok", t1 - t0, t2 - t1, stops_at_via_points=stops, visits_via_points=True,
+                      diagnostics=diagnostics)

@@ -1,0 +1,94 @@
+"""Parameters of the thesis planner, with the thesis's defaults (BLOCK DATA of appendix E)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..errors import InvalidInputError
+from .shape import VARIANTS
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Options of :func:`trajopt.planner.plan_ap`.
+
+    Attributes:
+        variant: step-1 velocity directions: ``"listing"`` (appendix E, Table 4.2) or ``"text"`` (eq. 3.13).
+        epsilon: shape factor of the rectification point, eq. 3.17, in [0, 1] (``E`` = 0.10).
+        tolerance: relative change of the bounds below which step 6 has converged (``ERROR`` = 0.05).
+        initial_speed_rad_s: initial approximation of the joint speed bounds (``TDM`` = 1.75 rad/s).
+        initial_acceleration_rad_s2: initial approximation of the acceleration bounds (``ADM`` = 6.5 rad/s^2).
+        jerk_max_rad_s3: jerk bound used by step 6 (``XJERK`` = 1e20, i.e. none: ``None``).
+        keep_speed_limits: cap the plateau speeds at the robot's joint speed limits (Table A.4) in step 6.
+            False (default) is the listing: step 6 raises the speed bounds above 1.75 rad/s, and the result
+            keeps only the torque limits.
+        keep_position_limits: give zero speed to a via point whose speed lets a joint overshoot its position
+            limits in an adjacent segment, and plan again (False, default: the listing, which does not check
+            them; variant text, case A overshoots joint 3 by 2.55 deg, as the oracle's eqfix does).
+        scale_last_blend: in step 6, also scale the bound of a segment's last blend when its only sample is the
+            segment's last sample (the listing does not, and gives it the bound of the first blend; with the
+            speed bounds kept, the limiting joint's accelerations then grow unchecked). None (default):
+            True exactly when ``keep_speed_limits``.
+        rescale_torque_ratio: when set (e.g. 1.05) and the peak motor torque over its limit, sampled every
+            millisecond, exceeds it, the whole motion is slowed uniformly (Hollerbach's scaling of annex B.3 on
+            the whole trajectory) so that the peak ratio is 1. The thesis planner's per-joint scaling assumes
+            motor i is loaded by joint i only; on coupled wrists it can converge above the limits. None
+            (default): the listing, no such check.
+        phase2_time_convergence: also end the rectification loop when no rectified segment's time changed by
+            more than ``tolerance`` in a pass (the listing waits for every bound to settle, which on some tasks
+            never happens: a non-limiting joint's bounds follow the shrinking segment time in a limit cycle).
+        fixed_durations_s: a duration [s] per segment instead of the limiting joint's (coordination with other
+            machines, section 2.2.1); every joint is then coordinated to it and step 6 only rescales bounds.
+        decoupling_count: STEP3 reduces the via speed when at least this many joints could not stop in the next
+            segment (``NOMBRE`` = 7: never on a six-joint arm).
+        max_iterations_phase1: cap on the passes of the first loop of MOVELA (steps 2-4 and 6).
+        max_iterations_phase2: cap on the passes of the rectification loop (steps 3, 5, 6).
+    """
+
+    variant: str = "listing"
+    epsilon: float = 0.10
+    tolerance: float = 0.05
+    initial_speed_rad_s: float = 1.75
+    initial_acceleration_rad_s2: float = 6.5
+    jerk_max_rad_s3: float | None = None
+    keep_speed_limits: bool = False
+    keep_position_limits: bool = False
+    scale_last_blend: bool | None = None
+    rescale_torque_ratio: float | None = None
+    phase2_time_convergence: bool = False
+    fixed_durations_s: tuple[float, ...] | None = None
+    decoupling_count: int = 7
+    max_iterations_phase1: int = 100
+    max_iterations_phase2: int = 200
+
+    def __post_init__(self):
+        if self.variant not in VARIANTS:
+            raise InvalidInputError(f"unknown variant {self.variant!r}; valid: {', '.join(VARIANTS)}")
+        if not (math.isfinite(self.epsilon) and 0.0 <= self.epsilon <= 1.0):
+            raise InvalidInputError(f"shape factor epsilon must be in [0, 1] (thesis: 0.10), got {self.epsilon!r}")
+        if not (math.isfinite(self.tolerance) and 0.0 < self.tolerance < 1.0):
+            raise InvalidInputError(f"tolerance must be in (0, 1) (thesis: 0.05), got {self.tolerance!r}")
+        for name in ("initial_speed_rad_s", "initial_acceleration_rad_s2"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise InvalidInputError(f"{name} must be a finite value > 0, got {v!r}")
+        if self.jerk_max_rad_s3 is not None and not self.jerk_max_rad_s3 > 0.0:
+            raise InvalidInputError(f"jerk_max_rad_s3 must be > 0 or None, got {self.jerk_max_rad_s3!r}")
+        if self.rescale_torque_ratio is not None and not self.rescale_torque_ratio >= 1.0:
+            raise InvalidInputError(f"rescale_torque_ratio must be >= 1 or None, got {self.rescale_torque_ratio!r}")
+        if self.scale_last_blend is None:
+            object.__setattr__(self, "scale_last_blend", bool(self.keep_speed_limits))
+        if self.fixed_durations_s is not None:
+            d = tuple(float(x) for x in self.fixed_durations_s)
+            if not all(math.isfinite(x) and x > 0.0 for x in d):
+                raise InvalidInputError(f"fixed_durations_s must be finite and > 0, got {self.fixed_durations_s!r}")
+            object.__setattr__(self, "fixed_durations_s", d)
+        for name in ("max_iterations_phase1", "max_iterations_phase2", "decoupling_count"):
+            if int(getattr(self, name)) < 1:
+                raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+
+    @property
+    def jerk(self) -> float:
+        """The jerk bound [rad/s^3] (math.inf when none)."""
+        return math.inf if self.jerk_max_rad_s3 is None else float(self.jerk_max_rad_s3)

@@ -1,0 +1,211 @@
+"""Step 6 of the thesis planner: dynamic time scaling (section 3.2.6, eqs. 3.22-3.25; annex B.3, Table A.1).
+
+Code STEP7 (``tetreault_asea.F`` lines 1632-1894; seed lines 1243-1306 for annex B.3). Hollerbach's scaling:
+slowing a trajectory by a factor 1/k multiplies the velocity and acceleration part of the torques,
+tau_A = M(q) q_ddot + C(q, q_dot) q_dot, by k^2 while the gravity part G(q) stays, so the largest admissible
+k^2 at a sample is, per motor (Table A.1, with N- = -N_max - G, N+ = N_max - G):
+
+* case 1 (N- < 0 < N+): k^2 = N+ / tau_A if tau_A > 0, N- / tau_A if tau_A < 0, unbounded if 0;
+* case 2 (0 < N-, gravity alone below -N_max): k^2 = N+ / tau_A, feasible only if tau_A > 0;
+* case 3 (N+ < 0, gravity alone above N_max): k^2 = N- / tau_A, feasible only if tau_A < 0;
+  otherwise "infaisable".
+
+The segment is sampled at the mid-point of every sub-segment of every joint (the peaks of the transitions)
+and refined to steps of at most ``tolerance`` times the segment time. The smallest k^2 over the samples of a
+sub-segment scales its bound: the plateau speed (VMAX, sub-segments 1 and 4) or the peak acceleration (AMAX,
+the blends) becomes the current one times k = sqrt(k^2), limited by the jerk bound and at least 0.1 rad/s^2.
+The pass has converged when no bound changed by more than ``tolerance`` (relative). Motor i scales joint i.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InfeasibleError
+from .segment import N_SUB, SegmentModel, quartic_coefficients, quartic_evaluate
+
+UNBOUNDED_SCALE = 3.4e38  # the listing's 3.4E38 (REAL*4 maximum) for "no torque limit on k^2"
+MIN_ACCELERATION_RAD_S2 = 0.1  # STEP7's AMAX1(AMAX, .1)
+MIN_CHANGE_RAD = 1e-3  # STEP7's EPS: a sub-segment whose distance or speed change is below this keeps its bound
+
+
+def sample_times(model: SegmentModel, j: int, refine_step_s: float) -> np.ndarray:
+    """STEP7's sample times [s] in segment j: sub-segment mid-points, sorted, refined; the end time dropped.
+
+    The mid-points of every sub-segment of positive duration of every joint, and the last joint's end time,
+    sorted without duplicates; every gap of more than ``refine_step_s`` is split into equal parts no longer than
+    that; the last time (the segment's end) is dropped.
+    """
+    T = model.T[:, j, :]
+    ends = np.cumsum(2.0 * T, axis=1)
+    mids = (ends - T)[T > 0.0]
+    ts = np.unique(np.append(mids, ends[-1, -1]))
+    gaps = ts.copy()
+    gaps[1:] -= ts[:-1]
+    ndt = (gaps / refine_step_s).astype(int)
+    if not ndt.any():
+        return ts[:-1]
+    prev = ts - gaps
+    parts = np.repeat(ndt + 1, ndt + 1)
+    idx = np.repeat(np.arange(len(ts)), ndt + 1)
+    step_no = np.arange(len(idx)) - np.repeat(np.cumsum(ndt + 1) - (ndt + 1), ndt + 1) + 1
+    out = prev[idx] + gaps[idx] * step_no / parts
+    out[np.cumsum(ndt + 1) - 1] = ts  # the original points exactly
+    return out[:-1]
+
+
+def evaluate_segment(model: SegmentModel, j: int, ts: np.ndarray):
+    """(q, q_dot, q_ddot) of every joint at times ts [s] within segment j from the quartics, each (N, nq).
+
+    Each joint uses the sub-segment that contains the time (the first whose end is at or after it); also
+    returns that sub-segment index, (N, nq).
+    """
+    T = model.T[:, j, :]
+    ends = np.cumsum(2.0 * T, axis=1)  # (nq, 6)
+    k = np.minimum((ends[None, :, :] < ts[:, None, None]).sum(axis=2), N_SUB - 1)  # (N, nq)
+    A = np.concatenate([model.A[:, j, :], model.A[:, j + 1, :1]], axis=1)  # (nq, 7)
+    C = np.concatenate([model.C[:, j, :], model.C[:, j + 1, :1]], axis=1)
+    rows = np.arange(model.nq)[None, :]
+    a, b, c, d = A[rows, k], A[rows, k + 1], C[rows, k], C[rows, k + 1]
+    t = T[rows, k]
+    pos = t > 0.0
+    tsafe = np.where(pos, t, 1.0)
+    tau = np.where(pos, t - (ends[rows, k] - ts[:, None]), 0.0)
+    q, qd, qdd = quartic_evaluate(quartic_coefficients(a, b, c, d, tsafe), tau)
+    return np.where(pos, q, b), np.where(pos, qd, d), np.where(pos, qdd, 0.0), k
+
+
+def admissible_scale(tau_gravity: np.ndarray, tau_rest: np.ndarray, tau_max: np.ndarray, ts: np.ndarray,
+                     where: str) -> np.ndarray:
+    """Table A.1: the largest k^2 per sample and motor, (N, nq); raises InfeasibleError where there is none."""
+    lo = -tau_max - tau_gravity
+    hi = tau_max - tau_gravity
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up, down = hi / tau_rest, lo / tau_rest
+    k2 = np.where(tau_rest > 0.0, up, np.where(tau_rest < 0.0, down, UNBOUNDED_SCALE))
+    case1 = (hi > 0.0) & (lo < 0.0)
+    case2 = (hi > 0.0) & (lo > 0.0)
+    case3 = (hi < 0.0) & (lo < 0.0)
+    bad = (~case1 & ~case2 & ~case3) | (case2 & ~(tau_rest > 0.0)) | (case3 & ~(tau_rest < 0.0))
+    if np.any(bad):
+        s, i = (int(x[0]) for x in np.nonzero(bad))
+        raise InfeasibleError(
+            f"{where}: motor {i + 1} at t = {ts[s]:.4f} s in the segment: gravity torque {tau_gravity[s, i]:.2f} "
+            f"N m against the limit {tau_max[i]:g} N m, dynamic torque {tau_rest[s, i]:.3g} N m cannot bring it "
+            "within the limit (Table A.1: infeasible); raise the torque limit or move the via points")
+    k2 = np.where(case2, up, np.where(case3, down, k2))
+    return np.minimum(k2, UNBOUNDED_SCALE)
+
+
+def split_dynamics(robot, q, qd, qdd):
+    """(G(q), M q_ddot + C q_dot) motor torques [N m] for stacked states, each (N, nq)."""
+    tau = robot.inverse_dynamics_batch(q, qd, qdd)
+    grav = getattr(robot, "gravity_torque_batch", None)
+    g = grav(q) if grav is not None else robot.inverse_dynamics_batch(q, np.zeros_like(qd), np.zeros_like(qdd))
+    return g, tau - g
+
+
+def _update_bounds(model: SegmentModel, j: int, flags: list, tolerance: float, jerk: float,
+                   speed_cap) -> bool:
+    """Scale the bounds of the finalised sub-segments; True when one changed by more than the tolerance.
+
+    ``flags[i]`` lists (k, k^2) for joint i: a plateau (k = 1, 4) gets VMAX = |distance| k / (2 T), a blend
+    AMAX = 0.75 |speed change| k / T, limited by the jerk bound and at least 0.1 rad/s^2; sub-segments moving
+    less than 1e-3 rad (or changing speed less than 1e-3 rad/s) keep their bounds.
+    """
+    A = model.A[:, j, :].tolist()
+    C = model.C[:, j, :].tolist()
+    T = model.T[:, j, :].tolist()
+    c_next = model.C[:, j + 1, 0].tolist()
+    vmax, amax = model.vmax[:, j, :], model.amax[:, j, :]
+    changed = False
+    for i, fl in enumerate(flags):
+        for k, k2 in fl:
+            t = T[i][k]
+            scale = math.sqrt(min(k2, UNBOUNDED_SCALE))
+            if k in (1, 4):
+                dist = A[i][k + 1] - A[i][k]
+                if abs(dist) <= MIN_CHANGE_RAD or t <= 0.0:
+                    continue
+                old = float(vmax[i, k])
+                new = abs(dist * scale / (2.0 * t))
+                if speed_cap is not None:
+                    new = min(new, float(speed_cap[i]))
+                vmax[i, k] = new
+            else:
+                dist = (c_next[i] if k == N_SUB - 1 else C[i][k + 1]) - C[i][k]
+                if abs(dist) <= MIN_CHANGE_RAD or t <= 0.0:
+                    continue
+                old = float(amax[i, k])
+                new = abs(0.75 * dist * scale / t)
+                new = max(min(new, math.sqrt(3.0 * abs(dist * jerk) / 8.0)), MIN_ACCELERATION_RAD_S2)
+                amax[i, k] = new
+            if abs(old - new) / old > tolerance:
+                changed = True
+    return changed
+
+
+def _propagate(model: SegmentModel, i: int, j: int, k_last: int) -> None:
+    """Bounds of the sub-segments after the last sampled one (STEP7's loop 110)."""
+    vmax, amax = model.vmax, model.amax
+    for k in range(k_last + 1, N_SUB):
+        if k == 2:
+            amax[i, j, 2] = amax[i, j, 0]
+        elif k == 3:
+            amax[i, j, 3] = amax[i, j, 2]
+        elif k == 4:
+            vmax[i, j, 4] = vmax[i, j, 1]
+        elif k == 5:
+            amax[i, j, 5] = amax[i, j, 3]
+
+
+def step7_time_scaling(model: SegmentModel, robot, j: int, tlent: float, *, tolerance: float, jerk: float,
+                       speed_cap=None, scale_last: bool = False) -> tuple[bool, dict]:
+    """STEP7 on segment j: new VMAX / AMAX from the dynamics; returns (converged, details).
+
+    Args:
+        model: the segment model (bounds updated in place).
+        robot: a SerialRobot (motor torques, limits).
+        j: segment (0-based).
+        tlent: the segment time [s] (refinement step = tolerance * tlent).
+        tolerance: relative change below which a bound has converged (thesis: 0.05).
+        jerk: jerk bound [rad/s^3] (math.inf: none).
+        speed_cap: per-joint speed limits [rad/s] the plateau speeds may not exceed, or None (the listing).
+        scale_last: also scale the bound of a sub-segment whose only sample is the last one (the listing
+            does not: it gives that blend the bound of the previous one, see PlannerOptions.scale_last_blend).
+
+    Returns:
+        (True if no bound changed by more than ``tolerance``, {"min_scale": smallest k over the samples,
+        "n_samples": samples, "scale": k per joint and sub-segment (nq, 6), NaN where not sampled}).
+    """
+    ts = sample_times(model, j, tolerance * tlent)
+    q, qd, qdd, kt = evaluate_segment(model, j, ts)
+    g, rest = split_dynamics(robot, q, qd, qdd)
+    k2 = admissible_scale(g, rest, np.asarray(robot.limits.tau_max_nm, float), ts, f"segment {j + 1}")
+    N = len(ts)
+    scale = np.full((model.nq, N_SUB), np.nan)
+    flags_all = []
+    for i in range(model.nq):
+        ki = kt[:, i]
+        change = np.ones(N, dtype=bool)
+        change[1:] = ki[1:] != ki[:-1]
+        starts = np.flatnonzero(change)
+        mins = np.minimum.reduceat(k2[:, i], starts).tolist()
+        ks = ki[starts].tolist()
+        flags = [[0, UNBOUNDED_SCALE]]
+        for r, s0 in enumerate(starts.tolist()):
+            if ks[r] == flags[-1][0]:
+                flags[-1][1] = min(flags[-1][1], mins[r])
+            elif s0 == N - 1 and not scale_last:
+                break  # the last sample opened a new sub-segment: the listing does not finalise it
+            else:
+                flags.append([ks[r], mins[r]])
+        flags_all.append(flags)
+        for k, c2 in flags:
+            scale[i, k] = math.sqrt(min(c2, UNBOUNDED_SCALE))
+    converged = not _update_bounds(model, j, flags_all, tolerance, jerk, speed_cap)
+    for i, flags in enumerate(flags_all):
+        _propagate(model, i, j, flags[-1][0])
+    return converged, {"min_scale": float(np.sqrt(np.min(k2))), "n_samples": N, "scale": scale}
