@@ -177,20 +177,19 @@ class Irb6:
     def inverse_dynamics_batch(self, Q, V, A) -> np.ndarray:
         """Motor torques [N m] for stacked states (N, 6) -> (N, 6)."""
         Q, V, A = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (Q, V, A))
-        C, off, B = self.tree_from_q, self.tree_offset, self.motor_torque_from_tree
-        out = np.empty((Q.shape[0], 6))
-        for k in range(Q.shape[0]):
-            out[k] = B @ pin.rnea(self.model, self.data, C @ Q[k] + off, C @ V[k], C @ A[k])
-        return out
+        C = self.tree_from_q.T
+        Qt, Vt, At = Q @ C + self.tree_offset, V @ C, A @ C
+        model, data = self.model, self.data
+        tau_tree = np.array([pin.rnea(model, data, Qt[k], Vt[k], At[k]) for k in range(Qt.shape[0])])
+        return tau_tree.reshape(-1, 8) @ self.motor_torque_from_tree.T
 
     def gravity_torque_batch(self, Q) -> np.ndarray:
         """Gravity motor torques [N m] for stacked configurations (N, 6) -> (N, 6)."""
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        out = np.empty((Q.shape[0], 6))
-        for k in range(Q.shape[0]):
-            qt = self.tree_from_q @ Q[k] + self.tree_offset
-            out[k] = self.motor_torque_from_tree @ pin.computeGeneralizedGravity(self.model, self.data, qt)
-        return out
+        Qt = Q @ self.tree_from_q.T + self.tree_offset
+        model, data = self.model, self.data
+        tau_tree = np.array([pin.computeGeneralizedGravity(model, data, qt) for qt in Qt])
+        return tau_tree.reshape(-1, 8) @ self.motor_torque_from_tree.T
 
     def mechanical_energy(self, q, v) -> float:
         """Kinetic plus potential energy [J] (potential zero at base height)."""
