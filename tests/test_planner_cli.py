@@ -38,7 +38,8 @@ def test_plan_command_writes_csv_and_summary(tmp_path, variant, expect_s):
                 "peak_speed_ratio"):
         assert key in s
     assert s["duration_s"] == pytest.approx(expect_s, rel=1e-3)
-    assert len(s["peak_torque_ratio"]) == 6 and len(s["via_times_s"]) == 4
+    assert len(s["peak_torque_ratio_per_motor"]) == 6 and len(s["via_times_s"]) == 4
+    assert s["peak_torque_ratio"] == max(s["peak_torque_ratio_per_motor"])
     t, q, v, a = read_csv(out / "trajectory.csv")
     assert t[-1] == pytest.approx(s["duration_s"], abs=1e-9) and q.shape[1] == 6
 

@@ -1,8 +1,9 @@
 """``trajopt plan TASK.toml --method ap --variant listing|text --out DIR``: plan one task from a file.
 
 Writes ``DIR/trajectory.csv`` (the shared CSV format of :meth:`~trajopt.trajectory.Trajectory.to_csv`) and
-``DIR/summary.json`` (duration_s, via_times_s, limiting_joints, iterations, peak_torque_ratio,
-peak_speed_ratio, and the validator's verdict).
+``DIR/summary.json`` (duration_s, via_times_s, limiting_joints, iterations, peak_torque_ratio and
+peak_speed_ratio (the largest over motors / joints; per motor and joint in ``*_per_motor``, ``*_per_joint``),
+and the validator's verdict).
 """
 
 from __future__ import annotations
@@ -45,8 +46,10 @@ def _cmd_plan(args) -> int:
         "iterations": d["iterations"],
         "rectified_segments": d["rectified_segments"],
         "scaling_factors": d["scaling_factors"],
-        "peak_torque_ratio": report.peak_torque_ratio.tolist(),
-        "peak_speed_ratio": report.peak_speed_ratio.tolist(),
+        "peak_torque_ratio": float(report.peak_torque_ratio.max()),
+        "peak_speed_ratio": float(report.peak_speed_ratio.max()),
+        "peak_torque_ratio_per_motor": report.peak_torque_ratio.tolist(),
+        "peak_speed_ratio_per_joint": report.peak_speed_ratio.tolist(),
         "max_deviation_cm": report.max_deviation_cm,
         "deviation_cm": report.deviation_cm.tolist(),
         "validation": {"passed": report.passed, "failures": report.failures},
