@@ -1,0 +1,175 @@
+"""Symbolic (CasADi) inverse dynamics and hand position derived from the robot's own ``pin.Model``.
+
+The PyPI ``pin`` wheel has no ``pinocchio.casadi``, so the recursive Newton-Euler algorithm is written here in
+CasADi from the same model data Pinocchio uses (``model.parents``, ``model.jointPlacements``, joint axes,
+``model.inertias``, ``model.gravity``), with Pinocchio's conventions: spatial vectors (linear; angular) in the
+joint's local frame, the base acceleration set to ``-gravity``. The closed chain is applied as in the numeric
+model: tau_motor = motor_torque_from_tree @ rnea_tree(tree_from_q @ q + tree_offset, tree_from_q @ v,
+tree_from_q @ a). One model, two evaluators (tests/test_casadi.py checks them against each other).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from trajopt.errors import InvalidInputError
+
+_AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+
+
+def _rot(axis: int, angle):
+    """Rotation matrix (CasADi) about a coordinate axis."""
+    c, s = ca.cos(angle), ca.sin(angle)
+    if axis == 0:
+        return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+    if axis == 1:
+        return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+def _unit(axis: int) -> np.ndarray:
+    e = np.zeros(3)
+    e[axis] = 1.0
+    return e
+
+
+def coupling_maps(robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(tree_from_q, tree_offset, motor_torque_from_tree) of a robot; identity maps for an open chain."""
+    nt = robot.model.nq
+    C = np.asarray(getattr(robot, "tree_from_q", np.eye(nt)), dtype=float)
+    off = np.asarray(getattr(robot, "tree_offset", np.zeros(nt)), dtype=float)
+    B = np.asarray(getattr(robot, "motor_torque_from_tree", np.eye(nt)), dtype=float)
+    if C.shape != (nt, robot.nq) or off.shape != (nt,) or B.shape != (robot.nq, nt):
+        raise InvalidInputError(f"{robot.name}: coupling maps of shapes {C.shape}, {off.shape}, {B.shape} do not "
+                                f"match a tree of {nt} joints and {robot.nq} planning coordinates")
+    return C, off, B
+
+
+@dataclass(frozen=True)
+class _Joint:
+    parent: int
+    axis: int
+    R_placement: np.ndarray  # (3, 3) rotation of the joint frame (q = 0) in the parent joint frame
+    p_placement: np.ndarray  # (3,) origin of the joint frame in the parent joint frame [m]
+    mass_kg: float
+    com_m: np.ndarray  # (3,) centre of mass in the joint frame [m]
+    inertia_com_kg_m2: np.ndarray  # (3, 3) rotational inertia about the centre of mass
+
+
+def _joints_of(model) -> list[_Joint]:
+    joints = []
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        kind = jm.shortname()
+        if kind not in _AXES:
+            raise InvalidInputError(f"joint {model.names[j]!r} is a {kind}; the symbolic RNEA supports only "
+                                    f"{sorted(_AXES)} (add the joint type to baselines/casadi_rnea.py)")
+        if jm.idx_q != j - 1 or jm.idx_v != j - 1:
+            raise InvalidInputError(f"joint {model.names[j]!r}: expected q/v index {j - 1}, got "
+                                    f"{jm.idx_q}/{jm.idx_v} (joints must be ordered as in the model)")
+        M, inertia = model.jointPlacements[j], model.inertias[j]
+        joints.append(_Joint(int(model.parents[j]), _AXES[kind], np.array(M.rotation), np.array(M.translation),
+                             float(inertia.mass), np.array(inertia.lever), np.array(inertia.inertia)))
+    return joints
+
+
+def _placements(joints: list[_Joint], q_tree):
+    """Local placements (R_i, p_i) of each joint frame in its parent's frame at q_tree."""
+    out = []
+    for i, jt in enumerate(joints):
+        out.append((ca.mtimes(ca.DM(jt.R_placement), _rot(jt.axis, q_tree[i])), ca.DM(jt.p_placement)))
+    return out
+
+
+def rnea_tree_expr(model, q_tree, v_tree, a_tree):
+    """Generalized forces of the tree (CasADi column, nq_tree) by RNEA in Pinocchio's conventions."""
+    joints = _joints_of(model)
+    g = np.array(model.gravity.linear)
+    n = len(joints)
+    X = _placements(joints, q_tree)
+    v_lin, v_ang, a_lin, a_ang = [None] * (n + 1), [None] * (n + 1), [None] * (n + 1), [None] * (n + 1)
+    v_lin[0], v_ang[0] = ca.DM.zeros(3), ca.DM.zeros(3)
+    a_lin[0], a_ang[0] = ca.DM(-g), ca.DM.zeros(3)
+    f_lin, f_ang = [None] * (n + 1), [None] * (n + 1)
+    for i, jt in enumerate(joints):
+        k, p = i + 1, jt.parent
+        R, t = X[i]
+        Rt = R.T
+        S = ca.DM(_unit(jt.axis))
+        # motion transform parent -> child: w' = R^T w, v' = R^T (v - t x w)
+        w = ca.mtimes(Rt, v_ang[p]) + S * v_tree[i]
+        vl = ca.mtimes(Rt, v_lin[p] - ca.cross(t, v_ang[p]))
+        aw_p = ca.mtimes(Rt, a_ang[p])
+        al_p = ca.mtimes(Rt, a_lin[p] - ca.cross(t, a_ang[p]))
+        # a = X a_parent + S qdd + v x (S qd); motion cross (vl, w) x (0, s): (vl x s, w x s)
+        sq = S * v_tree[i]
+        a_ang[k] = aw_p + S * a_tree[i] + ca.cross(w, sq)
+        a_lin[k] = al_p + ca.cross(vl, sq)
+        v_lin[k], v_ang[k] = vl, w
+        m, c, Ic = jt.mass_kg, ca.DM(jt.com_m), ca.DM(jt.inertia_com_kg_m2)
+        # I * motion: lin = m (v - c x w), ang = Ic w + c x lin
+        hl = m * (vl - ca.cross(c, w))
+        ha = ca.mtimes(Ic, w) + ca.cross(c, hl)
+        fl = m * (a_lin[k] - ca.cross(c, a_ang[k]))
+        fa = ca.mtimes(Ic, a_ang[k]) + ca.cross(c, fl)
+        # f = I a + v x* (I v); force cross (vl, w) x* (hl, ha) = (w x hl, w x ha + vl x hl)
+        f_lin[k] = fl + ca.cross(w, hl)
+        f_ang[k] = fa + ca.cross(w, ha) + ca.cross(vl, hl)
+    tau = [None] * n
+    for i in range(n - 1, -1, -1):
+        k, jt = i + 1, joints[i]
+        tau[i] = f_ang[k][jt.axis]
+        p = jt.parent
+        if p > 0:
+            R, t = X[i]
+            fl_p = ca.mtimes(R, f_lin[k])
+            fa_p = ca.mtimes(R, f_ang[k]) + ca.cross(t, fl_p)
+            f_lin[p] = f_lin[p] + fl_p
+            f_ang[p] = f_ang[p] + fa_p
+    return ca.vertcat(*tau)
+
+
+def frame_position_expr(model, frame_id: int, q_tree):
+    """Position [m] in the base frame of a model frame (CasADi column 3)."""
+    joints = _joints_of(model)
+    X = _placements(joints, q_tree)
+    frame = model.frames[frame_id]
+    chain, j = [], int(frame.parentJoint)
+    while j > 0:
+        chain.append(j)
+        j = joints[j - 1].parent
+    R, p = ca.DM.eye(3), ca.DM.zeros(3)
+    for j in reversed(chain):
+        Rj, tj = X[j - 1]
+        p = p + ca.mtimes(R, tj)
+        R = ca.mtimes(R, Rj)
+    return p + ca.mtimes(R, ca.DM(np.array(frame.placement.translation)))
+
+
+class SymbolicRobot:
+    """CasADi functions of a robot, built from its ``pin.Model`` and coupling maps.
+
+    Attributes:
+        inverse_dynamics: ``casadi.Function`` (q, v, a) -> motor torques [N m] in planning coordinates.
+        hand_position: ``casadi.Function`` q -> hand position [m] in the base frame (if the robot has a
+            ``hand_frame_id``; otherwise None).
+    """
+
+    def __init__(self, robot, symbol=ca.SX):
+        if not hasattr(robot, "model"):
+            raise InvalidInputError(f"{getattr(robot, 'name', robot)!r} has no pin.Model attribute 'model'; the "
+                                    "symbolic dynamics need one")
+        C, off, B = coupling_maps(robot)
+        n = robot.nq
+        q, v, a = symbol.sym("q", n), symbol.sym("v", n), symbol.sym("a", n)
+        qt = ca.mtimes(ca.DM(C), q) + ca.DM(off)
+        tau_tree = rnea_tree_expr(robot.model, qt, ca.mtimes(ca.DM(C), v), ca.mtimes(ca.DM(C), a))
+        self.inverse_dynamics = ca.Function("inverse_dynamics", [q, v, a], [ca.mtimes(ca.DM(B), tau_tree)],
+                                            ["q", "v", "a"], ["tau"])
+        self.hand_position = None
+        if hasattr(robot, "hand_frame_id"):
+            pos = frame_position_expr(robot.model, int(robot.hand_frame_id), qt)
+            self.hand_position = ca.Function("hand_position", [q], [pos], ["q"], ["p"])

@@ -1,0 +1,137 @@
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from baselines.casadi_optimal import TimeOptimalProblem, plan_casadi
+from baselines.casadi_rnea import SymbolicRobot, rnea_tree_expr
+from trajopt.errors import InvalidInputError, SolverError
+from trajopt.robots import irb6
+from trajopt.tasks import thesis_task
+from trajopt.validation import validate
+
+RNEA_TOLERANCE_NM = 1e-9  # [N m] symbolic vs Pinocchio motor torques
+FK_TOLERANCE_M = 1e-12  # [m] symbolic vs Pinocchio hand position
+DENSE_TORQUE_RATIO = 1.01  # peak |tau| / tau_max allowed on 1 ms sampling (torque imposed at check points)
+DEVIATION_SLACK_CM = 0.05  # [cm] hand deviation allowed above delta between check points
+SAME_OPTIMUM_S = 1e-5  # [s] two solves of one NLP from different guesses
+N_TEST = 10  # nodes per phase in the tests (the tables use more; see benchmarks/bench_casadi.py)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return irb6()
+
+
+@pytest.fixture(scope="module")
+def points(robot):
+    return thesis_task().joint_points(robot)
+
+
+@pytest.fixture(scope="module")
+def free_speed(robot, points):
+    return plan_casadi(robot, points, constraint_set="torque+speed", n_nodes_per_phase=N_TEST)
+
+
+def test_symbolic_rnea_matches_pinocchio(robot):
+    sym = SymbolicRobot(robot)
+    rng = np.random.default_rng(6)
+    lim = robot.limits
+    for _ in range(20):
+        q = rng.uniform(lim.q_lower_rad, lim.q_upper_rad)
+        v, a = rng.uniform(-5, 5, 6), rng.uniform(-50, 50, 6)
+        tau = np.array(sym.inverse_dynamics(q, v, a)).ravel()
+        np.testing.assert_allclose(tau, robot.inverse_dynamics(q, v, a), rtol=0, atol=RNEA_TOLERANCE_NM)
+        pos = np.array(sym.hand_position(q)).ravel()
+        np.testing.assert_allclose(pos, robot.forward_kinematics(q)[:3, 3], rtol=0, atol=FK_TOLERANCE_M)
+
+
+def test_symbolic_rnea_generic_axes_and_unsupported_joint():
+    # a small tree with RX, RY, RZ joints and off-axis inertias, against pin.rnea
+    model = pin.Model()
+    rng = np.random.default_rng(1)
+    parent = 0
+    for k, joint in enumerate((pin.JointModelRX(), pin.JointModelRY(), pin.JointModelRZ())):
+        placement = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3))
+        parent = model.addJoint(parent, joint, placement, f"j{k}")
+        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    data = model.createData()
+    import casadi as ca
+
+    q, v, a = ca.SX.sym("q", 3), ca.SX.sym("v", 3), ca.SX.sym("a", 3)
+    f = ca.Function("f", [q, v, a], [rnea_tree_expr(model, q, v, a)])
+    for _ in range(5):
+        x = [rng.normal(size=3) for _ in range(3)]
+        np.testing.assert_allclose(np.array(f(*x)).ravel(), pin.rnea(model, data, *x), atol=RNEA_TOLERANCE_NM)
+    model.addJoint(parent, pin.JointModelPX(), pin.SE3.Identity(), "slider")
+    with pytest.raises(InvalidInputError, match="JointModelPX"):
+        rnea_tree_expr(model, ca.SX.sym("q", 4), ca.SX.sym("v", 4), ca.SX.sym("a", 4))
+
+
+def test_free_path_passes_dense_validation(robot, points, free_speed):
+    rep = validate(free_speed.trajectory, robot, points, constraint_set="torque+speed")
+    assert rep.passed, rep.failures
+    assert np.max(rep.peak_torque_ratio) <= DENSE_TORQUE_RATIO
+    assert free_speed.method == "casadi" and free_speed.status == "Solve_Succeeded"
+    d = free_speed.diagnostics
+    assert d["iterations"] > 0
+    np.testing.assert_allclose(np.sum(d["phase_durations_s"]), free_speed.duration_s, rtol=1e-12)
+    np.testing.assert_allclose(free_speed.trajectory.via_times_s, np.concatenate(
+        [[0.0], np.cumsum(d["phase_durations_s"])]), atol=1e-12)
+
+
+def test_restrictions_never_beat_the_free_path(robot, points, free_speed):
+    # torque-only relaxes torque+speed; stopping and bounded deviation restrict it
+    relaxed = plan_casadi(robot, points, constraint_set="torque", n_nodes_per_phase=N_TEST,
+                          warm_start=free_speed.trajectory)
+    stop = plan_casadi(robot, points, constraint_set="torque+speed", n_nodes_per_phase=N_TEST, stop_at_via=True)
+    delta_m = 0.03
+    line = plan_casadi(robot, points, constraint_set="torque+speed", n_nodes_per_phase=N_TEST,
+                       max_deviation_m=delta_m, warm_start=stop.trajectory)
+    assert relaxed.duration_s <= free_speed.duration_s + SAME_OPTIMUM_S
+    assert stop.duration_s >= free_speed.duration_s - SAME_OPTIMUM_S
+    assert line.duration_s >= free_speed.duration_s - SAME_OPTIMUM_S
+    for res, cs in ((relaxed, "torque"), (stop, "torque+speed"), (line, "torque+speed")):
+        rep = validate(res.trajectory, robot, points, constraint_set=cs)
+        assert rep.passed, rep.failures
+        assert np.max(rep.peak_torque_ratio) <= DENSE_TORQUE_RATIO
+    v_via = stop.trajectory.qd(stop.trajectory.via_times_s)
+    assert np.max(np.abs(v_via)) < 1e-9 and stop.stops_at_via_points
+    rep = validate(line.trajectory, robot, points, constraint_set="torque+speed")
+    assert rep.max_deviation_cm <= 100 * delta_m + DEVIATION_SLACK_CM
+
+
+def test_warm_start_reaches_the_same_optimum(robot, points, free_speed):
+    problem = TimeOptimalProblem(robot, points, constraint_set="torque+speed", n_nodes_per_phase=N_TEST)
+    warm = problem.solve(free_speed.trajectory)
+    assert warm.diagnostics["warm_start"] == "trajectory"
+    assert abs(warm.duration_s - free_speed.duration_s) <= SAME_OPTIMUM_S
+    with pytest.raises(InvalidInputError, match="via times"):
+        problem.guess_from(type(free_speed.trajectory)(np.array([0.0, 1.0]), np.zeros((1, 6, 1)),
+                                                      np.array([0.0, 1.0])))
+
+
+def test_bad_input_raises(robot, points):
+    with pytest.raises(InvalidInputError, match="shape"):
+        plan_casadi(robot, points[:, :5])
+    with pytest.raises(InvalidInputError, match="constraint_set"):
+        plan_casadi(robot, points, constraint_set="speed")
+    with pytest.raises(InvalidInputError, match="n_nodes_per_phase"):
+        plan_casadi(robot, points, n_nodes_per_phase=1)
+    with pytest.raises(InvalidInputError, match="max_deviation_m"):
+        plan_casadi(robot, points, max_deviation_m=-0.01)
+    with pytest.raises(InvalidInputError, match="identical"):
+        plan_casadi(robot, np.vstack([points[:2], points[1:2]]))
+    outside = points.copy()
+    outside[1, 2] = robot.limits.q_upper_rad[2] + 0.1
+    with pytest.raises(InvalidInputError, match="via point 2: joint 3"):
+        plan_casadi(robot, outside)
+
+
+def test_solver_failure_raises_with_status(points):
+    weak = irb6()
+    weak.limits = weak.limits.with_torque(5.0)  # below the gravity torque of motors 2 and 3
+    with pytest.raises(SolverError) as err:
+        plan_casadi(weak, points[:2], n_nodes_per_phase=3)
+    assert err.value.status == "Infeasible_Problem_Detected"
+    with pytest.raises(SolverError, match="Maximum_Iterations_Exceeded"):
+        plan_casadi(irb6(), points, n_nodes_per_phase=4, ipopt_options={"max_iter": 3})
