@@ -20,8 +20,12 @@ import numpy as np
 
 from .result import ConstraintSet, PlanResult
 from .thesis_reference import THESIS_TABLE_4_2
-from .validation import validate
+from .validation import Tolerances, validate
 
+# Methods whose limits hold exactly by construction are checked at 1 % (issues 5 and 6); the thesis planner at
+# its own convergence tolerance, 5 % (section 4.2.2: "inferieure a 5%"; the oracle's peaks are 1.00-1.03).
+STRICT_TOLERANCES = Tolerances(torque_ratio=1.01, speed_ratio=1.01)
+STRICT_METHODS = ("toppra", "convex_topp", "casadi")
 # The optimum each constraint set's ratios are taken against.
 OPTIMUM_ROW = {ConstraintSet.TORQUE.value: "casadi_free", ConstraintSet.TORQUE_SPEED.value: "casadi_free_speed"}
 
@@ -88,8 +92,9 @@ def evaluate_row(ctx: Context, spec: RowSpec) -> dict:
     """Run (or fetch) a row, validate it densely, return its table entry."""
     res = ctx.get(spec.key)
     via_q = res.diagnostics.get("via_points_q", ctx.joint_points)
+    tol = STRICT_TOLERANCES if res.method in STRICT_METHODS else Tolerances()
     rep = validate(res.trajectory, ctx.robot, np.asarray(via_q), constraint_set=res.constraint_set,
-                   require_via=res.visits_via_points)
+                   require_via=res.visits_via_points, tolerances=tol)
     thesis = THESIS_TABLE_4_2.get(spec.key, {})
     return {"row": spec.key, "method": spec.method, "case": spec.case, "constraint_set": res.constraint_set.value,
             "compute_time_s": res.compute_time_s, "visits_points": rep.visits_via_points,

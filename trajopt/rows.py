@@ -11,10 +11,10 @@ from .reproduce import Context, register
 from .result import ConstraintSet
 
 TORQUE, TORQUE_SPEED = ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED
-QUICK_CASADI_NODES = 10  # nodes per phase in the quick configuration (tests, notebooks)
-TABLE_CASADI_NODES = 20  # nodes per phase in the full table (see benchmarks/bench_casadi.py for N vs 2N)
-QUICK_TOPP_GRID = 150  # TOPP grid intervals in the quick configuration
-TABLE_TOPP_GRID = 400
+QUICK_CASADI_NODES = 20  # nodes per phase in the quick configuration (tests, notebooks)
+# Nodes per phase in the full table: N = 40 -> 80 changes T* by 1.2 % under torque, 0.14 % under torque+speed.
+TABLE_CASADI_NODES = 40
+TOPP_GRID = 400  # TOPP grid intervals (150 lets ILA B's re-timed speeds exceed their limits by 3 % between nodes)
 
 
 def _ila(ctx: Context, case: str):
@@ -36,7 +36,7 @@ def _retime(ctx: Context, row: str, constraint_set, solver: str = "toppra"):
 
     src = ctx.get(row)
     return retime_trajectory(ctx.robot, src.trajectory, constraint_set=constraint_set, solver=solver,
-                             n_grid=QUICK_TOPP_GRID if ctx.quick else TABLE_TOPP_GRID,
+                             n_grid=TOPP_GRID,
                              visits_via_points=src.visits_via_points)
 
 
@@ -44,7 +44,7 @@ def _spline(ctx: Context, constraint_set):
     from baselines.topp import spline_toppra
 
     return spline_toppra(ctx.robot, ctx.joint_points, constraint_set=constraint_set,
-                         n_grid=QUICK_TOPP_GRID if ctx.quick else TABLE_TOPP_GRID)
+                         n_grid=TOPP_GRID)
 
 
 def _casadi(ctx: Context, constraint_set, warm_row: str, **kwargs):

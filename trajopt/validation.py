@@ -53,6 +53,7 @@ class ValidationReport:
     rest_speed_rad_s: float
     n_samples: int
     failures: list[str] = field(default_factory=list)
+    via_tolerance_rad: float = DEFAULT_TOLERANCES.via_joint_rad
 
     @property
     def passed(self) -> bool:
@@ -62,7 +63,7 @@ class ValidationReport:
     @property
     def visits_via_points(self) -> bool:
         """True when every via point is reached within the tolerance at its via time."""
-        return bool(np.all(self.via_joint_error_rad <= DEFAULT_TOLERANCES.via_joint_rad * 1e3))
+        return bool(np.all(self.via_joint_error_rad <= self.via_tolerance_rad))
 
     @property
     def max_deviation_cm(self) -> float:
@@ -167,4 +168,4 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
             if np.any(sel):
                 dev[j] = 100.0 * float(np.max(segment_deviation_m(hand[sel], via_xyz[j], via_xyz[j + 1])))
     return ValidationReport(trajectory.duration_s, max_jumps, via_err, cart_err, speed_ratio, torque_ratio,
-                            pos_viol, dev, rest, len(t), failures)
+                            pos_viol, dev, rest, len(t), failures, tol.via_joint_rad)
