@@ -122,3 +122,9 @@ def test_bad_joint_vector(robot):
         robot.inverse_dynamics(np.zeros(5), np.zeros(6), np.zeros(6))
     with pytest.raises(TrajoptError, match="finite"):
         robot.forward_kinematics([0, 1, 4, 1, 0, np.inf])
+
+
+def test_irb6_implements_the_robot_interface(robot):
+    from trajopt.robots import SerialRobot
+
+    assert isinstance(robot, SerialRobot)

@@ -56,6 +56,11 @@ class SerialRobot(Protocol):
     """The robot interface used by planners, baselines and the validator.
 
     All arrays are float64; ``q``, ``v``, ``a`` are planning coordinates [rad], [rad/s], [rad/s^2].
+
+    The CasADi baseline also needs the Pinocchio model it derives its symbolic dynamics from: ``model``
+    (``pin.Model``), ``hand_frame_id``, and, for closed chains, the affine maps ``tree_from_q``, ``tree_offset``
+    and ``motor_torque_from_tree`` (identity for an open chain, which is what a URDF arm gives). The planner's
+    ``listing`` variant reads ``listing_point_zero`` if present (see :mod:`trajopt.planner.shape`).
     """
 
     name: str
@@ -74,8 +79,20 @@ class SerialRobot(Protocol):
         """Motor torques [N m] for stacked states, shape (N, nq)."""
         ...
 
+    def gravity_torque(self, q) -> np.ndarray:
+        """Gravity part of the motor torques [N m], shape (nq,)."""
+        ...
+
+    def gravity_torque_batch(self, Q) -> np.ndarray:
+        """Gravity motor torques [N m] for stacked configurations, shape (N, nq)."""
+        ...
+
     def forward_kinematics(self, q) -> np.ndarray:
         """Hand pose in the base frame, 4x4 homogeneous matrix [m]."""
+        ...
+
+    def hand_positions(self, Q) -> np.ndarray:
+        """Hand positions [m] in the base frame for stacked configurations, shape (N, 3)."""
         ...
 
     def hand_position_rpy(self, q) -> tuple[np.ndarray, np.ndarray]:
