@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -23,3 +25,20 @@ def test_readme_commands_and_ci_agree():
     assert "pytest" in tests and "ruff check" in tests
     ci = (ROOT / ".ci" / "run").read_text()
     assert tests in ci
+
+
+def test_plan_with_another_method_and_unknown_method(tmp_path):
+    task = tmp_path / "task.toml"
+    task.write_text('robot = "irb6"\n[[points]]\nq_deg = [0.0, 97.5, 234.7, 72.75, -90.0, 90.0]\n'
+                    '[[points]]\nq_deg = [20.0, 90.0, 260.0, 60.0, -90.0, 90.0]\ncommand = "MOVEA"\n')
+    out = subprocess.run([sys.executable, "-m", "trajopt.cli", "plan", str(task), "--method", "ila", "--out",
+                          str(tmp_path / "o")], capture_output=True, text=True, check=True)
+    assert "validator: pass" in out.stdout
+    import json
+
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    # ILA rest to rest: T_1 = max(25.3 deg / 1.75 rad/s = 0.252 s, 2 T_acc = 0.4 s), plus T_acc at each end
+    assert abs(s["duration_s"] - (max(np.radians(25.3) / 1.75, 0.4) + 0.4)) < 1e-9
+    bad = subprocess.run([sys.executable, "-m", "trajopt.cli", "plan", str(task), "--method", "nope", "--out",
+                          str(tmp_path / "o2")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "valid methods: ap, ila, toppra, casadi" in bad.stderr

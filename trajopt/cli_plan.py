@@ -11,25 +11,23 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-METHODS = ("ap",)
+import numpy as np
 
 
 def _cmd_plan(args) -> int:
-    from .errors import InvalidInputError
-    from .planner import PlannerOptions, plan_ap
+    from .methods import MethodSettings, plan
     from .robots import make_robot
     from .tasks import load_task
     from .validation import validate
 
-    if args.method not in METHODS:
-        raise InvalidInputError(f"unknown method {args.method!r}; valid: {', '.join(METHODS)}")
     task = load_task(args.task)
     robot = make_robot(task.robot)
-    options = PlannerOptions(variant=args.variant, epsilon=args.epsilon, tolerance=args.tolerance,
-                             keep_speed_limits=args.keep_speed_limits,
-                             keep_position_limits=args.keep_position_limits)
-    result = plan_ap(robot, task, options)
-    report = validate(result.trajectory, robot, task.joint_points(robot), constraint_set=result.constraint_set)
+    settings = MethodSettings(variant=args.variant, epsilon=args.epsilon, tolerance=args.tolerance,
+                              keep_speed_limits=args.keep_speed_limits,
+                              keep_position_limits=args.keep_position_limits)
+    result = plan(args.method, robot, task, settings)
+    report = validate(result.trajectory, robot, task.joint_points(robot), constraint_set=result.constraint_set,
+                      require_via=result.visits_via_points)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     result.trajectory.to_csv(out / "trajectory.csv")
@@ -41,11 +39,12 @@ def _cmd_plan(args) -> int:
         "constraint_set": str(result.constraint_set),
         "duration_s": result.duration_s,
         "via_times_s": [float(x) for x in result.trajectory.via_times_s],
-        "segment_durations_s": d["segment_durations_s"],
-        "limiting_joints": d["limiting_joints"],
-        "iterations": d["iterations"],
-        "rectified_segments": d["rectified_segments"],
-        "scaling_factors": d["scaling_factors"],
+        "segment_durations_s": [float(x) for x in
+                                (d.get("segment_durations_s") or np.diff(result.trajectory.via_times_s))],
+        "limiting_joints": d.get("limiting_joints"),
+        "iterations": d.get("iterations"),
+        "rectified_segments": d.get("rectified_segments"),
+        "scaling_factors": d.get("scaling_factors"),
         "peak_torque_ratio": float(report.peak_torque_ratio.max()),
         "peak_speed_ratio": float(report.peak_speed_ratio.max()),
         "peak_torque_ratio_per_motor": report.peak_torque_ratio.tolist(),
@@ -59,16 +58,19 @@ def _cmd_plan(args) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(f"{task.name}: {result.method} ({args.variant}) {result.duration_s:.4f} s, via times "
           + ", ".join(f"{t:.4f}" for t in result.trajectory.via_times_s[1:])
-          + f" s, limiting joints {d['limiting_joints']}, iterations {d['iterations']}; validator: "
+          + f" s, limiting joints {d.get('limiting_joints')}, iterations {d.get('iterations')}; validator: "
           + report.verdict + f"; wrote {out / 'trajectory.csv'} and {out / 'summary.json'}")
     return 0
 
 
 def register(subparsers) -> None:
     """Add the ``plan`` subcommand to the ``trajopt`` argument parser."""
-    p = subparsers.add_parser("plan", help="plan one task file with the thesis planner (method ap)")
+    from .methods import METHODS
+
+    p = subparsers.add_parser("plan", help="plan one task file (default: the thesis planner, method ap)")
     p.add_argument("task", help="task file (TOML: robot, [[points]] with position_m/rpy_deg or q_deg, command)")
-    p.add_argument("--method", default="ap", help="planning method (ap: the thesis planner)")
+    p.add_argument("--method", default="ap",
+                   help=f"planning method, one of {', '.join(METHODS)} (ap: the thesis planner)")
     p.add_argument("--variant", default="listing", choices=("listing", "text"),
                    help="step-1 velocity directions: listing (appendix E, Table 4.2) or text (eq. 3.13)")
     p.add_argument("--out", required=True, help="output directory (trajectory.csv, summary.json)")
