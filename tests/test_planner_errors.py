@@ -46,7 +46,7 @@ def test_rectification_point_outside_joint_limits(robot):
     shape = step1_shape_constraints(robot, thesis_task("MOVEA"), epsilon=0.3, variant="text")
     assert shape.rectifiable.tolist() == [True, False, True]
     with pytest.raises(JointLimitError, match="segment 2"):
-        shape.rectification_q  # noqa: B018 - the accessor raises
+        _ = shape.rectification_q  # the accessor raises
     assert np.all(np.isfinite(shape.rectification_q_of(0)))
     # MOVEA segments do not need it: planning goes on
     assert plan_ap(robot, thesis_task("MOVEA"), PlannerOptions(variant="text", epsilon=0.3)).duration_s > 0

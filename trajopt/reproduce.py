@@ -7,6 +7,7 @@ from running it; the thesis's numbers appear only in their own ``thesis_*`` colu
 
 from __future__ import annotations
 
+import importlib
 import json
 import platform
 import sys
@@ -118,7 +119,7 @@ def run_reproduce(out_dir: str | Path, *, rows: list[str] | None = None, quick: 
     """Run the rows, write the table, trajectories and figures into out_dir; return the pandas DataFrame."""
     import pandas as pd
 
-    from . import rows as _rows  # noqa: F401  (registers the rows)
+    importlib.import_module(".rows", __package__)  # registers the rows
     from .robots import irb6
 
     out = Path(out_dir)

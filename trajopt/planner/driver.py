@@ -34,7 +34,7 @@ POSITION_CHECK_STEP_S = 1e-3  # [s] sampling of the position-limit check (the va
 POSITION_LIMIT_TOLERANCE_RAD = 1e-9  # [rad] excursion beyond a joint limit that counts as leaving it
 
 
-class _StopAtViaPoint(Exception):  # noqa: N818 - internal signal, never leaves the package
+class _StopAtViaPoint(Exception):
     """STEP5 failed with zero speed at the segment's end: the start via point must be at rest too."""
 
     def __init__(self, point: int):
