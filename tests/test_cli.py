@@ -42,3 +42,11 @@ def test_plan_with_another_method_and_unknown_method(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "trajopt.cli", "plan", str(task), "--method", "nope", "--out",
                           str(tmp_path / "o2")], capture_output=True, text=True)
     assert bad.returncode == 2 and "valid methods: ap, ila, toppra, casadi" in bad.stderr
+
+
+def test_readme_python_example_runs():
+    readme = (ROOT / "README.md").read_text()
+    code = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    duration, verdict = out.stdout.split()[:2]
+    assert abs(float(duration) - 1.7285) < 1e-3 and verdict == "pass"  # oracle, case A (listing)
