@@ -103,45 +103,55 @@ class TimeOptimalProblem:
         A = ca.reshape(x[P + 2 * (K + 1) * n:], n, K)
         return T, Q, V, A
 
+    def _interval_function(self) -> ca.Function:
+        """SX function of one interval: (h, q_k, v_k, a_k, q_k+1, v_k+1, segment ends) -> constraint column."""
+        n = self.n
+        h = ca.SX.sym("h")
+        qk, vk, ak, q1, v1 = (ca.SX.sym(name, n) for name in ("q_k", "v_k", "a_k", "q_k1", "v_k1"))
+        e0, e1 = ca.SX.sym("e0", 3), ca.SX.sym("e1", 3)
+        # exact double integrator; middle Bernstein coefficient of the quadratic q(s) (with the node bounds, q
+        # stays in its limits); torques (and the hand's squared distance from the segment) at the check points
+        g = [q1 - qk - h * vk - 0.5 * h * h * ak, v1 - vk - h * ak, qk + 0.5 * h * vk]
+        for f in np.linspace(0.0, 1.0, self.n_checks):
+            s = f * h
+            qs, vs = qk + s * vk + 0.5 * s * s * ak, vk + s * ak
+            g.append(self._sym.inverse_dynamics(qs, vs, ak))
+            if self.max_deviation_m is not None:
+                g.append(_segment_distance_sq(self._sym.hand_position(qs), e0, e1))
+        return ca.Function("interval", [h, qk, vk, ak, q1, v1, e0, e1], [ca.vertcat(*g)])
+
+    @property
+    def _v_slice(self) -> slice:
+        """Position of the node speeds V in the decision vector."""
+        K1 = self.P * self.N + 1
+        return slice(self.P + K1 * self.n, self.P + 2 * K1 * self.n)
+
     def _build(self):
+        """One interval function mapped over all K intervals (no Python loop over nodes in the NLP graph)."""
         P, N, n = self.P, self.N, self.n
         K = P * N
         lim = self.robot.limits
-        x = ca.SX.sym("x", P + (2 * (K + 1) + K) * n)
+        x = ca.MX.sym("x", P + (2 * (K + 1) + K) * n)
         T, Q, V, A = self._split(x)
+        H = ca.mtimes(T.T, ca.DM(np.kron(np.eye(P), np.ones((1, N))) / N))  # (1, K) interval lengths [s]
+        ends = self.robot.hand_positions(self.points).T if self.max_deviation_m is not None else np.zeros((3, P + 1))
+        E0, E1 = np.repeat(ends[:, :-1], N, axis=1), np.repeat(ends[:, 1:], N, axis=1)
+        G = self._interval_function().map(K)(H, Q[:, :-1], V[:, :-1], A, Q[:, 1:], V[:, 1:], E0, E1)
         tau_max = np.asarray(lim.tau_max_nm) * (1.0 - self.torque_margin)
-        fracs = np.linspace(0.0, 1.0, self.n_checks)
-        if self.max_deviation_m is not None:
-            ends = self.robot.hand_positions(self.points)
-        g, lbg, ubg = [], [], []
-        for k in range(K):
-            p = k // N
-            h = T[p] / N
-            qk, vk, ak = Q[:, k], V[:, k], A[:, k]
-            g += [Q[:, k + 1] - qk - h * vk - 0.5 * h * h * ak, V[:, k + 1] - vk - h * ak]
-            lbg += [0.0] * 2 * n
-            ubg += [0.0] * 2 * n
-            # middle Bernstein coefficient of the quadratic q(s): with the node bounds, q stays in its limits
-            g.append(qk + 0.5 * h * vk)
-            lbg += list(lim.q_lower_rad)
-            ubg += list(lim.q_upper_rad)
-            for f in fracs:
-                s = f * h
-                qs, vs = qk + s * vk + 0.5 * s * s * ak, vk + s * ak
-                g.append(self._sym.inverse_dynamics(qs, vs, ak))
-                lbg += (-tau_max).tolist()
-                ubg += tau_max.tolist()
-                if self.max_deviation_m is not None:
-                    g.append(_segment_distance_sq(self._sym.hand_position(qs), ends[p], ends[p + 1]))
-                    lbg.append(-np.inf)
-                    ubg.append(self.max_deviation_m ** 2)
-        self._nlp_g_bounds = (np.array(lbg, dtype=float), np.array(ubg, dtype=float))
-        opts = {"ipopt": self.ipopt_options, "print_time": False}
+        lo = [np.zeros(2 * n), lim.q_lower_rad]
+        hi = [np.zeros(2 * n), lim.q_upper_rad]
+        for _ in range(self.n_checks):
+            lo.append(-tau_max)
+            hi.append(tau_max)
+            if self.max_deviation_m is not None:
+                lo.append([-np.inf])
+                hi.append([self.max_deviation_m ** 2])
+        self._nlp_g_bounds = tuple(np.tile(np.concatenate(b), K).astype(float) for b in (lo, hi))
         f = ca.sum1(T)
         if self.regularization > 0:
-            dA = A[:, 1:] - A[:, :-1]
-            f = f + self.regularization / K * ca.sumsqr(dA)
-        self._solver = ca.nlpsol("time_optimal", "ipopt", {"x": x, "f": f, "g": ca.vertcat(*g)}, opts)
+            f = f + self.regularization / K * ca.sumsqr(A[:, 1:] - A[:, :-1])
+        opts = {"ipopt": self.ipopt_options, "print_time": False}
+        self._solver = ca.nlpsol("time_optimal", "ipopt", {"x": x, "f": f, "g": ca.vec(G)}, opts)
         self._lbx, self._ubx = self._variable_bounds()
 
     def _variable_bounds(self):
@@ -179,14 +189,23 @@ class TimeOptimalProblem:
         return self._pack(T, np.hstack(Q), np.hstack(V))
 
     def guess_from(self, trajectory: Trajectory) -> np.ndarray:
-        """Sample any trajectory through the same via points at the nodes (phase durations from its via times)."""
+        """Sample any trajectory through the same via points at the nodes (phase durations from its via times).
+
+        Under ``torque+speed`` a guess faster than the speed limits (the thesis planner reaches 4.2 rad/s) is
+        slowed down uniformly until its node speeds respect them: slowing a motion scales its velocity torques by
+        1/c^2 and keeps the gravity torques, so the guess stays inside the torque limits, where clipping the
+        speeds alone would leave a guess that violates its own integrator constraints.
+        """
         vt = np.asarray(trajectory.via_times_s, dtype=float)
         if len(vt) != self.P + 1 or np.any(np.diff(vt) <= 0) or trajectory.n_joints != self.n:
             raise InvalidInputError(f"warm start: need {self.P + 1} increasing via times and {self.n} joints, got "
                                     f"via times {vt.tolist()} and {trajectory.n_joints} joints")
         T = np.diff(vt)
         t = np.concatenate([[vt[0]]] + [vt[p] + T[p] * np.arange(1, self.N + 1) / self.N for p in range(self.P)])
-        return self._pack(T, trajectory.q(t).T, trajectory.qd(t).T)
+        Q, V = trajectory.q(t).T, trajectory.qd(t).T
+        vmax = -self._lbx[self._v_slice].reshape(self.n, -1, order="F")
+        c = max(1.0, float(np.max(np.abs(V) / np.where(vmax > 0, vmax, np.inf))))
+        return self._pack(c * T, Q, V / c)
 
     def _pack(self, T, Q, V) -> np.ndarray:
         h = np.repeat(T / self.N, self.N)
@@ -275,14 +294,14 @@ class TimeOptimalProblem:
         return traj, repair
 
 
-def _segment_distance_sq(p, a: np.ndarray, b: np.ndarray):
-    """Squared distance [m^2] of a CasADi point from the segment a -> b (C1: clipped projection)."""
+def _segment_distance_sq(p, a, b):
+    """Squared distance [m^2] of a CasADi point from the segment a -> b (C1: clipped projection; a != b)."""
     d = b - a
-    L = float(np.linalg.norm(d))
+    L = ca.norm_2(d)
     u = d / L
-    r = p - ca.DM(a)
-    s = ca.dot(r, ca.DM(u))
-    perp = r - s * ca.DM(u)
+    r = p - a
+    s = ca.dot(r, u)
+    perp = r - s * u
     return ca.dot(perp, perp) + ca.fmax(-s, 0) ** 2 + ca.fmax(s - L, 0) ** 2
 
 

@@ -135,3 +135,17 @@ def test_solver_failure_raises_with_status(points):
     assert err.value.status == "Infeasible_Problem_Detected"
     with pytest.raises(SolverError, match="Maximum_Iterations_Exceeded"):
         plan_casadi(irb6(), points, n_nodes_per_phase=4, ipopt_options={"max_iter": 3})
+
+
+def test_fast_warm_start_is_slowed_to_the_speed_limits(robot, points):
+    fast = plan_casadi(robot, points, constraint_set="torque", n_nodes_per_phase=4)
+    vmax = robot.limits.qd_max_rad_s
+    peak = np.max(np.abs(fast.trajectory.qd(fast.trajectory.sample(1e-3)[0])) / vmax)
+    assert peak > 1.5  # the torque-only optimum is faster than the speed limits
+    problem = TimeOptimalProblem(robot, points, constraint_set="torque+speed", n_nodes_per_phase=N_TEST)
+    x0 = problem.guess_from(fast.trajectory)
+    T, _, V, _ = problem._split(x0)
+    V = np.array(V)
+    c = np.array(T).ravel() / np.diff(fast.trajectory.via_times_s)
+    np.testing.assert_allclose(c, c[0], rtol=1e-12)  # one uniform time scale
+    assert c[0] > 1.0 and np.max(np.abs(V) / vmax[:, None]) <= 1.0 + 1e-12
