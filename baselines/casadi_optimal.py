@@ -59,10 +59,12 @@ class TimeOptimalProblem:
                  n_nodes_per_phase: int = DEFAULT_NODES_PER_PHASE, max_deviation_m: float | None = None,
                  stop_at_via: bool = False, checks_per_interval: int = DEFAULT_CHECKS_PER_INTERVAL,
                  torque_margin: float = 0.0, speed_cap_factor: float = TORQUE_ONLY_SPEED_CAP_FACTOR,
-                 regularization: float = DEFAULT_REGULARIZATION, ipopt_options: dict | None = None):
+                 regularization: float = DEFAULT_REGULARIZATION, ipopt_options: dict | None = None,
+                 via_velocities_rad_s=None):
         t0 = time.perf_counter()
         self.robot = robot
         self.points = _check_points(robot, joint_points)
+        self.via_velocities = _check_via_velocities(via_velocities_rad_s, self.points, stop_at_via)
         try:
             self.constraint_set = ConstraintSet(constraint_set)
         except ValueError:
@@ -168,6 +170,9 @@ class TimeOptimalProblem:
         rest = [0, K] if not self.stop_at_via else [p * N for p in range(P + 1)]
         for k in rest:
             Vl[:, k] = Vu[:, k] = 0.0
+        if self.via_velocities is not None:
+            for p in range(1, P):
+                Vl[:, p * N] = Vu[:, p * N] = self.via_velocities[p]
         Al, Au = np.full((n, K), -inf), np.full((n, K), inf)
         lb = np.concatenate([np.full(P, MIN_PHASE_S), Ql.ravel("F"), Vl.ravel("F"), Al.ravel("F")])
         ub = np.concatenate([np.full(P, MAX_PHASE_S), Qu.ravel("F"), Vu.ravel("F"), Au.ravel("F")])
@@ -258,6 +263,12 @@ class TimeOptimalProblem:
         return PlanResult("casadi", traj, self.constraint_set, status, self.build_time_s, solve_time,
                           stops_at_via_points=self.stop_at_via, visits_via_points=True, diagnostics=diag)
 
+    def _fixed_end_velocity(self, p: int) -> np.ndarray | None:
+        """The joint speed [rad/s] imposed at the end of phase p (rest, a stop, a given via speed), or None."""
+        if self.stop_at_via or p == self.P - 1:
+            return np.zeros(self.n)
+        return None if self.via_velocities is None else self.via_velocities[p + 1].copy()
+
     def _rollout(self, T: np.ndarray, A: np.ndarray) -> tuple[Trajectory, float]:
         """Exact double-integrator pieces; per phase, A gets the least-norm correction that lands on the via point.
 
@@ -269,7 +280,7 @@ class TimeOptimalProblem:
         for p in range(self.P):
             h = T[p] / N
             a = A[:, p * N:(p + 1) * N].copy()
-            v_end = np.zeros(n) if (self.stop_at_via or p == self.P - 1) else None
+            v_end = self._fixed_end_velocity(p)
             # q_N = q_0 + N h v_0 + h^2 sum_k (N - k - 1/2) a_k ;  v_N = v_0 + h sum_k a_k
             w_q = h * h * (N - np.arange(N) - 0.5)
             w_v = np.full(N, h)
@@ -292,6 +303,22 @@ class TimeOptimalProblem:
         breakpoints = np.concatenate([[0.0], np.cumsum(durations)])
         traj = Trajectory(breakpoints, np.array(coeffs), breakpoints[::N].copy(), continuity_order=1)
         return traj, repair
+
+
+def _check_via_velocities(via_velocities_rad_s, points: np.ndarray, stop_at_via: bool) -> np.ndarray | None:
+    """Validate imposed via-point joint speeds [rad/s], shape (n_points, nq), zero at both ends."""
+    if via_velocities_rad_s is None:
+        return None
+    v = np.asarray(via_velocities_rad_s, dtype=float)
+    if v.shape != points.shape or not np.all(np.isfinite(v)):
+        raise InvalidInputError(f"via_velocities_rad_s must be a finite array of shape {points.shape} (one joint "
+                                f"speed vector per via point), got shape {v.shape}")
+    if np.any(v[[0, -1]] != 0.0):
+        raise InvalidInputError("via_velocities_rad_s: the motion starts and ends at rest; the first and last rows "
+                                f"must be zero, got {v[0].tolist()} and {v[-1].tolist()}")
+    if stop_at_via:
+        raise InvalidInputError("give either stop_at_via or via_velocities_rad_s, not both")
+    return v
 
 
 def _segment_distance_sq(p, a, b):
@@ -337,7 +364,9 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         stop_at_via: zero joint speed at every via point.
         warm_start: any Trajectory through the same via points (sampled at the nodes).
         ipopt_options: IPOPT options overriding DEFAULT_IPOPT.
-        **options: ``checks_per_interval``, ``torque_margin`` (see :class:`TimeOptimalProblem`).
+        **options: ``checks_per_interval``, ``torque_margin``, ``regularization``, ``speed_cap_factor``,
+            ``via_velocities_rad_s`` (joint speeds imposed at the via points, (n_points, nq) [rad/s], zero at
+            both ends: the free path with another method's via-point speeds) (see :class:`TimeOptimalProblem`).
 
     Raises:
         InvalidInputError: bad arguments. SolverError: IPOPT did not succeed (its status is attached).

@@ -7,7 +7,7 @@ from baselines.casadi_rnea import SymbolicRobot, rnea_tree_expr
 from trajopt.errors import InvalidInputError, SolverError
 from trajopt.robots import irb6
 from trajopt.tasks import thesis_task
-from trajopt.validation import validate
+from trajopt.validation import Tolerances, validate
 
 RNEA_TOLERANCE_NM = 1e-9  # [N m] symbolic vs Pinocchio motor torques
 FK_TOLERANCE_M = 1e-12  # [m] symbolic vs Pinocchio hand position
@@ -149,3 +149,20 @@ def test_fast_warm_start_is_slowed_to_the_speed_limits(robot, points):
     c = np.array(T).ravel() / np.diff(fast.trajectory.via_times_s)
     np.testing.assert_allclose(c, c[0], rtol=1e-12)  # one uniform time scale
     assert c[0] > 1.0 and np.max(np.abs(V) / vmax[:, None]) <= 1.0 + 1e-12
+
+
+def test_imposed_via_speeds_are_met_and_never_faster_than_free(robot):
+    from trajopt.planner import plan_ap
+
+    pts = thesis_task().joint_points(robot)
+    ap = plan_ap(robot, thesis_task("MOVEA")).trajectory
+    v_via = ap.qd(ap.via_times_s)
+    v_via[[0, -1]] = 0.0
+    free = plan_casadi(robot, pts, n_nodes_per_phase=10, warm_start=ap)
+    fixed = plan_casadi(robot, pts, n_nodes_per_phase=10, warm_start=ap, via_velocities_rad_s=v_via)
+    traj = fixed.trajectory
+    np.testing.assert_allclose(traj.qd(traj.via_times_s[1:-1] - 1e-12), v_via[1:-1], atol=1e-6)
+    assert fixed.duration_s >= free.duration_s * (1 - 1e-6)  # a constrained optimum is never faster
+    assert validate(traj, robot, pts, tolerances=Tolerances(torque_ratio=1.01)).passed
+    with pytest.raises(InvalidInputError, match="shape"):
+        plan_casadi(robot, pts, via_velocities_rad_s=np.zeros((3, 6)))

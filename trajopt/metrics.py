@@ -4,16 +4,20 @@ For a case (A: no rectification, B: rectified), with all times under the constra
 thesis planner keeps):
 
 - time-scaling loss: T_AP - T_TOPP(AP path), what the time-optimal parameterisation of AP's *own* path saves;
-- path and via-speed loss: T_TOPP(AP path) - T_casadi_free, what a free path through the same via points saves
-  on top (AP's path geometry and its heuristic via-point speeds together);
+- path loss: T_TOPP(AP path) - T_casadi(AP's via speeds), what a free path between the via points saves when
+  the joint speeds at the via points are AP's (CasADi with those speeds imposed);
+- via-speed loss: T_casadi(AP's via speeds) - T_casadi_free, what free via-point speeds save on top;
 - for reference, the cost of stopping at the via points: T_casadi_stop - T_casadi_free.
+
+The three losses add up to T_AP - T*. The path term compares a TOPP timing of AP's path (whose via speeds are
+TOPP's, not AP's) with the optimum at AP's via speeds, so it can in principle be negative; it is reported as is.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-BREAKDOWN_ROWS = {"A": ("ap_a", "toppra_ap_a"), "B": ("ap_b", "toppra_ap_b")}
+BREAKDOWN_ROWS = {"A": ("ap_a", "toppra_ap_a", "casadi_ap_a_via"), "B": ("ap_b", "toppra_ap_b", "casadi_ap_b_via")}
 
 
 def suboptimality_breakdown(table) -> list[dict]:
@@ -22,13 +26,15 @@ def suboptimality_breakdown(table) -> list[dict]:
          and np.isfinite(float(r.duration_s))}
     out = []
     free = t.get("casadi_free")
-    for case, (ap, topp) in BREAKDOWN_ROWS.items():
-        if ap not in t or topp not in t or free is None:
+    for case, (ap, topp, via) in BREAKDOWN_ROWS.items():
+        if any(r not in t for r in (ap, topp, via)) or free is None:
             continue
-        out.append({"case": case, "T_ap_s": t[ap], "T_toppra_ap_path_s": t[topp], "T_casadi_free_s": free,
-                    "time_scaling_loss_s": t[ap] - t[topp], "path_and_via_speed_loss_s": t[topp] - free,
+        total = t[ap] - free
+        out.append({"case": case, "T_ap_s": t[ap], "T_toppra_ap_path_s": t[topp], "T_casadi_ap_via_speeds_s": t[via],
+                    "T_casadi_free_s": free, "time_scaling_loss_s": t[ap] - t[topp],
+                    "path_loss_s": t[topp] - t[via], "via_speed_loss_s": t[via] - free,
                     "ratio_ap_to_optimum": t[ap] / free,
-                    "share_time_scaling": (t[ap] - t[topp]) / (t[ap] - free) if t[ap] > free else np.nan})
+                    "share_time_scaling": (t[ap] - t[topp]) / total if total > 0 else np.nan})
     if "casadi_stop" in t and free is not None:
         out.append({"case": "stop", "T_casadi_stop_s": t["casadi_stop"], "T_casadi_free_s": free,
                     "stop_cost_s": t["casadi_stop"] - free})

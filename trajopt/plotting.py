@@ -90,16 +90,18 @@ def save(fig, path: str | Path) -> Path:
 
 
 def plot_suboptimality(breakdown: list[dict], title: str = "where the thesis planner loses time (set: torque)"):
-    """Stacked bars: optimum, path and via-speed loss, time-scaling loss [s], per case."""
+    """Stacked bars: optimum, via-speed loss, path loss, time-scaling loss [s], per case."""
     rows = [b for b in breakdown if "time_scaling_loss_s" in b]
     fig, ax = plt.subplots(figsize=(6, 4.5))
     x = np.arange(len(rows))
-    opt = [b["T_casadi_free_s"] for b in rows]
-    path = [b["path_and_via_speed_loss_s"] for b in rows]
-    scal = [b["time_scaling_loss_s"] for b in rows]
-    ax.bar(x, opt, label="CasADi free-path optimum")
-    ax.bar(x, path, bottom=opt, label="path + via-point speeds")
-    ax.bar(x, scal, bottom=np.add(opt, path), label="time scaling (TOPP-RA on AP's path)")
+    bottom = np.zeros(len(rows))
+    for key, label in (("T_casadi_free_s", "CasADi free-path optimum"),
+                       ("via_speed_loss_s", "via-point speeds (optimum with AP's via speeds)"),
+                       ("path_loss_s", "path between via points (TOPP-RA on AP's path)"),
+                       ("time_scaling_loss_s", "time scaling (AP vs TOPP-RA on its path)")):
+        h = np.array([b[key] for b in rows])
+        ax.bar(x, h, bottom=bottom, label=label)
+        bottom = bottom + h
     ax.set_xticks(x, [f"AP case {b['case']}" for b in rows])
     ax.set_ylabel("motion time [s]")
     ax.legend()

@@ -55,6 +55,14 @@ def _casadi(ctx: Context, constraint_set, warm_row: str, **kwargs):
                        warm_start=ctx.get(warm_row).trajectory, **kwargs)
 
 
+def _casadi_with_via_speeds(ctx: Context, row: str):
+    """The free-path optimum with the via-point joint speeds of another row's trajectory imposed."""
+    traj = ctx.get(row).trajectory
+    v = traj.qd(traj.via_times_s)
+    v[[0, -1]] = 0.0  # rest (the source is at rest to round-off)
+    return _casadi(ctx, TORQUE, row, via_velocities_rad_s=v)
+
+
 # (key, method, case, description, how to run it)
 ROW_TABLE = [
     ("ila_a", "ila", "A", "ILA, no stop",
@@ -93,6 +101,10 @@ ROW_TABLE = [
      lambda ctx: _casadi(ctx, TORQUE, "ap_b", max_deviation_m=0.03)),
     ("casadi_stop", "casadi", "stop at via points", "CasADi optimum, stopping at every via point",
      lambda ctx: _casadi(ctx, TORQUE, "ila_b", stop_at_via=True)),
+    ("casadi_ap_a_via", "casadi", "AP A via speeds", "CasADi optimum with AP case A's via-point speeds",
+     lambda ctx: _casadi_with_via_speeds(ctx, "ap_a")),
+    ("casadi_ap_b_via", "casadi", "AP B via speeds", "CasADi optimum with AP case B's via-point speeds",
+     lambda ctx: _casadi_with_via_speeds(ctx, "ap_b")),
 ]
 
 for _key, _method, _case, _description, _run in ROW_TABLE:
