@@ -15,6 +15,7 @@ import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -53,9 +54,9 @@ class Context:
 
         return thesis_task(command)
 
-    @property
+    @cached_property
     def joint_points(self) -> np.ndarray:
-        """Via points of the thesis task [rad], (4, 6)."""
+        """Via points of the thesis task [rad], (4, 6) (IK once per run)."""
         return self.task().joint_points(self.robot)
 
     def get(self, row: str) -> PlanResult:
@@ -96,22 +97,23 @@ def evaluate_row(ctx: Context, spec: RowSpec) -> dict:
     tol = STRICT_TOLERANCES if res.method in STRICT_METHODS else Tolerances()
     rep = validate(res.trajectory, ctx.robot, np.asarray(via_q), constraint_set=res.constraint_set,
                    require_via=res.visits_via_points, tolerances=tol)
-    thesis = THESIS_TABLE_4_2.get(spec.key, {})
     return {"row": spec.key, "method": spec.method, "case": spec.case, "constraint_set": res.constraint_set.value,
             "compute_time_s": res.compute_time_s, "visits_points": rep.visits_via_points,
             "stops_at_points": res.stops_at_via_points, "max_deviation_cm": rep.max_deviation_cm,
             "duration_s": res.duration_s, "peak_torque_ratio": float(np.max(rep.peak_torque_ratio)),
             "peak_speed_ratio": float(np.max(rep.peak_speed_ratio)), "verdict": rep.verdict, "status": res.status,
-            "thesis_compute_s": thesis.get("compute_s"), "thesis_deviation_cm": thesis.get("deviation_cm"),
-            "thesis_time_s": thesis.get("time_s"), "_report": rep, "_result": res}
+            **_thesis_columns(spec.key), "_report": rep, "_result": res}
+
+
+def _thesis_columns(key: str) -> dict:
+    """The thesis's Table 4.2 entries of a row (None where the thesis has no such row)."""
+    thesis = THESIS_TABLE_4_2.get(key, {})
+    return {f"thesis_{name}": thesis.get(name) for name in ("compute_s", "deviation_cm", "time_s")}
 
 
 def _failed_row(spec: RowSpec, exc: BaseException) -> dict:
-    return {"row": spec.key, "method": spec.method, "case": spec.case, "constraint_set": "", "verdict":
-            f"ERROR: {type(exc).__name__}: {exc}", "status": "error",
-            **{k: v for k, v in (("thesis_" + n, THESIS_TABLE_4_2.get(spec.key, {}).get(m))
-                                 for n, m in (("compute_s", "compute_s"), ("deviation_cm", "deviation_cm"),
-                                              ("time_s", "time_s")))}}
+    return {"row": spec.key, "method": spec.method, "case": spec.case, "constraint_set": "",
+            "verdict": f"ERROR: {type(exc).__name__}: {exc}", "status": "error", **_thesis_columns(spec.key)}
 
 
 def run_reproduce(out_dir: str | Path, *, rows: list[str] | None = None, quick: bool = False,

@@ -80,7 +80,6 @@ class Trajectory:
         """Q (derivative 0), q_dot (1) or q_ddot (2) at times t [s]; shape (len(t), n). t is clamped to the ends."""
         t, k, tau = self._locate(np.clip(t, self.breakpoints_s[0], self.breakpoints_s[-1]))
         c = self.coefficients[k]  # (N, n, M+1)
-        deg = c.shape[2] - 1
         for _ in range(derivative):
             c = c[:, :, 1:] * np.arange(1, c.shape[2])[None, None, :]
         if c.shape[2] == 0:
@@ -88,7 +87,6 @@ class Trajectory:
         out = c[:, :, -1].copy()
         for m in range(c.shape[2] - 2, -1, -1):
             out = out * tau[:, None] + c[:, :, m]
-        del deg
         return out
 
     def q(self, t) -> np.ndarray:
