@@ -29,9 +29,9 @@ import time
 import casadi as ca
 import numpy as np
 
-from trajopt.errors import InvalidInputError, SolverError
-from trajopt.result import ConstraintSet, PlanResult
-from trajopt.trajectory import Trajectory
+from trajopt.core.errors import InvalidInputError, SolverError
+from trajopt.core.result import ConstraintSet, Result, Status
+from trajopt.core.trajectory import Trajectory
 
 from .casadi_rnea import SymbolicRobot
 
@@ -43,7 +43,7 @@ TORQUE_ONLY_SPEED_CAP_FACTOR = np.inf  # optional cap = factor x qd_max under ``
 DEFAULT_REGULARIZATION = 1e-6  # [s / (rad/s^2)^2] weight of sum |a_{k+1} - a_k|^2 / K (vanishes as N grows)
 VIA_REPAIR_TOLERANCE = 1e-6  # [rad] largest acceptable correction of the solver's node states by the exact rollout
 # IPOPT's "acceptable" exit (15 iterations in a row at these tolerances) is taken as success, with its status in
-# PlanResult.status: L-BFGS stalls short of tol = 1e-8 on some instances; 1e-6 on the KKT error of an objective
+# Result.status: L-BFGS stalls short of tol = 1e-8 on some instances; 1e-6 on the KKT error of an objective
 # of ~1 s is far below the discretisation error, and the constraint tolerance stays tight.
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 DEFAULT_IPOPT = {"hessian_approximation": "limited-memory", "tol": 1e-8, "constr_viol_tol": 1e-9,
@@ -219,7 +219,7 @@ class TimeOptimalProblem:
         return np.clip(x, self._lbx, self._ubx)
 
     # ------------------------------------------------------------------ solve
-    def solve(self, warm_start: Trajectory | np.ndarray | None = None) -> PlanResult:
+    def solve(self, warm_start: Trajectory | np.ndarray | None = None) -> Result:
         """Solve from the default guess, a Trajectory, or a decision vector; raise SolverError on failure."""
         if warm_start is None:
             x0, source = self.default_guess(), "quintic guess"
@@ -260,8 +260,8 @@ class TimeOptimalProblem:
             peak = float(np.max(np.abs(V) / np.asarray(self.robot.limits.qd_max_rad_s)[:, None]))
             diag["peak_speed_over_qd_max"] = peak
             diag["speed_cap_active"] = bool(peak > self.speed_cap_factor * (1.0 - 1e-6))
-        return PlanResult("casadi", traj, self.constraint_set, status, self.build_time_s, solve_time,
-                          stops_at_via_points=self.stop_at_via, visits_via_points=True, diagnostics=diag)
+        return Result("casadi", traj, self.constraint_set, Status.OK, self.build_time_s, solve_time,
+                          visits_via_points=True, diagnostics=diag)
 
     def _fixed_end_velocity(self, p: int) -> np.ndarray | None:
         """The joint speed [rad/s] imposed at the end of phase p (rest, a stop, a given via speed), or None."""
@@ -352,7 +352,7 @@ def _check_points(robot, joint_points) -> np.ndarray:
 def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = ConstraintSet.TORQUE,
                 n_nodes_per_phase: int = DEFAULT_NODES_PER_PHASE, max_deviation_m: float | None = None,
                 stop_at_via: bool = False, warm_start: Trajectory | None = None,
-                ipopt_options: dict | None = None, **options) -> PlanResult:
+                ipopt_options: dict | None = None, **options) -> Result:
     """Fastest trajectory through ``joint_points`` [rad] under the limits (see module docstring).
 
     Args:

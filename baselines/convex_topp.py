@@ -26,8 +26,8 @@ import cvxpy as cp
 import numpy as np
 from scipy import sparse
 
-from trajopt.errors import InfeasibleError, SolverError
-from trajopt.result import ConstraintSet, PlanResult
+from trajopt.core.errors import InfeasibleError, SolverError
+from trajopt.core.result import ConstraintSet, Result
 
 from .path import JointPath
 from .topp_common import (
@@ -38,7 +38,6 @@ from .topp_common import (
     reconstruct,
     rest_mask,
     speed_bounds,
-    stops_at_via_points,
     torque_limits,
     uses_speed,
 )
@@ -80,7 +79,7 @@ def build_problem(robot, path: JointPath, grid: np.ndarray, *, constraint_set: C
 
 def solve_convex_topp(robot, path: JointPath, grid: np.ndarray, *, constraint_set: ConstraintSet | str,
                       n_sub: int = DEFAULT_N_SUB, torque_margin: float = 0.0,
-                      speed_margin: float = 0.0) -> PlanResult:
+                      speed_margin: float = 0.0) -> Result:
     """Time-optimal rest-to-rest parameterisation of ``path`` on ``grid`` by the convex (SOC) formulation.
 
     Same arguments as :func:`baselines.toppra_baseline.solve_toppra`.
@@ -110,8 +109,8 @@ def solve_convex_topp(robot, path: JointPath, grid: np.ndarray, *, constraint_se
     trajectory = reconstruct(path, grid, x)
     t3 = time.perf_counter()
     stats = problem.solver_stats
-    return PlanResult("convex_topp", trajectory, constraint_set, status="ok", build_time_s=t1 - t0,
-                      solve_time_s=t3 - t1, stops_at_via_points=stops_at_via_points(trajectory),
+    return Result("convex_topp", trajectory, constraint_set, status="ok", build_time_s=t1 - t0,
+                      solve_time_s=t3 - t1,
                       visits_via_points=True,
                       diagnostics={"solver": f"cvxpy {cp.__version__} / {CONIC_SOLVER}", "status": problem.status,
                                    "iterations": getattr(stats, "num_iters", None),

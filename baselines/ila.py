@@ -29,9 +29,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from trajopt.errors import InvalidInputError
-from trajopt.result import ConstraintSet, PlanResult
-from trajopt.trajectory import Trajectory
+from trajopt.core.errors import InvalidInputError
+from trajopt.core.result import ConstraintSet, Result
+from trajopt.core.trajectory import Trajectory
 
 THESIS_T_ACC_S = 0.2  # [s] Table A.5 (seed lines 1497-1556) and section 4.2.1: transition half-time
 MIN_PIECE_S = 1e-12  # [s] a constant-speed piece shorter than this (T_j = 2 T_acc exactly) is dropped
@@ -89,11 +89,11 @@ def _check_inputs(robot, joint_points, t_acc_s, qd_max_rad_s, stop_at, added_poi
 
 
 def plan_ila(robot, joint_points, *, t_acc_s: float = THESIS_T_ACC_S, qd_max_rad_s=None,
-             stop_at: Sequence[int] = (), added_points_at: Sequence[int] = ()) -> PlanResult:
+             stop_at: Sequence[int] = (), added_points_at: Sequence[int] = ()) -> Result:
     """Plan Paul's linear joint interpolation through joint points, at rest at both ends.
 
     Args:
-        robot: a :class:`~trajopt.robots.SerialRobot` (only ``nq`` and ``limits`` are used: ILA ignores dynamics).
+        robot: a :class:`~trajopt.core.robots.SerialRobot` (only ``nq`` and ``limits`` are used: ILA ignores dynamics).
         joint_points: points in joint space [rad], shape (n_points, nq), n_points >= 2.
         t_acc_s: T_acc [s], half the blend duration (annex E; 0.2 s in Table A.5).
         qd_max_rad_s: joint speed limits [rad/s], scalar or (nq,); default ``robot.limits.qd_max_rad_s``.
@@ -102,7 +102,7 @@ def plan_ila(robot, joint_points, *, t_acc_s: float = THESIS_T_ACC_S, qd_max_rad
             via points: they shape the motion, but the trajectory's ``via_times_s`` lists only the other points.
 
     Returns:
-        A :class:`PlanResult` (method ``"ila"``). ``trajectory.via_times_s``: 0 and the duration for the end
+        A :class:`Result` (method ``"ila"``). ``trajectory.via_times_s``: 0 and the duration for the end
         points, the rest instant for a stop point, and the nominal time (blend centre) for a point passed by.
 
     Raises:
@@ -177,9 +177,9 @@ def plan_ila(robot, joint_points, *, t_acc_s: float = THESIS_T_ACC_S, qd_max_rad
         "limits_enforced": "joint speed only (via T_j); motor torques and joint positions are NOT checked",
         "enforces_torque_limits": False,
     }
-    return PlanResult(method="ila", trajectory=traj, constraint_set=ConstraintSet.TORQUE_SPEED, status="ok",
+    return Result(method="ila", trajectory=traj, constraint_set=ConstraintSet.SPEED_ACCELERATION, status="ok",
                       build_time_s=0.0, solve_time_s=time.perf_counter() - t0,
-                      stops_at_via_points=stops_everywhere, visits_via_points=stops_everywhere,
+                      visits_via_points=stops_everywhere,
                       diagnostics=diagnostics)
 
 
@@ -208,7 +208,7 @@ def rectification_q(robot, task, joint_points, segment: int, *, epsilon: float =
 
 
 def ila_thesis_cases(robot, task, *, t_acc_s: float = THESIS_T_ACC_S, qd_max_rad_s=None, added_point=None,
-                     epsilon: float = 0.10, variant: str = "text") -> dict[str, PlanResult]:
+                     epsilon: float = 0.10, variant: str = "text") -> dict[str, Result]:
     """Section 4.2.1's three ILA runs on a task: A (no stop), B (stops + added point), C (B, also stopping there).
 
     A: the task's points, no stop. B: stop at every intermediate point, and add one point inside the last

@@ -3,7 +3,7 @@
 A :class:`JointPath` is piecewise polynomial in the path parameter s: piece k covers [s_k, s_{k+1}] and holds, for
 every joint, q_i(s) = sum_m c[k, i, m] (s - s_k)^m [rad]. Two constructors:
 
-- :meth:`JointPath.from_trajectory`: the path a timed :class:`~trajopt.trajectory.Trajectory` traces, with
+- :meth:`JointPath.from_trajectory`: the path a timed :class:`~trajopt.core.trajectory.Trajectory` traces, with
   s = t / T, so q'(s) = T q_dot(t) and q''(s) = T^2 q_ddot(t) (exact: the trajectory's own polynomials, rescaled);
 - :meth:`JointPath.cubic_spline`: a cubic spline through via points at chord-length parameters (normalised
   cumulative joint-space distance), so every via point lies exactly on the path at a known s.
@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from trajopt.errors import InvalidInputError, JointLimitError
-from trajopt.trajectory import Trajectory
+from trajopt.core.errors import InvalidInputError, JointLimitError
+from trajopt.core.trajectory import Trajectory
 
 KNOT_SNAP_TOLERANCE = 1e-12  # a via parameter this close to a knot is that knot
 ZERO_LENGTH_TOLERANCE_RAD = 1e-9  # [rad] a path whose points all lie within this of the start has zero length

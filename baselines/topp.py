@@ -17,9 +17,9 @@ the validator's 1.01. ``torque_margin`` and ``speed_margin`` tighten the limits 
 
 from __future__ import annotations
 
-from trajopt.errors import InvalidInputError
-from trajopt.result import ConstraintSet, PlanResult
-from trajopt.trajectory import Trajectory
+from trajopt.core.errors import InvalidInputError
+from trajopt.core.result import ConstraintSet, Result
+from trajopt.core.trajectory import Trajectory
 
 from .convex_topp import solve_convex_topp
 from .path import JointPath
@@ -32,11 +32,11 @@ SOLVERS = {"toppra": solve_toppra, "convex": solve_convex_topp}
 
 def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, solver: str = "toppra",
                 n_grid: int = DEFAULT_N_GRID, n_sub: int = DEFAULT_N_SUB, torque_margin: float = 0.0,
-                speed_margin: float = 0.0) -> PlanResult:
+                speed_margin: float = 0.0) -> Result:
     """Time-optimal rest-to-rest motion along ``path`` with ``solver`` (``"toppra"`` or ``"convex"``).
 
     Args:
-        robot: a :class:`~trajopt.robots.SerialRobot`.
+        robot: a :class:`~trajopt.core.robots.SerialRobot`.
         path: the geometric path.
         constraint_set: ``torque`` or ``torque+speed``.
         solver: ``"toppra"`` (method ``"toppra"``) or ``"convex"`` (method ``"convex_topp"``).
@@ -67,7 +67,7 @@ def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, 
 def retime_trajectory(robot, trajectory: Trajectory, *, constraint_set: ConstraintSet | str,
                       solver: str = "toppra", n_grid: int = DEFAULT_N_GRID, n_sub: int = DEFAULT_N_SUB,
                       torque_margin: float = 0.0, speed_margin: float = 0.0,
-                      visits_via_points: bool = True) -> PlanResult:
+                      visits_via_points: bool = True) -> Result:
     """Re-time the geometric path a trajectory traces (s = t / T), time-optimally, rest to rest.
 
     The trajectory's knots and via times are grid points, so the result passes its via configurations at the
@@ -75,8 +75,8 @@ def retime_trajectory(robot, trajectory: Trajectory, *, constraint_set: Constrai
     path, in particular the given trajectory's own timing (if that one respects the limits).
 
     Args:
-        robot: a :class:`~trajopt.robots.SerialRobot`.
-        trajectory: any shared :class:`~trajopt.trajectory.Trajectory` (AP, ILA, ...).
+        robot: a :class:`~trajopt.core.robots.SerialRobot`.
+        trajectory: any shared :class:`~trajopt.core.trajectory.Trajectory` (AP, ILA, ...).
         constraint_set: ``torque`` or ``torque+speed``.
         solver: ``"toppra"`` or ``"convex"``.
         n_grid: about this many grid intervals (plus the trajectory's knots).
@@ -95,11 +95,11 @@ def retime_trajectory(robot, trajectory: Trajectory, *, constraint_set: Constrai
 
 def spline_toppra(robot, joint_points, *, constraint_set: ConstraintSet | str, solver: str = "toppra",
                   n_grid: int = DEFAULT_N_GRID, n_sub: int = DEFAULT_N_SUB, bc_type: str = "natural",
-                  torque_margin: float = 0.0, speed_margin: float = 0.0) -> PlanResult:
+                  torque_margin: float = 0.0, speed_margin: float = 0.0) -> Result:
     """The field's default: a cubic spline through the joint via points, then time-optimal parameterisation.
 
     Args:
-        robot: a :class:`~trajopt.robots.SerialRobot`.
+        robot: a :class:`~trajopt.core.robots.SerialRobot`.
         joint_points: via points in joint space (n_points, nq) [rad], e.g. ``task.joint_points(robot)``.
         constraint_set: ``torque`` or ``torque+speed``.
         solver: ``"toppra"`` or ``"convex"``.

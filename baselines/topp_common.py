@@ -28,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trajopt.errors import InfeasibleError, InvalidInputError
-from trajopt.result import ConstraintSet
-from trajopt.trajectory import Trajectory
+from trajopt.core.errors import InfeasibleError, InvalidInputError
+from trajopt.core.result import ConstraintSet
+from trajopt.core.trajectory import Trajectory
 
 from .path import JointPath
 
@@ -233,11 +233,6 @@ def reconstruct(path: JointPath, grid: np.ndarray, x: np.ndarray) -> Trajectory:
         raise InvalidInputError(f"{path.name}: the grid must contain every via parameter")
     return Trajectory(t, coeffs, t[via_idx], continuity_order=1)
 
-
-def stops_at_via_points(trajectory: Trajectory) -> bool:
-    """True if the joint speed is zero at every intermediate via time."""
-    vt = trajectory.via_times_s[1:-1]
-    return bool(vt.size) and bool(np.max(np.abs(trajectory.qd(vt))) <= REST_TOLERANCE_RAD_S)
 
 
 def uses_speed(constraint_set: ConstraintSet | str) -> bool:

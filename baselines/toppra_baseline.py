@@ -22,8 +22,8 @@ from toppra.algorithm.algorithm import ParameterizationReturnCode
 from toppra.constraint import DiscretizationType, JointTorqueConstraint, LinearConstraint
 from toppra.interpolator import AbstractGeometricPath
 
-from trajopt.errors import InfeasibleError, SolverError, TrajoptError
-from trajopt.result import ConstraintSet, PlanResult
+from trajopt.core.errors import InfeasibleError, SolverError, TrajoptError
+from trajopt.core.result import ConstraintSet, Result
 
 from .path import JointPath
 from .topp_common import (
@@ -35,7 +35,6 @@ from .topp_common import (
     reconstruct,
     rest_mask,
     stage_rows,
-    stops_at_via_points,
     torque_limits,
     uses_speed,
 )
@@ -137,11 +136,11 @@ def toppra_constraints(robot, *, constraint_set, n_sub: int, torque_margin: floa
 
 
 def solve_toppra(robot, path: JointPath, grid: np.ndarray, *, constraint_set: ConstraintSet | str,
-                 n_sub: int = DEFAULT_N_SUB, torque_margin: float = 0.0, speed_margin: float = 0.0) -> PlanResult:
+                 n_sub: int = DEFAULT_N_SUB, torque_margin: float = 0.0, speed_margin: float = 0.0) -> Result:
     """Time-optimal rest-to-rest parameterisation of ``path`` on ``grid`` with TOPP-RA.
 
     Args:
-        robot: a :class:`~trajopt.robots.SerialRobot`.
+        robot: a :class:`~trajopt.core.robots.SerialRobot`.
         path: the geometric path.
         grid: s values containing every knot and via parameter of the path (see :meth:`JointPath.grid`).
         constraint_set: ``torque`` or ``torque+speed``.
@@ -185,8 +184,8 @@ def solve_toppra(robot, path: JointPath, grid: np.ndarray, *, constraint_set: Co
     x[0] = x[-1] = 0.0
     trajectory = reconstruct(path, grid, x)
     t3 = time.perf_counter()
-    return PlanResult("toppra", trajectory, constraint_set, status="ok", build_time_s=t1 - t0,
-                      solve_time_s=t3 - t1, stops_at_via_points=stops_at_via_points(trajectory),
+    return Result("toppra", trajectory, constraint_set, status="ok", build_time_s=t1 - t0,
+                      solve_time_s=t3 - t1,
                       visits_via_points=True,
                       diagnostics={"solver": f"toppra {TOPPRA_VERSION} TOPPRA/{TOPPRA_SOLVER_WRAPPER}",
                                    "return_code": code.name, "path": path.name, "n_intervals": len(grid) - 1,

@@ -16,17 +16,17 @@ import argparse
 import numpy as np
 
 from baselines.casadi_optimal import TimeOptimalProblem
-from trajopt.errors import TrajoptError
-from trajopt.result import ConstraintSet
-from trajopt.robots import irb6
-from trajopt.tasks import thesis_task
-from trajopt.validation import Tolerances, validate
+from trajopt.core.errors import TrajoptError
+from trajopt.core.result import ConstraintSet
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import thesis_task
+from trajopt.core.validation import Tolerances, validate
 
 DENSE = Tolerances(torque_ratio=1.01)
 
 
 def ap_trajectories(robot):
-    """{case: PlanResult} of the thesis planner (empty when it is unavailable)."""
+    """{case: Result} of the thesis planner (empty when it is unavailable)."""
     try:
         from trajopt.planner import plan_ap
     except ImportError as exc:

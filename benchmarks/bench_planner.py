@@ -19,9 +19,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import thesis_task
 from trajopt.planner import PlannerOptions, plan_ap
-from trajopt.robots import irb6
-from trajopt.tasks import thesis_task
 
 # run.sh's menu inputs: case A (MOVEA x4, via PARAME option 3) and case B (BLOCK DATA default)
 ORACLE_INPUT = {"A": "1\n3\no\n1\n1\n1\n2\n1\n3\n1\n4\n3\nn\nn\n16\n2\n3\n", "B": "2\n3\n"}

@@ -17,10 +17,10 @@ import time
 
 from baselines.path import JointPath
 from baselines.topp import DEFAULT_N_GRID, retime_path
-from trajopt.result import ConstraintSet
-from trajopt.robots import irb6
-from trajopt.tasks import thesis_task
-from trajopt.validation import Tolerances, validate
+from trajopt.core.result import ConstraintSet
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import thesis_task
+from trajopt.core.validation import Tolerances, validate
 
 DENSE = Tolerances(torque_ratio=1.01)
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from trajopt.robots import irb6
+from trajopt.core.robots import irb6
 
 
 @pytest.fixture(scope="session")

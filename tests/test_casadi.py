@@ -4,10 +4,10 @@ import pytest
 
 from baselines.casadi_optimal import TimeOptimalProblem, plan_casadi
 from baselines.casadi_rnea import SymbolicRobot, rnea_tree_expr
-from trajopt.errors import InvalidInputError, SolverError
-from trajopt.robots import irb6
-from trajopt.tasks import thesis_task
-from trajopt.validation import Tolerances, validate
+from trajopt.core.errors import InvalidInputError, SolverError
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import thesis_task
+from trajopt.core.validation import Tolerances, validate
 
 RNEA_TOLERANCE_NM = 1e-9  # [N m] symbolic vs Pinocchio motor torques
 FK_TOLERANCE_M = 1e-12  # [m] symbolic vs Pinocchio hand position
@@ -71,7 +71,8 @@ def test_free_path_passes_dense_validation(robot, points, free_speed):
     rep = validate(free_speed.trajectory, robot, points, constraint_set="torque+speed")
     assert rep.passed, rep.failures
     assert np.max(rep.peak_torque_ratio) <= DENSE_TORQUE_RATIO
-    assert free_speed.method == "casadi" and free_speed.status == "Solve_Succeeded"
+    assert free_speed.method == "casadi" and free_speed.status == "ok"
+    assert free_speed.diagnostics["solver_status"] == "Solve_Succeeded"
     d = free_speed.diagnostics
     assert d["iterations"] > 0
     np.testing.assert_allclose(np.sum(d["phase_durations_s"]), free_speed.duration_s, rtol=1e-12)
@@ -95,7 +96,8 @@ def test_restrictions_never_beat_the_free_path(robot, points, free_speed):
         assert rep.passed, rep.failures
         assert np.max(rep.peak_torque_ratio) <= DENSE_TORQUE_RATIO
     v_via = stop.trajectory.qd(stop.trajectory.via_times_s)
-    assert np.max(np.abs(v_via)) < 1e-9 and stop.stops_at_via_points
+    assert np.max(np.abs(v_via)) < 1e-9
+    assert validate(stop.trajectory, robot, points, constraint_set="torque+speed").stops_at_via_points
     rep = validate(line.trajectory, robot, points, constraint_set="torque+speed")
     assert rep.max_deviation_cm <= 100 * delta_m + DEVIATION_SLACK_CM
 

@@ -6,7 +6,7 @@ import pinocchio as pin
 from conftest import random_state
 
 from tests.reference.thesis_newton_euler import thesis_motor_torques
-from trajopt.robots.irb6 import GRAVITY_M_S2
+from trajopt.core.robots.irb6 import GRAVITY_M_S2
 
 TORQUE_AGREEMENT_NM = 1e-9  # [N m] Pinocchio tree + coupling vs NEWTON/CHAINE/INIT2 port (both float64)
 ENERGY_BALANCE_REL = 1e-6  # d/dt(T + V) vs sum(tau_u * u_dot), relative to the peak power

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 
 from baselines.ila import THESIS_T_ACC_S, ila_thesis_cases, plan_ila, segment_times
-from trajopt.errors import InvalidInputError
+from trajopt.bench.thesis_reference import THESIS_TABLE_4_2
+from trajopt.core.errors import InvalidInputError
+from trajopt.core.result import ConstraintSet
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import thesis_task
+from trajopt.core.validation import segment_deviation_m, validate
 from trajopt.planner.shape import step1_shape_constraints
-from trajopt.result import ConstraintSet
-from trajopt.robots import irb6
-from trajopt.tasks import thesis_task
-from trajopt.thesis_reference import THESIS_TABLE_4_2
-from trajopt.validation import segment_deviation_m, validate
 
 ROUND_OFF = 1e-9  # [s], [rad], [rad/s]: exact identities up to floating-point sums
 STRUCTURE_TOL_S = 1e-3  # [s] the brief's "exact to 1 ms" for the timing structure
@@ -117,7 +117,8 @@ def test_stops_rest_and_misses(robot):
     # a point passed by is missed by 3/16 (v_out - v_in) T_acc at its nominal time (the blend centre)
     v = np.array(d["segment_speeds_rad_s"])
     assert np.allclose(traj.q(vt[2])[0] - q[2], 3 / 16 * (v[2] - v[1]) * t_acc, atol=ROUND_OFF)
-    assert res.stops_at_via_points is False and res.visits_via_points is False
+    assert res.visits_via_points is False
+    assert not validate(traj, robot, q, require_via=False).stops_at_via_points
     assert plan_ila(robot, q, stop_at=[1, 2, 3]).visits_via_points is True
 
 
@@ -165,9 +166,10 @@ def test_case_deviations_beside_table_4_2(robot, task_q, cases):
 
 def test_validator_on_all_cases(robot, task_q, cases):
     for name, res in cases.items():
-        assert res.constraint_set is ConstraintSet.TORQUE_SPEED
+        assert res.constraint_set is ConstraintSet.SPEED_ACCELERATION
         assert res.diagnostics["enforces_torque_limits"] is False
-        rep = validate(res.trajectory, robot, task_q, constraint_set=res.constraint_set, require_via=name != "A")
+        rep = validate(res.trajectory, robot, task_q, constraint_set=res.constraint_set.comparison_set,
+                       require_via=name != "A")
         assert np.all(np.isfinite(rep.peak_torque_ratio))
         assert np.max(rep.peak_speed_ratio) <= 1 + ROUND_OFF
         # ILA keeps no torque limit; on the shared model with T_acc = 0.2 s its torques happen to stay below them

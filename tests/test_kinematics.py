@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from conftest import random_state
 
-from trajopt.errors import InvalidInputError, JointLimitError, TrajoptError, UnreachablePoseError
-from trajopt.robots.rotations import matrix_to_rpy_deg, rotation_angle_rad, rpy_deg_to_matrix
-from trajopt.tasks import thesis_task
+from trajopt.core.errors import InvalidInputError, JointLimitError, TrajoptError, UnreachablePoseError
+from trajopt.core.robots.rotations import matrix_to_rpy_deg, rotation_angle_rad, rpy_deg_to_matrix
+from trajopt.core.tasks import thesis_task
 
 FK_IK_POSITION_M = 1e-9  # [m]
 FK_IK_ROTATION_RAD = 1e-9  # [rad]
@@ -125,6 +125,6 @@ def test_bad_joint_vector(robot):
 
 
 def test_irb6_implements_the_robot_interface(robot):
-    from trajopt.robots import SerialRobot
+    from trajopt.core.robots import SerialRobot
 
     assert isinstance(robot, SerialRobot)

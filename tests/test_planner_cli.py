@@ -5,7 +5,7 @@ import json
 import pytest
 
 from trajopt.cli import main
-from trajopt.trajectory import read_csv
+from trajopt.core.trajectory import read_csv
 
 TASK = """robot = "irb6"
 [[points]]
@@ -34,9 +34,10 @@ def test_plan_command_writes_csv_and_summary(tmp_path, variant, expect_s):
     out = tmp_path / "out"
     assert main(["plan", str(task), "--method", "ap", "--variant", variant, "--out", str(out)]) == 0
     s = json.loads((out / "summary.json").read_text())
-    for key in ("duration_s", "via_times_s", "limiting_joints", "iterations", "peak_torque_ratio",
-                "peak_speed_ratio"):
+    for key in ("duration_s", "via_times_s", "peak_torque_ratio", "peak_speed_ratio"):
         assert key in s
+    assert s["method"] == "ap" and s["options"]["variant"] == variant
+    assert s["diagnostics"]["limiting_joints"] == ([3, 3, 1] if variant == "listing" else [3, 2, 1])
     assert s["duration_s"] == pytest.approx(expect_s, rel=1e-3)
     assert len(s["peak_torque_ratio_per_motor"]) == 6 and len(s["via_times_s"]) == 4
     assert s["peak_torque_ratio"] == max(s["peak_torque_ratio_per_motor"])

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from trajopt.errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError
+from trajopt.core.errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import Task, ViaPoint, thesis_task
 from trajopt.planner import PlannerOptions, plan_ap, step1_shape_constraints
-from trajopt.robots import irb6
-from trajopt.tasks import Task, ViaPoint, thesis_task
 
 
 @pytest.fixture()
@@ -71,7 +71,7 @@ def test_fixed_durations(robot):
     longer = tuple(1.2 * np.array(free.diagnostics["segment_durations_s"]))
     res = plan_ap(robot, task, PlannerOptions(fixed_durations_s=longer))
     assert np.allclose(res.diagnostics["segment_durations_s"], longer, rtol=1e-12)
-    from trajopt.validation import validate
+    from trajopt.core.validation import validate
 
     rep = validate(res.trajectory, robot, task.joint_points(robot))
     assert rep.passed, rep.failures

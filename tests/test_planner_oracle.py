@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from trajopt.core.result import ConstraintSet
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import thesis_task
+from trajopt.core.validation import validate
 from trajopt.planner import PlannerOptions, plan_ap, step1_shape_constraints
-from trajopt.result import ConstraintSet
-from trajopt.robots import irb6
-from trajopt.tasks import thesis_task
-from trajopt.validation import validate
 
 ORACLE = json.loads((Path(__file__).parent / "data" / "oracle_thesis_task.json").read_text())["cases"]
 REQUIRED_REL = 0.01  # the "within 1%" for motion and via times
@@ -113,7 +113,7 @@ def test_keep_position_limits_fixes_text_case_a(robot):
 @pytest.mark.parametrize("cmd", ["MOVEA", "MOVEL"])
 def test_keep_speed_limits(robot, variant, cmd):
     task = thesis_task(cmd)
-    res = plan_ap(robot, task, PlannerOptions(variant=variant, keep_speed_limits=True))
+    res = plan_ap(robot, task, PlannerOptions(variant=variant, constraint_set="torque+speed"))
     rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
     assert res.constraint_set is ConstraintSet.TORQUE_SPEED
     assert rep.passed, rep.failures

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import Task, ViaPoint
+from trajopt.core.validation import validate
 from trajopt.planner import PlannerOptions, plan_ap, step1_shape_constraints
-from trajopt.robots import irb6
-from trajopt.tasks import Task, ViaPoint
-from trajopt.validation import validate
 
 N_TASKS = 12
 MARGIN = 0.1  # fraction of each joint range kept away from the limits when drawing via points

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from trajopt.errors import InfeasibleError
+from trajopt.core.errors import InfeasibleError
 from trajopt.planner.coordination import stretch_profile
 from trajopt.planner.limiting import fastest_profile
 from trajopt.planner.segment import (

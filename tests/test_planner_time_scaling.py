@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from trajopt.errors import InfeasibleError
+from trajopt.core.errors import InfeasibleError
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import thesis_task
 from trajopt.planner import PlannerOptions, plan_ap
 from trajopt.planner.time_scaling import UNBOUNDED_SCALE, admissible_scale, sample_times
-from trajopt.robots import irb6
-from trajopt.tasks import thesis_task
 
 EXACT = 1e-12
 
@@ -63,7 +63,7 @@ def test_sample_times_cover_the_segment_in_steps_of_the_tolerance():
 
 def test_tolerance_controls_the_torque_margin():
     # a tighter convergence tolerance brings the peak torques closer to the limits (never much above)
-    from trajopt.validation import validate
+    from trajopt.core.validation import validate
 
     robot = irb6()
     task = thesis_task("MOVEA")

@@ -4,8 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from trajopt.reproduce import COLUMNS, ROWS, run_reproduce
-from trajopt.trajectory import read_csv
+from trajopt.bench.reproduce import COLUMNS, ROWS, run_reproduce
+from trajopt.core.trajectory import read_csv
 
 # How much a method may seem faster than the CasADi optimum under the same constraint set: the optimum's own
 # discretisation error at the quick configuration's nodes per phase (benchmarks/bench_casadi.py measures N vs 2N).

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from trajopt.sweep import SWEEP_COLUMNS, SweepConfig, run_epsilon_sweep
+from trajopt.bench.sweep import SWEEP_COLUMNS, SweepConfig, run_epsilon_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from trajopt.errors import InvalidInputError, JointLimitError
-from trajopt.tasks import Command, Task, ViaPoint, load_task, thesis_task
+from trajopt.core.errors import InvalidInputError, JointLimitError
+from trajopt.core.tasks import Command, Task, ViaPoint, load_task, thesis_task
 
 
 def test_thesis_task_is_table_4_1_with_block_data_x1():

@@ -9,12 +9,12 @@ from baselines.path import JointPath
 from baselines.topp import retime_path, retime_trajectory, spline_toppra
 from baselines.topp_common import path_dynamics, reconstruct
 from baselines.toppra_baseline import SampledJointTorqueConstraint, ToppraPath, solve_toppra
-from trajopt.errors import InfeasibleError, InvalidInputError, JointLimitError
-from trajopt.result import ConstraintSet
-from trajopt.robots import irb6
-from trajopt.tasks import thesis_task
-from trajopt.trajectory import Trajectory, quintic_hermite_piece
-from trajopt.validation import Tolerances, validate
+from trajopt.core.errors import InfeasibleError, InvalidInputError, JointLimitError
+from trajopt.core.result import ConstraintSet
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import thesis_task
+from trajopt.core.trajectory import Trajectory, quintic_hermite_piece
+from trajopt.core.validation import Tolerances, validate
 
 SOLVER_AGREEMENT_REL = 0.01  # issue 5: TOPP-RA and the convex solver agree on the duration within 1 %
 DENSE_TOLERANCES = Tolerances(torque_ratio=1.01)  # issue 5: torque ratio at most 1.01 on 1 ms sampling
@@ -181,7 +181,8 @@ def test_time_optimal_is_never_slower_than_a_feasible_timing(robot, points, buil
         assert np.max(np.abs(res.trajectory.q(res.trajectory.breakpoints_s) - source.q(grid * source.duration_s))) \
             < ON_PATH_TOL_RAD
     assert abs(results[0].duration_s - results[1].duration_s) <= SOLVER_AGREEMENT_REL * results[1].duration_s
-    assert results[0].stops_at_via_points  # the source path has corners at the via points
+    # the source path has corners at the via points: the re-timing stops there (measured)
+    assert validate(results[0].trajectory, robot, points, constraint_set=constraint_set).stops_at_via_points
     if build is stop_and_go_trapezoid:
         assert results[0].diagnostics["one_sided_knots"] > 0
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from trajopt.errors import InvalidInputError
-from trajopt.trajectory import Trajectory, quintic_hermite_piece, read_csv
+from trajopt.core.errors import InvalidInputError
+from trajopt.core.trajectory import Trajectory, quintic_hermite_piece, read_csv
 
 FD_STEP_S = 1e-6
 FD_TOL = 1e-6

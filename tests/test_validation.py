@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from trajopt.result import ConstraintSet
-from trajopt.trajectory import Trajectory, quintic_hermite_piece
-from trajopt.validation import segment_deviation_m, validate
+from trajopt.core.result import ConstraintSet
+from trajopt.core.trajectory import Trajectory, quintic_hermite_piece
+from trajopt.core.validation import segment_deviation_m, validate
 
 
 def _rest_to_rest(q0, q1, T):

@@ -1,6 +1,6 @@
 """trajopt: Tetreault's 1989 via-point planner and time-optimal baselines on one Pinocchio model."""
 
-from .errors import (
+from .core.errors import (
     ConvergenceError,
     InfeasibleError,
     InvalidInputError,
@@ -9,7 +9,7 @@ from .errors import (
     TrajoptError,
     UnreachablePoseError,
 )
-from .robots import irb6
+from .core.robots import irb6
 
 __version__ = "0.1.0"
 

@@ -3,8 +3,8 @@
 import argparse
 from pathlib import Path
 
-from trajopt.plotting import plot_time_vs_deviation, save
-from trajopt.sweep import SweepConfig, run_epsilon_sweep
+from trajopt.bench.plotting import plot_time_vs_deviation, save
+from trajopt.bench.sweep import SweepConfig, run_epsilon_sweep
 
 HERE = Path(__file__).resolve().parent
 

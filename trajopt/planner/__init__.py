@@ -11,7 +11,7 @@ A port of the appendix-E Fortran (MOVELA, STEP1-STEP7, COEFFI/SOLVE; the oracle'
 * :mod:`.segment`: the segment model and its quartic transitions (eqs. 3.3-3.11), conversion to a Trajectory;
 * :mod:`.driver`: MOVELA and :func:`plan_ap`.
 
-``plan_ap(robot, task, options)`` returns a :class:`~trajopt.result.PlanResult` (method ``"ap"``) whose
+``plan_ap(robot, task, options)`` returns a :class:`~trajopt.core.result.Result` (method ``"ap"``) whose
 diagnostics hold: ``iterations`` ({"phase1", "phase2"}), ``limiting_joints`` (1-based), ``segment_durations_s``,
 ``via_times_s``, ``profile_cases`` (STEP4 case a-d per joint), ``rectified_segments`` (1-based),
 ``rectification_test`` (mid-time distances from the line), ``scaling_factors`` (smallest k per segment in the

@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError
-from ..result import ConstraintSet, PlanResult
-from ..tasks import Command
-from ..trajectory import Trajectory
+from ..core.errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError
+from ..core.result import Result
+from ..core.tasks import Command
+from ..core.trajectory import Trajectory
 from .coordination import step5_coordinate
 from .limiting import step4_limiting_profile
 from .options import PlannerOptions
@@ -62,7 +62,8 @@ def _coordinate_segment(model, robot, shape, options, j, fixed, state) -> None:
     """Steps 2-4 for segment j (MOVELA's loop 90): via speed, limiting joint, coordination, zero-speed retry."""
     ew = shape.joint_unit_velocity
     rk = step2_via_speed(model, j, ew, shape.delta)
-    rk = step3_decouple(model, j, rk, ew, options.decoupling_count)
+    count = model.nq + 1 if options.decoupling_count is None else options.decoupling_count
+    rk = step3_decouple(model, j, rk, ew, count)
     if j + 1 in state.forced_stops:
         rk = 0.0
     while True:
@@ -159,6 +160,25 @@ def _phase2(model, robot, shape, options, state, fixed=None) -> int:
                            f"(segments {(np.flatnonzero(lpoint) + 1).tolist()}); raise max_iterations_phase2")
 
 
+def initial_bounds(robot, options: PlannerOptions) -> tuple[np.ndarray, np.ndarray]:
+    """Initial approximations of the joint speed [rad/s] and acceleration [rad/s^2] bounds, (nq,) each.
+
+    From the options when given, else from the robot's limits (speed limits, acceleration limits).
+    """
+    nq = robot.nq
+    lim = robot.limits
+    speed = (np.asarray(lim.qd_max_rad_s, float).copy() if options.initial_speed_rad_s is None
+             else np.full(nq, float(options.initial_speed_rad_s)))
+    if options.initial_acceleration_rad_s2 is not None:
+        accel = np.full(nq, float(options.initial_acceleration_rad_s2))
+    elif lim.qdd_max_rad_s2 is not None:
+        accel = np.asarray(lim.qdd_max_rad_s2, float).copy()
+    else:
+        raise InvalidInputError(f"robot {robot.name!r} has no joint acceleration limits; give the planner option "
+                                "initial_acceleration_rad_s2 [rad/s^2]")
+    return speed, accel
+
+
 def movela(robot, shape: ShapeConstraints, options: PlannerOptions, forced_stops=frozenset()) -> MovelaState:
     """MOVELA: both loops of the planner on the shape constraints of step 1.
 
@@ -166,9 +186,8 @@ def movela(robot, shape: ShapeConstraints, options: PlannerOptions, forced_stops
     """
     q_pts = shape.joint_points
     m = len(q_pts) - 1
-    nq = q_pts.shape[1]
-    model = SegmentModel.initial(q_pts, np.full(nq, options.initial_speed_rad_s),
-                                 np.full(nq, options.initial_acceleration_rad_s2))
+    speed, accel = initial_bounds(robot, options)
+    model = SegmentModel.initial(q_pts, speed, accel)
     state = MovelaState(model, np.full(m, -1), np.zeros(m), cases=[None] * m, forced_stops=frozenset(forced_stops))
     state.iterations["phase1"] = _phase1(model, robot, shape, options, state)
     fixed = options.fixed_durations_s
@@ -242,8 +261,8 @@ def uniform_torque_rescale(robot, traj, ratio: float):
 
 def check_rest_gravity(robot, q_pts: np.ndarray) -> None:
     """The motion starts and ends at rest: gravity there must be within the torque limits (Table A.1)."""
-    tau_max = np.asarray(robot.limits.tau_max_nm, float)
     nq = q_pts.shape[1]
+    tau_max = np.asarray(robot.limits.tau_max_nm, float)
     for k in (0, len(q_pts) - 1):
         g = robot.inverse_dynamics(q_pts[k], np.zeros(nq), np.zeros(nq))
         bad = np.flatnonzero(np.abs(g) > tau_max)
@@ -254,16 +273,16 @@ def check_rest_gravity(robot, q_pts: np.ndarray) -> None:
                                   "torque limit or move the point")
 
 
-def plan_ap(robot, task, options: PlannerOptions | None = None) -> PlanResult:
+def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
     """Plan a task with the thesis planner (PLT, chapter 3), method ``"ap"``.
 
     Args:
-        robot: a :class:`~trajopt.robots.SerialRobot`.
-        task: the :class:`~trajopt.tasks.Task` (MOVEA / MOVEL per segment).
+        robot: a :class:`~trajopt.core.robots.SerialRobot`.
+        task: the :class:`~trajopt.core.tasks.Task` (MOVEA / MOVEL per segment).
         options: :class:`PlannerOptions` (thesis defaults).
 
     Returns:
-        A :class:`~trajopt.result.PlanResult` with a C2 trajectory through the via points at the segment end
+        A :class:`~trajopt.core.result.Result` with a C2 trajectory through the via points at the segment end
         times and the diagnostics listed in the package docstring.
 
     Raises:
@@ -318,7 +337,6 @@ def plan_ap(robot, task, options: PlannerOptions | None = None) -> PlanResult:
         "build_time_s": t1 - t0,
         "solve_time_s": t2 - t1,
     }
-    cs = ConstraintSet.TORQUE_SPEED if options.keep_speed_limits else ConstraintSet.TORQUE
-    stops = bool(np.all(model.C[:, 1:-1, 0] == 0.0))
-    return PlanResult("ap", traj, cs, "ok", t1 - t0, t2 - t1, stops_at_via_points=stops, visits_via_points=True,
+    cs = options.constraint_set
+    return Result("ap", traj, cs, "ok", t1 - t0, t2 - t1, visits_via_points=True,
                       diagnostics=diagnostics)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 
-from ..errors import InfeasibleError
+from ..core.errors import InfeasibleError
 from .segment import N_SUB, SegmentModel
 
 SAME_DISTANCE_TOLERANCE_RAD = 1e-4  # STEP4's EPS: case a when one transition ends within this of A4

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..errors import InvalidInputError
+from ..core.errors import InvalidInputError
+from ..core.result import ConstraintSet
 from .shape import VARIANTS
 
 
@@ -17,12 +18,14 @@ class PlannerOptions:
         variant: step-1 velocity directions: ``"listing"`` (appendix E, Table 4.2) or ``"text"`` (eq. 3.13).
         epsilon: shape factor of the rectification point, eq. 3.17, in [0, 1] (``E`` = 0.10).
         tolerance: relative change of the bounds below which step 6 has converged (``ERROR`` = 0.05).
-        initial_speed_rad_s: initial approximation of the joint speed bounds (``TDM`` = 1.75 rad/s).
-        initial_acceleration_rad_s2: initial approximation of the acceleration bounds (``ADM`` = 6.5 rad/s^2).
+        initial_speed_rad_s: initial approximation of the joint speed bounds [rad/s]; None (default): the
+            robot's joint speed limits (the IRB-6: Table A.4's 1.75 rad/s, the listing's ``TDM``).
+        initial_acceleration_rad_s2: initial approximation of the acceleration bounds [rad/s^2]; None
+            (default): the robot's acceleration limits (the IRB-6: the listing's ``ADM`` = 6.5 rad/s^2).
         jerk_max_rad_s3: jerk bound used by step 6 (``XJERK`` = 1e20, i.e. none: ``None``).
-        keep_speed_limits: cap the plateau speeds at the robot's joint speed limits (Table A.4) in step 6.
-            False (default) is the listing: step 6 raises the speed bounds above 1.75 rad/s, and the result
-            keeps only the torque limits.
+        constraint_set: ``torque`` (default, the listing: step 6 raises the speed bounds above the joint speed
+            limits, and the result keeps only the motor torque and position limits) or ``torque+speed``
+            (the plateau speeds are capped at the robot's joint speed limits in step 6).
         keep_position_limits: give zero speed to a via point whose speed lets a joint overshoot its position
             limits in an adjacent segment, and plan again (False, default: the listing, which does not check
             them; variant text, case A overshoots joint 3 by 2.55 deg, as the oracle's eqfix does).
@@ -41,7 +44,8 @@ class PlannerOptions:
         fixed_durations_s: a duration [s] per segment instead of the limiting joint's (coordination with other
             machines, section 2.2.1); every joint is then coordinated to it and step 6 only rescales bounds.
         decoupling_count: STEP3 reduces the via speed when at least this many joints could not stop in the next
-            segment (``NOMBRE`` = 7: never on a six-joint arm).
+            segment; None (default): the number of joints plus one, i.e. never (the listing's ``NOMBRE`` = 7 on
+            its six-joint arm).
         max_iterations_phase1: cap on the passes of the first loop of MOVELA (steps 2-4 and 6).
         max_iterations_phase2: cap on the passes of the rectification loop (steps 3, 5, 6).
     """
@@ -49,16 +53,16 @@ class PlannerOptions:
     variant: str = "listing"
     epsilon: float = 0.10
     tolerance: float = 0.05
-    initial_speed_rad_s: float = 1.75
-    initial_acceleration_rad_s2: float = 6.5
+    initial_speed_rad_s: float | None = None
+    initial_acceleration_rad_s2: float | None = None
     jerk_max_rad_s3: float | None = None
-    keep_speed_limits: bool = False
+    constraint_set: ConstraintSet = ConstraintSet.TORQUE
     keep_position_limits: bool = False
     scale_last_blend: bool | None = None
     rescale_torque_ratio: float | None = None
     phase2_time_convergence: bool = False
     fixed_durations_s: tuple[float, ...] | None = None
-    decoupling_count: int = 7
+    decoupling_count: int | None = None
     max_iterations_phase1: int = 100
     max_iterations_phase2: int = 200
 
@@ -71,12 +75,16 @@ class PlannerOptions:
             raise InvalidInputError(f"tolerance must be in (0, 1) (thesis: 0.05), got {self.tolerance!r}")
         for name in ("initial_speed_rad_s", "initial_acceleration_rad_s2"):
             v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0.0):
+            if v is not None and not (math.isfinite(v) and v > 0.0):
                 raise InvalidInputError(f"{name} must be a finite value > 0, got {v!r}")
         if self.jerk_max_rad_s3 is not None and not self.jerk_max_rad_s3 > 0.0:
             raise InvalidInputError(f"jerk_max_rad_s3 must be > 0 or None, got {self.jerk_max_rad_s3!r}")
         if self.rescale_torque_ratio is not None and not self.rescale_torque_ratio >= 1.0:
             raise InvalidInputError(f"rescale_torque_ratio must be >= 1 or None, got {self.rescale_torque_ratio!r}")
+        object.__setattr__(self, "constraint_set", ConstraintSet(self.constraint_set))
+        if self.constraint_set is ConstraintSet.SPEED_ACCELERATION:
+            raise InvalidInputError("the thesis planner keeps the torque limits: constraint_set must be 'torque' or "
+                                    "'torque+speed'")
         if self.scale_last_blend is None:
             object.__setattr__(self, "scale_last_blend", bool(self.keep_speed_limits))
         if self.fixed_durations_s is not None:
@@ -85,8 +93,13 @@ class PlannerOptions:
                 raise InvalidInputError(f"fixed_durations_s must be finite and > 0, got {self.fixed_durations_s!r}")
             object.__setattr__(self, "fixed_durations_s", d)
         for name in ("max_iterations_phase1", "max_iterations_phase2", "decoupling_count"):
-            if int(getattr(self, name)) < 1:
+            if getattr(self, name) is not None and int(getattr(self, name)) < 1:
                 raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+
+    @property
+    def keep_speed_limits(self) -> bool:
+        """True under ``torque+speed``: step 6 caps the plateau speeds at the joint speed limits."""
+        return self.constraint_set is ConstraintSet.TORQUE_SPEED
 
     @property
     def jerk(self) -> float:

@@ -10,7 +10,7 @@ eq. 3.11. Sub-segments 0-2 are blend, constant speed, blend; 3-5 the same after 
 
 Code: COEFFI and SOLVE (``tetreault_asea.F`` lines 2100-2139).
 
-:func:`to_trajectory` converts the model into the shared :class:`~trajopt.trajectory.Trajectory`: each
+:func:`to_trajectory` converts the model into the shared :class:`~trajopt.core.trajectory.Trajectory`: each
 sub-segment of positive duration becomes the quintic matching position and speed at its ends with zero
 acceleration there (the quintic of eq. 3.1 with E = F = 0), which *is* COEFFI's quartic whenever the model is
 consistent (end angle = start angle + (C + D) T) and otherwise closes the small gaps the listing tolerates
@@ -24,8 +24,8 @@ from math import comb
 
 import numpy as np
 
-from ..errors import TrajoptError
-from ..trajectory import Trajectory, quintic_hermite_piece
+from ..core.errors import TrajoptError
+from ..core.trajectory import Trajectory, quintic_hermite_piece
 
 N_SUB = 6  # sub-segments per segment
 DURATION_MISMATCH_TOLERANCE = 1e-6  # relative mismatch of a joint's segment duration with the segment's

@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InvalidInputError, JointLimitError, TrajoptError, UnreachablePoseError
-from ..tasks import Command
+from ..core.errors import InvalidInputError, JointLimitError, TrajoptError, UnreachablePoseError
+from ..core.tasks import Command
 
 UNIT_NORM_TOLERANCE = 1e-5  # UNITE's EPS: a vector shorter than this is set to zero (no direction)
 SINGULAR_PIVOT_TOLERANCE = 1e-4  # MATINV's EPS: |pivot| below this marks the Jacobian singular (e_w = 0)
@@ -247,8 +247,8 @@ def step1_shape_constraints(robot, task, joint_points=None, *, epsilon: float = 
     """Thesis step 1 (eqs. 3.12-3.17; code STEP1): velocity directions, joint unit velocities, rectification points.
 
     Args:
-        robot: a :class:`~trajopt.robots.SerialRobot`.
-        task: the :class:`~trajopt.tasks.Task`.
+        robot: a :class:`~trajopt.core.robots.SerialRobot`.
+        task: the :class:`~trajopt.core.tasks.Task`.
         joint_points: the via points in joint space [rad], (n, nq); default ``task.joint_points(robot)``.
         epsilon: shape factor of eq. 3.17, in [0, 1] (thesis: 0.10).
         variant: ``"listing"`` (appendix E, Table 4.2) or ``"text"`` (eq. 3.13 as written).

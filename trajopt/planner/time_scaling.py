@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from ..errors import InfeasibleError
+from ..core.errors import InfeasibleError
 from .segment import N_SUB, SegmentModel, quartic_coefficients, quartic_evaluate
 
 UNBOUNDED_SCALE = 3.4e38  # the listing's 3.4E38 (REAL*4 maximum) for "no torque limit on k^2"

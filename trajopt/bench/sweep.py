@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidInputError, TrajoptError
+from ..core.errors import InvalidInputError, TrajoptError
 
 SWEEP_COLUMNS = ["kind", "variant", "epsilon", "bound_cm", "status", "error", "duration_s", "max_deviation_cm",
                  "iterations_phase1", "iterations_phase2", "peak_torque_ratio", "peak_speed_ratio", "verdict",
@@ -68,8 +68,8 @@ def _append(path: Path, row: dict) -> None:
 
 
 def _ap_row(robot, task, eps: float, variant: str) -> dict:
-    from .planner import PlannerOptions, plan_ap
-    from .validation import validate
+    from ..core.validation import validate
+    from ..planner import PlannerOptions, plan_ap
 
     t0 = time.perf_counter()
     res = plan_ap(robot, task, PlannerOptions(epsilon=eps, variant=variant))
@@ -84,8 +84,8 @@ def _ap_row(robot, task, eps: float, variant: str) -> dict:
 def _frontier_row(robot, joint_points, bound_cm: float, n_nodes: int, warm) -> dict:
     from baselines.casadi_optimal import plan_casadi
 
-    from .result import ConstraintSet
-    from .validation import validate
+    from ..core.result import ConstraintSet
+    from ..core.validation import validate
 
     t0 = time.perf_counter()
     res = plan_casadi(robot, joint_points, constraint_set=ConstraintSet.TORQUE, n_nodes_per_phase=n_nodes,
@@ -99,9 +99,9 @@ def _frontier_row(robot, joint_points, bound_cm: float, n_nodes: int, warm) -> d
 
 def run_epsilon_sweep(config: SweepConfig, out_csv: str | Path, *, progress=print):
     """Run (or complete) the sweep into ``out_csv``; return all rows as a DataFrame."""
-    from .planner import PlannerOptions, plan_ap
-    from .robots import irb6
-    from .tasks import thesis_task
+    from ..core.robots import irb6
+    from ..core.tasks import thesis_task
+    from ..planner import PlannerOptions, plan_ap
 
     out_csv = Path(out_csv)
     out_csv.parent.mkdir(parents=True, exist_ok=True)

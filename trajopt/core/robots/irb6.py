@@ -47,6 +47,8 @@ Q_LOWER_DEG = (-170.0, 50.0, 230.0, 0.0, -180.0, 60.0)
 Q_UPPER_DEG = (170.0, 130.0, 295.0, 180.0, 180.0, 120.0)
 QD_MAX_RAD_S = (1.75,) * 6
 TAU_MAX_NM = (150.0, 300.0, 300.0, 50.0, 25.0, 25.0)
+# BLOCK DATA's ADM: the approximation of the maximum joint acceleration the planner starts from [rad/s^2].
+QDD_MAX_RAD_S2 = (6.5,) * 6
 # The BLOCK DATA's upper limits [rad] (theta5 up to 360 deg there); the listing's STEP1 reads them as a
 # Cartesian "point 0" (see trajopt.planner and the oracle README).
 BLOCK_DATA_UPPER_LIMITS_RAD = tuple(math.radians(x) for x in (170.0, 130.0, 295.0, 180.0, 360.0, 120.0))
@@ -81,7 +83,7 @@ class Irb6:
         self.payload_kg = float(payload_kg)
         self.geometry = Irb6Geometry(*[LINK_LENGTHS_M[i] for i in (0, 1, 2, 4, 5)])
         self.limits = JointLimits(np.radians(Q_LOWER_DEG), np.radians(Q_UPPER_DEG),
-                                  np.array(QD_MAX_RAD_S), np.array(TAU_MAX_NM))
+                                  np.array(QD_MAX_RAD_S), np.array(TAU_MAX_NM), np.array(QDD_MAX_RAD_S2))
         self.listing_point_zero = np.array(BLOCK_DATA_UPPER_LIMITS_RAD)
         self.model = self._build_model()
         self.data = self.model.createData()

@@ -6,12 +6,12 @@ import argparse
 import math
 import sys
 
-from .errors import TrajoptError
+from ..core.errors import TrajoptError
 
 
 def _cmd_info(args) -> int:
-    from .robots import irb6
-    from .tasks import thesis_task
+    from ..core.robots import irb6
+    from ..core.tasks import thesis_task
 
     robot = irb6()
     print(robot.summary())
@@ -23,20 +23,29 @@ def _cmd_info(args) -> int:
     return 0
 
 
+def _cmd_methods(args) -> int:
+    from ..bench.registry import describe
+
+    print(describe())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``trajopt`` command."""
     parser = argparse.ArgumentParser(prog="trajopt", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="print the IRB-6 model summary and the IK of the thesis task")
     p.set_defaults(func=_cmd_info)
+    p = sub.add_parser("methods", help="list the planning methods: constraint sets, options and defaults")
+    p.set_defaults(func=_cmd_methods)
     try:
-        from . import cli_plan
+        from . import plan as cli_plan
 
         cli_plan.register(sub)
     except ImportError:  # pragma: no cover - the planner is part of the package
         pass
     try:
-        from . import cli_reproduce
+        from . import reproduce as cli_reproduce
 
         cli_reproduce.register(sub)
     except ImportError:  # pragma: no cover

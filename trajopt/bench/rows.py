@@ -1,4 +1,4 @@
-"""The rows of the main job's table (see :mod:`trajopt.reproduce`): one registered function per row.
+"""The rows of the main job's table (see :mod:`trajopt.bench.reproduce`): one registered function per row.
 
 Row keys follow issue 7: ILA cases (``ila_*``), the thesis planner (``ap_*``: variant listing; ``ap_text_*``:
 eq. 3.13), TOPP-RA / convex re-timing of AP's own paths and of a spline, and the CasADi optima. Each row names
@@ -7,8 +7,8 @@ its constraint set through its result; ratios to the optimum are taken within a 
 
 from __future__ import annotations
 
+from ..core.result import ConstraintSet
 from .reproduce import Context, register
-from .result import ConstraintSet
 
 TORQUE, TORQUE_SPEED = ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED
 QUICK_CASADI_NODES = 20  # nodes per phase in the quick configuration (tests, notebooks)
@@ -26,7 +26,7 @@ def _ila(ctx: Context, case: str):
 
 
 def _ap(ctx: Context, command: str, variant: str, **options):
-    from .planner import PlannerOptions, plan_ap
+    from ..planner import PlannerOptions, plan_ap
 
     return plan_ap(ctx.robot, ctx.task(command), PlannerOptions(variant=variant, **options))
 
@@ -80,7 +80,7 @@ ROW_TABLE = [
     ("ap_text_b", "ap_text", "B", "thesis planner, eq. 3.13, MOVEL",
      lambda ctx: _ap(ctx, "MOVEL", "text")),
     ("ap_a_speed", "ap", "A", "thesis planner, listing, speed limits kept",
-     lambda ctx: _ap(ctx, "MOVEA", "listing", keep_speed_limits=True)),
+     lambda ctx: _ap(ctx, "MOVEA", "listing", constraint_set="torque+speed")),
     ("toppra_ap_a", "toppra", "AP A path", "TOPP-RA on AP case A's path",
      lambda ctx: _retime(ctx, "ap_a", TORQUE)),
     ("toppra_ap_b", "toppra", "AP B path", "TOPP-RA on AP case B's path",

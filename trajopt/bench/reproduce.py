@@ -1,7 +1,7 @@
 """The main job: every method on the built-in IRB-6 task, Table 4.2 regenerated and extended.
 
 ``run_reproduce(out_dir)`` writes ``table.csv``, ``table.md``, ``trajectories/<row>.csv`` and ``figures/``.
-Each row is a :class:`RowSpec` in :data:`ROWS` (see :mod:`trajopt.rows`); every number in the table comes
+Each row is a :class:`RowSpec` in :data:`ROWS` (see :mod:`trajopt.bench.rows`); every number in the table comes
 from running it; the thesis's numbers appear only in their own ``thesis_*`` columns.
 """
 
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .result import ConstraintSet, PlanResult
+from ..core.result import ConstraintSet, Result
+from ..core.validation import Tolerances, validate
 from .thesis_reference import THESIS_TABLE_4_2
-from .validation import Tolerances, validate
 
 # Methods whose limits hold exactly by construction are checked at 1 % (issues 5 and 6); the thesis planner at
 # its own convergence tolerance, 5 % (section 4.2.2: "inferieure a 5%"; the oracle's peaks are 1.00-1.03).
@@ -46,11 +46,11 @@ class Context:
 
     robot: object
     quick: bool = False
-    results: dict[str, PlanResult] = field(default_factory=dict)
+    results: dict[str, Result] = field(default_factory=dict)
 
     def task(self, command: str = "MOVEL"):
         """The thesis task with one command for every segment."""
-        from .tasks import thesis_task
+        from ..core.tasks import thesis_task
 
         return thesis_task(command)
 
@@ -59,7 +59,7 @@ class Context:
         """Via points of the thesis task [rad], (4, 6) (IK once per run)."""
         return self.task().joint_points(self.robot)
 
-    def get(self, row: str) -> PlanResult:
+    def get(self, row: str) -> Result:
         """The result of another row (computed on demand, then cached)."""
         if row not in self.results:
             self.results[row] = ROWS[row].run(self)
@@ -73,7 +73,7 @@ class RowSpec:
     key: str
     method: str
     case: str
-    run: Callable[[Context], PlanResult]
+    run: Callable[[Context], Result]
     description: str = ""
 
 
@@ -99,7 +99,7 @@ def evaluate_row(ctx: Context, spec: RowSpec) -> dict:
                    require_via=res.visits_via_points, tolerances=tol)
     return {"row": spec.key, "method": spec.method, "case": spec.case, "constraint_set": res.constraint_set.value,
             "compute_time_s": res.compute_time_s, "visits_points": rep.visits_via_points,
-            "stops_at_points": res.stops_at_via_points, "max_deviation_cm": rep.max_deviation_cm,
+            "stops_at_points": rep.stops_at_via_points, "max_deviation_cm": rep.max_deviation_cm,
             "duration_s": res.duration_s, "peak_torque_ratio": float(np.max(rep.peak_torque_ratio)),
             "peak_speed_ratio": float(np.max(rep.peak_speed_ratio)), "verdict": rep.verdict, "status": res.status,
             **_thesis_columns(spec.key), "_report": rep, "_result": res}
@@ -122,7 +122,7 @@ def run_reproduce(out_dir: str | Path, *, rows: list[str] | None = None, quick: 
     import pandas as pd
 
     importlib.import_module(".rows", __package__)  # registers the rows
-    from .robots import irb6
+    from ..core.robots import irb6
 
     out = Path(out_dir)
     (out / "trajectories").mkdir(parents=True, exist_ok=True)
@@ -130,7 +130,7 @@ def run_reproduce(out_dir: str | Path, *, rows: list[str] | None = None, quick: 
     keys = rows or list(ROWS)
     unknown = [k for k in keys if k not in ROWS]
     if unknown:
-        from .errors import InvalidInputError
+        from ..core.errors import InvalidInputError
 
         raise InvalidInputError(f"unknown rows {unknown}; valid rows: {list(ROWS)}")
     entries = []

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 def _cmd_reproduce(args) -> int:
-    from .reproduce import run_reproduce
+    from ..bench.reproduce import run_reproduce
 
     rows = [r.strip() for r in args.rows.split(",")] if args.rows else None
     df = run_reproduce(args.out, rows=rows, quick=args.quick, figures=not args.no_figures)

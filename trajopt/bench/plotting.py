@@ -10,7 +10,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt  # headless machines fall back to Agg by themselves
 import numpy as np
 
-from .trajectory import Trajectory
+from ..core.trajectory import Trajectory
 
 VIEWS = (("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2))
 

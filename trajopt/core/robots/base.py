@@ -22,15 +22,21 @@ class JointLimits:
         q_upper_rad: upper joint position limits [rad], shape (n,).
         qd_max_rad_s: joint speed limits |q_dot| <= qd_max [rad/s], shape (n,).
         tau_max_nm: motor torque limits |tau| <= tau_max [N m], shape (n,).
+        qdd_max_rad_s2: joint acceleration limits [rad/s^2], shape (n,), or None when the robot has none (a URDF
+            gives none). The IRB-6 carries the listing's ``ADM`` = 6.5 rad/s^2, the thesis's approximation of
+            the maximum joint acceleration, which its planner starts from.
     """
 
     q_lower_rad: np.ndarray
     q_upper_rad: np.ndarray
     qd_max_rad_s: np.ndarray
     tau_max_nm: np.ndarray
+    qdd_max_rad_s2: np.ndarray | None = None
 
     def __post_init__(self):
-        for name in ("q_lower_rad", "q_upper_rad", "qd_max_rad_s", "tau_max_nm"):
+        for name in ("q_lower_rad", "q_upper_rad", "qd_max_rad_s", "tau_max_nm", "qdd_max_rad_s2"):
+            if getattr(self, name) is None:
+                continue
             arr = np.asarray(getattr(self, name), dtype=float)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
@@ -43,12 +49,12 @@ class JointLimits:
     def with_speed(self, qd_max_rad_s) -> JointLimits:
         """Return a copy with other joint speed limits [rad/s]."""
         return JointLimits(self.q_lower_rad, self.q_upper_rad, np.broadcast_to(qd_max_rad_s, (self.n,)),
-                           self.tau_max_nm)
+                           self.tau_max_nm, self.qdd_max_rad_s2)
 
     def with_torque(self, tau_max_nm) -> JointLimits:
         """Return a copy with other motor torque limits [N m]."""
         return JointLimits(self.q_lower_rad, self.q_upper_rad, self.qd_max_rad_s,
-                           np.broadcast_to(tau_max_nm, (self.n,)))
+                           np.broadcast_to(tau_max_nm, (self.n,)), self.qdd_max_rad_s2)
 
 
 @runtime_checkable

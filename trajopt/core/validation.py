@@ -54,6 +54,8 @@ class ValidationReport:
     n_samples: int
     failures: list[str] = field(default_factory=list)
     via_tolerance_rad: float = DEFAULT_TOLERANCES.via_joint_rad
+    via_speed_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    rest_tolerance_rad_s: float = DEFAULT_TOLERANCES.rest_rad_s
 
     @property
     def passed(self) -> bool:
@@ -64,6 +66,12 @@ class ValidationReport:
     def visits_via_points(self) -> bool:
         """True when every via point is reached within the tolerance at its via time."""
         return bool(np.all(self.via_joint_error_rad <= self.via_tolerance_rad))
+
+    @property
+    def stops_at_via_points(self) -> bool:
+        """True when the joint speed is zero (within the rest tolerance) at every intermediate via time."""
+        inner = self.via_speed_rad_s[1:-1]
+        return bool(inner.size) and bool(np.all(inner <= self.rest_tolerance_rad_s))
 
     @property
     def max_deviation_cm(self) -> float:
@@ -102,7 +110,7 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
 
     Args:
         trajectory: the trajectory to check.
-        robot: a :class:`~trajopt.robots.SerialRobot`.
+        robot: a :class:`~trajopt.core.robots.SerialRobot`.
         via_points_q: the via points in joint space [rad], (n_points, nq).
         constraint_set: ``torque`` checks torques and positions; ``torque+speed`` checks joint speeds too
             (speed ratios are reported in both cases).
@@ -128,6 +136,7 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
         failures.append(f"q_ddot jumps by {max_jumps['qdd_rad_s2']:.3g} rad/s^2 at a knot (claimed continuous)")
 
     vt = trajectory.via_times_s
+    via_speed = np.max(np.abs(trajectory.qd(vt)), axis=1) if len(vt) else np.zeros(0)
     if len(vt) != len(via_points_q):
         failures.append(f"{len(vt)} via times for {len(via_points_q)} via points")
         via_err = np.full(len(via_points_q), np.inf)
@@ -168,4 +177,4 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
             if np.any(sel):
                 dev[j] = 100.0 * float(np.max(segment_deviation_m(hand[sel], via_xyz[j], via_xyz[j + 1])))
     return ValidationReport(trajectory.duration_s, max_jumps, via_err, cart_err, speed_ratio, torque_ratio,
-                            pos_viol, dev, rest, len(t), failures, tol.via_joint_rad)
+                            pos_viol, dev, rest, len(t), failures, tol.via_joint_rad, via_speed, tol.rest_rad_s)

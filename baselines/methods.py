@@ -1,0 +1,170 @@
+"""The baselines as registered methods: ``ila``, ``toppra``, ``convex_topp``, ``casadi``.
+
+Each has an options dataclass (defaults and units documented) and a ``solve(robot, task, options)`` that
+returns the shared :class:`~trajopt.core.result.Result`. Options holding Python objects (a reference
+trajectory, an added point, imposed via speeds) are set by derived table rows, not on the command line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from trajopt.core.errors import InvalidInputError
+from trajopt.core.methods import MethodSpec
+from trajopt.core.result import ConstraintSet, Result
+from trajopt.core.trajectory import Trajectory
+
+from .casadi_optimal import DEFAULT_NODES_PER_PHASE, plan_casadi
+from .ila import THESIS_T_ACC_S, midpoint_q, plan_ila
+from .topp import DEFAULT_N_GRID, retime_trajectory, spline_toppra
+from .topp_common import DEFAULT_N_SUB
+
+TORQUE, TORQUE_SPEED = ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED
+
+
+# ----------------------------------------------------------------------------------------------------- ILA
+@dataclass(frozen=True)
+class IlaOptions:
+    """Options of Paul's linear joint interpolation (annex E).
+
+    Attributes:
+        t_acc_s: half the blend duration T_acc [s] (Table A.5: 0.2 s).
+        qd_max_rad_s: joint speed limit [rad/s] for every joint; None (default): the robot's speed limits.
+        stop_at_points: stop at every intermediate via point (thesis case B).
+        added_point: a point added in the last segment: ``none`` (default), ``midpoint`` (IK of the Cartesian
+            midpoint), or ``given`` (``added_point_q_rad``, e.g. the planner's rectification point).
+        added_point_q_rad: the added point [rad] when ``added_point = "given"``.
+        stop_at_added_point: also stop at the added point (thesis case C).
+        constraint_set: what ILA enforces: joint speeds (and its accelerations through T_acc), no torque.
+    """
+
+    t_acc_s: float = THESIS_T_ACC_S
+    qd_max_rad_s: float | None = None
+    stop_at_points: bool = False
+    added_point: str = "none"
+    added_point_q_rad: Any = None
+    stop_at_added_point: bool = False
+    constraint_set: ConstraintSet = ConstraintSet.SPEED_ACCELERATION
+
+    def __post_init__(self):
+        if self.added_point not in ("none", "midpoint", "given"):
+            raise InvalidInputError(f"ILA: added_point must be 'none', 'midpoint' or 'given', got {self.added_point!r}")
+        if (self.added_point == "given") != (self.added_point_q_rad is not None):
+            raise InvalidInputError("ILA: give added_point_q_rad exactly when added_point = 'given'")
+        if self.stop_at_added_point and self.added_point == "none":
+            raise InvalidInputError("ILA: stop_at_added_point needs an added point")
+        if ConstraintSet(self.constraint_set) is not ConstraintSet.SPEED_ACCELERATION:
+            raise InvalidInputError("ILA enforces joint speeds only: constraint_set must be 'speed+acceleration'")
+
+
+def solve_ila(robot, task, options: IlaOptions) -> Result:
+    """Plan a task with ILA (see :func:`baselines.ila.plan_ila`)."""
+    q = task.joint_points(robot)
+    interior = list(range(1, len(q) - 1)) if options.stop_at_points else []
+    if options.added_point == "none":
+        res = plan_ila(robot, q, t_acc_s=options.t_acc_s, qd_max_rad_s=options.qd_max_rad_s, stop_at=interior)
+    else:
+        last = len(q) - 2
+        q_add = (midpoint_q(robot, q, last) if options.added_point == "midpoint"
+                 else np.asarray(options.added_point_q_rad, dtype=float))
+        q_b = np.vstack([q[:-1], q_add, q[-1:]])
+        k_add = len(q) - 1
+        stops = interior + ([k_add] if options.stop_at_added_point else [])
+        res = plan_ila(robot, q_b, t_acc_s=options.t_acc_s, qd_max_rad_s=options.qd_max_rad_s, stop_at=stops,
+                       added_points_at=[k_add])
+    res.via_points_q, res.options = q, options
+    return res
+
+
+ILA = MethodSpec("ila", "Paul's linear joint interpolation with quartic blends (annex E); no torque limits",
+                 IlaOptions, (ConstraintSet.SPEED_ACCELERATION,), solve_ila)
+
+
+# ----------------------------------------------------------------------------------------------------- TOPP
+@dataclass(frozen=True)
+class ToppOptions:
+    """Options of the time-optimal path parameterisations (TOPP-RA, convex TOPP).
+
+    Attributes:
+        constraint_set: ``torque`` (default) or ``torque+speed``.
+        n_grid: about this many grid intervals along the path.
+        n_sub: torque check sub-intervals per grid interval.
+        bc_type: end condition of the cubic spline through the via points (``natural`` or ``clamped``).
+        torque_margin: fraction by which the torque limits are tightened during the solve.
+        speed_margin: fraction by which the speed limits are tightened during the solve.
+        reference_trajectory: re-time the path this trajectory traces instead of a spline (derived rows).
+        reference_visits_via_points: whether the reference trajectory passes through its via points.
+    """
+
+    constraint_set: ConstraintSet = ConstraintSet.TORQUE
+    n_grid: int = DEFAULT_N_GRID
+    n_sub: int = DEFAULT_N_SUB
+    bc_type: str = "natural"
+    torque_margin: float = 0.0
+    speed_margin: float = 0.0
+    reference_trajectory: Trajectory | None = None
+    reference_visits_via_points: bool = True
+
+
+def _topp(solver: str):
+    def solve(robot, task, options: ToppOptions) -> Result:
+        kw = dict(constraint_set=options.constraint_set, solver=solver, n_grid=options.n_grid, n_sub=options.n_sub,
+                  torque_margin=options.torque_margin, speed_margin=options.speed_margin)
+        q = task.joint_points(robot)
+        if options.reference_trajectory is None:
+            res = spline_toppra(robot, q, bc_type=options.bc_type, **kw)
+        else:
+            res = retime_trajectory(robot, options.reference_trajectory,
+                                    visits_via_points=options.reference_visits_via_points, **kw)
+        res.via_points_q, res.options = q, options
+        return res
+
+    return solve
+
+
+TOPPRA = MethodSpec("toppra", "TOPP-RA (toppra) time-optimal parameterisation of a cubic spline or a given path",
+                    ToppOptions, (TORQUE, TORQUE_SPEED), _topp("toppra"))
+CONVEX_TOPP = MethodSpec("convex_topp", "convex time-optimal path parameterisation (Verscheure; cvxpy/Clarabel)",
+                         ToppOptions, (TORQUE, TORQUE_SPEED), _topp("convex"))
+
+
+# --------------------------------------------------------------------------------------------------- CasADi
+@dataclass(frozen=True)
+class CasadiOptions:
+    """Options of the full time-optimal trajectory through the via points (CasADi/IPOPT).
+
+    Attributes:
+        constraint_set: ``torque`` (default) or ``torque+speed``.
+        n_nodes_per_phase: transcription intervals per segment.
+        max_deviation_m: bound on the hand's distance from the straight lines between via points [m]; None: free.
+        stop_at_via_points: zero joint speed at every via point.
+        via_velocities_rad_s: joint speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends.
+        warm_start: a trajectory through the same via points to start IPOPT from (default: a quintic guess).
+    """
+
+    constraint_set: ConstraintSet = ConstraintSet.TORQUE
+    n_nodes_per_phase: int = DEFAULT_NODES_PER_PHASE
+    max_deviation_m: float | None = None
+    stop_at_via_points: bool = False
+    via_velocities_rad_s: Any = None
+    warm_start: Trajectory | None = None
+
+
+def solve_casadi(robot, task, options: CasadiOptions) -> Result:
+    """Plan a task with the CasADi time-optimal transcription (see :func:`baselines.casadi_optimal.plan_casadi`)."""
+    q = task.joint_points(robot)
+    extra = {} if options.via_velocities_rad_s is None else {"via_velocities_rad_s": options.via_velocities_rad_s}
+    res = plan_casadi(robot, q, constraint_set=options.constraint_set, n_nodes_per_phase=options.n_nodes_per_phase,
+                      max_deviation_m=options.max_deviation_m, stop_at_via=options.stop_at_via_points,
+                      warm_start=options.warm_start, **extra)
+    res.via_points_q, res.options = q, options
+    return res
+
+
+CASADI = MethodSpec("casadi", "time-optimal trajectory through the via points, free path (CasADi/IPOPT)",
+                    CasadiOptions, (TORQUE, TORQUE_SPEED), solve_casadi)
+
+METHODS = (ILA, TOPPRA, CONVEX_TOPP, CASADI)

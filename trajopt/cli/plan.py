@@ -1,0 +1,127 @@
+"""``trajopt plan TASK.toml --method NAME [--option KEY=VALUE ...] --out DIR``: plan one task from a file.
+
+Writes ``DIR/trajectory.csv`` (the shared CSV format of :meth:`~trajopt.core.trajectory.Trajectory.to_csv`) and
+``DIR/summary.json`` (method, options, constraint set, duration_s, via_times_s, the method's diagnostics,
+peak_torque_ratio and peak_speed_ratio (the largest over motors / joints; per motor and joint in
+``*_per_motor``, ``*_per_joint``), and the validator's verdict).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+# shortcuts for common options: flag -> option name (given only when the user sets them)
+SHORTCUTS = {"variant": "variant", "epsilon": "epsilon", "tolerance": "tolerance",
+             "constraint_set": "constraint_set", "keep_position_limits": "keep_position_limits"}
+
+
+def _option_values(args) -> dict[str, Any]:
+    from ..core.errors import InvalidInputError
+
+    values: dict[str, Any] = {}
+    for item in args.option or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InvalidInputError(f"--option expects KEY=VALUE, got {item!r}")
+        values[key.strip()] = value.strip()
+    for flag, name in SHORTCUTS.items():
+        v = getattr(args, flag, None)
+        if v is not None and v is not False:
+            values[name] = v
+    if args.keep_speed_limits:
+        values["constraint_set"] = "torque+speed"
+    return values
+
+
+def _jsonable(x: Any) -> Any:
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return {f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x) if not f.name.startswith("_")}
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist() if x.size <= 10_000 else f"array of shape {x.shape}"
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, str | int | float | bool) or x is None:
+        return x
+    if hasattr(x, "value") and isinstance(x.value, str):
+        return x.value
+    return repr(x) if len(repr(x)) < 200 else type(x).__name__
+
+
+def _cmd_plan(args) -> int:
+    from ..bench.registry import get_method
+    from ..core.robots import make_robot
+    from ..core.tasks import load_task
+    from ..core.validation import validate
+
+    task = load_task(args.task)
+    robot = make_robot(task.robot)
+    spec = get_method(args.method)
+    options = spec.make_options(_option_values(args))
+    result = spec.run(robot, task, options)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary: dict[str, Any] = {"task": str(args.task), "method": result.method, "options": _jsonable(options),
+                               "constraint_set": result.constraint_set.value, "status": result.status.value,
+                               "message": result.message}
+    if not result.ok:
+        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        print(f"{task.name}: {result.method} {result.status.value}: {result.message}")
+        return 1
+    assert result.trajectory is not None
+    report = validate(result.trajectory, robot, result.via_points_q,
+                      constraint_set=result.constraint_set.comparison_set, require_via=result.visits_via_points)
+    result.trajectory.to_csv(out / "trajectory.csv")
+    summary |= {
+        "duration_s": result.duration_s,
+        "via_times_s": [float(x) for x in result.trajectory.via_times_s],
+        "segment_durations_s": [float(x) for x in np.diff(result.trajectory.via_times_s)],
+        "diagnostics": _jsonable(result.diagnostics),
+        "peak_torque_ratio": float(report.peak_torque_ratio.max()),
+        "peak_speed_ratio": float(report.peak_speed_ratio.max()),
+        "peak_torque_ratio_per_motor": report.peak_torque_ratio.tolist(),
+        "peak_speed_ratio_per_joint": report.peak_speed_ratio.tolist(),
+        "max_deviation_cm": report.max_deviation_cm,
+        "deviation_cm": report.deviation_cm.tolist(),
+        "validation": {"passed": report.passed, "failures": report.failures,
+                       "checked_in": result.constraint_set.comparison_set.value},
+        "build_time_s": result.build_time_s,
+        "solve_time_s": result.solve_time_s,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(f"{task.name}: {result.method} {result.duration_s:.4f} s ({result.constraint_set.value}), via times "
+          + ", ".join(f"{t:.4f}" for t in result.trajectory.via_times_s[1:])
+          + "; validator: " + report.verdict + f"; wrote {out / 'trajectory.csv'} and {out / 'summary.json'}")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``plan`` subcommand to the ``trajopt`` argument parser."""
+    from ..bench.registry import METHODS
+
+    p = subparsers.add_parser("plan", help="plan one task file (default: the thesis planner, method ap)")
+    p.add_argument("task", help="task file (TOML: robot, [[points]] with position_m/rpy_deg or q_deg, command)")
+    p.add_argument("--method", default="ap",
+                   help=f"planning method, one of {', '.join(METHODS)} (ap: the thesis planner; see trajopt methods)")
+    p.add_argument("--out", required=True, help="output directory (trajectory.csv, summary.json)")
+    p.add_argument("-o", "--option", action="append", metavar="KEY=VALUE",
+                   help="a method option (repeatable; trajopt methods lists them with their defaults)")
+    p.add_argument("--variant", choices=("listing", "text"),
+                   help="ap: step-1 velocity directions, listing (appendix E, Table 4.2) or text (eq. 3.13)")
+    p.add_argument("--epsilon", type=float, help="ap: shape factor of eq. 3.17 (default 0.10)")
+    p.add_argument("--tolerance", type=float, help="ap: step-6 convergence tolerance (default 0.05)")
+    p.add_argument("--constraint-set", dest="constraint_set", choices=("torque", "torque+speed"),
+                   help="the limits the method enforces (default: the method's)")
+    p.add_argument("--keep-speed-limits", action="store_true",
+                   help="same as --constraint-set torque+speed")
+    p.add_argument("--keep-position-limits", action="store_true",
+                   help="ap: stop at via points whose speed makes a joint overshoot its position limits")
+    p.set_defaults(func=_cmd_plan)

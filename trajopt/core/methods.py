@@ -1,0 +1,173 @@
+"""The method interface: what every planning method declares, and how its options are read.
+
+A method is a :class:`MethodSpec`: a name, an options dataclass (documented defaults and units, one field
+``constraint_set``), the constraint sets it honours, and one call ``solve(robot, task, options) -> Result``.
+Each method package declares its own specs (``trajopt.planner.method``, ``baselines.methods``); the bench layer
+(:mod:`trajopt.bench.registry`) collects them. The core never imports a method.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import types
+import typing
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import (
+    ConvergenceError,
+    InfeasibleError,
+    InvalidInputError,
+    JointLimitError,
+    TrajoptError,
+    UnreachablePoseError,
+)
+from .result import ConstraintSet, Result, Status
+
+SolveFn = Callable[[Any, Any, Any], Result]
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """A planning method as the registry knows it.
+
+    Attributes:
+        name: registry name (``trajopt plan --method NAME``).
+        summary: one line saying what the method is.
+        options_type: a frozen dataclass of options; every field has a default and a docstring entry with units.
+        constraint_sets: the constraint sets the method can enforce (its options' ``constraint_set`` values).
+        solve: ``solve(robot, task, options) -> Result``; raises only for invalid input.
+    """
+
+    name: str
+    summary: str
+    options_type: type
+    constraint_sets: tuple[ConstraintSet, ...]
+    solve: SolveFn
+
+    def run(self, robot, task, options: Any = None) -> Result:
+        """Solve ``task`` with these options; a method failure is a Result with its status, never an exception.
+
+        The task's joint points are resolved first: an unreachable or out-of-limit point is invalid input and
+        raises. Inside the method, :class:`~trajopt.core.errors.InvalidInputError` raises too; every other
+        package error (infeasible limits, no convergence, a solver failure, a path leaving the joint limits)
+        becomes a Result with that status and the error's message.
+
+        Raises:
+            InvalidInputError, JointLimitError, UnreachablePoseError: the task or the options are wrong.
+        """
+        options = self.default_options() if options is None else options
+        if not isinstance(options, self.options_type):
+            raise InvalidInputError(f"method {self.name!r} takes {self.options_type.__name__}, got "
+                                    f"{type(options).__name__}")
+        cs = ConstraintSet(getattr(options, "constraint_set", self.constraint_sets[0]))
+        if cs not in self.constraint_sets:
+            raise InvalidInputError(f"method {self.name!r} does not enforce constraint set {cs.value!r}; valid: "
+                                    f"{', '.join(c.value for c in self.constraint_sets)}")
+        via_q = task.joint_points(robot)
+        t0 = time.perf_counter()
+        try:
+            result = self.solve(robot, task, options)
+        except InvalidInputError:
+            raise
+        except TrajoptError as exc:
+            result = Result(self.name, None, cs, status_of(exc), 0.0, time.perf_counter() - t0,
+                            message=str(exc), via_points_q=via_q, options=options)
+        if result.via_points_q is None:
+            result.via_points_q = via_q
+        if result.options is None:
+            result.options = options
+        return result
+
+    def default_options(self) -> Any:
+        """The options dataclass with every default."""
+        return self.options_type()
+
+    def option_fields(self) -> list[dataclasses.Field]:
+        """The options that can be set by name (not the internal ones whose name starts with ``_``)."""
+        return [f for f in dataclasses.fields(self.options_type) if not f.name.startswith("_") and f.init]
+
+    def make_options(self, values: Mapping[str, Any] | None = None, base: Any = None) -> Any:
+        """Options from ``base`` (default: the defaults) with ``values`` replaced, converting strings.
+
+        Raises:
+            InvalidInputError: an unknown option name (the message lists the valid ones) or a value that does
+                not convert to the option's type.
+        """
+        base = self.default_options() if base is None else base
+        if not values:
+            return base
+        fields = {f.name: f for f in self.option_fields()}
+        unknown = sorted(set(values) - set(fields))
+        if unknown:
+            raise InvalidInputError(f"method {self.name!r} has no option {', '.join(map(repr, unknown))}; "
+                                    f"valid options: {', '.join(fields) or 'none'}")
+        hints = typing.get_type_hints(self.options_type)
+        converted = {k: convert_option(self.name, k, v, hints[k]) for k, v in values.items()}
+        return dataclasses.replace(base, **converted)
+
+
+def status_of(exc: BaseException) -> Status:
+    """The status a method's error stands for."""
+    if isinstance(exc, InvalidInputError):
+        return Status.INVALID_INPUT
+    if isinstance(exc, InfeasibleError | JointLimitError | UnreachablePoseError):
+        return Status.INFEASIBLE
+    if isinstance(exc, ConvergenceError):
+        return Status.NOT_CONVERGED
+    return Status.SOLVER_FAILED
+
+
+def _is_optional(tp) -> tuple[bool, Any]:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if len(args) < len(typing.get_args(tp)) and len(args) == 1:
+            return True, args[0]
+    return False, tp
+
+
+def convert_option(method: str, name: str, value: Any, tp: Any) -> Any:
+    """Convert a value given as text (command line, config file) or Python object to an option's type."""
+    optional, inner = _is_optional(tp)
+    where = f"method {method!r}, option {name!r}"
+    if isinstance(value, str) and optional and value.strip().lower() in ("none", ""):
+        return None
+    if value is None:
+        if optional:
+            return None
+        raise InvalidInputError(f"{where}: a value is required")
+    try:
+        if inner is bool:
+            if isinstance(value, bool):
+                return value
+            text = str(value).strip().lower()
+            if text in ("true", "yes", "1", "on"):
+                return True
+            if text in ("false", "no", "0", "off"):
+                return False
+            raise ValueError("not a boolean")
+        if inner is int:
+            if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
+                raise ValueError("not an integer")
+            return int(value)
+        if inner is float:
+            if isinstance(value, bool):
+                raise ValueError("not a number")
+            x = float(value)
+            if not math.isfinite(x):
+                raise ValueError("not finite")
+            return x
+        if isinstance(inner, type) and issubclass(inner, ConstraintSet):
+            return ConstraintSet(str(value))
+        if inner is str:
+            if not isinstance(value, str):
+                raise ValueError("not a string")
+            return value
+    except ValueError as exc:
+        raise InvalidInputError(f"{where}: cannot read {value!r} as {getattr(inner, '__name__', inner)} "
+                                f"({exc})") from None
+    return value  # arrays, trajectories: passed from Python as they are
