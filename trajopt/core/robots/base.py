@@ -65,13 +65,21 @@ class SerialRobot(Protocol):
 
     The CasADi baseline also needs the Pinocchio model it derives its symbolic dynamics from: ``model``
     (``pin.Model``), ``hand_frame_id``, and, for closed chains, the affine maps ``tree_from_q``, ``tree_offset``
-    and ``motor_torque_from_tree`` (identity for an open chain, which is what a URDF arm gives). The planner's
-    ``listing`` variant reads ``listing_point_zero`` if present (see :mod:`trajopt.planner.shape`).
+    and ``motor_torque_from_tree`` (identity for an open chain, which is what a URDF arm gives).
+
+    Attributes:
+        name: robot name (``irb6``, ``ur5``, ...).
+        nq: number of planning coordinates.
+        limits: joint position, speed, acceleration and motor torque limits.
+        listing_point_zero_rad: the joint vector the planner's ``listing`` variant reads as a Cartesian "point 0"
+            (appendix E's STEP1 reads ``XYT(., 0)``, by storage association the BLOCK DATA's upper joint limits;
+            see :mod:`trajopt.planner.shape`). The IRB-6: BLOCK DATA's limits; other arms: upper position limits.
     """
 
     name: str
     nq: int
     limits: JointLimits
+    listing_point_zero_rad: np.ndarray
 
     def inverse_dynamics(self, q, v, a) -> np.ndarray:
         """Motor torques [N m], shape (nq,)."""

@@ -84,7 +84,7 @@ class Irb6:
         self.geometry = Irb6Geometry(*[LINK_LENGTHS_M[i] for i in (0, 1, 2, 4, 5)])
         self.limits = JointLimits(np.radians(Q_LOWER_DEG), np.radians(Q_UPPER_DEG),
                                   np.array(QD_MAX_RAD_S), np.array(TAU_MAX_NM), np.array(QDD_MAX_RAD_S2))
-        self.listing_point_zero = np.array(BLOCK_DATA_UPPER_LIMITS_RAD)
+        self.listing_point_zero_rad = np.array(BLOCK_DATA_UPPER_LIMITS_RAD)
         self.model = self._build_model()
         self.data = self.model.createData()
         self.hand_frame_id = self.model.getFrameId("hand")
