@@ -48,5 +48,7 @@ def test_readme_python_example_runs():
     readme = (ROOT / "README.md").read_text()
     code = readme.split("```python\n", 1)[1].split("```", 1)[0]
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
-    duration, verdict = out.stdout.split()[:2]
-    assert abs(float(duration) - 1.7285) < 1e-3 and verdict == "pass"  # oracle, case A (listing)
+    duration, passed, peak, feasible = out.stdout.split()
+    assert abs(float(duration) - 1.7285) < 1e-4  # oracle, case A (listing)
+    # motor 3 reaches 1.032 x its limit: outside the 1 % tolerance; 1.3 % slower keeps every limit
+    assert passed == "False" and peak == "1.032" and abs(float(feasible) - 1.7503) < 1e-4

@@ -12,8 +12,12 @@ import pytest
 from trajopt.core.result import ConstraintSet
 from trajopt.core.robots import irb6
 from trajopt.core.tasks import thesis_task
-from trajopt.core.validation import validate
+from trajopt.core.validation import Tolerances, validate
 from trajopt.planner import PlannerOptions, plan_ap, step1_shape_constraints
+
+# What the planner promises: torques within its step-6 convergence tolerance (ERROR = 0.05, section 4.2.2).
+# The table checks every method at the common 1 % (trajopt.core.validation.LIMIT_TOLERANCE).
+PLANNER_PROMISE = Tolerances(torque_ratio=1.05)
 
 ORACLE = json.loads((Path(__file__).parent / "data" / "oracle_thesis_task.json").read_text())["cases"]
 REQUIRED_REL = 0.01  # the "within 1%" for motion and via times
@@ -84,7 +88,8 @@ def test_step1_matches_diag(robot, key, variant):
 @pytest.mark.parametrize("key,variant,cmd", CASES)
 def test_validator_and_torques(robot, plans, key, variant, cmd):
     res = plans[key]
-    rep = validate(res.trajectory, robot, thesis_task(cmd).joint_points(robot), constraint_set=res.constraint_set)
+    rep = validate(res.trajectory, robot, thesis_task(cmd).joint_points(robot), constraint_set=res.constraint_set,
+                   tolerances=PLANNER_PROMISE)
     assert res.constraint_set is ConstraintSet.TORQUE
     if key == "eqfix_A":
         # the oracle's eqfix case A takes theta3 to 297.55 deg (limit 295): the planner keeps no position limits
@@ -114,7 +119,8 @@ def test_keep_position_limits_fixes_text_case_a(robot):
 def test_keep_speed_limits(robot, variant, cmd):
     task = thesis_task(cmd)
     res = plan_ap(robot, task, PlannerOptions(variant=variant, constraint_set="torque+speed"))
-    rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
+    rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set,
+                   tolerances=PLANNER_PROMISE)
     assert res.constraint_set is ConstraintSet.TORQUE_SPEED
     assert rep.passed, rep.failures
     assert rep.peak_speed_ratio.max() <= 1.0 + 1e-9

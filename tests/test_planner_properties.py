@@ -10,7 +10,9 @@ from trajopt.planner import PlannerOptions, plan_ap, step1_shape_constraints
 
 N_TASKS = 12
 MARGIN = 0.1  # fraction of each joint range kept away from the limits when drawing via points
-ROBUST = dict(keep_position_limits=True, rescale_torque_ratio=1.05, phase2_time_convergence=True)
+# rescaled to the torque limits on the planner's 1 ms samples; the validator then checks at 0.2 ms, between them
+ROBUST = dict(keep_position_limits=True, rescale_torque_ratio=1.0, phase2_time_convergence=True)
+FINE_STEP_S = 2e-4  # [s] validation step, 5 x finer than the rescaling's samples
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +49,7 @@ def test_random_tasks_converge_and_validate(robot, seed, variant):
     task = random_task(robot, rng, cartesian=bool(seed % 2))
     res = plan_ap(robot, task, PlannerOptions(variant=variant, **ROBUST))
     q_pts = task.joint_points(robot)
-    rep = validate(res.trajectory, robot, q_pts, constraint_set=res.constraint_set)
+    rep = validate(res.trajectory, robot, q_pts, constraint_set=res.constraint_set, step_s=FINE_STEP_S)
     assert rep.passed, rep.failures
     d = res.diagnostics
     assert d["iterations"]["phase1"] >= 1

@@ -1,74 +1,107 @@
-"""The main job on the quick configuration: the table's shape and its invariants."""
+"""The main job on the quick configuration: every row's verdict, the table's columns, and its numbers."""
+
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from trajopt.bench.reproduce import COLUMNS, ROWS, run_reproduce
+from trajopt.bench import reproduce
+from trajopt.bench.reproduce import COLUMNS, mismatches, run_reproduce
+from trajopt.bench.rows import ROWS
+from trajopt.cli import main
 from trajopt.core.trajectory import read_csv
 
-# How much a method may seem faster than the CasADi optimum under the same constraint set: the optimum's own
-# discretisation error at the quick configuration's nodes per phase (benchmarks/bench_casadi.py measures N vs 2N).
-OPTIMUM_DISCRETISATION_REL = 0.02
-TOPP_GRID_REL = 0.005  # TOPP on a path vs the method's own timing of that path (grid error, quick grid)
-REQUIRED_ROWS = ["ila_a", "ila_b", "ila_c", "ap_a", "ap_b", "ap_text_a", "ap_text_b", "toppra_ap_a", "toppra_ap_b",
-                 "toppra_spline", "convex_ap_b", "casadi_free", "casadi_free_speed", "casadi_dev3cm", "casadi_stop"]
+REQUIRED_COLUMNS = ["row", "method", "constraint_set", "expected_verdict", "verdict", "duration_s",
+                    "duration_feasible_s", "ratio_to_optimum", "t_star_s", "t_star_2n_s", "peak_torque_ratio",
+                    "peak_speed_ratio", "visits_points", "stops_at_points", "max_deviation_cm", "compute_time_s"]
+ORACLE_REL = 1e-4  # the oracle prints 4 digits (tests/test_planner_oracle.py compares to them too)
+ANALYTIC_S = 1e-9  # [s] ILA's times are sums of closed-form segment times
+TOPP_PIN_REL = 2e-4  # TOPP durations pinned to this run's values (grid of 400; two solvers agree to 4e-5)
 
 
 @pytest.fixture(scope="module")
 def table(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
     df = run_reproduce(out, quick=True, progress=lambda *a, **k: None)
-    return out, df
+    return out, df.set_index("row", drop=False)
 
 
-def test_every_required_row_ran(table):
+def test_every_row_has_its_expected_verdict(table):
+    _, df = table
+    assert list(df["row"]) == list(ROWS)
+    assert mismatches(df) == []
+    assert set(df[df.expected_verdict == "fail"]["row"]) == {"ap_a", "ap_b", "ap_text_a", "ap_text_b"}
+    assert (df["status"] == "ok").all()
+
+
+def test_columns_and_files(table):
     out, df = table
-    assert set(REQUIRED_ROWS) <= set(ROWS) and set(REQUIRED_ROWS) <= set(df["row"])
-    assert list(df.columns) == COLUMNS
-    errors = df[df["verdict"].str.startswith("ERROR")]
-    assert errors.empty, errors[["row", "verdict"]].to_string()
+    assert set(REQUIRED_COLUMNS) <= set(COLUMNS) and list(df.columns) == COLUMNS
     on_disk = pd.read_csv(out / "table.csv")
     assert list(on_disk["row"]) == list(df["row"])
     for row in df["row"]:
         t, q, _, _ = read_csv(out / "trajectories" / f"{row}.csv")
-        np.testing.assert_allclose(t[-1], df.set_index("row").loc[row, "duration_s"], atol=1e-9)
+        np.testing.assert_allclose(t[-1], df.loc[row, "duration_s"], atol=1e-9)
         assert (out / "figures" / f"path_{row}.png").stat().st_size > 0
-        assert (out / "figures" / f"torques_{row}.png").stat().st_size > 0
     md = (out / "table.md").read_text()
     assert "thesis_time_s" in md and md.count("\n| ") == len(df) + 1
+    assert not (out / "table.partial.csv").exists()
 
 
-def test_ratios_to_the_optimum_within_the_same_constraint_set(table):
+def test_thesis_planner_rows_are_the_oracles(table):
     _, df = table
+    for row, t in {"ap_a": 1.7285, "ap_b": 1.5898, "ap_text_a": 1.5730, "ap_text_b": 1.4925}.items():
+        assert df.loc[row, "duration_s"] == pytest.approx(t, rel=ORACLE_REL)
+
+
+def test_ila_rows(table):
+    _, df = table
+    for row, t in {"ila_a": 2.251594, "ila_b": 3.051594, "ila_c": 3.451594}.items():
+        assert df.loc[row, "duration_s"] == pytest.approx(t, abs=1e-6)
+    assert (df.loc[["ila_a", "ila_b", "ila_c"], "constraint_set"] == "speed+acceleration").all()
+    assert (df.loc[["ila_a", "ila_b", "ila_c"], "compared_in"] == "torque+speed").all()
+    assert not df.loc["ila_a", "visits_points"] and df.loc["ila_b", "stops_at_points"]
+
+
+def test_topp_rows_pinned(table):
+    _, df = table
+    for row, t in {"toppra_ap_a": 1.423817, "toppra_ap_b": 1.355472, "toppra_spline": 1.294522}.items():
+        assert df.loc[row, "duration_s"] == pytest.approx(t, rel=TOPP_PIN_REL)
+    assert df.loc["convex_ap_b", "duration_s"] == pytest.approx(df.loc["toppra_ap_b", "duration_s"], rel=TOPP_PIN_REL)
+
+
+def test_feasible_duration_and_ratios(table):
+    _, df = table
+    passing = df[df.verdict == "pass"]
+    np.testing.assert_array_equal(passing["duration_feasible_s"], passing["duration_s"])
+    over = df.loc[["ap_a", "ap_b", "ap_text_b"]]
+    # slowing by k divides the dynamic part of the torque by k^2: a 3.2 % peak needs less than 1.6 % more time
+    assert (over["duration_feasible_s"] > over["duration_s"]).all()
+    assert (over["duration_feasible_s"] < over["duration_s"] * over["peak_torque_ratio"] ** 0.5).all()
+    assert np.isnan(df.loc["ap_text_a", "duration_feasible_s"])  # a position limit: no time scaling helps
     for r in df.itertuples():
-        if r.optimum_row is None or (isinstance(r.optimum_row, float) and np.isnan(r.optimum_row)):
-            continue
-        opt = df.set_index("row").loc[r.optimum_row]
-        assert opt["constraint_set"] == r.constraint_set
-        assert r.ratio_to_optimum >= 1.0 - OPTIMUM_DISCRETISATION_REL, (r.row, r.ratio_to_optimum)
-    assert set(df[df.constraint_set == "torque"]["optimum_row"]) == {"casadi_free"}
+        if np.isfinite(r.duration_feasible_s):
+            best = min(r.t_star_s, r.t_star_2n_s)
+            assert r.ratio_to_optimum == pytest.approx(r.duration_feasible_s / best, rel=1e-12)
+            assert r.ratio_to_optimum >= 1.0 - abs(r.t_star_s - r.t_star_2n_s) / best, r.row
+    torque = df[df.compared_in == "torque"]
+    assert torque["t_star_s"].nunique() == 1 and torque.loc["casadi_free", "t_star_s"] == torque.loc[
+        "casadi_free", "duration_s"]
 
 
-def test_time_optimal_parameterisation_is_never_slower_on_its_path(table):
-    _, df = table
-    d = df.set_index("row")["duration_s"]
-    assert d["toppra_ap_a"] <= d["ap_a"] * (1 + TOPP_GRID_REL)
-    assert d["toppra_ap_b"] <= d["ap_b"] * (1 + TOPP_GRID_REL)
-    assert abs(d["convex_ap_b"] - d["toppra_ap_b"]) <= 0.01 * d["toppra_ap_b"]
+def test_reproduce_exits_non_zero_on_an_unexpected_verdict(tmp_path, monkeypatch, capsys):
+    assert main(["reproduce", "--out", str(tmp_path / "ok"), "--rows", "ila_a", "--no-figures"]) == 0
+    monkeypatch.setitem(reproduce.ROWS, "ila_a", replace(ROWS["ila_a"], expected_verdict="fail"))
+    assert main(["reproduce", "--out", str(tmp_path / "bad"), "--rows", "ila_a", "--no-figures"]) == 1
+    err = capsys.readouterr().err
+    assert "ila_a: verdict pass, expected fail" in err
 
 
-def test_thesis_numbers_only_in_their_columns(table):
-    _, df = table
-    thesis_rows = set(df[df["thesis_time_s"].notna()]["row"])
-    assert thesis_rows == {"ila_a", "ila_b", "ila_c", "ap_a", "ap_b"}
-
-
-def test_validator_verdicts(table):
-    _, df = table
-    v = df.set_index("row")["verdict"]
-    for row in ["ap_a", "ap_b", "toppra_ap_a", "toppra_ap_b", "convex_ap_b", "toppra_spline", "casadi_free",
-                "casadi_free_speed", "casadi_dev3cm", "casadi_stop", "ila_b", "ila_c"]:
-        assert v[row] == "pass", (row, v[row])
-    dev = df.set_index("row")["max_deviation_cm"]
-    assert dev["casadi_dev3cm"] <= 3.0 + 0.05  # the bound, checked on dense sampling (0.5 mm slack)
+def test_rerun_replaces_what_it_owns(tmp_path):
+    out = tmp_path / "out"
+    run_reproduce(out, rows=["ila_a", "ila_b"], figures=False, progress=lambda *a, **k: None)
+    (out / "notes.txt").write_text("mine")
+    run_reproduce(out, rows=["ila_a"], figures=False, progress=lambda *a, **k: None)
+    assert sorted(p.name for p in (out / "trajectories").iterdir()) == ["ila_a.csv"]
+    assert (out / "notes.txt").read_text() == "mine"

@@ -22,8 +22,11 @@ def test_sweep_rows_rerun_and_failures(tmp_path):
     df = run_epsilon_sweep(cfg, out, progress=log.append)
     assert list(df.columns) == SWEEP_COLUMNS and len(df) == 2
     ok = df[df.epsilon == 0.1].iloc[0]
-    assert ok.status == "ok" and ok.verdict == "pass"
-    np.testing.assert_allclose(ok.duration_s, 1.5898, rtol=1e-3)  # AP case B at the thesis's epsilon (oracle)
+    # AP case B at the thesis's epsilon (oracle: 1.5898 s); motor 3 at 1.017 x its limit fails the 1 % tolerance
+    assert ok.status == "ok" and ok.verdict == "fail"
+    np.testing.assert_allclose(ok.duration_s, 1.5898, rtol=1e-4)
+    np.testing.assert_allclose(ok.peak_torque_ratio, 1.0166, rtol=1e-3)
+    assert ok.duration_s < ok.duration_feasible_s < ok.duration_s * ok.peak_torque_ratio ** 0.5
     bad = df[df.epsilon == 1.5].iloc[0]
     assert bad.status == "error" and "epsilon" in bad.error and "[0, 1]" in bad.error
     n_log = len(log)

@@ -81,11 +81,15 @@ def plot_time_vs_deviation(df, frontier=None, title: str = "shape factor trade-o
 
 
 def save(fig, path: str | Path) -> Path:
-    """Save and close a figure."""
+    """Save (atomically) and close a figure; the format follows the file's suffix."""
+    from ..core.files import atomic_path
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -1,169 +1,295 @@
-"""The main job: every method on the built-in IRB-6 task, Table 4.2 regenerated and extended.
+"""The main job: every method on a task (by default the IRB-6 thesis task), Table 4.2 regenerated and extended.
 
-``run_reproduce(out_dir)`` writes ``table.csv``, ``table.md``, ``trajectories/<row>.csv`` and ``figures/``.
-Each row is a :class:`RowSpec` in :data:`ROWS` (see :mod:`trajopt.bench.rows`); every number in the table comes
-from running it; the thesis's numbers appear only in their own ``thesis_*`` columns.
+``run_reproduce(out_dir)`` runs the rows of :data:`trajopt.bench.rows.ROWS` through the method registry and
+writes ``table.csv``, ``table.md``, ``run.json``, ``trajectories/<row>.csv`` and ``figures/``. Every row is
+validated by the one validator in the set it is compared in, with the one tolerance; its ``duration_feasible_s``
+is its duration after the smallest uniform time scaling that brings every limit of that set within tolerance,
+and ``ratio_to_optimum`` is that over T*, the free-path CasADi optimum of the same set solved at N and 2N nodes
+per phase (the smaller is used; both are in the table). A row whose verdict differs from its expectation is
+named in ``mismatches`` and makes ``trajopt reproduce`` exit non-zero.
 """
 
 from __future__ import annotations
 
-import importlib
 import json
+import math
 import platform
+import shutil
 import sys
 import time
-import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from ..core.errors import InvalidInputError
+from ..core.files import atomic_write_text
 from ..core.result import ConstraintSet, Result
-from ..core.validation import Tolerances, validate
+from ..core.tasks import Command, Task
+from ..core.validation import feasible_duration_s, validate
+from .registry import get_method
+from .rows import QUICK_CASADI_NODES, ROWS, TABLE_CASADI_NODES, Row
 from .thesis_reference import THESIS_TABLE_4_2
 
-# Methods whose limits hold exactly by construction are checked at 1 % (issues 5 and 6); the thesis planner at
-# its own convergence tolerance, 5 % (section 4.2.2: "inferieure a 5%"; the oracle's peaks are 1.00-1.03).
-STRICT_TOLERANCES = Tolerances(torque_ratio=1.01, speed_ratio=1.01)
-STRICT_METHODS = ("toppra", "convex_topp", "casadi")
-# The optimum each constraint set's ratios are taken against.
-OPTIMUM_ROW = {ConstraintSet.TORQUE.value: "casadi_free", ConstraintSet.TORQUE_SPEED.value: "casadi_free_speed"}
-
-COLUMNS = ["row", "method", "case", "constraint_set", "compute_time_s", "visits_points", "stops_at_points",
-           "max_deviation_cm", "duration_s", "ratio_to_optimum", "optimum_row", "peak_torque_ratio",
-           "peak_speed_ratio", "verdict", "status", "thesis_compute_s", "thesis_deviation_cm", "thesis_time_s"]
+COLUMNS = ["row", "method", "case", "constraint_set", "compared_in", "expected_verdict", "verdict", "duration_s",
+           "duration_feasible_s", "ratio_to_optimum", "t_star_s", "t_star_2n_s", "t_star_gap", "peak_torque_ratio",
+           "peak_speed_ratio", "peak_acceleration_ratio", "visits_points", "stops_at_points", "max_deviation_cm",
+           "compute_time_s", "status", "source_row", "failures", "expected_reason", "thesis_compute_s",
+           "thesis_deviation_cm", "thesis_time_s"]
+OWNED_OUTPUTS = ("table.csv", "table.md", "table.partial.csv", "table.partial.md", "run.json", "trajectories",
+                 "figures", "errors")
 
 
 @dataclass
 class Context:
-    """What rows share: the robot, the task, a cache of results other rows build on, and the run's settings.
+    """What rows share: the robot, the task, the results other rows build on, and the run's settings.
 
     Attributes:
-        quick: a short configuration (coarser grids) for tests and notebooks.
+        robot: the robot.
+        base_task: the task; case A gives every segment MOVEA, case B MOVEL.
+        quick: a short configuration (coarser CasADi nodes) for tests and notebooks.
+        thesis: True on the thesis task (the thesis's columns are filled in).
     """
 
-    robot: object
+    robot: Any
+    base_task: Task
     quick: bool = False
+    thesis: bool = True
     results: dict[str, Result] = field(default_factory=dict)
+    rows: dict[str, Row] = field(default_factory=lambda: dict(ROWS))
 
-    def task(self, command: str = "MOVEL"):
-        """The thesis task with one command for every segment."""
-        from ..core.tasks import thesis_task
-
-        return thesis_task(command)
+    def task(self, case: str) -> Task:
+        """The task of a case: A every segment MOVEA, B every segment MOVEL."""
+        return self.base_task.with_commands(Command.MOVEA if case == "A" else Command.MOVEL)
 
     @cached_property
     def joint_points(self) -> np.ndarray:
-        """Via points of the thesis task [rad], (4, 6) (IK once per run)."""
-        return self.task().joint_points(self.robot)
+        """Via points of the task [rad], (n_points, nq) (IK once per run)."""
+        return self.base_task.joint_points(self.robot)
 
-    def get(self, row: str) -> Result:
-        """The result of another row (computed on demand, then cached)."""
-        if row not in self.results:
-            self.results[row] = ROWS[row].run(self)
-        return self.results[row]
+    @property
+    def casadi_nodes(self) -> int:
+        """Nodes per phase of the CasADi rows."""
+        return QUICK_CASADI_NODES if self.quick else TABLE_CASADI_NODES
+
+    def options_of(self, row: Row) -> dict[str, Any]:
+        """The option values a row runs with: its own, the run's settings, and what its source provides."""
+        values = dict(row.options)
+        if row.method == "casadi":
+            values.setdefault("n_nodes_per_phase", self.casadi_nodes)
+        if row.source_use == "rectification_point":
+            values["added_point_q_rad"] = self.rectification_point()
+        elif row.source_row is not None:
+            src = self.get(row.source_row)
+            if not src.ok or src.trajectory is None:
+                raise InvalidInputError(f"row {row.key}: its source row {row.source_row} has no trajectory "
+                                        f"({src.status.value}: {src.message})")
+            traj = src.trajectory
+            if row.source_use == "retime":
+                values["reference_trajectory"] = traj
+                values["reference_visits_via_points"] = src.visits_via_points
+            elif row.source_use == "warm_start":
+                values["warm_start"] = traj
+            elif row.source_use == "via_speeds":
+                v = traj.qd(traj.via_times_s)
+                v[[0, -1]] = 0.0  # rest (the source is at rest to round-off)
+                values["via_velocities_rad_s"] = v
+                values["warm_start"] = traj
+        return values
+
+    def rectification_point(self) -> np.ndarray:
+        """The planner's eq. 3.17 rectification point of the last segment (step 1, variant text, epsilon 0.10).
+
+        ILA's added point in the thesis's cases B and C (section 4.2.1; see :mod:`baselines.ila`).
+        """
+        from ..planner.shape import step1_shape_constraints
+
+        task = self.task("B")
+        shape = step1_shape_constraints(self.robot, task, self.joint_points, epsilon=0.10, variant="text")
+        return np.asarray(shape.rectification_q_of(len(self.joint_points) - 2), dtype=float)
+
+    def get(self, key: str) -> Result:
+        """The result of a row (computed on demand, then cached)."""
+        if key not in self.results:
+            row = self.rows[key]
+            spec = get_method(row.method)
+            options = spec.make_options(self.options_of(row))
+            self.results[key] = spec.run(self.robot, self.task(row.case), options)
+        return self.results[key]
 
 
-@dataclass(frozen=True)
-class RowSpec:
-    """A table row: a method, a case, and how to run it."""
-
-    key: str
-    method: str
-    case: str
-    run: Callable[[Context], Result]
-    description: str = ""
-
-
-ROWS: dict[str, RowSpec] = {}
-
-
-def register(key: str, method: str, case: str, description: str = ""):
-    """Decorator adding a row to :data:`ROWS`."""
-
-    def deco(fn):
-        ROWS[key] = RowSpec(key, method, case, fn, description)
-        return fn
-
-    return deco
-
-
-def evaluate_row(ctx: Context, spec: RowSpec) -> dict:
-    """Run (or fetch) a row, validate it densely, return its table entry."""
-    res = ctx.get(spec.key)
-    via_q = res.diagnostics.get("via_points_q", ctx.joint_points)
-    tol = STRICT_TOLERANCES if res.method in STRICT_METHODS else Tolerances()
-    rep = validate(res.trajectory, ctx.robot, np.asarray(via_q), constraint_set=res.constraint_set,
-                   require_via=res.visits_via_points, tolerances=tol)
-    return {"row": spec.key, "method": spec.method, "case": spec.case, "constraint_set": res.constraint_set.value,
-            "compute_time_s": res.compute_time_s, "visits_points": rep.visits_via_points,
-            "stops_at_points": rep.stops_at_via_points, "max_deviation_cm": rep.max_deviation_cm,
-            "duration_s": res.duration_s, "peak_torque_ratio": float(np.max(rep.peak_torque_ratio)),
-            "peak_speed_ratio": float(np.max(rep.peak_speed_ratio)), "verdict": rep.verdict, "status": res.status,
-            **_thesis_columns(spec.key), "_report": rep, "_result": res}
-
-
-def _thesis_columns(key: str) -> dict:
+def _thesis_columns(key: str, thesis: bool) -> dict:
     """The thesis's Table 4.2 entries of a row (None where the thesis has no such row)."""
-    thesis = THESIS_TABLE_4_2.get(key, {})
-    return {f"thesis_{name}": thesis.get(name) for name in ("compute_s", "deviation_cm", "time_s")}
+    entry = THESIS_TABLE_4_2.get(key, {}) if thesis else {}
+    return {f"thesis_{name}": entry.get(name) for name in ("compute_s", "deviation_cm", "time_s")}
 
 
-def _failed_row(spec: RowSpec, exc: BaseException) -> dict:
-    return {"row": spec.key, "method": spec.method, "case": spec.case, "constraint_set": "",
-            "verdict": f"ERROR: {type(exc).__name__}: {exc}", "status": "error", **_thesis_columns(spec.key)}
+def evaluate_row(ctx: Context, row: Row) -> dict:
+    """Run (or fetch) a row, validate it densely in its comparison set, return its table entry."""
+    res = ctx.get(row.key)
+    compared = res.constraint_set.comparison_set
+    entry: dict[str, Any] = {"row": row.key, "method": row.method, "case": row.case,
+                             "constraint_set": res.constraint_set.value, "compared_in": compared.value,
+                             "expected_verdict": row.expected_verdict, "expected_reason": row.expected_reason,
+                             "status": res.status.value, "source_row": row.source_row,
+                             "compute_time_s": res.compute_time_s, **_thesis_columns(row.key, ctx.thesis),
+                             "_result": res}
+    if not res.ok or res.trajectory is None:
+        return entry | {"verdict": "error", "failures": f"{res.status.value}: {res.message}"}
+    via_q = res.via_points_q if res.via_points_q is not None else ctx.joint_points
+    rep = validate(res.trajectory, ctx.robot, via_q, constraint_set=compared, require_via=res.visits_via_points)
+    feasible = feasible_duration_s(res.trajectory, ctx.robot, constraint_set=compared, report=rep)
+    return entry | {
+        "verdict": "pass" if rep.passed else "fail", "failures": "; ".join(rep.failures),
+        "duration_s": res.duration_s, "duration_feasible_s": feasible,
+        "peak_torque_ratio": float(np.max(rep.peak_torque_ratio)),
+        "peak_speed_ratio": float(np.max(rep.peak_speed_ratio)),
+        "peak_acceleration_ratio": (float(np.max(rep.peak_acceleration_ratio))
+                                    if rep.peak_acceleration_ratio is not None else None),
+        "visits_points": rep.visits_via_points, "stops_at_points": rep.stops_at_via_points,
+        "max_deviation_cm": rep.max_deviation_cm, "_report": rep}
 
 
-def run_reproduce(out_dir: str | Path, *, rows: list[str] | None = None, quick: bool = False,
-                  figures: bool = True, progress=print):
-    """Run the rows, write the table, trajectories and figures into out_dir; return the pandas DataFrame."""
+def t_star_refined(ctx: Context, key: str) -> tuple[float, float, float]:
+    """T* of an optimum row at N and 2N nodes per phase [s], and the compute time of the 2N solve [s].
+
+    Taken from the result's diagnostics when the method reports both (``t_star_n_s``, ``t_star_2n_s``);
+    otherwise the row is solved again at 2N nodes per phase, warm-started from its N solution.
+    """
+    res = ctx.get(key)
+    diag = res.diagnostics
+    if hasattr(diag, "t_star_n_s") and hasattr(diag, "t_star_2n_s"):
+        return float(diag.t_star_n_s), float(diag.t_star_2n_s), 0.0
+    row = ctx.rows[key]
+    values = ctx.options_of(row)
+    values["n_nodes_per_phase"] = 2 * int(values["n_nodes_per_phase"])
+    values["warm_start"] = res.trajectory
+    spec = get_method(row.method)
+    fine = spec.run(ctx.robot, ctx.task(row.case), spec.make_options(values))
+    return res.duration_s, (fine.duration_s if fine.ok else math.nan), fine.compute_time_s
+
+
+def _add_ratios(ctx: Context, entries: list[dict], progress: Callable[..., Any]) -> None:
+    """Fill t_star_s, t_star_2n_s, t_star_gap and ratio_to_optimum of every entry from its set's T* row."""
+    optimum: dict[str, tuple[float, float]] = {}
+    for e in entries:
+        row = ctx.rows[e["row"]]
+        if row.optimum and e.get("verdict") in ("pass", "fail"):
+            t_n, t_2n, extra_s = t_star_refined(ctx, row.key)
+            e["compute_time_s"] += extra_s
+            optimum[e["compared_in"]] = (t_n, t_2n)
+            progress(f"T* ({e['compared_in']}): {t_n:.4f} s at N, {t_2n:.4f} s at 2N "
+                     f"(gap {100 * (t_n - t_2n) / t_2n:.2f} %)")
+    for e in entries:
+        if e.get("compared_in") in optimum:
+            t_n, t_2n = optimum[e["compared_in"]]
+            e["t_star_s"], e["t_star_2n_s"] = t_n, t_2n
+            e["t_star_gap"] = (t_n - t_2n) / t_2n if math.isfinite(t_2n) else math.nan
+            best = min(t_n, t_2n) if math.isfinite(t_2n) else t_n
+            if e.get("duration_feasible_s") is not None:
+                e["ratio_to_optimum"] = e["duration_feasible_s"] / best
+
+
+def mismatches(df) -> list[str]:
+    """Rows whose verdict differs from their expected verdict, as ``row: got X, expected Y`` lines."""
+    bad = df[df["verdict"] != df["expected_verdict"]]
+    return [f"{r.row}: verdict {r.verdict}, expected {r.expected_verdict}"
+            + (f" ({r.failures})" if isinstance(r.failures, str) and r.failures else "") for r in bad.itertuples()]
+
+
+def prepare_out_dir(out_dir: str | Path) -> Path:
+    """Check the output folder and remove what an earlier run of reproduce wrote there (nothing else)."""
+    if str(out_dir).strip() == "":
+        raise InvalidInputError("--out: give an output folder (got an empty path)")
+    out = Path(out_dir)
+    for parent in (out, *out.parents):
+        if parent.exists() and not parent.is_dir():
+            raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
+    out.mkdir(parents=True, exist_ok=True)
+    for name in OWNED_OUTPUTS:
+        p = out / name
+        if p.is_dir():
+            shutil.rmtree(p)
+        elif p.exists():
+            p.unlink()
+    return out
+
+
+def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, quick: bool = False,
+                  figures: bool = True, robot=None, task: Task | None = None,
+                  row_specs: dict[str, Row] | None = None, progress: Callable[..., Any] = print):
+    """Run the rows, write the table, trajectories and figures into ``out_dir``; return the pandas DataFrame.
+
+    Args:
+        out_dir: output folder (what an earlier run wrote there is replaced).
+        rows: row keys to run (default: all); rows they derive from are run too but not tabulated.
+        quick: coarser CasADi nodes (tests, notebooks).
+        figures: write the hand-path and motor-torque figures.
+        robot: the robot (default: the IRB-6).
+        task: the task (default: the thesis task of Table 4.1); cases A and B give it MOVEA / MOVEL throughout.
+        row_specs: the row definitions (default: :data:`trajopt.bench.rows.ROWS`).
+        progress: where progress lines go (``print``-like).
+
+    Returns:
+        The table as a DataFrame with :data:`COLUMNS`; ``mismatches(df)`` names the rows whose verdict differs
+        from their expectation.
+    """
     import pandas as pd
 
-    importlib.import_module(".rows", __package__)  # registers the rows
     from ..core.robots import irb6
+    from ..core.tasks import thesis_task
 
-    out = Path(out_dir)
-    (out / "trajectories").mkdir(parents=True, exist_ok=True)
-    ctx = Context(irb6(), quick=quick)
-    keys = rows or list(ROWS)
-    unknown = [k for k in keys if k not in ROWS]
+    specs = dict(ROWS if row_specs is None else row_specs)
+    keys = list(rows) if rows else list(specs)
+    unknown = [k for k in keys if k not in specs]
     if unknown:
-        from ..core.errors import InvalidInputError
-
-        raise InvalidInputError(f"unknown rows {unknown}; valid rows: {list(ROWS)}")
-    entries = []
+        raise InvalidInputError(f"unknown rows {unknown}; valid rows: {', '.join(specs)}")
+    out = prepare_out_dir(out_dir)
+    thesis = task is None
+    ctx = Context(robot if robot is not None else irb6(), task if task is not None else thesis_task(), quick,
+                  thesis=thesis and robot is None, rows=specs)
+    entries: list[dict] = []
     t_start = time.perf_counter()
-    for n, key in enumerate(keys, 1):
-        spec = ROWS[key]
-        t0 = time.perf_counter()
-        progress(f"[{n:2d}/{len(keys)}] {key:18s} {spec.description} ...", end="", flush=True)
-        try:
-            entry = evaluate_row(ctx, spec)
+    try:
+        for n, key in enumerate(keys, 1):
+            t0 = time.perf_counter()
+            progress(f"[{n:2d}/{len(keys)}] {key:18s} {specs[key].description} ...", end="", flush=True)
+            entry = evaluate_row(ctx, specs[key])
+            entries.append(entry)
+            if entry["verdict"] == "error":
+                progress(f" {entry['failures'][:100]}")
+                continue
             entry["_result"].trajectory.to_csv(out / "trajectories" / f"{key}.csv")
-            progress(f" {entry['duration_s']:.4f} s, {entry['verdict'][:60]} ({time.perf_counter() - t0:.1f} s)")
-        except Exception as exc:  # a failing row is a row with its error, not a crash
-            entry = _failed_row(spec, exc)
-            (out / "errors").mkdir(exist_ok=True)
-            (out / "errors" / f"{key}.txt").write_text(traceback.format_exc())
-            progress(f" ERROR {type(exc).__name__}: {exc}")
-        entries.append(entry)
-    by_key = {e["row"]: e for e in entries}
-    for e in entries:
-        opt = OPTIMUM_ROW.get(e.get("constraint_set", ""))
-        if opt in by_key and "duration_s" in by_key[opt] and "duration_s" in e:
-            e["optimum_row"] = opt
-            e["ratio_to_optimum"] = e["duration_s"] / by_key[opt]["duration_s"]
+            progress(f" {entry['duration_s']:.4f} s, {entry['verdict']} ({time.perf_counter() - t0:.1f} s)")
+        _add_ratios(ctx, entries, progress)
+    except KeyboardInterrupt:
+        done = [e["row"] for e in entries]
+        partial = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
+        from ..core.files import atomic_path
+
+        with atomic_path(out / "table.partial.csv") as tmp:
+            partial.to_csv(tmp, index=False)
+        missing = [k for k in keys if k not in done]
+        atomic_write_text(out / "table.partial.md", "# Partial table: the run was interrupted\n\nMissing rows: "
+                          + ", ".join(missing) + "\n")
+        raise
     df = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
-    df.to_csv(out / "table.csv", index=False)
-    (out / "table.md").write_text(to_markdown(df))
     meta = {"python": sys.version.split()[0], "platform": platform.platform(), "cpu": platform.processor(),
-            "quick": quick, "total_time_s": time.perf_counter() - t_start, "versions": _versions()}
-    (out / "run.json").write_text(json.dumps(meta, indent=2))
+            "robot": ctx.robot.name, "task": ctx.base_task.name, "quick": quick,
+            "casadi_nodes_per_phase": ctx.casadi_nodes, "total_time_s": time.perf_counter() - t_start,
+            "mismatches": mismatches(df), "versions": _versions()}
     if figures:
         _figures(ctx, entries, out / "figures")
-    progress(f"wrote {out / 'table.md'} ({len(df)} rows, {time.perf_counter() - t_start:.1f} s)")
+    atomic_write_text(out / "table.md", to_markdown(df, ctx))
+    atomic_write_text(out / "run.json", json.dumps(meta, indent=2))
+    from ..core.files import atomic_path
+
+    with atomic_path(out / "table.csv") as tmp:  # last: a table.csv means a complete run
+        df.to_csv(tmp, index=False)
+    progress(f"wrote {out / 'table.csv'} ({len(df)} rows, {time.perf_counter() - t_start:.1f} s)")
     return df
 
 
@@ -189,16 +315,33 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def to_markdown(df) -> str:
-    """The table as Markdown, the thesis's Table 4.2 beside it in labelled columns."""
-    cols = [c for c in COLUMNS if c not in ("status",)]
-    lines = ["# Table 4.2, regenerated and extended (IRB-6, thesis task)", "",
-             "Every number comes from this run, except the `thesis_*` columns (Table 4.2 of the thesis). "
-             "Ratios are taken against the CasADi free-path optimum *under the same constraint set* "
-             "(`optimum_row`).", "",
-             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+MARKDOWN_COLUMNS = ["row", "method", "case", "compared_in", "expected_verdict", "verdict", "duration_s",
+                    "duration_feasible_s", "ratio_to_optimum", "peak_torque_ratio", "peak_speed_ratio",
+                    "visits_points", "stops_at_points", "max_deviation_cm", "compute_time_s", "thesis_time_s",
+                    "thesis_deviation_cm"]
+
+
+def to_markdown(df, ctx: Context | None = None) -> str:
+    """The table as Markdown, the thesis's Table 4.2 beside it in labelled columns, and T* with its gap."""
+    name = f"{ctx.robot.name}, task {ctx.base_task.name}" if ctx is not None else "IRB-6, thesis task"
+    lines = [f"# Table 4.2, regenerated and extended ({name})", "",
+             "Every number comes from this run, except the `thesis_*` columns (Table 4.2 of the thesis). Each row "
+             "is validated in the constraint set it is compared in (`compared_in`), with one tolerance for all "
+             "(1 % on every limit); `duration_feasible_s` is the duration after the smallest uniform time "
+             "scaling that keeps every limit of that set; `ratio_to_optimum` is that over T*, the free-path "
+             "CasADi optimum of the same set (the smaller of its N and 2N solutions).", ""]
+    for cs in (ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED):
+        sel = df[(df["compared_in"] == cs.value) & df["t_star_s"].notna()]
+        if not sel.empty:
+            r = sel.iloc[0]
+            lines.append(f"- T* ({cs.value}): {r.t_star_s:.4f} s at N, {r.t_star_2n_s:.4f} s at 2N "
+                         f"(gap {100 * r.t_star_gap:.2f} %)")
+    reasons = df[df["expected_reason"].fillna("") != ""]
+    for r in reasons.itertuples():
+        lines.append(f"- `{r.row}` is expected to fail: {r.expected_reason}")
+    lines += ["", "| " + " | ".join(MARKDOWN_COLUMNS) + " |", "|" + "---|" * len(MARKDOWN_COLUMNS)]
     for _, r in df.iterrows():
-        lines.append("| " + " | ".join(_fmt(r[c]) for c in cols) + " |")
+        lines.append("| " + " | ".join(_fmt(r[c]) for c in MARKDOWN_COLUMNS) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -206,10 +349,10 @@ def _figures(ctx: Context, entries: list[dict], fig_dir: Path) -> None:
     from .plotting import plot_hand_path, plot_motor_torques, save
 
     for e in entries:
-        if "_result" not in e:
-            continue
         res = e["_result"]
-        via_q = res.diagnostics.get("via_points_q", ctx.joint_points)
+        if not res.ok:
+            continue
+        via_q = res.via_points_q if res.via_points_q is not None else ctx.joint_points
         title = f"{e['row']}: {e['method']} case {e['case']} ({e['constraint_set']}), T = {e['duration_s']:.3f} s"
         save(plot_hand_path(ctx.robot, res.trajectory, via_q, title), fig_dir / f"path_{e['row']}.png")
         save(plot_motor_torques(ctx.robot, res.trajectory, title), fig_dir / f"torques_{e['row']}.png")

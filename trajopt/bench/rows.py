@@ -1,111 +1,135 @@
-"""The rows of the main job's table (see :mod:`trajopt.bench.reproduce`): one registered function per row.
+"""The rows of the main job's table (see :mod:`trajopt.bench.reproduce`), as data.
 
-Row keys follow issue 7: ILA cases (``ila_*``), the thesis planner (``ap_*``: variant listing; ``ap_text_*``:
-eq. 3.13), TOPP-RA / convex re-timing of AP's own paths and of a spline, and the CasADi optima. Each row names
-its constraint set through its result; ratios to the optimum are taken within a set only.
+A row is a method name (from the registry), its options, a case of the task (A: every segment MOVEA, B: every
+segment MOVEL, as in the thesis's section 4.2), and the verdict the validator is expected to give it. A derived
+row names its source explicitly: ``retime`` (TOPP re-timing the source row's path), ``via_speeds`` (CasADi with
+the source row's via-point joint speeds imposed), ``warm_start`` (CasADi started from the source row), and
+``rectification_point`` (ILA's added point is the planner's eq. 3.17 rectification point of the last segment).
+The constraint set is the options' ``constraint_set`` (the method's default when not given).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
 from ..core.result import ConstraintSet
-from .reproduce import Context, register
 
-TORQUE, TORQUE_SPEED = ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED
+TORQUE, TORQUE_SPEED = ConstraintSet.TORQUE.value, ConstraintSet.TORQUE_SPEED.value
 QUICK_CASADI_NODES = 20  # nodes per phase in the quick configuration (tests, notebooks)
-# Nodes per phase in the full table: N = 40 -> 80 changes T* by 1.2 % under torque, 0.14 % under torque+speed.
-TABLE_CASADI_NODES = 40
+TABLE_CASADI_NODES = 40  # nodes per phase in the full table (T* is also solved at 2N: t_star_2n_s)
 TOPP_GRID = 400  # TOPP grid intervals (150 lets ILA B's re-timed speeds exceed their limits by 3 % between nodes)
+SOURCE_USES = ("retime", "via_speeds", "warm_start", "rectification_point")
+VERDICTS = ("pass", "fail")
+# The thesis planner converges when step 6 changes no bound by more than its 5 % tolerance (section 4.2.2);
+# its peak torques land up to a few percent over the limits, which the common 1 % tolerance reports.
+AP_OVER_LIMIT = "the thesis planner stops within its 5 % convergence tolerance: torques up to a few % over"
 
 
-def _ila(ctx: Context, case: str):
-    from baselines.ila import ila_thesis_cases
+@dataclass(frozen=True)
+class Row:
+    """One row of the table.
 
-    if "_ila" not in ctx.results:
-        ctx.results["_ila"] = ila_thesis_cases(ctx.robot, ctx.task("MOVEL"))
-    return ctx.results["_ila"][case]
+    Attributes:
+        key: the row's name (``ap_a``, ``casadi_free``, ...).
+        method: registry name of the method.
+        description: what the row is, in a few words.
+        case: ``A`` (every segment MOVEA) or ``B`` (every segment MOVEL).
+        options: option values of the method (names and values as ``trajopt methods`` lists them).
+        expected_verdict: ``pass`` or ``fail``: what the validator is expected to say in the row's set.
+        expected_reason: why a row is expected to fail (shown in the table).
+        source_row: the row this one is derived from (None for a row of its own).
+        source_use: how the source feeds this row (one of SOURCE_USES).
+        optimum: True for the T* row of its constraint set (the free-path CasADi optimum).
+    """
 
+    key: str
+    method: str
+    description: str
+    case: str = "B"
+    options: Mapping[str, Any] = field(default_factory=dict)
+    expected_verdict: str = "pass"
+    expected_reason: str = ""
+    source_row: str | None = None
+    source_use: str | None = None
+    optimum: bool = False
 
-def _ap(ctx: Context, command: str, variant: str, **options):
-    from ..planner import PlannerOptions, plan_ap
-
-    return plan_ap(ctx.robot, ctx.task(command), PlannerOptions(variant=variant, **options))
-
-
-def _retime(ctx: Context, row: str, constraint_set, solver: str = "toppra"):
-    from baselines.topp import retime_trajectory
-
-    src = ctx.get(row)
-    return retime_trajectory(ctx.robot, src.trajectory, constraint_set=constraint_set, solver=solver,
-                             n_grid=TOPP_GRID,
-                             visits_via_points=src.visits_via_points)
-
-
-def _spline(ctx: Context, constraint_set):
-    from baselines.topp import spline_toppra
-
-    return spline_toppra(ctx.robot, ctx.joint_points, constraint_set=constraint_set,
-                         n_grid=TOPP_GRID)
-
-
-def _casadi(ctx: Context, constraint_set, warm_row: str, **kwargs):
-    from baselines.casadi_optimal import plan_casadi
-
-    return plan_casadi(ctx.robot, ctx.joint_points, constraint_set=constraint_set,
-                       n_nodes_per_phase=QUICK_CASADI_NODES if ctx.quick else TABLE_CASADI_NODES,
-                       warm_start=ctx.get(warm_row).trajectory, **kwargs)
-
-
-def _casadi_with_via_speeds(ctx: Context, row: str):
-    """The free-path optimum with the via-point joint speeds of another row's trajectory imposed."""
-    traj = ctx.get(row).trajectory
-    v = traj.qd(traj.via_times_s)
-    v[[0, -1]] = 0.0  # rest (the source is at rest to round-off)
-    return _casadi(ctx, TORQUE, row, via_velocities_rad_s=v)
+    def __post_init__(self):
+        if self.case not in ("A", "B"):
+            raise ValueError(f"row {self.key}: case must be 'A' or 'B', got {self.case!r}")
+        if self.expected_verdict not in VERDICTS:
+            raise ValueError(f"row {self.key}: expected_verdict must be one of {VERDICTS}")
+        if self.source_use is not None and self.source_use not in SOURCE_USES:
+            raise ValueError(f"row {self.key}: source_use must be one of {SOURCE_USES}")
+        if (self.source_row is None) != (self.source_use in (None, "rectification_point")):
+            raise ValueError(f"row {self.key}: a source row needs a source use and conversely")
 
 
-# (key, method, case, description, how to run it)
-ROW_TABLE = [
-    ("ila_a", "ila", "A", "ILA, no stop",
-     lambda ctx: _ila(ctx, "A")),
-    ("ila_b", "ila", "B", "ILA, stops + added point",
-     lambda ctx: _ila(ctx, "B")),
-    ("ila_c", "ila", "C", "ILA, stops, also at added point",
-     lambda ctx: _ila(ctx, "C")),
-    ("ap_a", "ap", "A", "thesis planner, listing, MOVEA",
-     lambda ctx: _ap(ctx, "MOVEA", "listing")),
-    ("ap_b", "ap", "B", "thesis planner, listing, MOVEL",
-     lambda ctx: _ap(ctx, "MOVEL", "listing")),
-    ("ap_text_a", "ap_text", "A", "thesis planner, eq. 3.13, MOVEA",
-     lambda ctx: _ap(ctx, "MOVEA", "text")),
-    ("ap_text_b", "ap_text", "B", "thesis planner, eq. 3.13, MOVEL",
-     lambda ctx: _ap(ctx, "MOVEL", "text")),
-    ("ap_a_speed", "ap", "A", "thesis planner, listing, speed limits kept",
-     lambda ctx: _ap(ctx, "MOVEA", "listing", constraint_set="torque+speed")),
-    ("toppra_ap_a", "toppra", "AP A path", "TOPP-RA on AP case A's path",
-     lambda ctx: _retime(ctx, "ap_a", TORQUE)),
-    ("toppra_ap_b", "toppra", "AP B path", "TOPP-RA on AP case B's path",
-     lambda ctx: _retime(ctx, "ap_b", TORQUE)),
-    ("convex_ap_b", "convex_topp", "AP B path", "convex TOPP on AP case B's path",
-     lambda ctx: _retime(ctx, "ap_b", TORQUE, solver="convex")),
-    ("toppra_ila_b", "toppra", "ILA B path", "TOPP-RA on ILA case B's path (speed kept)",
-     lambda ctx: _retime(ctx, "ila_b", TORQUE_SPEED)),
-    ("toppra_spline", "toppra", "spline", "cubic spline + TOPP-RA",
-     lambda ctx: _spline(ctx, TORQUE)),
-    ("toppra_spline_speed", "toppra", "spline", "cubic spline + TOPP-RA, speed limits",
-     lambda ctx: _spline(ctx, TORQUE_SPEED)),
-    ("casadi_free", "casadi", "free path", "CasADi optimum, free path",
-     lambda ctx: _casadi(ctx, TORQUE, "ap_a")),
-    ("casadi_free_speed", "casadi", "free path", "CasADi optimum, free path, speed limits",
-     lambda ctx: _casadi(ctx, TORQUE_SPEED, "ap_a")),
-    ("casadi_dev3cm", "casadi", "deviation <= 3 cm", "CasADi optimum, hand within 3 cm of the lines",
-     lambda ctx: _casadi(ctx, TORQUE, "ap_b", max_deviation_m=0.03)),
-    ("casadi_stop", "casadi", "stop at via points", "CasADi optimum, stopping at every via point",
-     lambda ctx: _casadi(ctx, TORQUE, "ila_b", stop_at_via=True)),
-    ("casadi_ap_a_via", "casadi", "AP A via speeds", "CasADi optimum with AP case A's via-point speeds",
-     lambda ctx: _casadi_with_via_speeds(ctx, "ap_a")),
-    ("casadi_ap_b_via", "casadi", "AP B via speeds", "CasADi optimum with AP case B's via-point speeds",
-     lambda ctx: _casadi_with_via_speeds(ctx, "ap_b")),
-]
+def _ila(key, description, **options) -> Row:
+    added = options.get("added_point") == "given"
+    return Row(key, "ila", description, options=options,
+               source_use="rectification_point" if added else None)
 
-for _key, _method, _case, _description, _run in ROW_TABLE:
-    register(_key, _method, _case, _description)(_run)
+
+def _ap(key, case, description, **options) -> Row:
+    return Row(key, "ap", description, case=case, options=options)
+
+
+def _topp(key, method, source, constraint_set, description) -> Row:
+    return Row(key, method, description, options={"constraint_set": constraint_set, "n_grid": TOPP_GRID},
+               source_row=source, source_use="retime")
+
+
+def _casadi(key, description, constraint_set=TORQUE, source="ap_a", use="warm_start", optimum=False,
+            **options) -> Row:
+    return Row(key, "casadi", description, options={"constraint_set": constraint_set, **options},
+               source_row=source, source_use=use, optimum=optimum)
+
+
+ROWS_TABLE: tuple[Row, ...] = (
+    _ila("ila_a", "ILA, no stop"),
+    _ila("ila_b", "ILA, stops + added point", stop_at_points=True, added_point="given"),
+    _ila("ila_c", "ILA, stops, also at the added point", stop_at_points=True, added_point="given",
+         stop_at_added_point=True),
+    _ap("ap_a", "A", "thesis planner, listing, MOVEA", variant="listing"),
+    _ap("ap_b", "B", "thesis planner, listing, MOVEL", variant="listing"),
+    _ap("ap_text_a", "A", "thesis planner, eq. 3.13, MOVEA", variant="text"),
+    _ap("ap_text_b", "B", "thesis planner, eq. 3.13, MOVEL", variant="text"),
+    _ap("ap_a_speed", "A", "thesis planner, listing, speed limits kept", variant="listing",
+        constraint_set=TORQUE_SPEED),
+    _topp("toppra_ap_a", "toppra", "ap_a", TORQUE, "TOPP-RA on AP case A's path"),
+    _topp("toppra_ap_b", "toppra", "ap_b", TORQUE, "TOPP-RA on AP case B's path"),
+    _topp("convex_ap_b", "convex_topp", "ap_b", TORQUE, "convex TOPP on AP case B's path"),
+    _topp("toppra_ila_b", "toppra", "ila_b", TORQUE_SPEED, "TOPP-RA on ILA case B's path"),
+    Row("toppra_spline", "toppra", "cubic spline + TOPP-RA", options={"constraint_set": TORQUE, "n_grid": TOPP_GRID}),
+    Row("toppra_spline_speed", "toppra", "cubic spline + TOPP-RA, speed limits",
+        options={"constraint_set": TORQUE_SPEED, "n_grid": TOPP_GRID}),
+    _casadi("casadi_free", "CasADi optimum, free path (T*)", optimum=True),
+    _casadi("casadi_free_speed", "CasADi optimum, free path, speed limits (T*)", TORQUE_SPEED, optimum=True),
+    _casadi("casadi_dev3cm", "CasADi optimum, hand within 3 cm of the lines", source="ap_b", max_deviation_m=0.03),
+    _casadi("casadi_stop", "CasADi optimum, stopping at every via point", source="ila_b", stop_at_via_points=True),
+    _casadi("casadi_ap_a_via", "CasADi optimum with AP case A's via-point speeds", use="via_speeds"),
+    _casadi("casadi_ap_b_via", "CasADi optimum with AP case B's via-point speeds", source="ap_b", use="via_speeds"),
+)
+
+
+def _expect(rows: tuple[Row, ...], failing: Mapping[str, str]) -> dict[str, Row]:
+    """The rows by key, with the expected failures (key -> reason) applied."""
+    from dataclasses import replace
+
+    out = {r.key: r for r in rows}
+    for key, reason in failing.items():
+        out[key] = replace(out[key], expected_verdict="fail", expected_reason=reason)
+    return out
+
+
+# Measured on the thesis task (the oracle's figures: the same durations to 4 digits).
+EXPECTED_FAILURES: dict[str, str] = {
+    "ap_a": AP_OVER_LIMIT + " (motor 3: 1.032 x its limit)",
+    "ap_b": AP_OVER_LIMIT + " (motor 3: 1.017 x)",
+    "ap_text_a": "eq. 3.13's via-point speed takes joint 3 2.55 deg past its 295 deg limit (as the oracle's eqfix)",
+    "ap_text_b": AP_OVER_LIMIT + " (motor 3: 1.041 x)",
+}
+
+ROWS: dict[str, Row] = _expect(ROWS_TABLE, EXPECTED_FAILURES)

@@ -15,7 +15,8 @@ import numpy as np
 
 from ..core.errors import InvalidInputError, TrajoptError
 
-SWEEP_COLUMNS = ["kind", "variant", "epsilon", "bound_cm", "status", "error", "duration_s", "max_deviation_cm",
+SWEEP_COLUMNS = ["kind", "variant", "epsilon", "bound_cm", "status", "error", "duration_s", "duration_feasible_s",
+                 "max_deviation_cm",
                  "iterations_phase1", "iterations_phase2", "peak_torque_ratio", "peak_speed_ratio", "verdict",
                  "compute_time_s"]
 
@@ -67,47 +68,53 @@ def _append(path: Path, row: dict) -> None:
     pd.DataFrame([{c: row.get(c) for c in SWEEP_COLUMNS}]).to_csv(path, mode="a", header=new, index=False)
 
 
-def _ap_row(robot, task, eps: float, variant: str) -> dict:
-    from ..core.validation import validate
-    from ..planner import PlannerOptions, plan_ap
+def _measured(robot, res, t0: float) -> dict:
+    """The sweep columns of a result, validated in its comparison set (a failed method: its status)."""
+    from ..core.validation import feasible_duration_s, validate
 
-    t0 = time.perf_counter()
-    res = plan_ap(robot, task, PlannerOptions(epsilon=eps, variant=variant))
-    rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
-    it = res.diagnostics.get("iterations", {})
+    if not res.ok:
+        return {"status": "error", "error": f"{res.status.value}: {res.message}"}
+    cs = res.constraint_set.comparison_set
+    rep = validate(res.trajectory, robot, res.via_points_q, constraint_set=cs)
     return {"status": "ok", "duration_s": res.duration_s, "max_deviation_cm": rep.max_deviation_cm,
-            "iterations_phase1": it.get("phase1"), "iterations_phase2": it.get("phase2"),
-            "peak_torque_ratio": float(rep.peak_torque_ratio.max()), "peak_speed_ratio":
-            float(rep.peak_speed_ratio.max()), "verdict": rep.verdict, "compute_time_s": time.perf_counter() - t0}
-
-
-def _frontier_row(robot, joint_points, bound_cm: float, n_nodes: int, warm) -> dict:
-    from baselines.casadi_optimal import plan_casadi
-
-    from ..core.result import ConstraintSet
-    from ..core.validation import validate
-
-    t0 = time.perf_counter()
-    res = plan_casadi(robot, joint_points, constraint_set=ConstraintSet.TORQUE, n_nodes_per_phase=n_nodes,
-                      max_deviation_m=bound_cm / 100.0, warm_start=warm)
-    rep = validate(res.trajectory, robot, joint_points, constraint_set=res.constraint_set)
-    return {"status": "ok", "duration_s": res.duration_s, "max_deviation_cm": rep.max_deviation_cm,
+            "duration_feasible_s": feasible_duration_s(res.trajectory, robot, constraint_set=cs, report=rep),
             "peak_torque_ratio": float(rep.peak_torque_ratio.max()),
-            "peak_speed_ratio": float(rep.peak_speed_ratio.max()), "verdict": rep.verdict,
+            "peak_speed_ratio": float(rep.peak_speed_ratio.max()), "verdict": "pass" if rep.passed else "fail",
             "compute_time_s": time.perf_counter() - t0}
+
+
+def _ap_row(robot, task, eps: float, variant: str) -> dict:
+    from .registry import solve
+
+    t0 = time.perf_counter()
+    res = solve("ap", robot, task, {"epsilon": eps, "variant": variant})
+    row = _measured(robot, res, t0)
+    if res.ok:
+        d = res.diagnostics
+        it = d.iterations if hasattr(d, "iterations") else d["iterations"]
+        row |= {"iterations_phase1": it.get("phase1"), "iterations_phase2": it.get("phase2")}
+    return row
+
+
+def _frontier_row(robot, task, bound_cm: float, n_nodes: int, warm) -> dict:
+    from .registry import solve
+
+    t0 = time.perf_counter()
+    res = solve("casadi", robot, task, {"constraint_set": "torque", "n_nodes_per_phase": n_nodes,
+                                        "max_deviation_m": bound_cm / 100.0, "warm_start": warm})
+    return _measured(robot, res, t0)
 
 
 def run_epsilon_sweep(config: SweepConfig, out_csv: str | Path, *, progress=print):
     """Run (or complete) the sweep into ``out_csv``; return all rows as a DataFrame."""
     from ..core.robots import irb6
     from ..core.tasks import thesis_task
-    from ..planner import PlannerOptions, plan_ap
+    from .registry import solve
 
     out_csv = Path(out_csv)
     out_csv.parent.mkdir(parents=True, exist_ok=True)
     robot = irb6()
     task = thesis_task("MOVEL")
-    joint_points = task.joint_points(robot)
     done = _existing(out_csv)
     have = {(r.kind, r.variant, round(float(r.epsilon), 6)) for r in done.itertuples()}
     for eps in config.epsilons:
@@ -128,8 +135,8 @@ def run_epsilon_sweep(config: SweepConfig, out_csv: str | Path, *, progress=prin
                         raise InvalidInputError(f"no successful AP row at epsilon = {eps} to take the bound from")
                     ap_dev = float(sel.max_deviation_cm.iloc[0])
                     row["bound_cm"] = ap_dev
-                    warm = plan_ap(robot, task, PlannerOptions(epsilon=eps, variant=config.variant)).trajectory
-                    row |= _frontier_row(robot, joint_points, ap_dev, config.casadi_nodes_per_phase, warm)
+                    warm = solve("ap", robot, task, {"epsilon": eps, "variant": config.variant}).trajectory
+                    row |= _frontier_row(robot, task, ap_dev, config.casadi_nodes_per_phase, warm)
             except TrajoptError as exc:
                 row |= {"status": "error", "error": f"{type(exc).__name__}: {exc}"}
             _append(out_csv, row)

@@ -2,24 +2,32 @@
 
 from __future__ import annotations
 
+import sys
+
 
 def _cmd_reproduce(args) -> int:
-    from ..bench.reproduce import run_reproduce
+    from ..bench.reproduce import mismatches, run_reproduce
 
-    rows = [r.strip() for r in args.rows.split(",")] if args.rows else None
+    rows = [r.strip() for r in args.rows.split(",") if r.strip()] if args.rows else None
     df = run_reproduce(args.out, rows=rows, quick=args.quick, figures=not args.no_figures)
     print()
-    print(df[["row", "constraint_set", "duration_s", "ratio_to_optimum", "max_deviation_cm", "peak_torque_ratio",
-              "peak_speed_ratio", "verdict"]].to_string(index=False, max_colwidth=50))
-    return 0 if all(not str(v).startswith("ERROR") for v in df["verdict"]) else 1
+    print(df[["row", "compared_in", "duration_s", "duration_feasible_s", "ratio_to_optimum", "max_deviation_cm",
+              "peak_torque_ratio", "expected_verdict", "verdict"]].to_string(index=False))
+    bad = mismatches(df)
+    if bad:
+        print(f"trajopt: {len(bad)} row(s) with a verdict other than expected:", file=sys.stderr)
+        for line in bad:
+            print(f"  {line[:300]}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def register(subparsers) -> None:
     """Add the ``reproduce`` subcommand."""
     p = subparsers.add_parser("reproduce", help="run every method on the thesis task; write table, trajectories, "
                                                 "figures")
-    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--out", required=True, help="output directory (what an earlier run wrote there is replaced)")
     p.add_argument("--rows", default="", help="comma-separated row keys (default: all)")
-    p.add_argument("--quick", action="store_true", help="short configuration (coarser grids), for tests")
+    p.add_argument("--quick", action="store_true", help="short configuration (coarser CasADi nodes), for tests")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=_cmd_reproduce)

@@ -60,6 +60,17 @@ class Trajectory:
             raise InvalidInputError(f"trajectory: piece durations must be > 0, got {durations_s.tolist()}")
         return cls(np.concatenate([[0.0], np.cumsum(durations_s)]), coefficients, via_times_s, continuity_order)
 
+    def time_scaled(self, factor: float) -> Trajectory:
+        """The same path traversed ``factor`` times slower: q_new(t) = q(t / factor), duration x factor.
+
+        Speeds scale by 1 / factor, accelerations by 1 / factor^2 (Hollerbach's uniform time scaling).
+        """
+        if not (np.isfinite(factor) and factor > 0):
+            raise InvalidInputError(f"time-scaling factor must be finite and > 0, got {factor!r}")
+        powers = float(factor) ** -np.arange(self.coefficients.shape[2])
+        return Trajectory(self.breakpoints_s * factor, self.coefficients * powers, self.via_times_s * factor,
+                          self.continuity_order, self.joint_names)
+
     # ----------------------------------------------------------------- queries
     @property
     def n_joints(self) -> int:
@@ -123,13 +134,15 @@ class Trajectory:
 
     def to_csv(self, path: str | Path, step_s: float = DEFAULT_SAMPLE_STEP_S) -> Path:
         """Write ``t,q1..qn,v1..vn,a1..an`` (SI units: s, rad, rad/s, rad/s^2), 1 ms steps by default."""
+        from .files import atomic_path
+
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         t, q, v, a = self.sample(step_s)
         n = self.n_joints
         header = ",".join(["t"] + [f"q{i + 1}" for i in range(n)] + [f"v{i + 1}" for i in range(n)]
                           + [f"a{i + 1}" for i in range(n)])
-        np.savetxt(path, np.column_stack([t, q, v, a]), delimiter=",", header=header, comments="", fmt="%.10g")
+        with atomic_path(path) as tmp:
+            np.savetxt(tmp, np.column_stack([t, q, v, a]), delimiter=",", header=header, comments="", fmt="%.10g")
         return path
 
     def knot_jumps(self) -> np.ndarray:

@@ -1,4 +1,9 @@
-"""The validator shared by every method: continuity, via points, limits on dense sampling, deviation."""
+"""The validator shared by every method: continuity, via points, limits on dense sampling, deviation.
+
+One tolerance for everyone: a limit of the constraint set is kept when its peak ratio on dense sampling is at
+most :data:`LIMIT_TOLERANCE` (1 % over), whatever the method. :func:`feasible_duration_s` gives the duration
+after the smallest uniform time scaling that brings every limit of the set within that tolerance.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,10 @@ import numpy as np
 
 from .result import ConstraintSet
 from .trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
+
+LIMIT_TOLERANCE = 1.01  # peak |value| / limit allowed for every limit of a constraint set (torque, speed)
+FEASIBLE_SCALE_REL = 1e-5  # relative precision of the bisection of feasible_duration_s
+FEASIBLE_SCALE_MAX = 1e3  # largest time-scaling factor feasible_duration_s tries
 
 
 @dataclass(frozen=True)
@@ -19,8 +28,8 @@ class Tolerances:
         continuity_qd_rad_s: allowed jump of q_dot at a knot [rad/s].
         continuity_qdd_rad_s2: allowed jump of q_ddot at a knot [rad/s^2] (only if the method claims it).
         via_joint_rad: allowed joint error at a via time [rad].
-        torque_ratio: allowed peak |tau| / tau_max (1.05: the thesis's "within 5%", its convergence tolerance).
-        speed_ratio: allowed peak |q_dot| / q_dot_max under ``torque+speed``.
+        torque_ratio: allowed peak |tau| / tau_max (LIMIT_TOLERANCE, the same for every method).
+        speed_ratio: allowed peak |q_dot| / q_dot_max under ``torque+speed`` (LIMIT_TOLERANCE).
         position_rad: allowed excursion beyond a joint position limit [rad].
         rest_rad_s: allowed |q_dot| at start and end [rad/s].
     """
@@ -29,8 +38,8 @@ class Tolerances:
     continuity_qd_rad_s: float = 1e-7
     continuity_qdd_rad_s2: float = 1e-5
     via_joint_rad: float = 1e-9
-    torque_ratio: float = 1.05
-    speed_ratio: float = 1.01
+    torque_ratio: float = LIMIT_TOLERANCE
+    speed_ratio: float = LIMIT_TOLERANCE
     position_rad: float = 1e-9
     rest_rad_s: float = 1e-9
 
@@ -56,6 +65,13 @@ class ValidationReport:
     via_tolerance_rad: float = DEFAULT_TOLERANCES.via_joint_rad
     via_speed_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     rest_tolerance_rad_s: float = DEFAULT_TOLERANCES.rest_rad_s
+    peak_acceleration_ratio: np.ndarray | None = None
+    constraint_set: ConstraintSet = ConstraintSet.TORQUE
+
+    @property
+    def limits_failed(self) -> bool:
+        """True when a torque or speed check of the set failed (the ones a uniform time scaling can fix)."""
+        return any(f.startswith(("motor ", "joint ")) and ("torque" in f or "speed" in f) for f in self.failures)
 
     @property
     def passed(self) -> bool:
@@ -120,6 +136,8 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
         tolerances: the named tolerances.
     """
     constraint_set = ConstraintSet(constraint_set)
+    if constraint_set is ConstraintSet.SPEED_ACCELERATION:
+        constraint_set = constraint_set.comparison_set
     tol = tolerances
     via_points_q = np.asarray(via_points_q, dtype=float)
     failures: list[str] = []
@@ -150,9 +168,8 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
             failures.append(f"via point {k + 1} missed by {via_err[k]:.3g} rad ({cart_err[k] * 100:.3g} cm)")
 
     t, q, qd, qdd = trajectory.sample(step_s)
-    speed_ratio = np.max(np.abs(qd), axis=0) / lim.qd_max_rad_s
-    tau = robot.inverse_dynamics_batch(q, qd, qdd)
-    torque_ratio = np.max(np.abs(tau), axis=0) / lim.tau_max_nm
+    speed_ratio, torque_ratio, tau = _peak_ratios(robot, q, qd, qdd)
+    accel_ratio = (np.max(np.abs(qdd), axis=0) / lim.qdd_max_rad_s2) if lim.qdd_max_rad_s2 is not None else None
     pos_viol = np.maximum(np.max(q - lim.q_upper_rad, axis=0), np.max(lim.q_lower_rad - q, axis=0)).clip(0.0)
     if np.any(torque_ratio > tol.torque_ratio):
         i = int(np.argmax(torque_ratio))
@@ -177,4 +194,70 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
             if np.any(sel):
                 dev[j] = 100.0 * float(np.max(segment_deviation_m(hand[sel], via_xyz[j], via_xyz[j + 1])))
     return ValidationReport(trajectory.duration_s, max_jumps, via_err, cart_err, speed_ratio, torque_ratio,
-                            pos_viol, dev, rest, len(t), failures, tol.via_joint_rad, via_speed, tol.rest_rad_s)
+                            pos_viol, dev, rest, len(t), failures, tol.via_joint_rad, via_speed, tol.rest_rad_s,
+                            accel_ratio, constraint_set)
+
+
+def _peak_ratios(robot, q, qd, qdd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Peak joint speed ratios (nq,), peak motor torque ratios (nq,), and the torques (N, nq) [N m]."""
+    lim = robot.limits
+    tau = robot.inverse_dynamics_batch(q, qd, qdd)
+    return np.max(np.abs(qd), axis=0) / lim.qd_max_rad_s, np.max(np.abs(tau), axis=0) / lim.tau_max_nm, tau
+
+
+def _limits_hold(trajectory: Trajectory, robot, constraint_set: ConstraintSet, step_s: float,
+                 tolerances: Tolerances) -> bool:
+    _, q, qd, qdd = trajectory.sample(step_s)
+    speed, torque, _ = _peak_ratios(robot, q, qd, qdd)
+    ok = bool(np.all(torque <= tolerances.torque_ratio))
+    if constraint_set.checks_speed:
+        ok = ok and bool(np.all(speed <= tolerances.speed_ratio))
+    return ok
+
+
+def feasible_duration_s(trajectory: Trajectory, robot, *, constraint_set: ConstraintSet | str,
+                        step_s: float = DEFAULT_SAMPLE_STEP_S, tolerances: Tolerances = DEFAULT_TOLERANCES,
+                        report: ValidationReport | None = None) -> float:
+    """Duration [s] after the smallest uniform time scaling that keeps every torque and speed limit of the set.
+
+    The trajectory is slowed by a factor k >= 1 (q(t / k)); the smallest k with every peak ratio within the
+    tolerance, on dense sampling of the scaled trajectory (every knot included), is found by bisection on
+    that check, to a relative precision FEASIBLE_SCALE_REL (rounded up, so the returned duration passes).
+    Gravity torques do not scale, so a motion whose gravity load alone exceeds a limit has no feasible
+    scaling, and neither has one that leaves a joint position limit: NaN.
+
+    Args:
+        trajectory: the trajectory.
+        robot: the robot.
+        constraint_set: the set whose limits must hold (``speed+acceleration`` is checked as ``torque+speed``).
+        step_s: sampling step [s].
+        tolerances: the validator's tolerances.
+        report: the validator's report of ``trajectory`` in this set, if already computed.
+    """
+    cs = ConstraintSet(constraint_set).comparison_set
+    if report is None:
+        report = validate(trajectory, robot, np.asarray(trajectory.q(trajectory.via_times_s)), constraint_set=cs,
+                          require_via=False, require_rest=False, step_s=step_s, tolerances=tolerances)
+    if np.any(report.position_violation_rad > tolerances.position_rad):
+        return float("nan")
+    if _limits_hold(trajectory, robot, cs, step_s, tolerances):
+        return trajectory.duration_s
+    lo, hi = 1.0, 1.0
+    while True:
+        hi *= 1.25
+        if hi > FEASIBLE_SCALE_MAX:
+            return float("nan")
+        if _limits_hold(trajectory.time_scaled(hi), robot, cs, step_s, tolerances):
+            break
+        lo = hi
+    while hi - lo > FEASIBLE_SCALE_REL * lo:
+        mid = 0.5 * (lo + hi)
+        if _limits_hold(trajectory.time_scaled(mid), robot, cs, step_s, tolerances):
+            hi = mid
+        else:
+            lo = mid
+    return trajectory.duration_s * hi
+
+
+__all__ = ["DEFAULT_TOLERANCES", "LIMIT_TOLERANCE", "Tolerances", "ValidationReport",
+           "feasible_duration_s", "segment_deviation_m", "validate"]
