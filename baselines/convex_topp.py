@@ -27,7 +27,7 @@ import numpy as np
 from scipy import sparse
 
 from trajopt.core.errors import InfeasibleError, SolverError
-from trajopt.core.result import ConstraintSet, Result
+from trajopt.core.result import ConstraintSet, Result, Status
 
 from .path import JointPath
 from .topp_common import (
@@ -109,7 +109,7 @@ def solve_convex_topp(robot, path: JointPath, grid: np.ndarray, *, constraint_se
     trajectory = reconstruct(path, grid, x)
     t3 = time.perf_counter()
     stats = problem.solver_stats
-    return Result("convex_topp", trajectory, constraint_set, status="ok", build_time_s=t1 - t0,
+    return Result("convex_topp", trajectory, constraint_set, status=Status.OK, build_time_s=t1 - t0,
                       solve_time_s=t3 - t1,
                       visits_via_points=True,
                       diagnostics={"solver": f"cvxpy {cp.__version__} / {CONIC_SOLVER}", "status": problem.status,

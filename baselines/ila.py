@@ -30,7 +30,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from trajopt.core.errors import InvalidInputError
-from trajopt.core.result import ConstraintSet, Result
+from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.trajectory import Trajectory
 
 THESIS_T_ACC_S = 0.2  # [s] Table A.5 (seed lines 1497-1556) and section 4.2.1: transition half-time
@@ -177,7 +177,7 @@ def plan_ila(robot, joint_points, *, t_acc_s: float = THESIS_T_ACC_S, qd_max_rad
         "limits_enforced": "joint speed only (via T_j); motor torques and joint positions are NOT checked",
         "enforces_torque_limits": False,
     }
-    return Result(method="ila", trajectory=traj, constraint_set=ConstraintSet.SPEED_ACCELERATION, status="ok",
+    return Result(method="ila", trajectory=traj, constraint_set=ConstraintSet.SPEED_ACCELERATION, status=Status.OK,
                       build_time_s=0.0, solve_time_s=time.perf_counter() - t0,
                       visits_via_points=stops_everywhere,
                       diagnostics=diagnostics)
@@ -198,50 +198,36 @@ def midpoint_q(robot, joint_points, segment: int) -> np.ndarray:
                                     point_name=f"midpoint of segment {segment + 1}", q_ref=q[segment])
 
 
-def rectification_q(robot, task, joint_points, segment: int, *, epsilon: float = 0.10,
-                    variant: str = "text") -> np.ndarray:
-    """The rectification point of eq. 3.17 (the planner's step 1) of one segment, in joint space [rad]."""
-    from trajopt.planner.shape import step1_shape_constraints
-
-    shape = step1_shape_constraints(robot, task, joint_points, epsilon=epsilon, variant=variant)
-    return np.asarray(shape.rectification_q_of(segment), dtype=float)
-
-
-def ila_thesis_cases(robot, task, *, t_acc_s: float = THESIS_T_ACC_S, qd_max_rad_s=None, added_point=None,
-                     epsilon: float = 0.10, variant: str = "text") -> dict[str, Result]:
+def ila_thesis_cases(robot, task, *, added_point, t_acc_s: float = THESIS_T_ACC_S,
+                     qd_max_rad_s=None) -> dict[str, Result]:
     """Section 4.2.1's three ILA runs on a task: A (no stop), B (stops + added point), C (B, also stopping there).
 
     A: the task's points, no stop. B: stop at every intermediate point, and add one point inside the last
     segment, passed without stopping. C: as B, and stop at the added point too.
 
     Which added point: the thesis puts "un seul point au centre du dernier segment", after Taylor, and calls it a
-    rectification point, but does not define it for ILA. By default (``added_point=None``) it is the planner's
-    rectification point of eq. 3.17 (:func:`trajopt.planner.shape.step1_shape_constraints`, shape factor
-    ``epsilon`` = 0.10 as in BLOCK DATA), so ILA and the proposed algorithm share one shape constraint. Its
-    default ``variant="text"`` takes the end directions of eq. 3.13 as written: ILA's program is not in
-    appendix E, so nothing says the listing's STEP1 indexing slip (the direction at point j + 1 is the bisector at
-    point j) applied to it; ``variant="listing"`` reproduces the slip. ``added_point="midpoint"`` takes the IK of
-    the Cartesian midpoint instead (:func:`midpoint_q`); an array (nq,) [rad] is used as given. The choice changes
-    the last segment's path, and sum_j T_j only if the two halves are not limited by the same, monotone joint at
-    its speed limit (on the thesis task joint 1 limits both, so sum_j T_j is unchanged).
+    rectification point, but does not define it for ILA. The table (:mod:`trajopt.bench.rows`) gives the planner's
+    rectification point of eq. 3.17 (step 1, shape factor 0.10, end directions of eq. 3.13 as written: ILA's
+    program is not in appendix E, so nothing says the listing's STEP1 indexing slip applied to it), so ILA and
+    the proposed algorithm share one shape constraint; ``added_point="midpoint"`` takes the IK of the Cartesian
+    midpoint instead (:func:`midpoint_q`); an array (nq,) [rad] is used as given. The choice changes the last
+    segment's path, and sum_j T_j only if the two halves are not limited by the same, monotone joint at its speed
+    limit (on the thesis task joint 1 limits both, so sum_j T_j is unchanged).
 
     Returns:
         ``{"A": ..., "B": ..., "C": ...}``; each trajectory's ``via_times_s`` lists the task's points only, and
         ``diagnostics["added_point_q_rad"]`` / ``["added_point_source"]`` record the added point.
 
     Raises:
-        InvalidInputError: bad arguments (see :func:`plan_ila`), an unknown ``added_point`` or ``variant``.
+        InvalidInputError: bad arguments (see :func:`plan_ila`) or an unknown ``added_point``.
         JointLimitError, UnreachablePoseError: the added point has no inverse kinematics inside the joint limits.
     """
     q = task.joint_points(robot)
     last = len(q) - 2  # index of the last segment
-    if added_point is None:
-        q_add, source = rectification_q(robot, task, q, last, epsilon=epsilon, variant=variant), \
-            f"eq. 3.17 rectification point (step 1, epsilon={epsilon}, variant={variant!r})"
-    elif isinstance(added_point, str) and added_point == "midpoint":
+    if isinstance(added_point, str) and added_point == "midpoint":
         q_add, source = midpoint_q(robot, q, last), "IK of the Cartesian midpoint of the last segment"
     elif isinstance(added_point, str):
-        raise InvalidInputError(f"ILA: added_point must be None, 'midpoint' or a joint vector, got {added_point!r}")
+        raise InvalidInputError(f"ILA: added_point must be 'midpoint' or a joint vector, got {added_point!r}")
     else:
         q_add = np.asarray(added_point, dtype=float)
         if q_add.shape != (robot.nq,) or not np.all(np.isfinite(q_add)):

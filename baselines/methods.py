@@ -111,14 +111,17 @@ class ToppOptions:
 
 def _topp(solver: str):
     def solve(robot, task, options: ToppOptions) -> Result:
-        kw = dict(constraint_set=options.constraint_set, solver=solver, n_grid=options.n_grid, n_sub=options.n_sub,
-                  torque_margin=options.torque_margin, speed_margin=options.speed_margin)
         q = task.joint_points(robot)
         if options.reference_trajectory is None:
-            res = spline_toppra(robot, q, bc_type=options.bc_type, **kw)
+            res = spline_toppra(robot, q, bc_type=options.bc_type, constraint_set=options.constraint_set,
+                                solver=solver, n_grid=options.n_grid, n_sub=options.n_sub,
+                                torque_margin=options.torque_margin, speed_margin=options.speed_margin)
         else:
             res = retime_trajectory(robot, options.reference_trajectory,
-                                    visits_via_points=options.reference_visits_via_points, **kw)
+                                    visits_via_points=options.reference_visits_via_points,
+                                    constraint_set=options.constraint_set, solver=solver, n_grid=options.n_grid,
+                                    n_sub=options.n_sub, torque_margin=options.torque_margin,
+                                    speed_margin=options.speed_margin)
         res.via_points_q, res.options = q, options
         return res
 

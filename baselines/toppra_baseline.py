@@ -23,7 +23,7 @@ from toppra.constraint import DiscretizationType, JointTorqueConstraint, LinearC
 from toppra.interpolator import AbstractGeometricPath
 
 from trajopt.core.errors import InfeasibleError, SolverError, TrajoptError
-from trajopt.core.result import ConstraintSet, Result
+from trajopt.core.result import ConstraintSet, Result, Status
 
 from .path import JointPath
 from .topp_common import (
@@ -184,7 +184,7 @@ def solve_toppra(robot, path: JointPath, grid: np.ndarray, *, constraint_set: Co
     x[0] = x[-1] = 0.0
     trajectory = reconstruct(path, grid, x)
     t3 = time.perf_counter()
-    return Result("toppra", trajectory, constraint_set, status="ok", build_time_s=t1 - t0,
+    return Result("toppra", trajectory, constraint_set, status=Status.OK, build_time_s=t1 - t0,
                       solve_time_s=t3 - t1,
                       visits_via_points=True,
                       diagnostics={"solver": f"toppra {TOPPRA_VERSION} TOPPRA/{TOPPRA_SOLVER_WRAPPER}",

@@ -32,9 +32,15 @@ def task_q(robot):
     return thesis_task().joint_points(robot)
 
 
+def rectification_point(robot, variant):
+    """The planner's eq. 3.17 rectification point of the last segment (what the table gives ILA B and C)."""
+    q = thesis_task().joint_points(robot)
+    return step1_shape_constraints(robot, thesis_task(), q, epsilon=0.10, variant=variant).rectification_q_of(2)
+
+
 @pytest.fixture(scope="module")
 def cases(robot):
-    return ila_thesis_cases(robot, thesis_task())
+    return ila_thesis_cases(robot, thesis_task(), added_point=rectification_point(robot, "text"))
 
 
 def random_points(robot, rng, n):
@@ -178,7 +184,7 @@ def test_validator_on_all_cases(robot, task_q, cases):
     assert not rep_a.passed and "via point" in rep_a.verdict
 
 
-def test_default_added_point_is_eq_3_17(robot, task_q, cases):
+def test_added_point_eq_3_17(robot, task_q, cases):
     shape = step1_shape_constraints(robot, thesis_task(), task_q, epsilon=0.10, variant="text")
     q_add = np.array(cases["B"].diagnostics["added_point_q_rad"])
     assert np.allclose(q_add, shape.rectification_q_of(2), atol=ROUND_OFF)
@@ -192,7 +198,7 @@ def test_default_added_point_is_eq_3_17(robot, task_q, cases):
     d_b = cases["B"].diagnostics
     assert np.max(np.abs(cases["B"].trajectory.q(d_b["point_times_s"][3])[0] - q_add)) > 1e-3
     # the same added point, either variant: only the last segment's halves change, not sum T_j (joint 1 limits)
-    listing = ila_thesis_cases(robot, thesis_task(), variant="listing")
+    listing = ila_thesis_cases(robot, thesis_task(), added_point=rectification_point(robot, "listing"))
     assert listing["B"].diagnostics["limiting_joint"][2:] == [1, 1]
     assert listing["B"].duration_s == pytest.approx(cases["B"].duration_s, abs=ROUND_OFF)
 

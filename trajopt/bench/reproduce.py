@@ -296,7 +296,7 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
 def _versions() -> dict:
     import importlib.metadata as md
 
-    out = {}
+    out: dict[str, str | None] = {}
     for name in ("tetreault-trajopt", "pin", "toppra", "casadi", "cvxpy", "clarabel", "numpy", "scipy"):
         try:
             out[name] = md.version(name)

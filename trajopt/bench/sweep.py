@@ -140,7 +140,7 @@ def run_epsilon_sweep(config: SweepConfig, out_csv: str | Path, *, progress=prin
             except TrajoptError as exc:
                 row |= {"status": "error", "error": f"{type(exc).__name__}: {exc}"}
             _append(out_csv, row)
-            progress(f"epsilon {eps:.3f} {kind:16s} {row['status']:5s} "
-                     + (f"T = {row['duration_s']:.4f} s, dev = {row['max_deviation_cm']:.2f} cm"
-                        if row["status"] == "ok" else row.get("error", "")))
+            detail = (f"T = {row['duration_s']:.4f} s, dev = {row['max_deviation_cm']:.2f} cm"
+                      if row["status"] == "ok" else str(row.get("error", "")))
+            progress(f"epsilon {eps:.3f} {kind:16s} {row['status']:5s} {detail}")
     return _existing(out_csv)

@@ -76,7 +76,7 @@ def _cmd_plan(args) -> int:
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         print(f"{task.name}: {result.method} {result.status.value}: {result.message}")
         return 1
-    assert result.trajectory is not None
+    assert result.trajectory is not None and result.via_points_q is not None
     report = validate(result.trajectory, robot, result.via_points_q,
                       constraint_set=result.constraint_set.comparison_set, require_via=result.visits_via_points)
     result.trajectory.to_csv(out / "trajectory.csv")

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError
-from ..core.result import Result
+from ..core.result import Result, Status
 from ..core.tasks import Command
 from ..core.trajectory import Trajectory
 from .coordination import step5_coordinate
@@ -338,5 +338,5 @@ def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
         "solve_time_s": t2 - t1,
     }
     cs = options.constraint_set
-    return Result("ap", traj, cs, "ok", t1 - t0, t2 - t1, visits_via_points=True,
+    return Result("ap", traj, cs, Status.OK, t1 - t0, t2 - t1, visits_via_points=True,
                       diagnostics=diagnostics)
