@@ -19,13 +19,14 @@ times are A 2.252 s, B 3.052 s, C 3.452 s. The thesis prints 3.05 s and 3.45 s f
 time, as here) but 1.83 s for A, which is sum_j T_j without the two end half-blends. Its account of B ("three
 points, each adding 2 T_acc") charges 2 T_acc to the added point passed without stopping, which annex E's
 algorithm does not do; so its three times cannot all come from annex E under one timing convention. This module
-follows annex E; ``diagnostics["sum_segment_times_s"]`` gives the figure comparable to the thesis's case A.
+follows annex E; ``diagnostics.sum_segment_times_s`` gives the figure comparable to the thesis's case A.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -36,6 +37,49 @@ from trajopt.core.trajectory import Trajectory
 THESIS_T_ACC_S = 0.2  # [s] Table A.5 (seed lines 1497-1556) and section 4.2.1: transition half-time
 MIN_PIECE_S = 1e-12  # [s] a constant-speed piece shorter than this (T_j = 2 T_acc exactly) is dropped
 LIMITING_TIE_S = 1e-12  # [s] T_j within this of 2 T_acc counts as set by the blend floor
+
+
+@dataclass
+class IlaDiagnostics:
+    """What ILA reports besides its trajectory.
+
+    Attributes:
+        t_acc_s: T_acc, half the blend duration [s].
+        qd_max_rad_s: the joint speed limits used [rad/s].
+        segment_times_s: T_j of every segment [s] (annex E step 1).
+        segment_speeds_rad_s: constant joint speeds of every segment [rad/s], (n_segments, nq).
+        limiting_joint: per segment, the 1-based joint at its speed limit, or 0 when T_j = 2 T_acc (blend floor).
+        stop_at: indices of the points where the arm stops.
+        added_points_at: indices of points added by the method (not task via points).
+        n_motions: number of rest-to-rest motions.
+        n_transitions: number of blends.
+        point_times_s: instant at which each point is reported [s].
+        nominal_point_times_s: blend centre of each point [s].
+        sum_segment_times_s: sum_j T_j [s] (the figure comparable to the thesis's case A).
+        time_between_nominal_ends_s: from the first to the last nominal point time [s].
+        added_point_q_rad: the added point [rad] (thesis cases B and C), if any.
+        added_point_source: where the added point comes from.
+        thesis_case: ``A``, ``B`` or ``C`` when run by :func:`ila_thesis_cases`.
+        enforces_torque_limits: always False: ILA keeps joint speeds only (no torques, no positions).
+    """
+
+    t_acc_s: float
+    qd_max_rad_s: list[float]
+    segment_times_s: list[float]
+    segment_speeds_rad_s: list[list[float]]
+    limiting_joint: list[int]
+    stop_at: list[int]
+    added_points_at: list[int]
+    n_motions: int
+    n_transitions: int
+    point_times_s: list[float]
+    nominal_point_times_s: list[float]
+    sum_segment_times_s: float
+    time_between_nominal_ends_s: float
+    added_point_q_rad: list[float] | None = None
+    added_point_source: str = ""
+    thesis_case: str = ""
+    enforces_torque_limits: bool = False
 
 
 def blend_coefficients(q_k: np.ndarray, v_in: np.ndarray, v_out: np.ndarray, t_acc_s: float) -> np.ndarray:
@@ -159,24 +203,12 @@ def plan_ila(robot, joint_points, *, t_acc_s: float = THESIS_T_ACC_S, qd_max_rad
     interior_task = task_idx[1:-1]
     stops_everywhere = all(k in stops for k in interior_task)
     n_motions = len(stops) + 1
-    diagnostics = {
-        "t_acc_s": float(t_acc_s),
-        "qd_max_rad_s": qd_max.tolist(),
-        "segment_times_s": seg_t.tolist(),
-        "segment_speeds_rad_s": seg_v.tolist(),
-        "limiting_joint": limiting.tolist(),  # 1-based joint; 0 when T_j = 2 T_acc (blend floor)
-        "stop_at": stops,
-        "added_points_at": added,
-        "n_motions": n_motions,
-        "n_transitions": n_blends,
-        "point_times_s": point_time.tolist(),
-        "nominal_point_times_s": nominal_time.tolist(),
-        "sum_segment_times_s": float(seg_t.sum()),
-        # sum_j T_j + 2 T_acc (n_motions - 1): the time from the first to the last nominal point time
-        "time_between_nominal_ends_s": float(nominal_time[-1] - nominal_time[0]),
-        "limits_enforced": "joint speed only (via T_j); motor torques and joint positions are NOT checked",
-        "enforces_torque_limits": False,
-    }
+    diagnostics = IlaDiagnostics(
+        t_acc_s=float(t_acc_s), qd_max_rad_s=qd_max.tolist(), segment_times_s=seg_t.tolist(),
+        segment_speeds_rad_s=seg_v.tolist(), limiting_joint=limiting.tolist(), stop_at=stops,
+        added_points_at=added, n_motions=n_motions, n_transitions=n_blends, point_times_s=point_time.tolist(),
+        nominal_point_times_s=nominal_time.tolist(), sum_segment_times_s=float(seg_t.sum()),
+        time_between_nominal_ends_s=float(nominal_time[-1] - nominal_time[0]))
     return Result(method="ila", trajectory=traj, constraint_set=ConstraintSet.SPEED_ACCELERATION, status=Status.OK,
                       build_time_s=0.0, solve_time_s=time.perf_counter() - t0,
                       visits_via_points=stops_everywhere,
@@ -216,7 +248,7 @@ def ila_thesis_cases(robot, task, *, added_point, t_acc_s: float = THESIS_T_ACC_
 
     Returns:
         ``{"A": ..., "B": ..., "C": ...}``; each trajectory's ``via_times_s`` lists the task's points only, and
-        ``diagnostics["added_point_q_rad"]`` / ``["added_point_source"]`` record the added point.
+        ``diagnostics.added_point_q_rad`` and ``.added_point_source`` record the added point.
 
     Raises:
         InvalidInputError: bad arguments (see :func:`plan_ila`) or an unknown ``added_point``.
@@ -245,8 +277,8 @@ def ila_thesis_cases(robot, task, *, added_point, t_acc_s: float = THESIS_T_ACC_
                       added_points_at=[k_add]),
     }
     for name, res in cases.items():
-        res.diagnostics["thesis_case"] = name
+        res.diagnostics.thesis_case = name
         if name != "A":
-            res.diagnostics["added_point_q_rad"] = q_add.tolist()
-            res.diagnostics["added_point_source"] = source
+            res.diagnostics.added_point_q_rad = q_add.tolist()
+            res.diagnostics.added_point_source = source
     return cases

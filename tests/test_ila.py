@@ -64,10 +64,10 @@ def annex_e_blend(t, t_k, q_k, v_in, v_out, t_acc):
 def test_blends_match_annex_e_formulas(robot, task_q):
     res = plan_ila(robot, task_q)
     d = res.diagnostics
-    v = np.array(d["segment_speeds_rad_s"])
+    v = np.array(d.segment_speeds_rad_s)
     t_acc = THESIS_T_ACC_S
     for k in (1, 2):  # the passing blends at points 2 and 3
-        t_k = d["nominal_point_times_s"][k]
+        t_k = d.nominal_point_times_s[k]
         t = np.linspace(t_k - t_acc, t_k + t_acc, 41)
         q_ref, qd_ref, qdd_ref = annex_e_blend(t[:, None], t_k, task_q[k], v[k - 1], v[k], t_acc)
         traj = res.trajectory
@@ -95,14 +95,14 @@ def test_segment_times_and_speed_limits(robot):
     q = random_points(robot, rng, 6)
     qd_max = np.array([1.0, 1.5, 1.75, 2.0, 2.5, 3.0])
     res = plan_ila(robot, q, qd_max_rad_s=qd_max, t_acc_s=0.15)
-    seg_t = np.array(res.diagnostics["segment_times_s"])
+    seg_t = np.array(res.diagnostics.segment_times_s)
     expected = np.maximum(np.max(np.abs(np.diff(q, axis=0)) / qd_max, axis=1), 0.3)
     assert np.allclose(seg_t, expected, rtol=0, atol=ROUND_OFF)
     _, qd, _ = res.trajectory.sample(1e-3)[1:]
     assert np.all(np.abs(qd) <= qd_max + ROUND_OFF)
     # the limiting joint (or the 2 T_acc floor) runs at its limit on the constant-speed part
-    v = np.array(res.diagnostics["segment_speeds_rad_s"])
-    for j, lim in enumerate(res.diagnostics["limiting_joint"]):
+    v = np.array(res.diagnostics.segment_speeds_rad_s)
+    for j, lim in enumerate(res.diagnostics.limiting_joint):
         if lim:
             assert abs(abs(v[j, lim - 1]) - qd_max[lim - 1]) < ROUND_OFF
         else:
@@ -115,13 +115,13 @@ def test_stops_rest_and_misses(robot):
     t_acc = 0.25
     res = plan_ila(robot, q, t_acc_s=t_acc, stop_at=[1, 3])
     traj, d = res.trajectory, res.diagnostics
-    seg_t = np.array(d["segment_times_s"])
+    seg_t = np.array(d.segment_times_s)
     assert traj.duration_s == pytest.approx(seg_t.sum() + 2 * t_acc * 3, abs=ROUND_OFF)
     vt = traj.via_times_s
     assert np.max(np.abs(traj.q(vt)[[0, 1, 3, 4]] - q[[0, 1, 3, 4]])) < ROUND_OFF
     assert np.max(np.abs(traj.qd(vt)[[0, 1, 3, 4]])) < ROUND_OFF
     # a point passed by is missed by 3/16 (v_out - v_in) T_acc at its nominal time (the blend centre)
-    v = np.array(d["segment_speeds_rad_s"])
+    v = np.array(d.segment_speeds_rad_s)
     assert np.allclose(traj.q(vt[2])[0] - q[2], 3 / 16 * (v[2] - v[1]) * t_acc, atol=ROUND_OFF)
     assert res.visits_via_points is False
     assert not validate(traj, robot, q, require_via=False).stops_at_via_points
@@ -135,14 +135,14 @@ def test_case_structure(cases):
     for res in (a, b, c):
         assert res.method == "ila" and len(res.trajectory.via_times_s) == 4
         d = res.diagnostics
-        n_stops = len(d["stop_at"])
-        assert res.duration_s == pytest.approx(d["sum_segment_times_s"] + 2 * t_acc * (n_stops + 1),
+        n_stops = len(d.stop_at)
+        assert res.duration_s == pytest.approx(d.sum_segment_times_s + 2 * t_acc * (n_stops + 1),
                                                abs=STRUCTURE_TOL_S)
     assert c.duration_s - b.duration_s == pytest.approx(2 * t_acc, abs=STRUCTURE_TOL_S)
-    assert b.diagnostics["n_transitions"] - a.diagnostics["n_transitions"] == 3
-    assert c.diagnostics["n_transitions"] - b.diagnostics["n_transitions"] == 1
+    assert b.diagnostics.n_transitions - a.diagnostics.n_transitions == 3
+    assert c.diagnostics.n_transitions - b.diagnostics.n_transitions == 1
     # B over A: two stops at 2 T_acc each plus what splitting the last segment changes in sum T_j
-    split = b.diagnostics["sum_segment_times_s"] - a.diagnostics["sum_segment_times_s"]
+    split = b.diagnostics.sum_segment_times_s - a.diagnostics.sum_segment_times_s
     assert split >= -ROUND_OFF
     assert b.duration_s - a.duration_s == pytest.approx(2 * 2 * t_acc + split, abs=STRUCTURE_TOL_S)
     assert (a.visits_via_points, b.visits_via_points, c.visits_via_points) == (False, True, True)
@@ -156,8 +156,8 @@ def test_case_times_beside_table_4_2(cases):
     # Case A: the thesis's 1.83 s is sum T_j alone; annex E's rest-to-rest motion adds half a blend (T_acc) at
     # each end, as B and C's printed times do. See baselines/ila.py and the report.
     a = cases["A"]
-    assert a.diagnostics["sum_segment_times_s"] == pytest.approx(ref["ila_a"]["time_s"], rel=2 * THESIS_TIME_REL_TOL)
-    assert a.duration_s == pytest.approx(a.diagnostics["sum_segment_times_s"] + 2 * t_acc, abs=ROUND_OFF)
+    assert a.diagnostics.sum_segment_times_s == pytest.approx(ref["ila_a"]["time_s"], rel=2 * THESIS_TIME_REL_TOL)
+    assert a.duration_s == pytest.approx(a.diagnostics.sum_segment_times_s + 2 * t_acc, abs=ROUND_OFF)
 
 
 def test_case_deviations_beside_table_4_2(robot, task_q, cases):
@@ -173,7 +173,7 @@ def test_case_deviations_beside_table_4_2(robot, task_q, cases):
 def test_validator_on_all_cases(robot, task_q, cases):
     for name, res in cases.items():
         assert res.constraint_set is ConstraintSet.SPEED_ACCELERATION
-        assert res.diagnostics["enforces_torque_limits"] is False
+        assert res.diagnostics.enforces_torque_limits is False
         rep = validate(res.trajectory, robot, task_q, constraint_set=res.constraint_set.comparison_set,
                        require_via=name != "A")
         assert np.all(np.isfinite(rep.peak_torque_ratio))
@@ -186,28 +186,28 @@ def test_validator_on_all_cases(robot, task_q, cases):
 
 def test_added_point_eq_3_17(robot, task_q, cases):
     shape = step1_shape_constraints(robot, thesis_task(), task_q, epsilon=0.10, variant="text")
-    q_add = np.array(cases["B"].diagnostics["added_point_q_rad"])
+    q_add = np.array(cases["B"].diagnostics.added_point_q_rad)
     assert np.allclose(q_add, shape.rectification_q_of(2), atol=ROUND_OFF)
     pos, rpy = robot.hand_position_rpy(q_add)
     assert np.allclose(pos, shape.rectification_pose[2, :3], atol=1e-9)
     # B passes the added point without stopping; C stops there, at rest, exactly on it
     d_c = cases["C"].diagnostics
-    t_add = d_c["point_times_s"][3]
+    t_add = d_c.point_times_s[3]
     assert np.max(np.abs(cases["C"].trajectory.q(t_add)[0] - q_add)) < ROUND_OFF
     assert np.max(np.abs(cases["C"].trajectory.qd(t_add)[0])) < ROUND_OFF
     d_b = cases["B"].diagnostics
-    assert np.max(np.abs(cases["B"].trajectory.q(d_b["point_times_s"][3])[0] - q_add)) > 1e-3
+    assert np.max(np.abs(cases["B"].trajectory.q(d_b.point_times_s[3])[0] - q_add)) > 1e-3
     # the same added point, either variant: only the last segment's halves change, not sum T_j (joint 1 limits)
     listing = ila_thesis_cases(robot, thesis_task(), added_point=rectification_point(robot, "listing"))
-    assert listing["B"].diagnostics["limiting_joint"][2:] == [1, 1]
+    assert listing["B"].diagnostics.limiting_joint[2:] == [1, 1]
     assert listing["B"].duration_s == pytest.approx(cases["B"].duration_s, abs=ROUND_OFF)
 
 
 def test_added_point_options(robot, task_q):
     task = thesis_task()
     mid = ila_thesis_cases(robot, task, added_point="midpoint")
-    assert mid["B"].diagnostics["added_point_source"].startswith("IK of the Cartesian midpoint")
-    q_add = np.array(mid["B"].diagnostics["added_point_q_rad"])
+    assert mid["B"].diagnostics.added_point_source.startswith("IK of the Cartesian midpoint")
+    q_add = np.array(mid["B"].diagnostics.added_point_q_rad)
     p = robot.hand_positions(np.vstack([task_q[2], q_add, task_q[3]]))
     assert np.allclose(p[1], 0.5 * (p[0] + p[2]), atol=1e-9)
     given = ila_thesis_cases(robot, task, added_point=q_add)

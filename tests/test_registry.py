@@ -1,0 +1,74 @@
+"""The method registry: one interface for every method, clear errors for unknown names and options."""
+
+import subprocess
+import sys
+
+import pytest
+
+from trajopt.bench.registry import METHODS, get_method, make_options, solve
+from trajopt.core.errors import InvalidInputError
+from trajopt.core.result import ConstraintSet, Status
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import thesis_task
+
+REQUIRED = {"ap", "ila", "toppra", "convex_topp", "casadi"}
+
+
+def test_registry_has_every_method_with_documented_options():
+    assert REQUIRED <= set(METHODS)
+    for spec in METHODS.values():
+        doc = spec.options_type.__doc__ or ""
+        fields = [f.name for f in spec.option_fields()]
+        assert "constraint_set" in fields, spec.name
+        for name in fields:
+            assert f"{name}:" in doc, (spec.name, name)  # every option is documented in its dataclass
+        assert spec.default_options().constraint_set in spec.constraint_sets
+
+
+def test_methods_command_lists_names_sets_and_defaults():
+    out = subprocess.run([sys.executable, "-m", "trajopt.cli", "methods"], capture_output=True, text=True,
+                         check=True).stdout
+    for name in REQUIRED:
+        assert f"\n{name}: " in "\n" + out
+    assert "--option epsilon=0.1" in out and "--option n_grid=400" in out and "speed+acceleration" in out
+
+
+def test_unknown_method_and_option_list_the_valid_ones():
+    with pytest.raises(InvalidInputError, match="valid methods: ap, ila, toppra, convex_topp, casadi"):
+        get_method("nope")
+    with pytest.raises(InvalidInputError, match=r"no option 'epsilonn'.*valid options: variant, epsilon"):
+        make_options("ap", {"epsilonn": 0.2})
+
+
+@pytest.mark.parametrize("value,message", [("abc", "cannot read 'abc' as float"), ("nan", "not finite"),
+                                           ("inf", "not finite")])
+def test_option_values_are_converted_and_checked(value, message):
+    with pytest.raises(InvalidInputError, match=message):
+        make_options("ap", {"epsilon": value})
+
+
+def test_option_conversion_from_text():
+    opts = make_options("ap", {"epsilon": "0.2", "variant": "text", "constraint_set": "torque+speed",
+                               "keep_position_limits": "yes", "max_iterations_phase1": "50"})
+    assert (opts.epsilon, opts.variant, opts.constraint_set, opts.keep_position_limits,
+            opts.max_iterations_phase1) == (0.2, "text", ConstraintSet.TORQUE_SPEED, True, 50)
+    with pytest.raises(InvalidInputError, match="cannot read 2.5 as int"):
+        make_options("ap", {"max_iterations_phase1": 2.5})
+    with pytest.raises(InvalidInputError, match="cannot read 'maybe' as bool"):
+        make_options("ap", {"keep_position_limits": "maybe"})
+
+
+def test_constraint_set_the_method_does_not_enforce_is_refused():
+    with pytest.raises(InvalidInputError, match="constraint_set must be 'speed\\+acceleration'"):
+        make_options("ila", {"constraint_set": "torque"})
+    with pytest.raises(InvalidInputError, match="does not enforce constraint set 'speed\\+acceleration'"):
+        solve("toppra", irb6(), thesis_task(), {"constraint_set": "speed+acceleration"})
+
+
+def test_a_method_failure_is_a_status_not_an_exception():
+    robot = irb6()
+    robot.limits = robot.limits.with_torque([150.0, 20.0, 300.0, 50.0, 25.0, 25.0])  # gravity at P1 is 26 N m
+    res = solve("ap", robot, thesis_task("MOVEA"))
+    assert res.status is Status.INFEASIBLE and res.trajectory is None and "motor 2" in res.message
+    res = solve("toppra", robot, thesis_task())
+    assert res.status is Status.INFEASIBLE and res.trajectory is None and res.message
