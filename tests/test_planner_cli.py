@@ -5,6 +5,7 @@ import json
 import pytest
 
 from trajopt.cli import main
+from trajopt.cli.plan import VALIDATOR_FAILED
 from trajopt.core.trajectory import read_csv
 
 TASK = """robot = "irb6"
@@ -32,8 +33,12 @@ def test_plan_command_writes_csv_and_summary(tmp_path, variant, expect_s):
     task = tmp_path / "task.toml"
     task.write_text(TASK)
     out = tmp_path / "out"
-    assert main(["plan", str(task), "--method", "ap", "--variant", variant, "--out", str(out)]) == 0
+    # listing: motor 3 at 1.032 x its limit; text: joint 3 past its position limit: the validator fails both (exit 3)
+    assert main(["plan", str(task), "--method", "ap", "--variant", variant, "--out", str(out)]) == VALIDATOR_FAILED
     s = json.loads((out / "summary.json").read_text())
+    assert not s["validation"]["passed"]
+    expect = "motor 3 torque" if variant == "listing" else "joint 3 leaves"
+    assert any(expect in f for f in s["validation"]["failures"])
     for key in ("duration_s", "via_times_s", "peak_torque_ratio", "peak_speed_ratio"):
         assert key in s
     assert s["method"] == "ap" and s["options"]["variant"] == variant

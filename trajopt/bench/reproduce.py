@@ -200,16 +200,22 @@ def mismatches(df) -> list[str]:
             + (f" ({r.failures})" if isinstance(r.failures, str) and r.failures else "") for r in bad.itertuples()]
 
 
-def prepare_out_dir(out_dir: str | Path) -> Path:
-    """Check the output folder and remove what an earlier run of reproduce wrote there (nothing else)."""
+def prepare_out_dir(out_dir: str | Path, owned: Iterable[str] = OWNED_OUTPUTS) -> Path:
+    """Check the output folder and remove what an earlier run wrote there (the ``owned`` names, nothing else)."""
     if str(out_dir).strip() == "":
         raise InvalidInputError("--out: give an output folder (got an empty path)")
     out = Path(out_dir)
     for parent in (out, *out.parents):
         if parent.exists() and not parent.is_dir():
             raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
-    out.mkdir(parents=True, exist_ok=True)
-    for name in OWNED_OUTPUTS:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidInputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
+    for leftover in out.glob(".*.tmp*"):  # a temporary file of a run killed mid-write (see core.files)
+        if any(leftover.name.startswith(f".{name}.") for name in owned):
+            leftover.unlink()
+    for name in owned:
         p = out / name
         if p.is_dir():
             shutil.rmtree(p)
@@ -275,6 +281,9 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
         missing = [k for k in keys if k not in done]
         atomic_write_text(out / "table.partial.md", "# Partial table: the run was interrupted\n\nMissing rows: "
                           + ", ".join(missing) + "\n")
+        from ..core import interrupts
+
+        interrupts.keep(f"kept {len(done)} of {len(keys)} rows in {out / 'table.partial.csv'} (no table.csv)")
         raise
     df = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
     meta = {"python": sys.version.split()[0], "platform": platform.platform(), "cpu": platform.processor(),

@@ -54,13 +54,36 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``trajopt`` command."""
+    """Entry point of the ``trajopt`` command.
+
+    Exit codes: 0 success, 1 a result other than expected (a method's failure status, a table row's verdict),
+    2 invalid input (one line on stderr), 3 a planned trajectory that fails the validator, 130 / 143 after
+    SIGINT / SIGTERM (one line saying what was kept).
+    """
+    from ..core import interrupts
+
     args = build_parser().parse_args(argv)
+    previous = interrupts.install()
     try:
         return int(args.func(args) or 0)
     except TrajoptError as exc:
-        print(f"trajopt: error: {exc}", file=sys.stderr)
+        print(f"trajopt: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"\ntrajopt: interrupted ({'SIGTERM' if interrupts.exit_code() == 143 else 'SIGINT'}); "
+              f"{interrupts.summary()}", file=sys.stderr)
+        return interrupts.exit_code()
+    finally:
+        interrupts.restore(previous)
+
+
+MAX_MESSAGE_CHARS = 400  # an error line longer than this is cut (a 200-point task's full list helps no one)
+
+
+def one_line(message: str) -> str:
+    """The message on one line, cut to MAX_MESSAGE_CHARS."""
+    text = " ".join(message.split())
+    return text if len(text) <= MAX_MESSAGE_CHARS else text[: MAX_MESSAGE_CHARS - 5] + " ..."
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -15,6 +15,22 @@ from typing import Any
 
 import numpy as np
 
+OWNED_OUTPUTS = ("trajectory.csv", "summary.json")
+VALIDATOR_FAILED = 3  # exit code when the planned trajectory fails the validator
+
+
+def check_out_dir(out_dir) -> None:
+    """Refuse an empty output path or one that is (or lies under) a file, before any work."""
+    from ..core.errors import InvalidInputError
+
+    if str(out_dir).strip() == "":
+        raise InvalidInputError("--out: give an output folder (got an empty path)")
+    out = Path(out_dir)
+    for parent in (out, *out.parents):
+        if parent.exists() and not parent.is_dir():
+            raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
+
+
 # shortcuts for common options: flag -> option name (given only when the user sets them)
 SHORTCUTS = {"variant": "variant", "epsilon": "epsilon", "tolerance": "tolerance",
              "constraint_set": "constraint_set", "keep_position_limits": "keep_position_limits"}
@@ -58,22 +74,26 @@ def _jsonable(x: Any) -> Any:
 
 def _cmd_plan(args) -> int:
     from ..bench.registry import get_method
+    from ..bench.reproduce import prepare_out_dir
+    from ..core.files import atomic_write_text
     from ..core.robots import make_robot
     from ..core.tasks import load_task
     from ..core.validation import validate
 
-    task = load_task(args.task)
-    robot = make_robot(task.robot)
     spec = get_method(args.method)
     options = spec.make_options(_option_values(args))
-    result = spec.run(robot, task, options)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_out_dir(args.out)
+    task = load_task(args.task)
+    robot = make_robot(task.robot)
+    print(f"{task.name}: planning with {spec.name} ({options.constraint_set.value}) ...", flush=True)
+    result = spec.run(robot, task, options)
+    out = prepare_out_dir(out, owned=OWNED_OUTPUTS)
     summary: dict[str, Any] = {"task": str(args.task), "method": result.method, "options": _jsonable(options),
                                "constraint_set": result.constraint_set.value, "status": result.status.value,
                                "message": result.message}
     if not result.ok:
-        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
         print(f"{task.name}: {result.method} {result.status.value}: {result.message}")
         return 1
     assert result.trajectory is not None and result.via_points_q is not None
@@ -96,11 +116,11 @@ def _cmd_plan(args) -> int:
         "build_time_s": result.build_time_s,
         "solve_time_s": result.solve_time_s,
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     print(f"{task.name}: {result.method} {result.duration_s:.4f} s ({result.constraint_set.value}), via times "
           + ", ".join(f"{t:.4f}" for t in result.trajectory.via_times_s[1:])
           + "; validator: " + report.verdict + f"; wrote {out / 'trajectory.csv'} and {out / 'summary.json'}")
-    return 0
+    return 0 if report.passed else VALIDATOR_FAILED
 
 
 def register(subparsers) -> None:

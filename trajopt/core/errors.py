@@ -35,13 +35,37 @@ class SolverError(TrajoptError):
         self.status = status
 
 
+def fmt_number(x) -> str:
+    """A number as a user reads it: 4 significant digits, no numpy repr (``1e+308``, ``nan``, ``-0.5``)."""
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return repr(x) if not isinstance(x, str) else f"'{x}'"
+    if v != v or v in (float("inf"), float("-inf")):
+        return str(v)
+    return f"{v:.4g}"
+
+
+def fmt_values(values, limit: int = 8) -> str:
+    """A short list of values, ``[1, 2.5, nan]`` (at most ``limit`` shown)."""
+    try:
+        items = list(values)
+    except TypeError:
+        return fmt_number(values)
+    shown = ", ".join(fmt_number(v) for v in items[:limit])
+    return f"[{shown}{', ...' if len(items) > limit else ''}]"
+
+
 def check_vector(name: str, value, size: int):
     """Return ``value`` as a finite float array of shape ``(size,)`` or raise :class:`InvalidInputError`."""
     import numpy as np
 
-    arr = np.asarray(value, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInputError(f"{name} must be {size} numbers, got {value!r:.80}") from None
     if arr.shape != (size,):
-        raise InvalidInputError(f"{name} must have shape ({size},), got shape {arr.shape}: {value!r}")
+        raise InvalidInputError(f"{name} must have {size} values, got shape {arr.shape}: {fmt_values(arr.ravel())}")
     if not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f"{name} must be finite, got {arr.tolist()}")
+        raise InvalidInputError(f"{name} must be finite, got {fmt_values(arr)}")
     return arr

@@ -17,6 +17,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from . import interrupts
 from .errors import (
     ConvergenceError,
     InfeasibleError,
@@ -74,8 +75,12 @@ class MethodSpec:
         except InvalidInputError:
             raise
         except TrajoptError as exc:
+            if interrupts.requested():  # a solver (IPOPT) caught SIGINT / SIGTERM and gave up: not its failure
+                raise KeyboardInterrupt(str(exc)) from exc
             result = Result(self.name, None, cs, status_of(exc), 0.0, time.perf_counter() - t0,
                             message=str(exc), via_points_q=via_q, options=options)
+        if interrupts.requested():
+            raise KeyboardInterrupt(f"method {self.name} interrupted")
         if result.via_points_q is None:
             result.via_points_q = via_q
         if result.options is None:

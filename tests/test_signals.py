@@ -1,0 +1,83 @@
+"""Interrupts: SIGINT / SIGTERM stop plan and reproduce within seconds; SIGKILL leaves no complete-looking table."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+STOP_WITHIN_S = 5.0  # [s] from the signal to the process's exit
+START_TIMEOUT_S = 120.0  # [s] to reach the row being interrupted (the machine may be loaded)
+
+
+def _start(args, tmp_path):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, "-m", "trajopt.cli", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+
+
+def _wait_for(proc, marker: str) -> str:
+    seen = ""
+    t0 = time.monotonic()
+    while marker not in seen:
+        ch = proc.stdout.read(1)
+        if not ch:
+            raise AssertionError(f"process ended before {marker!r}: {seen} {proc.stderr.read()}")
+        seen += ch
+        if time.monotonic() - t0 > START_TIMEOUT_S:
+            proc.kill()
+            raise AssertionError(f"{marker!r} not reached in {START_TIMEOUT_S} s")
+    return seen
+
+
+def _stop(proc, sig) -> tuple[int, float, str]:
+    time.sleep(0.5)  # inside the solver
+    t0 = time.monotonic()
+    proc.send_signal(sig)
+    try:
+        _, err = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    return proc.returncode, time.monotonic() - t0, err
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_reproduce_stops_during_a_casadi_row(tmp_path, sig, code):
+    out = tmp_path / "out"
+    proc = _start(["reproduce", "--out", str(out), "--rows", "ila_a,casadi_free", "--no-figures"], tmp_path)
+    _wait_for(proc, "casadi_free")
+    rc, elapsed, err = _stop(proc, sig)
+    assert rc == code and elapsed < STOP_WITHIN_S, (rc, elapsed, err)
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("trajopt: interrupted")
+    assert "kept 1 of 2 rows" in err
+    assert not (out / "table.csv").exists() and (out / "table.partial.csv").exists()
+
+
+def test_plan_stops_during_casadi(tmp_path):
+    task = tmp_path / "task.toml"
+    task.write_text('robot = "irb6"\n[[points]]\nq_deg = [0.0, 97.5, 234.7, 72.75, -90.0, 90.0]\n'
+                    '[[points]]\nq_deg = [20.0, 90.0, 260.0, 60.0, -90.0, 90.0]\n'
+                    '[[points]]\nq_deg = [60.0, 80.0, 280.0, 40.0, -60.0, 100.0]\n')
+    proc = _start(["plan", str(task), "--method", "casadi", "--out", str(tmp_path / "o")], tmp_path)
+    _wait_for(proc, "planning with casadi")
+    rc, elapsed, err = _stop(proc, signal.SIGINT)
+    assert rc == 130 and elapsed < STOP_WITHIN_S, (rc, elapsed, err)
+    assert "Traceback" not in err and "nothing was written" in err
+    assert not (tmp_path / "o" / "trajectory.csv").exists()
+
+
+def test_sigkill_leaves_no_table_and_a_rerun_completes(tmp_path):
+    out = tmp_path / "out"
+    proc = _start(["reproduce", "--out", str(out), "--rows", "ila_a,casadi_free", "--no-figures"], tmp_path)
+    _wait_for(proc, "casadi_free")
+    proc.kill()
+    proc.wait(timeout=30)
+    assert not (out / "table.csv").exists()
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp") or ".tmp." in p.name]
+    done = subprocess.run([sys.executable, "-m", "trajopt.cli", "reproduce", "--out", str(out), "--rows", "ila_a",
+                           "--no-figures"], capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert (out / "table.csv").exists() and sorted(p.name for p in (out / "trajectories").iterdir()) == ["ila_a.csv"]

@@ -1,0 +1,71 @@
+"""Graceful interrupts: SIGINT and SIGTERM end a run with what it kept said in one line.
+
+:func:`install` makes SIGTERM raise :class:`KeyboardInterrupt` like SIGINT does, and records which signal came,
+so the command line can exit with 130 (SIGINT) or 143 (SIGTERM). Long solver calls that hold the interpreter
+(IPOPT) poll :func:`requested` from an iteration callback and stop. What a command kept (a partial table, a
+store) is registered with :func:`keep` and printed by the command line.
+"""
+
+from __future__ import annotations
+
+import signal
+from dataclasses import dataclass, field
+
+
+@dataclass
+class _State:
+    signal_number: int | None = None
+    kept: list[str] = field(default_factory=list)
+
+
+STATE = _State()
+EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+def _handler(signum, frame):
+    STATE.signal_number = signum
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def install() -> dict:
+    """Route SIGINT and SIGTERM to KeyboardInterrupt, remembering which came (main thread only).
+
+    Returns the previous handlers, for :func:`restore`.
+    """
+    STATE.signal_number = None
+    STATE.kept.clear()
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    for s in previous:
+        signal.signal(s, _handler)
+    return previous
+
+
+def restore(previous: dict) -> None:
+    """Put back the handlers :func:`install` replaced."""
+    for s, h in previous.items():
+        signal.signal(s, h)
+
+
+def requested() -> bool:
+    """True once SIGINT or SIGTERM was received (for solver callbacks that must stop)."""
+    return STATE.signal_number is not None
+
+
+def note_signal(signum: int) -> None:
+    """Record a signal that a solver caught on our behalf (it stopped and returned)."""
+    STATE.signal_number = signum
+
+
+def keep(message: str) -> None:
+    """Register what an interrupted command leaves behind (printed in the exit line)."""
+    STATE.kept.append(message)
+
+
+def exit_code() -> int:
+    """130 after SIGINT (or an interrupt of unknown origin), 143 after SIGTERM."""
+    return EXIT_CODES.get(signal.Signals(STATE.signal_number), 130) if STATE.signal_number else 130
+
+
+def summary() -> str:
+    """What was kept, in one line."""
+    return "; ".join(STATE.kept) if STATE.kept else "nothing was written"
