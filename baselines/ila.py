@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from trajopt.core.errors import InvalidInputError
+from trajopt.core.joint_points import check_joint_points
 from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.trajectory import Trajectory
 
@@ -104,15 +105,8 @@ def segment_times(joint_points: np.ndarray, qd_max_rad_s: np.ndarray, t_acc_s: f
 
 
 def _check_inputs(robot, joint_points, t_acc_s, qd_max_rad_s, stop_at, added_points_at):
-    q = np.asarray(joint_points, dtype=float)
+    q = check_joint_points(robot, joint_points, who="ILA")
     nq = robot.nq
-    if q.ndim != 2 or q.shape[1] != nq:
-        raise InvalidInputError(f"ILA: joint_points must have shape (n_points, {nq}), got shape {q.shape}")
-    if len(q) < 2:
-        raise InvalidInputError(f"ILA: need at least two points, got {len(q)}")
-    if not np.all(np.isfinite(q)):
-        bad = np.argwhere(~np.isfinite(q))[0]
-        raise InvalidInputError(f"ILA: joint_points[{bad[0]}, {bad[1]}] = {q[bad[0], bad[1]]} is not finite")
     if not (np.isfinite(t_acc_s) and t_acc_s > 0):
         raise InvalidInputError(f"ILA: t_acc_s must be a finite time > 0 s, got {t_acc_s!r}")
     qd = robot.limits.qd_max_rad_s if qd_max_rad_s is None else qd_max_rad_s

@@ -5,7 +5,7 @@ import pytest
 
 from baselines.ila import THESIS_T_ACC_S, ila_thesis_cases, plan_ila, segment_times
 from trajopt.bench.thesis_reference import THESIS_TABLE_4_2
-from trajopt.core.errors import InvalidInputError
+from trajopt.core.errors import InvalidInputError, JointLimitError
 from trajopt.core.result import ConstraintSet
 from trajopt.core.robots import irb6
 from trajopt.core.tasks import thesis_task
@@ -236,14 +236,20 @@ def test_bad_arguments(robot, task_q, kwargs, match):
 
 
 def test_bad_points(robot, task_q):
-    with pytest.raises(InvalidInputError, match="at least two"):
+    with pytest.raises(InvalidInputError, match="at least 2 via points, got 1"):
         plan_ila(robot, task_q[:1])
-    with pytest.raises(InvalidInputError, match="shape"):
+    with pytest.raises(InvalidInputError, match=r"shape \(n_points, 6\)"):
         plan_ila(robot, task_q[:, :5])
     bad = task_q.copy()
     bad[2, 1] = np.inf
-    with pytest.raises(InvalidInputError, match=r"joint_points\[2, 1\] = inf"):
+    with pytest.raises(InvalidInputError, match="ILA: point 3, joint 2 is inf"):
         plan_ila(robot, bad)
+    bad = task_q.copy()
+    bad[1, 0] = np.radians(171.0)  # joint 1 is limited to +-170 deg
+    with pytest.raises(JointLimitError, match=r"ILA: point 2: joint 1 = 171.00 deg is outside \[-170.0, 170.0\]"):
+        plan_ila(robot, bad)
+    with pytest.raises(InvalidInputError, match="point 3 is identical to point 2"):
+        plan_ila(robot, np.vstack([task_q[:2], task_q[1:]]))
 
 
 def test_segment_times_floor(task_q):

@@ -1,0 +1,60 @@
+"""The one check of via points given in joint space, used by the task loader and every method.
+
+Via points arrive as an array (n_points, nq) [rad]; :func:`check_joint_points` returns them as floats or raises
+:class:`~trajopt.core.errors.InvalidInputError` / :class:`~trajopt.core.errors.JointLimitError` naming the point
+(1-based), the joint and the limit, in degrees for revolute joints as task files write them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import InvalidInputError, JointLimitError, fmt_number
+
+SAME_POINT_TOLERANCE_RAD = 1e-9  # [rad] consecutive via points closer than this (every joint) are identical
+LIMIT_SLACK_RAD = 1e-12  # [rad] round-off allowed beyond a position limit (an IK solution on the limit)
+
+
+def check_joint_points(robot, joint_points, *, who: str = "via points", check_limits: bool = True,
+                       min_points: int = 2) -> np.ndarray:
+    """Return the via points [rad] as a float array (n_points, nq) after checking them.
+
+    Args:
+        robot: the robot (its ``nq`` and position limits).
+        joint_points: the via points [rad], (n_points, nq).
+        who: who checks (a method's name), for the messages.
+        check_limits: refuse a point outside the joint position limits.
+        min_points: the fewest points accepted.
+
+    Raises:
+        InvalidInputError: wrong shape, a non-finite value, too few points, two consecutive identical points.
+        JointLimitError: a point outside the joint position limits.
+    """
+    try:
+        q = np.asarray(joint_points, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInputError(f"{who}: the via points must be numbers, (n_points, {robot.nq}) [rad]") from None
+    if q.ndim != 2 or q.shape[1] != robot.nq:
+        raise InvalidInputError(f"{who}: the via points must have shape (n_points, {robot.nq}) [rad], got "
+                                f"shape {q.shape}")
+    if len(q) < min_points:
+        raise InvalidInputError(f"{who}: need at least {min_points} via points, got {len(q)}")
+    bad = np.argwhere(~np.isfinite(q))
+    if bad.size:
+        k, i = bad[0]
+        raise InvalidInputError(f"{who}: point {k + 1}, joint {i + 1} is {fmt_number(q[k, i])}; give finite values")
+    if check_limits:
+        lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+        out = np.argwhere((q < lo - LIMIT_SLACK_RAD) | (q > hi + LIMIT_SLACK_RAD))
+        if out.size:
+            k, i = out[0]
+            raise JointLimitError(f"{who}: point {k + 1}: joint {i + 1} = {math.degrees(q[k, i]):.2f} deg is outside "
+                                  f"[{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
+    same = np.flatnonzero(np.all(np.abs(np.diff(q, axis=0)) < SAME_POINT_TOLERANCE_RAD, axis=1))
+    if same.size:
+        k = int(same[0])
+        raise InvalidInputError(f"{who}: point {k + 2} is identical to point {k + 1} (segment {k + 1} has zero "
+                                "length); remove one of them")
+    return q
