@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import math
 import platform
-import shutil
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -26,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import InvalidInputError
-from ..core.files import atomic_write_text
+from ..core.files import atomic_write_text, prepare_out_dir
 from ..core.result import ConstraintSet, Result
 from ..core.tasks import Command, Task
 from ..core.validation import feasible_duration_s, validate
@@ -200,30 +199,6 @@ def mismatches(df) -> list[str]:
             + (f" ({r.failures})" if isinstance(r.failures, str) and r.failures else "") for r in bad.itertuples()]
 
 
-def prepare_out_dir(out_dir: str | Path, owned: Iterable[str] = OWNED_OUTPUTS) -> Path:
-    """Check the output folder and remove what an earlier run wrote there (the ``owned`` names, nothing else)."""
-    if str(out_dir).strip() == "":
-        raise InvalidInputError("--out: give an output folder (got an empty path)")
-    out = Path(out_dir)
-    for parent in (out, *out.parents):
-        if parent.exists() and not parent.is_dir():
-            raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InvalidInputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
-    for leftover in out.glob(".*.tmp*"):  # a temporary file of a run killed mid-write (see core.files)
-        if any(leftover.name.startswith(f".{name}.") for name in owned):
-            leftover.unlink()
-    for name in owned:
-        p = out / name
-        if p.is_dir():
-            shutil.rmtree(p)
-        elif p.exists():
-            p.unlink()
-    return out
-
-
 def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, quick: bool = False,
                   figures: bool = True, robot=None, task: Task | None = None,
                   row_specs: dict[str, Row] | None = None, progress: Callable[..., Any] = print):
@@ -253,7 +228,7 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
     unknown = [k for k in keys if k not in specs]
     if unknown:
         raise InvalidInputError(f"unknown rows {unknown}; valid rows: {', '.join(specs)}")
-    out = prepare_out_dir(out_dir)
+    out = prepare_out_dir(out_dir, OWNED_OUTPUTS)
     thesis = task is None
     ctx = Context(robot if robot is not None else irb6(), task if task is not None else thesis_task(), quick,
                   thesis=thesis and robot is None, rows=specs)

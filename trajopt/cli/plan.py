@@ -19,18 +19,6 @@ OWNED_OUTPUTS = ("trajectory.csv", "summary.json")
 VALIDATOR_FAILED = 3  # exit code when the planned trajectory fails the validator
 
 
-def check_out_dir(out_dir) -> None:
-    """Refuse an empty output path or one that is (or lies under) a file, before any work."""
-    from ..core.errors import InvalidInputError
-
-    if str(out_dir).strip() == "":
-        raise InvalidInputError("--out: give an output folder (got an empty path)")
-    out = Path(out_dir)
-    for parent in (out, *out.parents):
-        if parent.exists() and not parent.is_dir():
-            raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
-
-
 # shortcuts for common options: flag -> option name (given only when the user sets them)
 SHORTCUTS = {"variant": "variant", "epsilon": "epsilon", "tolerance": "tolerance",
              "constraint_set": "constraint_set", "keep_position_limits": "keep_position_limits"}
@@ -74,8 +62,7 @@ def _jsonable(x: Any) -> Any:
 
 def _cmd_plan(args) -> int:
     from ..bench.registry import get_method
-    from ..bench.reproduce import prepare_out_dir
-    from ..core.files import atomic_write_text
+    from ..core.files import atomic_write_text, check_out_dir, prepare_out_dir
     from ..core.robots import make_robot
     from ..core.tasks import load_task
     from ..core.validation import validate

@@ -7,9 +7,12 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
+
+from .errors import InvalidInputError
 
 
 @contextlib.contextmanager
@@ -33,3 +36,38 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
+
+
+def check_out_dir(out_dir: str | Path) -> Path:
+    """Refuse an empty output path or one that is (or lies under) a file, before any work is done."""
+    if str(out_dir).strip() == "":
+        raise InvalidInputError("--out: give an output folder (got an empty path)")
+    out = Path(out_dir)
+    for parent in (out, *out.parents):
+        if parent.exists() and not parent.is_dir():
+            raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
+    return out
+
+
+def prepare_out_dir(out_dir: str | Path, owned: Iterable[str]) -> Path:
+    """Check and create the output folder, and remove what an earlier run wrote there (the ``owned`` names).
+
+    Files of the user's in the folder are left alone; so is everything not named in ``owned``, except the
+    temporary files of an owned output left by a run killed mid-write.
+    """
+    out = check_out_dir(out_dir)
+    owned = tuple(owned)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidInputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
+    for leftover in out.glob(".*.tmp*"):
+        if any(leftover.name.startswith(f".{name}.") for name in owned):
+            leftover.unlink()
+    for name in owned:
+        p = out / name
+        if p.is_dir():
+            shutil.rmtree(p)
+        elif p.exists():
+            p.unlink()
+    return out
