@@ -64,3 +64,17 @@ def test_bad_trajectories_are_rejected():
         Trajectory(np.array([0.0, 1.0]), np.full((1, 6, 4), np.nan), np.array([0.0, 1.0]))
     with pytest.raises(InvalidInputError, match="breakpoints"):
         Trajectory(np.array([0.0, 1.0]), np.zeros((2, 6, 4)), np.array([0.0, 1.0]))
+
+
+def test_time_scaling_divides_speeds_and_accelerations(rng):
+    traj, _, _ = _random_quintic_trajectory(rng)
+    k = 1.37
+    slow = traj.time_scaled(k)
+    t = rng.uniform(0.0, traj.duration_s, 40)
+    assert slow.duration_s == pytest.approx(k * traj.duration_s, rel=1e-15)
+    np.testing.assert_allclose(slow.q(k * t), traj.q(t), atol=1e-12)
+    np.testing.assert_allclose(slow.qd(k * t), traj.qd(t) / k, atol=1e-11)
+    np.testing.assert_allclose(slow.qdd(k * t), traj.qdd(t) / k**2, atol=1e-10)
+    np.testing.assert_allclose(slow.via_times_s, k * traj.via_times_s, rtol=1e-15)
+    with pytest.raises(InvalidInputError, match="factor"):
+        traj.time_scaled(0.0)

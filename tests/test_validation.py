@@ -4,7 +4,7 @@ import numpy as np
 
 from trajopt.core.result import ConstraintSet
 from trajopt.core.trajectory import Trajectory, quintic_hermite_piece
-from trajopt.core.validation import segment_deviation_m, validate
+from trajopt.core.validation import LIMIT_TOLERANCE, feasible_duration_s, segment_deviation_m, validate
 
 
 def _rest_to_rest(q0, q1, T):
@@ -50,3 +50,48 @@ def test_segment_deviation_of_known_points():
     pts = np.array([[0.5, 0.1, 0.0], [-1.0, 0.0, 0.0], [1.5, 0.0, 0.2]])
     d = segment_deviation_m(pts, np.array([0.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
     np.testing.assert_allclose(d, [0.1, 1.0, np.hypot(0.5, 0.2)], atol=1e-15)
+
+
+FEASIBLE_REL = 2e-5  # feasible_duration_s bisects the factor to 1e-5 relative
+
+
+def test_torque_of_a_slowed_motion_is_gravity_plus_the_rest_over_k_squared(robot):
+    # the identity the uniform time scaling rests on (Hollerbach; annex B.3): tau(k) = G + (tau - G) / k^2
+    q0 = np.radians([0.0, 97.501, 234.749, 72.75, -90.0, 90.0])
+    q1 = np.radians([100.0, 60.0, 280.0, 150.0, -90.0, 90.0])
+    traj, k = _rest_to_rest(q0, q1, 0.4), 1.8
+    slow = traj.time_scaled(k)
+    t = np.linspace(0.0, traj.duration_s, 17)
+    tau = robot.inverse_dynamics_batch(traj.q(t), traj.qd(t), traj.qdd(t))
+    tau_slow = robot.inverse_dynamics_batch(slow.q(k * t), slow.qd(k * t), slow.qdd(k * t))
+    g = robot.gravity_torque_batch(traj.q(t))
+    np.testing.assert_allclose(tau_slow, g + (tau - g) / k**2, atol=1e-9)
+
+
+def test_feasible_duration_is_the_smallest_scaling_that_passes(robot):
+    q0 = np.radians([0.0, 97.501, 234.749, 72.75, -90.0, 90.0])
+    q1 = np.radians([100.0, 60.0, 280.0, 150.0, -90.0, 90.0])
+    fast = _rest_to_rest(q0, q1, 0.3)
+    pts = np.array([q0, q1])
+    for cs in ("torque", "torque+speed"):
+        rep = validate(fast, robot, pts, constraint_set=cs)
+        assert not rep.passed and rep.limits_failed
+        t_feasible = feasible_duration_s(fast, robot, constraint_set=cs, report=rep)
+        k = t_feasible / fast.duration_s
+        assert validate(fast.time_scaled(k), robot, pts, constraint_set=cs).passed
+        assert not validate(fast.time_scaled(k * (1 - FEASIBLE_REL)), robot, pts, constraint_set=cs).passed
+    # speed limits alone: the peak speed 15/8 dq/T must come down to 1.01 x 1.75 rad/s, so k = max ratio / 1.01
+    speed_k = np.max(15 / 8 * np.abs(q1 - q0) / 0.3 / 1.75) / LIMIT_TOLERANCE
+    assert feasible_duration_s(fast, robot, constraint_set="torque+speed") >= 0.3 * speed_k * (1 - FEASIBLE_REL)
+
+
+def test_no_time_scaling_makes_gravity_or_a_position_limit_feasible(robot):
+    q0 = np.radians([0.0, 97.501, 234.749, 72.75, -90.0, 90.0])
+    q1 = np.radians([10.0, 90.0, 250.0, 70.0, -90.0, 90.0])
+    slow = _rest_to_rest(q0, q1, 3.0)
+    weak = type(robot)()
+    weak.limits = weak.limits.with_torque([150.0, 20.0, 300.0, 50.0, 25.0, 25.0])  # gravity on motor 2: 26 N m
+    assert np.isnan(feasible_duration_s(slow, weak, constraint_set="torque"))
+    beyond = q1.copy()
+    beyond[2] = robot.limits.q_upper_rad[2] + 0.05
+    assert np.isnan(feasible_duration_s(_rest_to_rest(q0, beyond, 3.0), robot, constraint_set="torque"))
