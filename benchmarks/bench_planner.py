@@ -86,7 +86,7 @@ def main() -> None:
     print(f"{'variant':8s} {'case':4s} {'motion [s]':>10s} {'iter':>8s} {'python [ms]':>12s} {'build':>7s} "
           f"{'solve':>7s} {'fortran [ms]':>13s} {'ratio':>6s}")
     for key, (t, res) in py.items():
-        it = res.diagnostics["iterations"]
+        it = res.diagnostics.iterations
         f = fo.get(key) if fo else None
         print(f"{key[0]:8s} {key[1]:4s} {res.duration_s:10.4f} {it['phase1']:>3d}+{it['phase2']:<4d} {t * 1e3:12.1f} "
               f"{res.build_time_s * 1e3:7.1f} {res.solve_time_s * 1e3:7.1f} "

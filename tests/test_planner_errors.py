@@ -68,9 +68,9 @@ def test_no_convergence_within_the_caps(robot):
 def test_fixed_durations(robot):
     task = thesis_task("MOVEA")
     free = plan_ap(robot, task)
-    longer = tuple(1.2 * np.array(free.diagnostics["segment_durations_s"]))
+    longer = tuple(1.2 * np.array(free.diagnostics.segment_durations_s))
     res = plan_ap(robot, task, PlannerOptions(fixed_durations_s=longer))
-    assert np.allclose(res.diagnostics["segment_durations_s"], longer, rtol=1e-12)
+    assert np.allclose(res.diagnostics.segment_durations_s, longer, rtol=1e-12)
     from trajopt.core.validation import validate
 
     rep = validate(res.trajectory, robot, task.joint_points(robot))

@@ -51,8 +51,8 @@ def test_scaling_law_of_the_dynamics():
 def test_sample_times_cover_the_segment_in_steps_of_the_tolerance():
     robot = irb6()
     res = plan_ap(robot, thesis_task("MOVEA"))
-    model = res.diagnostics["segment_model"]
-    for j, tl in enumerate(res.diagnostics["segment_durations_s"]):
+    model = res.diagnostics.segment_model
+    for j, tl in enumerate(res.diagnostics.segment_durations_s):
         ts = sample_times(model, j, 0.05 * tl)
         assert np.all(np.diff(ts) > 0) and ts[0] > 0 and ts[-1] < tl
         assert np.max(np.diff(np.r_[0.0, ts, tl])) <= 0.05 * tl * (1 + 1e-9) * 2  # refined gaps, end dropped

@@ -74,9 +74,9 @@ def _ap_row(robot, task, eps: float, variant: str) -> dict:
     t0 = time.perf_counter()
     res = plan_ap(robot, task, PlannerOptions(epsilon=eps, variant=variant))
     rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
-    it = res.diagnostics.get("iterations", {})
+    d = res.diagnostics
     return {"status": "ok", "duration_s": res.duration_s, "max_deviation_cm": rep.max_deviation_cm,
-            "iterations_phase1": it.get("phase1"), "iterations_phase2": it.get("phase2"),
+            "iterations_phase1": d.iterations_phase1, "iterations_phase2": d.iterations_phase2,
             "peak_torque_ratio": float(rep.peak_torque_ratio.max()), "peak_speed_ratio":
             float(rep.peak_speed_ratio.max()), "verdict": rep.verdict, "compute_time_s": time.perf_counter() - t0}
 

@@ -1,9 +1,12 @@
 """The planner's driver: MOVELA of appendix E (``tetreault_asea.F`` lines 838-1035) and :func:`plan_ap`.
 
-Phase 1 (MOVELA's first loop), repeated until step 6 changes no bound by more than the tolerance: for every
-segment, the via-point speed (step 2: STEP2, STEP3), the fastest profile of every joint and the limiting joint
-(step 3: STEP4), the coordination of the others (step 4: STEP5; if one cannot be coordinated the segment is
-redone with zero speed at its end via point), and the dynamic time scaling (step 6: STEP7).
+Phase 1 (MOVELA's first loop), repeated until step 6 changes no bound by more than the tolerance (the listing's
+FIN: every segment's STEP7 found every bound within ``ERROR`` of its previous value; no cap in the listing,
+``max_iterations_phase1`` here): for every segment, the via-point speed (step 2: STEP2, STEP3), the fastest
+profile of every joint and the limiting joint (step 3: STEP4), the coordination of the others (step 4: STEP5;
+if one cannot be coordinated the segment is redone with zero speed at its end via point; if it still cannot,
+the listing loops forever at its label 90, and the planner stops with an error naming the segment, the joint and
+the pass), and the dynamic time scaling (step 6: STEP7).
 Phase 2 (the second loop): the rectification test of every MOVEL segment, then for the rectified segments the
 limiting joint's profile (STEP4), the rectification point (step 5: STEP6) and the time scaling (STEP7), repeated
 until converged. Durations are those of the limiting joints (CTRPL).
@@ -18,20 +21,22 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError
-from ..core.result import Result
+from ..core.result import Result, Status
 from ..core.tasks import Command
 from ..core.trajectory import Trajectory
-from .coordination import step5_coordinate
-from .limiting import step4_limiting_profile
+from .coordination import step4_coordinate
+from .diagnostics import ApDiagnostics
+from .limiting import step3_limiting_profile
 from .options import PlannerOptions
-from .rectification import deviation_from_line, mid_time_state, step6_add_rectification_point
+from .rectification import deviation_from_line, mid_time_state, step5_add_rectification_point
 from .segment import SegmentModel, to_trajectory
-from .shape import ShapeConstraints, step1_shape_constraints
-from .time_scaling import admissible_scale, split_dynamics, step7_time_scaling
-from .via_speed import step2_via_speed, step3_decouple
+from .shape import ShapeConstraints, listing_joint_points, step1_shape_constraints, whole_turns_into_limits
+from .time_scaling import admissible_scale, split_dynamics, step6_time_scaling
+from .via_speed import step2_decouple, step2_via_speed
 
 POSITION_CHECK_STEP_S = 1e-3  # [s] sampling of the position-limit check (the validator's default step)
 POSITION_LIMIT_TOLERANCE_RAD = 1e-9  # [rad] excursion beyond a joint limit that counts as leaving it
+TORQUE_NOTE_TOLERANCE = 0.01  # peak torque ratios above 1 + this are noted (the validator's 1%)
 
 
 class _StopAtViaPoint(Exception):
@@ -44,56 +49,72 @@ class _StopAtViaPoint(Exception):
 
 @dataclass
 class MovelaState:
-    """What MOVELA leaves: the segment model, limiting joints (0-based), segment times, diagnostics."""
+    """What MOVELA leaves (the listing's names in ``docs/glossary.md``).
+
+    Attributes:
+        model: the segment model (``/DONNEE/`` A, C, T and ``/CSTEP2/`` VMAX, AMAX).
+        limiting_joint: limiting joint of every segment, 0-based (``LENT``), shape (m,).
+        segment_duration_s: duration [s] of every segment (``TLENT``), shape (m,).
+        iterations: pass counts {"phase1", "phase2", "phase1_free"}.
+        rectified: True for the segments given a rectification point (``LPOINT``), shape (m,).
+        rectification_test: mid-time distances from the line (position [m], orientation [rad]), shape (m, 2).
+        profile_cases: step 3's case ('a'-'d') per segment and joint.
+        scaling: step 6's details per segment in the last pass (``min_scale``, ``scale``).
+        zero_speed_retries: 1-based segments redone with zero end speed (``RK = 0``).
+        forced_stops: 0-based via points given zero speed.
+    """
 
     model: SegmentModel
-    lent: np.ndarray
-    tlent: np.ndarray
+    limiting_joint: np.ndarray
+    segment_duration_s: np.ndarray
     iterations: dict = field(default_factory=dict)
     rectified: np.ndarray | None = None
     rectification_test: np.ndarray | None = None
-    cases: list = field(default_factory=list)
-    scale: list = field(default_factory=list)
+    profile_cases: list = field(default_factory=list)
+    scaling: list = field(default_factory=list)
     zero_speed_retries: list = field(default_factory=list)
     forced_stops: frozenset = frozenset()
 
 
-def _coordinate_segment(model, robot, shape, options, j, fixed, state) -> None:
+def _coordinate_segment(model, robot, shape, options, j, fixed, state, itera) -> None:
     """Steps 2-4 for segment j (MOVELA's loop 90): via speed, limiting joint, coordination, zero-speed retry."""
     ew = shape.joint_unit_velocity
     rk = step2_via_speed(model, j, ew, shape.delta)
     count = model.nq + 1 if options.decoupling_count is None else options.decoupling_count
-    rk = step3_decouple(model, j, rk, ew, count)
+    rk = step2_decouple(model, j, rk, ew, count)
     if j + 1 in state.forced_stops:
         rk = 0.0
     while True:
         model.C[:, j + 1, 0] = rk * ew[j + 1]
-        best, lent, cases = 0.0, -1, []
+        best, limiting, cases = 0.0, -1, []
         for i in range(model.nq):
-            cases.append(step4_limiting_profile(model, i, j))
+            cases.append(step3_limiting_profile(model, i, j))
             t1 = float(model.T[i, j, 0:3].sum())
             if t1 > best:
-                best, lent = t1, i
-        state.lent[j] = lent
-        state.cases[j] = cases
+                best, limiting = t1, i
+        state.limiting_joint[j] = limiting
+        state.profile_cases[j] = cases
         if fixed is None:
-            state.tlent[j], coord_lent = 2.0 * best, lent
+            state.segment_duration_s[j], coord_limiting = 2.0 * best, limiting
         else:
-            state.tlent[j], coord_lent = fixed[j], -1
+            state.segment_duration_s[j], coord_limiting = fixed[j], -1
         failed = None
         for i in range(model.nq):
-            if step5_coordinate(model, i, j, 0, False, coord_lent, state.tlent[j])[1]:
+            if step4_coordinate(model, i, j, 0, False, coord_limiting, state.segment_duration_s[j])[1]:
                 failed = i
                 break
         if failed is None:
             return
         if rk == 0.0:
-            if j > 0 and np.any(model.C[:, j, 0] != 0.0):
+            if options.rest_on_coordination_failure and j > 0 and np.any(model.C[:, j, 0] != 0.0):
                 raise _StopAtViaPoint(j)
-            raise InfeasibleError(f"segment {j + 1}: joint {failed + 1} cannot be coordinated to "
-                                  f"{state.tlent[j]:.4f} s even with zero via-point speed (STEP5); "
-                                  + ("lengthen the fixed duration" if fixed is not None else
-                                     "check the joint bounds"))
+            what = ("lengthen the fixed duration" if fixed is not None else
+                    "set rest_on_coordination_failure to stop at the segment's start via point instead, or move "
+                    "the via points")
+            raise ConvergenceError(f"segment {j + 1}, pass {itera} of phase 1: joint {failed + 1} cannot be "
+                                   f"coordinated to {state.segment_duration_s[j]:.4f} s even with zero speed at via "
+                                   f"point {j + 2} (STEP5); the thesis program loops forever here (MOVELA, label "
+                                   f"90); {what}")
         state.zero_speed_retries.append(j + 1)
         rk = 0.0
 
@@ -104,18 +125,18 @@ def _phase1(model, robot, shape, options, state, fixed=None) -> int:
     speed_cap = np.asarray(robot.limits.qd_max_rad_s, float) if options.keep_speed_limits else None
     for itera in range(1, cap + 1):
         fin = True
-        state.scale = []
+        state.scaling = []
         for j in range(model.m):
-            _coordinate_segment(model, robot, shape, options, j, fixed, state)
-            conv, info = step7_time_scaling(model, robot, j, state.tlent[j], tolerance=options.tolerance,
+            _coordinate_segment(model, robot, shape, options, j, fixed, state, itera)
+            conv, info = step6_time_scaling(model, robot, j, state.segment_duration_s[j], tolerance=options.tolerance,
                                             jerk=options.jerk, speed_cap=speed_cap,
                                             scale_last=options.scale_last_blend)
-            state.scale.append(info)
+            state.scaling.append(info)
             fin = fin and conv
         if fin:
             return itera
     raise ConvergenceError(f"phase 1 (steps 2-6) did not converge in {cap} passes (tolerance "
-                           f"{options.tolerance:g}; segment times {np.round(state.tlent, 4).tolist()} s); "
+                           f"{options.tolerance:g}; segment times {np.round(state.segment_duration_s, 4).tolist()} s); "
                            "raise max_iterations_phase1 or the tolerance")
 
 
@@ -127,7 +148,7 @@ def _phase2(model, robot, shape, options, state, fixed=None) -> int:
     test = np.full((m, 2), np.nan)
     for j in range(m):
         if lpoint[j]:
-            tl, tdl_all[j] = mid_time_state(model, j, state.tlent[j])
+            tl, tdl_all[j] = mid_time_state(model, j, state.segment_duration_s[j])
             test[j] = deviation_from_line(robot, tl, shape.poses[j], shape.poses[j + 1])
             lpoint[j] = bool(np.any(test[j] > shape.rectification_distance_m[j]))
     state.rectified, state.rectification_test = lpoint, test
@@ -138,21 +159,22 @@ def _phase2(model, robot, shape, options, state, fixed=None) -> int:
     cap = options.max_iterations_phase2
     for itera in range(1, cap + 1):
         fin = True
-        before = state.tlent.copy()
+        before = state.segment_duration_s.copy()
         for j in np.flatnonzero(lpoint):
             if fixed is None:
-                lent = int(state.lent[j])
-                step4_limiting_profile(model, lent, j)
-                state.tlent[j] = 2.0 * float(model.T[lent, j, 0:3].sum())
+                limiting = int(state.limiting_joint[j])
+                step3_limiting_profile(model, limiting, j)
+                state.segment_duration_s[j] = 2.0 * float(model.T[limiting, j, 0:3].sum())
             else:
-                lent = -1
-            step6_add_rectification_point(model, j, lent, state.tlent[j], q_rect[j], tdl_all[j])
-            conv, info = step7_time_scaling(model, robot, j, state.tlent[j], tolerance=options.tolerance,
+                limiting = -1
+            step5_add_rectification_point(model, j, limiting, state.segment_duration_s[j], q_rect[j], tdl_all[j])
+            conv, info = step6_time_scaling(model, robot, j, state.segment_duration_s[j], tolerance=options.tolerance,
                                             jerk=options.jerk, speed_cap=speed_cap,
                                             scale_last=options.scale_last_blend)
-            state.scale[j] = info
+            state.scaling[j] = info
             fin = fin and conv
-        if options.phase2_time_convergence and np.max(np.abs(state.tlent / before - 1.0)) <= options.tolerance:
+        change = np.max(np.abs(state.segment_duration_s / before - 1.0))
+        if options.phase2_time_convergence and change <= options.tolerance:
             fin = True
         if fin:
             return itera
@@ -188,18 +210,19 @@ def movela(robot, shape: ShapeConstraints, options: PlannerOptions, forced_stops
     m = len(q_pts) - 1
     speed, accel = initial_bounds(robot, options)
     model = SegmentModel.initial(q_pts, speed, accel)
-    state = MovelaState(model, np.full(m, -1), np.zeros(m), cases=[None] * m, forced_stops=frozenset(forced_stops))
+    state = MovelaState(model, np.full(m, -1), np.zeros(m), profile_cases=[None] * m,
+                        forced_stops=frozenset(forced_stops))
     state.iterations["phase1"] = _phase1(model, robot, shape, options, state)
     fixed = options.fixed_durations_s
     if fixed is not None:
         if len(fixed) != m:
             raise InvalidInputError(f"fixed_durations_s has {len(fixed)} values for {m} segments")
-        short = [j for j in range(m) if fixed[j] < state.tlent[j] * (1.0 - 1e-9)]
+        short = [j for j in range(m) if fixed[j] < state.segment_duration_s[j] * (1.0 - 1e-9)]
         if short:
             j = short[0]
             raise InfeasibleError(f"segment {j + 1}: the fixed duration {fixed[j]:.4f} s is shorter than the "
-                                  f"planner's torque-limited time {state.tlent[j]:.4f} s (limiting joint "
-                                  f"{state.lent[j] + 1}); lengthen it")
+                                  f"planner's torque-limited time {state.segment_duration_s[j]:.4f} s (limiting joint "
+                                  f"{state.limiting_joint[j] + 1}); lengthen it")
         state.iterations["phase1_free"] = state.iterations["phase1"]
         state.iterations["phase1"] = _phase1(model, robot, shape, options, state, fixed=np.asarray(fixed))
     state.iterations["phase2"] = _phase2(model, robot, shape, options, state, fixed=fixed)
@@ -259,6 +282,24 @@ def uniform_torque_rescale(robot, traj, ratio: float):
     return scaled, k
 
 
+def first_point_into_limits(robot, model: SegmentModel) -> np.ndarray:
+    """Shift every joint of the model by whole turns so that its first via point is inside the joint limits.
+
+    The listing's angles (ANGPOS, [0, 2 pi)) need not be the robot's representation (the IRB-6's theta5 is in
+    [-pi, pi]); a whole turn changes neither kinematics nor dynamics. Returns the turns per joint, (nq,).
+    """
+    lo, hi = np.asarray(robot.limits.q_lower_rad, float), np.asarray(robot.limits.q_upper_rad, float)
+    q0 = model.A[:, 0, 0]
+    turns = np.zeros(model.nq)
+    for i in range(model.nq):
+        if not lo[i] <= q0[i] <= hi[i]:
+            k = math.ceil((lo[i] - q0[i]) / (2.0 * math.pi))
+            if q0[i] + 2.0 * math.pi * k <= hi[i]:
+                turns[i] = k
+    model.A += 2.0 * math.pi * turns[:, None, None]
+    return turns
+
+
 def check_rest_gravity(robot, q_pts: np.ndarray) -> None:
     """The motion starts and ends at rest: gravity there must be within the torque limits (Table A.1)."""
     nq = q_pts.shape[1]
@@ -273,6 +314,25 @@ def check_rest_gravity(robot, q_pts: np.ndarray) -> None:
                                   "torque limit or move the point")
 
 
+def _notes(robot, traj, peak_torque: np.ndarray) -> list[str]:
+    """What the listing does that a careful planner would not: joints beyond their limits, torques above theirs."""
+    notes = []
+    t, q, _, _ = traj.sample(POSITION_CHECK_STEP_S)
+    lo, hi = np.asarray(robot.limits.q_lower_rad, float), np.asarray(robot.limits.q_upper_rad, float)
+    for i in range(q.shape[1]):
+        over = np.maximum(q[:, i] - hi[i], lo[i] - q[:, i])
+        s = int(np.argmax(over))
+        if over[s] > POSITION_LIMIT_TOLERANCE_RAD:
+            notes.append(f"joint {i + 1} reaches {np.degrees(q[s, i]):.2f} deg at t = {t[s]:.4f} s, outside "
+                         f"[{np.degrees(lo[i]):.1f}, {np.degrees(hi[i]):.1f}] deg (the listing checks the position "
+                         "limits at the via and rectification points only; keep_position_limits avoids it)")
+    for i, r in enumerate(peak_torque):
+        if r > 1.0 + TORQUE_NOTE_TOLERANCE:
+            notes.append(f"motor {i + 1} reaches {r:.3f} x its torque limit (step 6 scales joint i by motor i "
+                         "alone and samples the segment; rescale_torque_ratio avoids it)")
+    return notes
+
+
 def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
     """Plan a task with the thesis planner (PLT, chapter 3), method ``"ap"``.
 
@@ -283,29 +343,34 @@ def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
 
     Returns:
         A :class:`~trajopt.core.result.Result` with a C2 trajectory through the via points at the segment end
-        times and the diagnostics listed in the package docstring.
+        times; ``diagnostics`` is an :class:`~trajopt.planner.diagnostics.ApDiagnostics`; ``via_points_q`` the
+        via points [rad] the trajectory goes through (the listing's inverse kinematics, by whole turns within
+        the joint limits at the first point).
 
     Raises:
         InvalidInputError, JointLimitError, UnreachablePoseError, InfeasibleError, ConvergenceError.
     """
     options = options or PlannerOptions()
     t0 = time.perf_counter()
-    q_pts = task.joint_points(robot)
-    check_rest_gravity(robot, q_pts)
+    q_pts = None
+    if options.keep_position_limits:  # not the listing: every via point in the robot's limits, the shorter way
+        q_pts = whole_turns_into_limits(robot, listing_joint_points(robot, task))
     shape = step1_shape_constraints(robot, task, q_pts, epsilon=options.epsilon, variant=options.variant)
+    check_rest_gravity(robot, shape.joint_points)
     t1 = time.perf_counter()
     forced: set[int] = set()
     while True:
         try:
             state = movela(robot, shape, options, frozenset(forced))
-        except _StopAtViaPoint as stop:  # the listing would loop forever here (MOVELA's label 90)
+        except _StopAtViaPoint as stop:  # rest_on_coordination_failure (the listing would loop forever)
             forced.add(stop.point)
             continue
-        traj = to_trajectory(state.model, state.tlent)
+        turns = first_point_into_limits(robot, state.model)
+        traj = to_trajectory(state.model, state.segment_duration_s)
         if not options.keep_position_limits:
             break
         new = position_limit_stops(robot, traj, state.model) - forced
-        if new is None or not new:
+        if not new:
             break
         forced |= new
     uniform_scale = 1.0
@@ -316,27 +381,36 @@ def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
     qd_max = np.asarray(robot.limits.qd_max_rad_s, float)
     used = model.T[:, :-1, :] > 0.0
     speeds = np.where(used, np.abs(model.C[:, :-1, :]), 0.0).max(axis=(1, 2)) * uniform_scale
-    diagnostics = {
-        "variant": options.variant,
-        "iterations": dict(state.iterations),
-        "limiting_joints": [int(x) + 1 for x in state.lent],
-        "via_times_s": [float(x) for x in traj.via_times_s[1:]],
-        "segment_durations_s": [float(x) for x in np.diff(traj.via_times_s)],
-        "profile_cases": [list(c) for c in state.cases],
-        "rectified_segments": [int(j) + 1 for j in np.flatnonzero(state.rectified)],
-        "rectification_test": None if state.rectification_test is None else state.rectification_test.tolist(),
-        "scaling_factors": [s["min_scale"] for s in state.scale],
-        "uniform_rescale": uniform_scale,
-        "scaling_per_subsegment": [s["scale"].tolist() for s in state.scale],
-        "zero_speed_retries": sorted(set(state.zero_speed_retries)),
-        "forced_stops": sorted(int(p) + 1 for p in forced),
-        "peak_speed_ratio_model": (speeds / qd_max).tolist(),
-        "via_speeds_rad_s": model.C[:, :, 0].T.tolist(),
-        "shape": shape,
-        "segment_model": model,
-        "build_time_s": t1 - t0,
-        "solve_time_s": t2 - t1,
-    }
-    cs = options.constraint_set
-    return Result("ap", traj, cs, "ok", t1 - t0, t2 - t1, visits_via_points=True,
-                      diagnostics=diagnostics)
+    _, q, qd, qdd = traj.sample(POSITION_CHECK_STEP_S)
+    peak_torque = np.abs(robot.inverse_dynamics_batch(q, qd, qdd)).max(axis=0) / np.asarray(robot.limits.tau_max_nm,
+                                                                                              float)
+    it = state.iterations
+    diagnostics = ApDiagnostics(
+        variant=options.variant,
+        iterations_phase1=int(it["phase1"]),
+        iterations_phase2=int(it["phase2"]),
+        iterations_phase1_free=it.get("phase1_free"),
+        limiting_joints=[int(x) + 1 for x in state.limiting_joint],
+        via_times_s=[float(x) for x in traj.via_times_s[1:]],
+        segment_durations_s=[float(x) for x in np.diff(traj.via_times_s)],
+        profile_cases=[list(c) for c in state.profile_cases],
+        rectified_segments=[int(j) + 1 for j in np.flatnonzero(state.rectified)],
+        rectification_test=state.rectification_test,
+        scaling_factors=[s["min_scale"] for s in state.scaling],
+        scaling_per_subsegment=np.array([s["scale"] for s in state.scaling]),
+        uniform_rescale=uniform_scale,
+        zero_speed_retries=sorted(set(state.zero_speed_retries)),
+        forced_stops=sorted(int(p) + 1 for p in forced),
+        whole_turns=turns,
+        peak_speed_ratio_model=speeds / qd_max,
+        peak_torque_ratio=peak_torque,
+        via_speeds_rad_s=model.C[:, :, 0].T.copy(),
+        notes=_notes(robot, traj, peak_torque),
+        shape=shape,
+        segment_model=model,
+        build_time_s=t1 - t0,
+        solve_time_s=t2 - t1,
+    )
+    via_q = shape.joint_points + 2.0 * math.pi * turns[None, :]
+    return Result("ap", traj, options.constraint_set, Status.OK, t1 - t0, t2 - t1, visits_via_points=True,
+                  diagnostics=diagnostics, via_points_q=via_q, options=options)

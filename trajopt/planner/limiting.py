@@ -102,7 +102,7 @@ def fastest_profile(a1: float, a4: float, c1: float, c4: float, am1: float, am3:
     return _div(0.75 * (v - c1), ad1), _div(0.5 * (sa - b), v), _div(0.75 * (c4 - v), ad3), v, "d"
 
 
-def step4_limiting_profile(model: SegmentModel, i: int, j: int) -> str:
+def step3_limiting_profile(model: SegmentModel, i: int, j: int) -> str:
     """STEP4 on the model: joint i's fastest profile in segment j, written into sub-segments 0-2 (3-5 empty).
 
     Returns the profile case ('a'-'d').

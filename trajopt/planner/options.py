@@ -26,7 +26,9 @@ class PlannerOptions:
         constraint_set: ``torque`` (default, the listing: step 6 raises the speed bounds above the joint speed
             limits, and the result keeps only the motor torque and position limits) or ``torque+speed``
             (the plateau speeds are capped at the robot's joint speed limits in step 6).
-        keep_position_limits: give zero speed to a via point whose speed lets a joint overshoot its position
+        keep_position_limits: take every via point's angles within the joint limits (the listing's are in
+            [0, 2 pi), so that a wrist may turn the long way round between two points), give zero speed to a
+            via point whose speed lets a joint overshoot its position
             limits in an adjacent segment, and plan again (False, default: the listing, which does not check
             them; variant text, case A overshoots joint 3 by 2.55 deg, as the oracle's eqfix does).
         scale_last_blend: in step 6, also scale the bound of a segment's last blend when its only sample is the
@@ -41,6 +43,9 @@ class PlannerOptions:
         phase2_time_convergence: also end the rectification loop when no rectified segment's time changed by
             more than ``tolerance`` in a pass (the listing waits for every bound to settle, which on some tasks
             never happens: a non-limiting joint's bounds follow the shrinking segment time in a limit cycle).
+        rest_on_coordination_failure: when step 4 cannot coordinate a joint even with zero speed at the
+            segment's end via point, give its start via point zero speed too and plan again (False, default: the
+            listing, which then loops forever at MOVELA's label 90; the planner stops with a ConvergenceError).
         fixed_durations_s: a duration [s] per segment instead of the limiting joint's (coordination with other
             machines, section 2.2.1); every joint is then coordinated to it and step 6 only rescales bounds.
         decoupling_count: STEP3 reduces the via speed when at least this many joints could not stop in the next
@@ -61,6 +66,7 @@ class PlannerOptions:
     scale_last_blend: bool | None = None
     rescale_torque_ratio: float | None = None
     phase2_time_convergence: bool = False
+    rest_on_coordination_failure: bool = False
     fixed_durations_s: tuple[float, ...] | None = None
     decoupling_count: int | None = None
     max_iterations_phase1: int = 100

@@ -7,30 +7,31 @@ segment time is compared with the rectification point of step 1; when it lies fa
 joints go through its inverse kinematics at half time, with the speed there interpolated from the segment
 model, each half coordinated by STEP5 (six sub-segments), and the segment is re-scaled by step 6.
 
-The orientation part of the test takes the roll-pitch-yaw of the mid-time pose in the representation closest
-to the straight line's mid-point (the listing compares FORKIN's representation, pitch in [-90, 90] deg, with
-the task's, which for the pitch of 135 deg of the thesis task puts every segment at about 4.4 rad from its line;
-here the test means what the text says).
+The orientation part of the test compares, as the listing does, the roll-pitch-yaw of the forward kinematics
+as FORKIN returns them (roll and yaw in (-pi, pi], pitch in [-pi/2, pi/2]; the robot's ``hand_position_rpy``
+gives the same) with the line between the via-point angles reduced into [0, 2 pi): for the pitch of 135 deg of
+the thesis task every segment is then at about 4.4 rad from its line, and every MOVEL segment is rectified. A
+faithful reproduction of the listing, not what the text means (a distance of orientations).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .coordination import step5_coordinate
+from .coordination import step4_coordinate
 from .segment import N_SUB, SegmentModel, sub_segment_state
-from .shape import _closest_rpy, _unit
+from .shape import _unit
 
 
-def mid_time_state(model: SegmentModel, j: int, tlent: float) -> tuple[np.ndarray, np.ndarray]:
+def mid_time_state(model: SegmentModel, j: int, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
     """(TL, TDL): joint angles [rad] at half the segment time, and the speeds [rad/s] interpolated there.
 
-    TL is the quartic of the sub-segment containing tlent / 2; TDL interpolates linearly between the
+    TL is the quartic of the sub-segment containing duration_s / 2; TDL interpolates linearly between the
     sub-segment's start and end speeds (MOVELA's loop 150).
     """
     nq = model.nq
     tl, tdl = np.zeros(nq), np.zeros(nq)
-    half = tlent / 2.0
+    half = duration_s / 2.0
     for i in range(nq):
         k, time = -1, 0.0
         while time < half and k < N_SUB - 1:
@@ -48,26 +49,25 @@ def mid_time_state(model: SegmentModel, j: int, tlent: float) -> tuple[np.ndarra
 def deviation_from_line(robot, q: np.ndarray, pose_a: np.ndarray, pose_b: np.ndarray) -> np.ndarray:
     """Distances of the hand pose at q from the straight line pose_a -> pose_b: (position [m], orientation [rad])."""
     pos, rpy_deg = robot.hand_position_rpy(q)
-    rpy = _closest_rpy(np.radians(rpy_deg), 0.5 * (pose_a[3:] + pose_b[3:]))
-    x = np.r_[pos, rpy]
+    x = np.r_[pos, np.radians(rpy_deg)]
     out = np.zeros(2)
     for p, sl in enumerate((slice(0, 3), slice(3, 6))):
         out[p] = float(np.linalg.norm(np.cross(_unit(pose_b[sl] - pose_a[sl]), x[sl] - pose_a[sl])))
     return out
 
 
-def step6_add_rectification_point(model: SegmentModel, j: int, lent: int, tlent: float, q_rect: np.ndarray,
-                                  qd_rect: np.ndarray) -> None:
+def step5_add_rectification_point(model: SegmentModel, j: int, limiting_joint: int, duration_s: float,
+                                  q_rect: np.ndarray, qd_rect: np.ndarray) -> None:
     """STEP6: the non-limiting joints through q_rect [rad] at half time with speed qd_rect [rad/s].
 
     Each half is coordinated by STEP5 in step-5 mode (sub-segments 0-2, then 3-5); when the second half had to
-    move the rectification point (``lchang``), the first half is coordinated again.
+    move the rectification point (``moved_point``), the first half is coordinated again.
     """
     for i in range(model.nq):
-        if i != lent:
+        if i != limiting_joint:
             model.A[i, j, 3] = q_rect[i]
             model.C[i, j, 3] = qd_rect[i]
-        step5_coordinate(model, i, j, 0, True, lent, tlent)
-        lchang, _ = step5_coordinate(model, i, j, 3, True, lent, tlent)
-        if lchang:
-            step5_coordinate(model, i, j, 0, True, lent, tlent)
+        step4_coordinate(model, i, j, 0, True, limiting_joint, duration_s)
+        moved_point, _ = step4_coordinate(model, i, j, 3, True, limiting_joint, duration_s)
+        if moved_point:
+            step4_coordinate(model, i, j, 0, True, limiting_joint, duration_s)

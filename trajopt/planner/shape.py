@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.errors import InvalidInputError, JointLimitError, TrajoptError, UnreachablePoseError
-from ..core.tasks import Command
+from ..core.tasks import SAME_POINT_TOLERANCE_RAD, Command
 
 UNIT_NORM_TOLERANCE = 1e-5  # UNITE's EPS: a vector shorter than this is set to zero (no direction)
 SINGULAR_PIVOT_TOLERANCE = 1e-4  # MATINV's EPS: |pivot| below this marks the Jacobian singular (e_w = 0)
@@ -148,43 +148,96 @@ def bisector(x_prev: np.ndarray, x: np.ndarray, x_next: np.ndarray, beta_rad: fl
     return v, delta
 
 
+TWO_PI = 2.0 * math.pi
+
+
+def listing_angles(rpy_rad: np.ndarray) -> np.ndarray:
+    """CONV2 of appendix E: roll-pitch-yaw [rad] reduced into [0, 2 pi) (ANGPOS), as STEP1 and MOVELA use them."""
+    return np.mod(np.asarray(rpy_rad, dtype=float), TWO_PI)
+
+
 def _closest_rpy(rpy_rad: np.ndarray, ref_rad: np.ndarray) -> np.ndarray:
     """The roll-pitch-yaw triple equivalent to ``rpy_rad`` closest to ``ref_rad`` (2 pi shifts, pitch flip)."""
     r, p, y = rpy_rad
     best, best_d = None, np.inf
     for cand in (np.array([r, p, y]), np.array([r + math.pi, math.pi - p, y + math.pi])):
-        cand = ref_rad + (cand - ref_rad + math.pi) % (2.0 * math.pi) - math.pi
+        cand = ref_rad + (cand - ref_rad + math.pi) % TWO_PI - math.pi
         d = float(np.linalg.norm(cand - ref_rad))
         if d < best_d:
             best, best_d = cand, d
     return best
 
 
-def task_poses(robot, task, joint_points: np.ndarray) -> np.ndarray:
+def task_poses(robot, task, joint_points: np.ndarray, faithful: bool = True) -> np.ndarray:
     """Via-point poses (x, y, z [m], roll, pitch, yaw [rad]), shape (n, 6): the Fortran's ``XYT``.
 
-    Cartesian points keep their roll-pitch-yaw as given; joint-space points take the forward kinematics with the
-    roll-pitch-yaw representation closest to the previous point's.
+    ``faithful`` (the listing): Cartesian points keep their roll-pitch-yaw as given, reduced into [0, 2 pi) as
+    CONV2 does (a task whose angles cross 0 then gets a pseudo-point orientation far from both ends);
+    joint-space points take the forward kinematics' roll-pitch-yaw, reduced the same way. Otherwise Cartesian
+    points keep their angles as given and joint-space points take the representation closest to the previous
+    point's.
     """
     poses = np.zeros((len(task.points), 6))
     for k, p in enumerate(task.points):
         if p.is_cartesian:
-            poses[k] = np.r_[p.position_m, np.radians(p.rpy_deg)]
+            rpy = np.radians(p.rpy_deg)
+            poses[k] = np.r_[p.position_m, listing_angles(rpy) if faithful else rpy]
         else:
             pos, rpy_deg = robot.hand_position_rpy(joint_points[k])
             rpy = np.radians(rpy_deg)
-            if k > 0:
+            if faithful:
+                rpy = listing_angles(rpy)
+            elif k > 0:
                 rpy = _closest_rpy(rpy, poses[k - 1, 3:])
             poses[k] = np.r_[pos, rpy]
     return poses
 
 
+def listing_joint_points(robot, task) -> np.ndarray:
+    """Via points in joint space [rad] as the listing has them (CINKI), shape (n, nq).
+
+    Cartesian points: the robot's :meth:`listing_inverse_kinematics` of the pose (its branch, its angle
+    representation; for the IRB-6 appendix E's INVKIN, theta5 in [0, 2 pi)); joint-space points as given.
+
+    Raises:
+        JointLimitError, UnreachablePoseError: naming the point (the listing stops there).
+        InvalidInputError: two consecutive points are the same configuration.
+    """
+    q_task = None
+    qs = []
+    for k, p in enumerate(task.points):
+        label = p.name or f"point {k + 1}"
+        if p.is_cartesian:
+            pose = np.r_[p.position_m, listing_angles(np.radians(p.rpy_deg))]
+            qs.append(np.asarray(robot.listing_inverse_kinematics(pose, point_name=f"via point {k + 1} ({label})"),
+                                 dtype=float))
+        else:
+            if q_task is None:
+                q_task = task.joint_points(robot)
+            qs.append(q_task[k])
+        if k > 0 and np.all(np.abs(qs[k] - qs[k - 1]) < SAME_POINT_TOLERANCE_RAD):
+            raise InvalidInputError(f"{label} is identical to the previous point (segment {k} has zero length); "
+                                    "remove one of them")
+    return np.array(qs)
+
+
+def whole_turns_into_limits(robot, joint_points: np.ndarray) -> np.ndarray:
+    """Every via point [rad], (n, nq), shifted joint by joint by whole turns into the robot's limits where possible."""
+    lo, hi = np.asarray(robot.limits.q_lower_rad, float), np.asarray(robot.limits.q_upper_rad, float)
+    q = np.array(joint_points, dtype=float)
+    k = np.ceil((lo - q) / TWO_PI)
+    shifted = q + TWO_PI * k
+    return np.where(((q < lo) | (q > hi)) & (shifted <= hi), shifted, q)
+
+
+def nearest_turn(q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
+    """The joint vector q [rad] shifted joint by joint by whole turns to lie nearest q_ref [rad]."""
+    return q + TWO_PI * np.round((q_ref - q) / TWO_PI)
+
+
 def listing_point_zero(robot) -> np.ndarray:
     """The listing's "point 0" (``XYT(., 0)`` = the upper joint limits by storage association), shape (6,)."""
-    p0 = getattr(robot, "listing_point_zero_rad", None)
-    if p0 is None:
-        p0 = np.asarray(robot.limits.q_upper_rad, dtype=float)
-    p0 = np.asarray(p0, dtype=float)[:6]
+    p0 = np.asarray(robot.listing_point_zero_rad, dtype=float)[:6]
     return np.r_[p0, np.zeros(6 - len(p0))]
 
 
@@ -249,7 +302,10 @@ def step1_shape_constraints(robot, task, joint_points=None, *, epsilon: float = 
     Args:
         robot: a :class:`~trajopt.core.robots.SerialRobot`.
         task: the :class:`~trajopt.core.tasks.Task`.
-        joint_points: the via points in joint space [rad], (n, nq); default ``task.joint_points(robot)``.
+        joint_points: the via points in joint space [rad], (n, nq); default (None): the listing's own
+            (:func:`listing_joint_points`), with the rectification points in the listing's representation too;
+            when given, each rectification point is shifted by whole turns to lie nearest its segment's mid-point,
+            and the task's roll-pitch-yaw are not reduced into [0, 2 pi) (see :func:`task_poses`).
         epsilon: shape factor of eq. 3.17, in [0, 1] (thesis: 0.10).
         variant: ``"listing"`` (appendix E, Table 4.2) or ``"text"`` (eq. 3.13 as written).
 
@@ -266,14 +322,15 @@ def step1_shape_constraints(robot, task, joint_points=None, *, epsilon: float = 
         raise InvalidInputError(f"unknown step-1 variant {variant!r}; valid: {', '.join(VARIANTS)}")
     if not (isinstance(epsilon, int | float) and math.isfinite(epsilon) and 0.0 <= epsilon <= 1.0):
         raise InvalidInputError(f"shape factor epsilon must be in [0, 1] (thesis: 0.10), got {epsilon!r}")
-    if joint_points is None:
-        joint_points = task.joint_points(robot)
+    faithful = joint_points is None
+    if faithful:
+        joint_points = listing_joint_points(robot, task)
     joint_points = np.asarray(joint_points, dtype=float)
     n = len(task.points)
     if joint_points.shape != (n, robot.nq):
         raise InvalidInputError(f"joint_points must have shape ({n}, {robot.nq}), got {joint_points.shape}")
     beta = math.atan2(epsilon, HALF_SEGMENT)
-    poses = task_poses(robot, task, joint_points)
+    poses = task_poses(robot, task, joint_points, faithful)
     dirs, delta = point_directions(poses, beta, variant, listing_point_zero(robot))
 
     ew = np.zeros((n, robot.nq))
@@ -292,8 +349,11 @@ def step1_shape_constraints(robot, task, joint_points=None, *, epsilon: float = 
         b = task.points[j + 1].name or f"point {j + 2}"
         label = f"rectification point of segment {j + 1} ({a} -> {b}, eq. 3.17, epsilon = {epsilon:g})"
         try:
-            q_ref = 0.5 * (joint_points[j] + joint_points[j + 1])
-            rect_q[j] = robot.inverse_kinematics(plg[j, :3], np.degrees(plg[j, 3:]), point_name=label, q_ref=q_ref)
+            q = np.asarray(robot.listing_inverse_kinematics(plg[j], point_name=label), dtype=float)
+            if not faithful:  # the whole turn nearest the segment's mid-point, inside the limits where possible
+                q = nearest_turn(q, 0.5 * (joint_points[j] + joint_points[j + 1]))
+                q = whole_turns_into_limits(robot, q[None])[0]
+            rect_q[j] = q
             errors.append(None)
         except (JointLimitError, UnreachablePoseError) as exc:
             err = type(exc)(f"{exc}; plan segment {j + 1} with MOVEA, choose a smaller epsilon, or move its via "

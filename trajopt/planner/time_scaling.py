@@ -161,7 +161,7 @@ def _propagate(model: SegmentModel, i: int, j: int, k_last: int) -> None:
             amax[i, j, 5] = amax[i, j, 3]
 
 
-def step7_time_scaling(model: SegmentModel, robot, j: int, tlent: float, *, tolerance: float, jerk: float,
+def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *, tolerance: float, jerk: float,
                        speed_cap=None, scale_last: bool = False) -> tuple[bool, dict]:
     """STEP7 on segment j: new VMAX / AMAX from the dynamics; returns (converged, details).
 
@@ -169,7 +169,7 @@ def step7_time_scaling(model: SegmentModel, robot, j: int, tlent: float, *, tole
         model: the segment model (bounds updated in place).
         robot: a SerialRobot (motor torques, limits).
         j: segment (0-based).
-        tlent: the segment time [s] (refinement step = tolerance * tlent).
+        duration_s: the segment time [s] (refinement step = tolerance * duration_s).
         tolerance: relative change below which a bound has converged (thesis: 0.05).
         jerk: jerk bound [rad/s^3] (math.inf: none).
         speed_cap: per-joint speed limits [rad/s] the plateau speeds may not exceed, or None (the listing).
@@ -180,7 +180,7 @@ def step7_time_scaling(model: SegmentModel, robot, j: int, tlent: float, *, tole
         (True if no bound changed by more than ``tolerance``, {"min_scale": smallest k over the samples,
         "n_samples": samples, "scale": k per joint and sub-segment (nq, 6), NaN where not sampled}).
     """
-    ts = sample_times(model, j, tolerance * tlent)
+    ts = sample_times(model, j, tolerance * duration_s)
     q, qd, qdd, kt = evaluate_segment(model, j, ts)
     g, rest = split_dynamics(robot, q, qd, qdd)
     k2 = admissible_scale(g, rest, np.asarray(robot.limits.tau_max_nm, float), ts, f"segment {j + 1}")

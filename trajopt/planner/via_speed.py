@@ -53,7 +53,7 @@ def step2_via_speed(model: SegmentModel, j: int, ew: np.ndarray, delta: np.ndarr
     return rk
 
 
-def step3_decouple(model: SegmentModel, j: int, rk: float, ew: np.ndarray, decoupling_count: int) -> float:
+def step2_decouple(model: SegmentModel, j: int, rk: float, ew: np.ndarray, decoupling_count: int) -> float:
     """STEP3 + CALCUL: reduce K when at least ``decoupling_count`` joints cannot stop within segment j + 1."""
     if j == model.m - 1:
         return rk

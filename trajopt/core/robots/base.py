@@ -117,6 +117,14 @@ class SerialRobot(Protocol):
         """Joint vector [rad] inside the joint limits reaching the pose; raises a TrajoptError otherwise."""
         ...
 
+    def listing_inverse_kinematics(self, pose_rad, *, point_name: str = "pose") -> np.ndarray:
+        """The thesis program's own inverse kinematics of a pose (x, y, z [m], roll, pitch, yaw [rad]) [rad].
+
+        Used by the planner's faithful variants (the branch and angle representation the listing takes); an arm
+        without a listing of its own returns :meth:`inverse_kinematics`'s solution.
+        """
+        ...
+
     def hand_jacobian(self, q) -> np.ndarray:
         """6 x nq Jacobian mapping q_dot to (linear [m/s], angular [rad/s]) hand velocity in the base frame."""
         ...

@@ -52,6 +52,7 @@ QDD_MAX_RAD_S2 = (6.5,) * 6
 # The BLOCK DATA's upper limits [rad] (theta5 up to 360 deg there); the listing's STEP1 reads them as a
 # Cartesian "point 0" (see trajopt.planner and the oracle README).
 BLOCK_DATA_UPPER_LIMITS_RAD = tuple(math.radians(x) for x in (170.0, 130.0, 295.0, 180.0, 360.0, 120.0))
+BLOCK_DATA_LOWER_LIMITS_RAD = tuple(math.radians(x) for x in (-170.0, 50.0, 230.0, 0.0, 0.0, 60.0))
 # G of appendix C: hand frame X = T G.
 HAND_IN_FRAME6_ROTATION = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
 
@@ -244,6 +245,37 @@ class Irb6:
         R6 = rpy_deg_to_matrix(rpy) @ HAND_IN_FRAME6_ROTATION.T
         return inverse_kinematics_irb6(self.geometry, p, R6, self.limits, point_name=point_name,
                                        q_ref=q_ref, fk=self.forward_kinematics)
+
+    def listing_inverse_kinematics(self, pose_rad, *, point_name: str = "pose") -> np.ndarray:
+        """Appendix E's own inverse kinematics (INVKIN): its one branch, angles as the listing represents them.
+
+        The planner's faithful variants use it (a pose has up to eight solutions; the listing takes one and
+        stops when that one is outside its limits, "Le point suivant n'est pas accessible"). theta1 in
+        (-pi, pi], theta2..theta6 in [0, 2 pi) (ANGPOS), limits of the BLOCK DATA (theta5 in [0, 360] deg).
+
+        Args:
+            pose_rad: hand pose (x, y, z [m], roll, pitch, yaw [rad]), R = Rz(yaw) Ry(pitch) Rx(roll).
+            point_name: name of the point, used in error messages.
+
+        Raises:
+            JointLimitError: the listing's solution violates a joint limit (the listing stops there).
+        """
+        from ..errors import JointLimitError
+        from .kinematics_irb6 import listing_invkin
+
+        pose = check_vector(f"{point_name}: pose", pose_rad, 6)
+        lo = [math.remainder(x, 2.0 * math.pi) if i == 0 else x % (2.0 * math.pi) or 0.0
+              for i, x in enumerate(BLOCK_DATA_LOWER_LIMITS_RAD)]
+        hi = [math.remainder(x, 2.0 * math.pi) if i == 0 else x for i, x in enumerate(BLOCK_DATA_UPPER_LIMITS_RAD)]
+        q, bad = listing_invkin(self.geometry, pose, lo, hi)
+        if bad:
+            desc = ", ".join(f"theta{i + 1} = {math.degrees(q[i]):.2f} deg outside [{math.degrees(lo[i]):.0f}, "
+                             f"{math.degrees(hi[i]):.0f}]" if math.isfinite(q[i]) else
+                             f"theta{i + 1} out of reach" for i in bad)
+            raise JointLimitError(f"{point_name}: the listing's inverse kinematics (INVKIN, one branch) of position "
+                                  f"{np.round(pose[:3], 4).tolist()} m gives {desc} (the thesis program stops: "
+                                  "'Le point suivant n'est pas accessible')")
+        return q
 
     def hand_jacobian(self, q) -> np.ndarray:
         """6x6 Jacobian: q_dot -> (linear [m/s], angular [rad/s]) velocity of the hand in the base frame."""

@@ -119,3 +119,84 @@ def inverse_kinematics_irb6(g: Irb6Geometry, p: np.ndarray, R6: np.ndarray, limi
         q_ref = np.asarray(q_ref, dtype=float)
         found.sort(key=lambda q: float(np.sum((q - q_ref) ** 2)))
     return found[0]
+
+
+LISTING_EPS = 1e-5  # INVKIN's EPS: |sin theta5| and |(DX, DY)| below this: wrist singular, theta6 := pi/2
+
+
+def listing_angle(theta: float) -> float:
+    """ANGPOS of appendix E: theta [rad] reduced into [0, 2 pi)."""
+    return theta % (2.0 * math.pi)
+
+
+def listing_check(theta: float, lower: float, upper: float) -> bool:
+    """CHECK of appendix E: theta inside [lower, upper], or outside [upper, lower] when lower >= upper."""
+    if lower < upper:
+        return lower <= theta <= upper
+    return not (upper <= theta <= lower)
+
+
+def listing_invkin(g: Irb6Geometry, pose_rad, lower_rad, upper_rad) -> tuple[np.ndarray, list[int]]:
+    """INVKIN of appendix E (``tetreault_asea.F`` lines 2239-2389, repairs R24, R25), in float64.
+
+    One branch only: theta1 = atan2 of the wrist point (never theta1 + pi), theta6 = atan2(DY, DX) or that
+    plus pi when outside its limits, elbow with sin theta3 < 0; theta2..theta6 reduced into [0, 2 pi) by ANGPOS
+    (theta1 stays in (-pi, pi]). ``lower_rad``, ``upper_rad`` are the limits as CONV1 leaves them (theta1 in
+    (-pi, pi], the others in [0, 2 pi]).
+
+    Args:
+        g: the DH lengths.
+        pose_rad: (x, y, z [m], roll, pitch, yaw [rad]) of the hand, the Fortran's X.
+        lower_rad: lower joint limits [rad], (6,).
+        upper_rad: upper joint limits [rad], (6,).
+
+    Returns:
+        (theta [rad] (6,), 0-based joints that fail CHECK; NaN angles fail it, as out of reach does).
+    """
+    px, py, pz, psi, th, phi = (float(v) for v in pose_rad)
+    sps, cps, sph, cph, sth, cth = (math.sin(psi), math.cos(psi), math.sin(phi), math.cos(phi), math.sin(th),
+                                    math.cos(th))
+    xn, yn, zn = cph * cth, sph * cth, -sth
+    ox, oy, oz = cph * sth * sps - sph * cps, sph * sth * sps + cph * cps, cth * sps
+    ax, ay, az = cph * sth * cps + sph * sps, sph * sth * cps - cph * sps, cth * cps
+    t = [0.0] * 6
+    t[0] = math.atan2(py - ay * g.L6, px - ax * g.L6)
+    s1, c1 = math.sin(t[0]), math.cos(t[0])
+    c5 = yn * c1 - xn * s1
+    dy, dx = ox * s1 - oy * c1, ax * s1 - ay * c1
+    s5 = math.sqrt(max(0.0, 1.0 - c5 * c5))
+    if s5 < LISTING_EPS and math.hypot(dx, dy) < LISTING_EPS:
+        t[5] = math.pi / 2.0
+    else:
+        t[5] = math.atan2(dy, dx)
+        if not listing_check(t[5], lower_rad[5], upper_rad[5]):
+            t[5] += math.pi
+    t[5] = listing_angle(t[5])
+    s6, c6 = math.sin(t[5]), math.cos(t[5])
+    dx1, dx2, dx3 = ax * c6 + ox * s6, ay * c6 + oy * s6, az * c6 + oz * s6
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if abs(dx3) > abs(dx1) and abs(dx3) > abs(dx2):
+            s5 = float(np.divide(c5 * zn, dx3))
+        elif abs(dx1) > abs(dx2):
+            s5 = float(np.divide(s1 + c5 * xn, dx1))
+        else:
+            s5 = float(np.divide(c5 * yn - c1, dx2))
+    t[4] = listing_angle(math.atan2(s5, c5)) if math.isfinite(s5) else math.nan
+    e = c1 * (-g.L5 * (ax * s6 - ox * c6) - g.L6 * ax + px) + s1 * (-g.L5 * (ay * s6 - oy * c6) - g.L6 * ay + py)
+    f = -g.L5 * (az * s6 - oz * c6) - g.L6 * az + pz - g.L1
+    c3 = (e * e + f * f - g.L3 ** 2 - g.L2 ** 2) / (2.0 * g.L2 * g.L3)
+    if abs(c3) > 1.0:
+        t[1] = t[2] = t[3] = math.nan
+    else:
+        s3 = -math.sqrt(1.0 - c3 * c3)
+        t[2] = listing_angle(math.atan2(s3, c3))
+        sign = -1.0 if f < 0.0 else 1.0
+        beta = math.atan2(g.L3 * c3 + g.L2, g.L3 * s3)
+        r2 = g.L2 ** 2 + g.L3 ** 2 + 2.0 * g.L2 * g.L3 * c3
+        t[1] = listing_angle(beta - math.atan2(e, sign * math.sqrt(max(0.0, r2 - e * e))))
+        s5, c5 = math.sin(t[4]), math.cos(t[4])
+        xnx = c1 * (c5 * (ax * c6 + ox * s6) + xn * s5) + s1 * (c5 * (ay * c6 + oy * s6) + yn * s5)
+        yny = c5 * (az * c6 + oz * s6) + zn * s5
+        t[3] = listing_angle(math.atan2(yny, xnx) - t[1] - t[2])
+    bad = [i for i in range(6) if not (math.isfinite(t[i]) and listing_check(t[i], lower_rad[i], upper_rad[i]))]
+    return np.array(t), bad
