@@ -154,13 +154,13 @@ def _phase2(model, robot, shape, options, state, fixed=None) -> int:
     state.rectified, state.rectification_test = lpoint, test
     if not lpoint.any():
         return 0
-    q_rect = {j: shape.rectification_q_of(j) for j in np.flatnonzero(lpoint)}
+    q_rect = {int(j): shape.rectification_q_of(int(j)) for j in np.flatnonzero(lpoint)}
     speed_cap = np.asarray(robot.limits.qd_max_rad_s, float) if options.keep_speed_limits else None
     cap = options.max_iterations_phase2
     for itera in range(1, cap + 1):
         fin = True
         before = state.segment_duration_s.copy()
-        for j in np.flatnonzero(lpoint):
+        for j in (int(x) for x in np.flatnonzero(lpoint)):
             if fixed is None:
                 limiting = int(state.limiting_joint[j])
                 step3_limiting_profile(model, limiting, j)
@@ -385,6 +385,8 @@ def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
     peak_torque = np.abs(robot.inverse_dynamics_batch(q, qd, qdd)).max(axis=0) / np.asarray(robot.limits.tau_max_nm,
                                                                                               float)
     it = state.iterations
+    rectified = state.rectified if state.rectified is not None else np.zeros(model.m, dtype=bool)
+    rect_test = state.rectification_test if state.rectification_test is not None else np.full((model.m, 2), np.nan)
     diagnostics = ApDiagnostics(
         variant=options.variant,
         iterations_phase1=int(it["phase1"]),
@@ -394,8 +396,8 @@ def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
         via_times_s=[float(x) for x in traj.via_times_s[1:]],
         segment_durations_s=[float(x) for x in np.diff(traj.via_times_s)],
         profile_cases=[list(c) for c in state.profile_cases],
-        rectified_segments=[int(j) + 1 for j in np.flatnonzero(state.rectified)],
-        rectification_test=state.rectification_test,
+        rectified_segments=[int(j) + 1 for j in np.flatnonzero(rectified)],
+        rectification_test=rect_test,
         scaling_factors=[s["min_scale"] for s in state.scaling],
         scaling_per_subsegment=np.array([s["scale"] for s in state.scaling]),
         uniform_rescale=uniform_scale,

@@ -158,7 +158,9 @@ def to_trajectory(model: SegmentModel, segment_durations_s) -> Trajectory:
     """The shared trajectory of the segment model (see the module docstring); via times = segment ends."""
     seg_ends = np.cumsum(np.asarray(segment_durations_s, dtype=float))
     pieces = [joint_pieces(model, i, seg_ends) for i in range(model.nq)]
-    knots = np.unique(np.concatenate([[0.0], seg_ends] + [p[0] for p in pieces] + [p[1] for p in pieces]))
+    parts: list[np.ndarray] = [np.zeros(1), seg_ends] + [np.asarray(p[0]) for p in pieces] + [np.asarray(p[1]) for p in
+                                                                                          pieces]
+    knots = np.unique(np.concatenate(parts))
     keep = np.concatenate([[True], np.diff(knots) > KNOT_MERGE_S])
     knots = knots[keep]
     knots[-1] = seg_ends[-1]

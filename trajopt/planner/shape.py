@@ -79,7 +79,7 @@ class ShapeConstraints:
     rectification_pose: np.ndarray
     rectification_distance_m: np.ndarray
     commands: tuple[Command, ...]
-    _rect_q: np.ndarray = field(repr=False, default=None)
+    _rect_q: np.ndarray | None = field(repr=False, default=None)
     _rect_errors: tuple = field(repr=False, default=())
 
     @property
@@ -98,6 +98,7 @@ class ShapeConstraints:
         for err in self._rect_errors:
             if err is not None:
                 raise err
+        assert self._rect_q is not None  # set by step 1
         return self._rect_q.copy()
 
     def rectification_q_of(self, segment: int) -> np.ndarray:
@@ -107,6 +108,7 @@ class ShapeConstraints:
         err = self._rect_errors[segment]
         if err is not None:
             raise err
+        assert self._rect_q is not None  # set by step 1
         return self._rect_q[segment].copy()
 
     def rectification_pose_deg(self, segment: int) -> tuple[np.ndarray, np.ndarray]:
@@ -159,7 +161,7 @@ def listing_angles(rpy_rad: np.ndarray) -> np.ndarray:
 def _closest_rpy(rpy_rad: np.ndarray, ref_rad: np.ndarray) -> np.ndarray:
     """The roll-pitch-yaw triple equivalent to ``rpy_rad`` closest to ``ref_rad`` (2 pi shifts, pitch flip)."""
     r, p, y = rpy_rad
-    best, best_d = None, np.inf
+    best, best_d = np.asarray(rpy_rad, dtype=float), np.inf
     for cand in (np.array([r, p, y]), np.array([r + math.pi, math.pi - p, y + math.pi])):
         cand = ref_rad + (cand - ref_rad + math.pi) % TWO_PI - math.pi
         d = float(np.linalg.norm(cand - ref_rad))

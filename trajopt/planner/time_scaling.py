@@ -204,8 +204,8 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
                 flags.append([ks[r], mins[r]])
         flags_all.append(flags)
         for k, c2 in flags:
-            scale[i, k] = math.sqrt(min(c2, UNBOUNDED_SCALE))
+            scale[i, int(k)] = math.sqrt(min(c2, UNBOUNDED_SCALE))
     converged = not _update_bounds(model, j, flags_all, tolerance, jerk, speed_cap)
     for i, flags in enumerate(flags_all):
-        _propagate(model, i, j, flags[-1][0])
+        _propagate(model, i, j, int(flags[-1][0]))
     return converged, {"min_scale": float(np.sqrt(np.min(k2))), "n_samples": N, "scale": scale}
