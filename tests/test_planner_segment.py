@@ -16,7 +16,8 @@ from trajopt.planner.segment import (
 FD_STEP_S = 1e-6
 FD_TOL = 1e-5
 EXACT = 1e-12
-PROFILE_DISTANCE_TOL_RAD = 1e-4  # STEP4/STEP5's own EPS
+PROFILE_DISTANCE_TOL_RAD = 1e-12  # [rad] the profiles meet the distance to round-off (9e-16 measured)
+CONVERSION_TOL = 1e-12  # the trajectory reproduces the segment model's quartics to round-off (4e-17 measured)
 BOUND_REL_TOL = 1e-9
 
 
@@ -135,7 +136,8 @@ def test_to_trajectory_is_c2_and_visits_the_via_points():
     model, durations = _model_one_joint(rng)
     traj = to_trajectory(model, durations)
     jumps = traj.knot_jumps()
-    assert jumps[:, 0].max() < 1e-12 and jumps[:, 1].max() < 1e-10 and jumps[:, 2].max() < 1e-8
+    # measured: 1.2e-15 rad, 7.5e-15 rad/s, 2.9e-14 rad/s^2
+    assert jumps[:, 0].max() < 1e-13 and jumps[:, 1].max() < 1e-12 and jumps[:, 2].max() < 1e-11
     via_q = model.A[:, :, 0].T
     assert np.abs(traj.q(traj.via_times_s) - via_q).max() < 1e-12
     assert np.allclose(traj.via_times_s, np.r_[0, np.cumsum(durations)])
@@ -143,5 +145,5 @@ def test_to_trajectory_is_c2_and_visits_the_via_points():
     t_mid = model.T[0, 0, 0]  # middle of joint 1's first transition
     q_ref = quartic_evaluate(quartic_coefficients(model.A[0, 0, 0], model.A[0, 0, 1], model.C[0, 0, 0],
                                                   model.C[0, 0, 1], model.T[0, 0, 0]), 0.0)
-    assert traj.q(t_mid)[0, 0] == pytest.approx(q_ref[0], abs=1e-4)
-    assert traj.qd(t_mid)[0, 0] == pytest.approx(q_ref[1], abs=1e-3)
+    assert traj.q(t_mid)[0, 0] == pytest.approx(q_ref[0], abs=CONVERSION_TOL)
+    assert traj.qd(t_mid)[0, 0] == pytest.approx(q_ref[1], abs=CONVERSION_TOL)
