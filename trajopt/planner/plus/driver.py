@@ -1,0 +1,246 @@
+"""The driver of ``ap_plus``: step 1, the knots, the speeds, the accelerations, the rectification, the timing.
+
+1. Step 1 of the thesis (:func:`~trajopt.planner.step1_shape_constraints`): the joint unit velocities e_w at the
+   via points (eq. 3.15) and the rectification points of eq. 3.17: the shape constraints, kept as they are.
+2. The knots: the via points, then the rectification points, by the thesis's step 5 or, with
+   ``max_deviation_m``, by improvement 3 (:mod:`.deviation`), rounds of one point per segment over the bound
+   on the path with step 2's speeds, until every MOVEL segment is within it.
+3. The speeds at the knots: step 2's heuristic or improvement 1's search (:mod:`.via_speeds`), the deviation
+   bound a penalty of the search; a search result over the bound or leaving the joint limits is not taken.
+4. The accelerations at the knots: zero (E = F = 0) or improvement 2's (:mod:`.accelerations`).
+5. The exact timing (:mod:`.timing`): TOPP-RA on the path, checked on the validator's dense sampling, no
+   uniform scaling afterwards. The deviation is measured on the final trajectory every millisecond; a segment
+   over the bound there gets one more point and steps 3-5 run again.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...core.errors import InfeasibleError, JointLimitError
+from ...core.result import ConstraintSet, Result, Status
+from ...core.tasks import Command
+from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
+from ..shape import ShapeConstraints, step1_shape_constraints
+from .accelerations import knot_accelerations
+from .deviation import bound_rectification, segment_deviations, thesis_rectification
+from .options import ApPlusOptions
+from .path import Knots, build_path, nominal_durations_s
+from .timing import TimingInfo, profile_duration_s, time_grid, time_optimal, topp_profile
+from .via_speeds import PENALTY_S_PER_M, heuristic_speeds, optimise_speeds
+
+METHOD_NAME = "ap_plus"
+POSITION_SAMPLES_PER_TRANSITION = 50  # nominal-time samples per transition for the joint position check
+POSITION_TOLERANCE_RAD = 1e-9  # [rad] excursion beyond a joint limit that counts as leaving it
+SPEED_FALLBACK_FACTORS = (0.5, 0.25, 0.0)  # magnitudes tried, times the chosen ones, when a joint leaves its limits
+MAX_FINAL_ROUNDS = 3  # extra rounds when the trajectory's own deviation (1 ms samples) is over the bound
+
+
+@dataclass
+class ApPlusDiagnostics:
+    """What ``ap_plus`` did.
+
+    Attributes:
+        improvements: the switches of the run (dynamic_via_speeds, boundary_accelerations, deviation_bound).
+        knot_kinds: ``via``, ``thesis`` (eq. 3.17) or ``line`` (improvement 3) per knot, in path order.
+        rectification_points: rectification points per segment.
+        speed_magnitudes_rad_s: K per knot (the chosen ones).
+        heuristic_magnitudes_rad_s: step 2's K per knot on the same knots.
+        heuristic_duration_s: the coarse timing's duration with step 2's K [s] (the search starts there).
+        search_duration_s: the coarse timing's duration with the chosen K [s] (penalties included).
+        search_evaluations: timings of the path made by the speed search (every round).
+        rounds: planning rounds (rectification rounds of improvement 3 included).
+        position_fallback: factor applied to the magnitudes to keep the joint limits (1: none).
+        deviation_m: largest hand distance from each segment's line on the trajectory, 1 ms samples [m].
+        via_times_s: via times of the trajectory [s].
+        segment_durations_s: durations of the segments [s].
+        timing: the final timing's :class:`~trajopt.planner.plus.timing.TimingInfo`.
+        shape: the step-1 :class:`~trajopt.planner.shape.ShapeConstraints`.
+        path: the path in its nominal time (a Trajectory in s).
+        build_time_s: step 1 [s]; solve_time_s: the rest [s].
+    """
+
+    improvements: dict
+    knot_kinds: tuple[str, ...]
+    rectification_points: list[int]
+    speed_magnitudes_rad_s: list[float]
+    heuristic_magnitudes_rad_s: list[float]
+    heuristic_duration_s: float
+    search_duration_s: float
+    search_evaluations: int
+    rounds: int
+    position_fallback: float
+    deviation_m: list[float]
+    via_times_s: list[float]
+    segment_durations_s: list[float]
+    timing: TimingInfo
+    shape: ShapeConstraints = field(repr=False)
+    path: Trajectory = field(repr=False)
+    build_time_s: float = 0.0
+    solve_time_s: float = 0.0
+
+    @property
+    def max_deviation_m(self) -> float:
+        """Largest deviation over the segments [m]."""
+        return max(self.deviation_m) if self.deviation_m else 0.0
+
+
+def _check_rest_gravity(robot, q_pts: np.ndarray) -> None:
+    """The motion starts and ends at rest: gravity there must be within the torque limits (Table A.1)."""
+    tau_max = np.asarray(robot.limits.tau_max_nm, float)
+    for k in (0, len(q_pts) - 1):
+        g = robot.gravity_torque(q_pts[k])
+        bad = np.flatnonzero(np.abs(g) > tau_max)
+        if bad.size:
+            i = int(bad[0])
+            raise InfeasibleError(f"via point {k + 1} (at rest): motor {i + 1} gravity torque {g[i]:.2f} N m exceeds "
+                                  f"its limit {tau_max[i]:g} N m; raise the torque limit or move the point")
+
+
+def _position_excess_rad(robot, path: Trajectory) -> float:
+    """Largest excursion [rad] of a joint beyond its position limits on dense nominal samples of the path."""
+    b = path.breakpoints_s
+    s = np.unique(np.concatenate([np.linspace(b[k], b[k + 1], POSITION_SAMPLES_PER_TRANSITION + 1)
+                                  for k in range(len(b) - 1)]))
+    q = path.q(s)
+    lim = robot.limits
+    return float(max(np.max(q - lim.q_upper_rad), np.max(lim.q_lower_rad - q), 0.0))
+
+
+class _Planner:
+    """Steps 2-5 on a set of knots (the state of one planning call)."""
+
+    def __init__(self, robot, shape: ShapeConstraints, options: ApPlusOptions):
+        self.robot, self.shape, self.options = robot, shape, options
+        self.speed = np.asarray(robot.limits.qd_max_rad_s, dtype=float)
+        self.cs = ConstraintSet(options.constraint_set)
+        self.movel = np.array([c is Command.MOVEL for c in shape.commands])
+        self.evaluations = 0
+
+    def path_of(self, knots: Knots, K: np.ndarray, h: np.ndarray) -> Trajectory:
+        a = knot_accelerations(knots, K, h, self.options.boundary_accelerations)
+        return build_path(knots, K, a, h)
+
+    def coarse_duration_s(self, path: Trajectory) -> float:
+        grid = time_grid(path, self.options.n_grid_search)
+        return profile_duration_s(grid, topp_profile(self.robot, path, grid, self.cs, 0.0))
+
+    def over_bound_m(self, path: Trajectory) -> float:
+        bound = self.options.max_deviation_m
+        if bound is None:
+            return 0.0
+        dev = segment_deviations(self.robot, path, self.shape.poses[:, :3])
+        return float(sum(max(0.0, d[0] - bound) for j, d in enumerate(dev) if self.movel[j]))
+
+    def speeds(self, knots: Knots) -> dict:
+        """Steps 3-4 on the knots: the magnitudes, the path, and what the search did."""
+        h = nominal_durations_s(knots, self.speed)
+        K0 = heuristic_speeds(knots, h, self.shape.delta, self.speed)
+
+        def objective(K):
+            path = self.path_of(knots, K, h)
+            penalty = PENALTY_S_PER_M * (self.over_bound_m(path) + _position_excess_rad(self.robot, path))
+            return self.coarse_duration_s(path) + penalty
+
+        if self.options.dynamic_via_speeds:
+            K, value, n = optimise_speeds(objective, K0, knots.interior, self.options.max_evaluations)
+            self.evaluations += n
+            heuristic = objective(K0)
+        else:
+            K, value = K0, objective(K0)
+            heuristic = value
+        factor = 1.0
+        path = self.path_of(knots, K, h)
+        if _position_excess_rad(self.robot, path) > POSITION_TOLERANCE_RAD:
+            for factor in SPEED_FALLBACK_FACTORS:
+                path = self.path_of(knots, K * factor, h) if factor > 0 else build_path(
+                    knots, np.zeros_like(K), np.zeros_like(knots.q), h)
+                if _position_excess_rad(self.robot, path) <= POSITION_TOLERANCE_RAD:
+                    break
+            else:
+                raise JointLimitError("ap_plus: the path leaves the joint position limits even at rest at every "
+                                      "knot; move the via points or plan the segments with MOVEA")
+            K = K * factor
+        return {"K": K, "K0": K0, "h": h, "path": path, "value": value, "heuristic": heuristic, "factor": factor}
+
+
+def _knots_of(shape: ShapeConstraints) -> Knots:
+    n = len(shape.joint_points)
+    return Knots(shape.joint_points.copy(), shape.joint_unit_velocity.copy(), np.arange(n - 1),
+                 np.ones(n, dtype=bool), shape.poses.copy(), ("via",) * n)
+
+
+def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
+    """Plan a task with ``ap_plus``: the thesis planner with the improvements of its conclusion, timed exactly.
+
+    Args:
+        robot: a :class:`~trajopt.core.robots.SerialRobot`.
+        task: the :class:`~trajopt.core.tasks.Task`.
+        options: :class:`ApPlusOptions` (every improvement on, the thesis's rectification rule).
+
+    Returns:
+        A :class:`~trajopt.core.result.Result` (method ``"ap_plus"``) whose trajectory visits the via points at
+        its via times and keeps the limits of the constraint set on the validator's dense sampling, with an
+        :class:`ApPlusDiagnostics`.
+
+    Raises:
+        InvalidInputError, JointLimitError, UnreachablePoseError, InfeasibleError, SolverError.
+    """
+    options = options or ApPlusOptions()
+    t0 = time.perf_counter()
+    q_pts = task.joint_points(robot)
+    _check_rest_gravity(robot, q_pts)
+    shape = step1_shape_constraints(robot, task, q_pts, epsilon=options.epsilon, variant=options.variant)
+    t1 = time.perf_counter()
+    planner = _Planner(robot, shape, options)
+    knots = _knots_of(shape)
+    bound = options.max_deviation_m
+    rounds = 0
+    if bound is None:  # the thesis's step 5 on the path of step 2's speeds
+        first = planner.path_of(knots, heuristic_speeds(knots, nominal_durations_s(knots, planner.speed),
+                                                        shape.delta, planner.speed),
+                                nominal_durations_s(knots, planner.speed))
+        knots, _ = thesis_rectification(robot, shape, knots, first)
+    else:  # improvement 3 with step 2's speeds: rounds of one point per segment over the bound
+        while True:
+            rounds += 1
+            h = nominal_durations_s(knots, planner.speed)
+            path = planner.path_of(knots, heuristic_speeds(knots, h, shape.delta, planner.speed), h)
+            knots, added = bound_rectification(robot, shape, knots, path, bound, options.rectification_offset,
+                                               options.max_rectification_points)
+            if not added:
+                break
+    final_rounds = 0
+    while True:
+        rounds += 1
+        plan = planner.speeds(knots)
+        if bound is not None and planner.over_bound_m(plan["path"]) > 0.0:  # the search crossed the bound
+            K0, h = plan["K0"], plan["h"]
+            plan |= {"K": K0, "path": planner.path_of(knots, K0, h), "value": plan["heuristic"]}
+        traj, timing = time_optimal(robot, plan["path"], planner.cs, n_grid=options.n_grid,
+                                    torque_margin=options.torque_margin, target_ratio=1.0)
+        dev = segment_deviations(robot, traj, shape.poses[:, :3], traj.sample_times(DEFAULT_SAMPLE_STEP_S))
+        if bound is None or final_rounds >= MAX_FINAL_ROUNDS:
+            break
+        knots, added = bound_rectification(robot, shape, knots, traj, bound, options.rectification_offset,
+                                           options.max_rectification_points, deviations=dev)
+        if not added:
+            break
+        final_rounds += 1
+    t2 = time.perf_counter()
+    diagnostics = ApPlusDiagnostics(
+        improvements={"dynamic_via_speeds": options.dynamic_via_speeds,
+                      "boundary_accelerations": options.boundary_accelerations,
+                      "deviation_bound_m": bound},
+        knot_kinds=knots.kind, rectification_points=knots.rectification_count().tolist(),
+        speed_magnitudes_rad_s=plan["K"].tolist(), heuristic_magnitudes_rad_s=plan["K0"].tolist(),
+        heuristic_duration_s=float(plan["heuristic"]), search_duration_s=float(plan["value"]),
+        search_evaluations=planner.evaluations, rounds=rounds, position_fallback=float(plan["factor"]),
+        deviation_m=[d[0] for d in dev], via_times_s=traj.via_times_s.tolist(),
+        segment_durations_s=np.diff(traj.via_times_s).tolist(), timing=timing, shape=shape, path=plan["path"],
+        build_time_s=t1 - t0, solve_time_s=t2 - t1)
+    return Result(METHOD_NAME, traj, planner.cs, Status.OK, t1 - t0, t2 - t1, visits_via_points=True,
+                  diagnostics=diagnostics)

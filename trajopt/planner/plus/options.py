@@ -1,0 +1,76 @@
+"""Options of ``ap_plus`` (the thesis planner with the improvements of its conclusion)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ...core.errors import InvalidInputError
+from ...core.result import ConstraintSet
+from ..shape import VARIANTS
+
+
+@dataclass(frozen=True)
+class ApPlusOptions:
+    """Options of :func:`trajopt.planner.plus.plan_ap_plus`; each improvement can be switched off (ablation).
+
+    Attributes:
+        dynamic_via_speeds: improvement 1 (seed line 1153): the speed magnitude K [rad/s] at every interior knot
+            (via points and rectification points) is chosen to minimise the time-optimal duration of the path
+            (a derivative-free search whose inner loop is the TOPP-RA timing on a coarse grid). False: step 2's
+            heuristic (eq. 3.19 at the via points, the coordinated speed at the rectification points).
+        boundary_accelerations: improvement 2 (seed lines 1153-1156): non-zero accelerations E, F at the ends of
+            the transitions, the mean of the two adjoining cubic transitions' end accelerations, so a joint
+            limiting on two consecutive transitions in the same direction need not decelerate between them.
+            False: E = F = 0 (the thesis).
+        max_deviation_m: improvement 3 (seed line 1157): bound [m] on the hand's distance from the straight line of
+            every MOVEL segment, met by adding rectification points (on the line, at the worst deviation, moved
+            ``rectification_offset`` of the bound towards the hand) until the trajectory, sampled every
+            millisecond, keeps it. None (default): the thesis's step 5, one eq. 3.17 point in a MOVEL segment
+            whose mid-time position is farther from its line than that point.
+        variant: step-1 velocity directions, ``"listing"`` (appendix E) or ``"text"`` (eq. 3.13).
+        epsilon: shape factor of eq. 3.17, in [0, 1] (thesis: 0.10).
+        constraint_set: ``torque`` (motor torques and joint positions) or ``torque+speed`` (plus joint speeds).
+        n_grid: intervals of the final TOPP-RA grid (refined up to three times if the dense check asks).
+        n_grid_search: intervals of the coarse TOPP-RA grid of the speed search.
+        max_evaluations: cap on the path timings of the speed search (per rectification round).
+        torque_margin: fraction by which the limits are tightened in the final timing (the torques between
+            grid points are not constrained; the dense check must find every ratio <= 1).
+        rectification_offset: fraction of ``max_deviation_m`` by which an added rectification point is moved off
+            the line towards the hand's worst position, in [0, 1) (0: on the line).
+        max_rectification_points: cap on the rectification points added to one segment by improvement 3.
+    """
+
+    dynamic_via_speeds: bool = True
+    boundary_accelerations: bool = True
+    max_deviation_m: float | None = None
+    variant: str = "listing"
+    epsilon: float = 0.10
+    constraint_set: ConstraintSet = ConstraintSet.TORQUE
+    n_grid: int = 400
+    n_grid_search: int = 60
+    max_evaluations: int = 120
+    torque_margin: float = 0.005
+    rectification_offset: float = 0.5
+    max_rectification_points: int = 8
+
+    def __post_init__(self):
+        if self.variant not in VARIANTS:
+            raise InvalidInputError(f"unknown variant {self.variant!r}; valid: {', '.join(VARIANTS)}")
+        if not (math.isfinite(self.epsilon) and 0.0 <= self.epsilon <= 1.0):
+            raise InvalidInputError(f"shape factor epsilon must be in [0, 1] (thesis: 0.10), got {self.epsilon!r}")
+        if self.max_deviation_m is not None and not (math.isfinite(self.max_deviation_m)
+                                                     and self.max_deviation_m > 0.0):
+            raise InvalidInputError(f"max_deviation_m must be > 0 [m] or None, got {self.max_deviation_m!r}")
+        object.__setattr__(self, "constraint_set", ConstraintSet(self.constraint_set))
+        if self.constraint_set is ConstraintSet.SPEED_ACCELERATION:
+            raise InvalidInputError("ap_plus keeps the torque limits: constraint_set must be 'torque' or "
+                                    "'torque+speed'")
+        for name, low in (("n_grid", 10), ("n_grid_search", 10), ("max_evaluations", 0),
+                          ("max_rectification_points", 0)):
+            if int(getattr(self, name)) < low:
+                raise InvalidInputError(f"{name} must be >= {low}, got {getattr(self, name)!r}")
+        if not (0.0 <= self.torque_margin < 0.5):
+            raise InvalidInputError(f"torque_margin must be in [0, 0.5), got {self.torque_margin!r}")
+        if not (0.0 <= self.rectification_offset < 1.0):
+            raise InvalidInputError(f"rectification_offset must be in [0, 1), got {self.rectification_offset!r}")

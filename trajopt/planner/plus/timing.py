@@ -1,0 +1,222 @@
+"""The exact final timing of ``ap_plus``: the time-optimal parameterisation of its own path (TOPP-RA).
+
+The thesis's step 6 scales a segment's speed and acceleration *bounds* until the sampled motor torques fit, to
+its 5 % tolerance, and the planner's segment time follows from them. ``ap_plus`` keeps the path its steps build
+(a joint path ``q(s)`` in a nominal time ``s``, :mod:`.path`) and gives it the fastest timing ``s(t)`` that the
+limits of the constraint set admit along it: TOPP-RA (Pham and Pham 2018, the ``toppra`` package, its exact
+two-variable LP solver ``seidel``) on a grid of the nominal time holding every knot of the path, with the motor
+torques ``tau = m(s) s_ddot + c(s) s_dot^2 + g(s)``, ``m = M q'``, ``c = M q'' + C(q, q') q'`` from the robot's
+batched inverse dynamics, checked at both ends of every grid interval (toppra's *interpolation* scheme), and,
+under ``torque+speed``, ``|q' s_dot| <= q_dot_max``.
+
+The trajectory is the exact composition ``q(s(t))``: on a grid interval ``s_dot^2`` is linear in ``s`` (constant
+``s_ddot``), so ``s(t)`` is a quadratic in time and the quintic path piece becomes a polynomial of degree 10 in
+time (q and q_dot continuous, q_ddot jumps where s_ddot does: ``continuity_order = 1``). Between grid points the
+torques are not constrained; the limits are tightened by ``torque_margin`` during the solve, and
+:func:`time_optimal` checks the result on dense sampling and, if a limit is over the validator's tolerance,
+solves again on a finer grid (never a uniform time scaling).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import toppra
+import toppra.algorithm
+from toppra.algorithm.algorithm import ParameterizationReturnCode
+from toppra.constraint import DiscretizationType, LinearConstraint
+from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate
+from toppra.interpolator import AbstractGeometricPath
+
+from ...core.errors import InfeasibleError, SolverError
+from ...core.result import ConstraintSet
+from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
+
+TOPPRA_SOLVER_WRAPPER = "seidel"  # toppra's exact two-variable LP solver
+REST_X_BOUND = 1e-12  # upper bound of s_dot^2 at a knot where the path is at rest (q' = 0)
+REST_SPEED_TOLERANCE = 1e-12  # |q'| below this at a knot marks the path at rest there
+MAX_REFINEMENTS = 3  # finer grids tried when the dense check finds a limit over the tolerance
+POWER_DEGREE = 5  # degree of the path pieces in s
+
+
+class _PathView(AbstractGeometricPath):
+    """A nominal-time path (a :class:`Trajectory` in s) through toppra's geometric-path interface."""
+
+    def __init__(self, path: Trajectory):
+        self.path = path
+
+    def __call__(self, path_positions, order: int = 0) -> np.ndarray:
+        out = self.path.evaluate(np.atleast_1d(path_positions), order)
+        return out[0] if np.ndim(path_positions) == 0 else out
+
+    @property
+    def dof(self) -> int:
+        return self.path.n_joints
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([self.path.breakpoints_s[0], self.path.breakpoints_s[-1]])
+
+
+class _MotorTorqueConstraint(LinearConstraint):
+    """|m(s) u + c(s) x + g(s)| <= tau_max, coefficients from the robot's batched inverse dynamics."""
+
+    def __init__(self, robot, tau_max_nm: np.ndarray, speed_max_rad_s: np.ndarray | None):
+        super().__init__()
+        self.robot = robot
+        self.tau = np.asarray(tau_max_nm, dtype=float)
+        self.vmax = None if speed_max_rad_s is None else np.asarray(speed_max_rad_s, dtype=float)
+        self.discretization_type = DiscretizationType.Interpolation
+        self.identical = True
+        self.dof = len(self.tau)
+
+    def compute_constraint_params(self, path, gridpoints):
+        """Toppra's canonical rows (a, b, c, F, g) and the x bounds (rest knots, speed limits)."""
+        s = np.asarray(gridpoints, dtype=float)
+        q, dq, ddq = (path.path.evaluate(s, k) for k in range(3))
+        g = self.robot.gravity_torque_batch(q)
+        a = self.robot.inverse_dynamics_batch(q, np.zeros_like(q), dq) - g
+        b = self.robot.inverse_dynamics_batch(q, dq, ddq) - g
+        n = self.dof
+        F = np.vstack([np.eye(n), -np.eye(n)])
+        h = np.concatenate([self.tau, self.tau])
+        xbound = np.column_stack([np.zeros(len(s)), np.full(len(s), toppra.constants.MAXX)])
+        speed = np.max(np.abs(dq), axis=1)
+        xbound[speed < REST_SPEED_TOLERANCE, 1] = REST_X_BOUND
+        if self.vmax is not None:
+            ratio = np.max(np.abs(dq) / self.vmax, axis=1)
+            moving = ratio > 0
+            xbound[moving, 1] = np.minimum(xbound[moving, 1], 1.0 / ratio[moving] ** 2)
+        a, b, c, F, h = canlinear_colloc_to_interpolate(a, b, g, F, h, None, None, s, identical=True)[:5]
+        return a, b, c, F, h, None, xbound
+
+
+def time_grid(path: Trajectory, n_grid: int) -> np.ndarray:
+    """Grid of the nominal time: every knot, each piece cut into intervals of about duration / n_grid."""
+    knots = path.breakpoints_s
+    step = (knots[-1] - knots[0]) / n_grid
+    parts = [np.linspace(a, b, max(1, int(np.ceil((b - a) / step))) + 1)[:-1] for a, b in zip(knots[:-1], knots[1:],
+                                                                                          strict=True)]
+    return np.concatenate(parts + [knots[-1:]])
+
+
+def _compose(coeffs: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """Coefficients (N, n, 2 deg + 1) of P(sigma(tau)), P (N, n, deg + 1) in sigma, sigma (N, 3) a quadratic."""
+    N, n, d1 = coeffs.shape
+    deg = d1 - 1
+    out = np.zeros((N, n, 2 * deg + 1))
+    power = np.zeros((N, 2 * deg + 1))
+    power[:, 0] = 1.0
+    for m in range(d1):
+        out += coeffs[:, :, m][:, :, None] * power[:, None, :]
+        nxt = np.zeros_like(power)  # power * sigma
+        for c in range(3):
+            nxt[:, c:] += sigma[:, c][:, None] * power[:, : power.shape[1] - c]
+        power = nxt
+    return out
+
+
+def reconstruct(path: Trajectory, grid: np.ndarray, x: np.ndarray) -> Trajectory:
+    """The trajectory q(s(t)) of a squared path speed x on the grid (exact composition, see the module)."""
+    sd = np.sqrt(np.clip(x, 0.0, None))
+    ds = np.diff(grid)
+    sums = sd[:-1] + sd[1:]
+    if np.any(sums <= 0):
+        i = int(np.argmax(sums <= 0))
+        raise InfeasibleError(f"ap_plus: the path speed is zero on s in [{grid[i]:.4f}, {grid[i + 1]:.4f}] s: the "
+                              "limits leave no motion there")
+    h = 2.0 * ds / sums
+    u = (x[1:] - x[:-1]) / (2.0 * ds)
+    k = np.clip(np.searchsorted(path.breakpoints_s, grid[:-1], side="right") - 1, 0, len(path.breakpoints_s) - 2)
+    sigma = np.column_stack([grid[:-1] - path.breakpoints_s[k], sd[:-1], 0.5 * u])
+    coeffs = _compose(path.coefficients[k], sigma)
+    t = np.concatenate([[0.0], np.cumsum(h)])
+    via_idx = np.searchsorted(grid, path.via_times_s - 1e-12)
+    return Trajectory(t, coeffs, t[via_idx], continuity_order=1)
+
+
+@dataclass(frozen=True)
+class TimingInfo:
+    """What the timing did: grid size, margin, return code, peak ratios on the dense check, solve time."""
+
+    n_intervals: int
+    torque_margin: float
+    refinements: int
+    peak_torque_ratio: float
+    peak_speed_ratio: float
+    profile_duration_s: float
+
+
+def topp_profile(robot, path: Trajectory, grid: np.ndarray, constraint_set: ConstraintSet,
+                 torque_margin: float) -> np.ndarray:
+    """s_dot^2 at the grid points of the time-optimal rest-to-rest timing of ``path`` (TOPP-RA).
+
+    Raises:
+        InfeasibleError: the limits admit no motion along the path.
+        SolverError: toppra failed otherwise.
+    """
+    tau = np.asarray(robot.limits.tau_max_nm, dtype=float) * (1.0 - torque_margin)
+    vmax = (np.asarray(robot.limits.qd_max_rad_s, dtype=float) * (1.0 - torque_margin)
+            if ConstraintSet(constraint_set).checks_speed else None)
+    constraint = _MotorTorqueConstraint(robot, tau, vmax)
+    try:
+        inst = toppra.algorithm.TOPPRA([constraint], _PathView(path), gridpoints=grid,
+                                       solver_wrapper=TOPPRA_SOLVER_WRAPPER)
+        _, sd, _ = inst.compute_parameterization(0.0, 0.0)
+    except Exception as exc:  # toppra raises ValueError / AssertionError on bad data
+        raise SolverError(f"ap_plus: toppra failed ({type(exc).__name__}: {exc})", "exception") from exc
+    code = inst.problem_data.return_code
+    if code is ParameterizationReturnCode.FailUncontrollable:
+        raise InfeasibleError(f"ap_plus: the path is not controllable under the {ConstraintSet(constraint_set).value}"
+                              " limits (no rest-to-rest timing along it keeps them); raise the limits or move the "
+                              "via points")
+    if code is not ParameterizationReturnCode.Ok or sd is None or not np.all(np.isfinite(sd)):
+        raise SolverError(f"ap_plus: toppra could not time the path ({code.name})", code.name)
+    x = np.asarray(sd, dtype=float) ** 2
+    x[0] = x[-1] = 0.0
+    return x
+
+
+def profile_duration_s(grid: np.ndarray, x: np.ndarray) -> float:
+    """Duration [s] of a squared-path-speed profile (constant s_ddot per interval)."""
+    sd = np.sqrt(np.clip(x, 0.0, None))
+    sums = sd[:-1] + sd[1:]
+    with np.errstate(divide="ignore"):
+        return float(np.sum(np.where(sums > 0, 2.0 * np.diff(grid) / np.where(sums > 0, sums, 1.0), np.inf)))
+
+
+def peak_ratios(robot, traj: Trajectory, step_s: float = DEFAULT_SAMPLE_STEP_S) -> tuple[np.ndarray, np.ndarray]:
+    """Peak motor torque and joint speed ratios (nq,) each, on the validator's dense sampling."""
+    _, q, qd, qdd = traj.sample(step_s)
+    tau = robot.inverse_dynamics_batch(q, qd, qdd)
+    lim = robot.limits
+    return (np.max(np.abs(tau), axis=0) / np.asarray(lim.tau_max_nm),
+            np.max(np.abs(qd), axis=0) / np.asarray(lim.qd_max_rad_s))
+
+
+def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_grid: int, torque_margin: float,
+                 target_ratio: float) -> tuple[Trajectory, TimingInfo]:
+    """The time-optimal timing of ``path`` whose dense-sampled peak ratios are at most ``target_ratio``.
+
+    Solves on a grid of about ``n_grid`` intervals; if the dense check (the validator's sampling) finds a torque
+    (or, under ``torque+speed``, speed) ratio above ``target_ratio``, solves again on a grid twice as fine with the
+    margin raised by ``torque_margin``, up to MAX_REFINEMENTS times.
+
+    Raises:
+        InfeasibleError, SolverError: from :func:`topp_profile`; InfeasibleError also when the refinements do not
+            bring the peak ratios within ``target_ratio``.
+    """
+    cs = ConstraintSet(constraint_set)
+    for refinement in range(MAX_REFINEMENTS + 1):
+        grid = time_grid(path, n_grid * 2 ** refinement)
+        margin = torque_margin * (1 + refinement)
+        x = topp_profile(robot, path, grid, cs, margin)
+        traj = reconstruct(path, grid, x)
+        torque, speed = peak_ratios(robot, traj)
+        peak = max(float(torque.max()), float(speed.max()) if cs.checks_speed else 0.0)
+        if peak <= target_ratio:
+            return traj, TimingInfo(len(grid) - 1, margin, refinement, float(torque.max()),
+                                    float(speed.max()), traj.duration_s)
+    raise InfeasibleError(f"ap_plus: the time-optimal timing exceeds the limits between grid points (peak ratio "
+                          f"{peak:.4f} > {target_ratio:g}) after {MAX_REFINEMENTS} refinements; raise n_grid")
