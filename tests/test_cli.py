@@ -41,7 +41,7 @@ def test_plan_with_another_method_and_unknown_method(tmp_path):
     assert abs(s["duration_s"] - (max(np.radians(25.3) / 1.75, 0.4) + 0.4)) < 1e-9
     bad = subprocess.run([sys.executable, "-m", "trajopt.cli", "plan", str(task), "--method", "nope", "--out",
                           str(tmp_path / "o2")], capture_output=True, text=True)
-    assert bad.returncode == 2 and "valid methods: ap, ila, toppra, convex_topp, casadi" in bad.stderr
+    assert bad.returncode == 2 and "valid methods: ap, ap_plus, ila, toppra, convex_topp, casadi" in bad.stderr
 
 
 def test_readme_python_example_runs():

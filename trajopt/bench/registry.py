@@ -16,8 +16,9 @@ from ..core.errors import InvalidInputError
 from ..core.methods import MethodSpec
 from ..core.result import Result
 from ..planner.method import AP
+from ..planner.plus.method import AP_PLUS
 
-METHODS: dict[str, MethodSpec] = {spec.name: spec for spec in (AP, *BASELINE_METHODS)}
+METHODS: dict[str, MethodSpec] = {spec.name: spec for spec in (AP, AP_PLUS, *BASELINE_METHODS)}
 
 
 def get_method(name: str) -> MethodSpec:

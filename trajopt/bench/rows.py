@@ -76,6 +76,26 @@ def _ap(key, case, description, **options) -> Row:
     return Row(key, "ap", description, case=case, options=options)
 
 
+def _ap_plus(key, description, **options) -> Row:
+    return Row(key, "ap_plus", description, case="B", options=options)
+
+
+AP_PLUS_DEVIATION_M = 0.03  # the bound of the ap_plus_b_3cm rows (the casadi_dev3cm optimum's)
+# The ablation of ap_plus (case B): each improvement switched off in turn, and all of them (the exact timing alone).
+AP_PLUS_ABLATION: tuple[Row, ...] = (
+    _ap_plus("ap_plus_b_exact", "ap_plus, no improvement: step-2 speeds, E = F = 0, step 5 (exact timing only)",
+             dynamic_via_speeds=False, boundary_accelerations=False),
+    _ap_plus("ap_plus_b_no_speeds", "ap_plus without improvement 1 (step-2 speeds)", dynamic_via_speeds=False),
+    _ap_plus("ap_plus_b_no_ef", "ap_plus without improvement 2 (E = F = 0)", boundary_accelerations=False),
+    _ap_plus("ap_plus_b_3cm_exact", "ap_plus, 3 cm, without improvements 1 and 2",
+             max_deviation_m=AP_PLUS_DEVIATION_M, dynamic_via_speeds=False, boundary_accelerations=False),
+    _ap_plus("ap_plus_b_3cm_no_speeds", "ap_plus, 3 cm, without improvement 1 (step-2 speeds)",
+             max_deviation_m=AP_PLUS_DEVIATION_M, dynamic_via_speeds=False),
+    _ap_plus("ap_plus_b_3cm_no_ef", "ap_plus, 3 cm, without improvement 2 (E = F = 0)",
+             max_deviation_m=AP_PLUS_DEVIATION_M, boundary_accelerations=False),
+)
+
+
 def _topp(key, method, source, constraint_set, description) -> Row:
     return Row(key, method, description, options={"constraint_set": constraint_set, "n_grid": TOPP_GRID},
                source_row=source, source_use="retime")
@@ -98,6 +118,9 @@ ROWS_TABLE: tuple[Row, ...] = (
     _ap("ap_text_b", "B", "thesis planner, eq. 3.13, MOVEL", variant="text"),
     _ap("ap_a_speed", "A", "thesis planner, listing, speed limits kept", variant="listing",
         constraint_set=TORQUE_SPEED),
+    _ap_plus("ap_plus_b", "ap_plus: dynamic speeds, non-zero E/F, step 5, exact timing"),
+    _ap_plus("ap_plus_b_3cm", "ap_plus with the hand within 3 cm of the lines", max_deviation_m=AP_PLUS_DEVIATION_M),
+    *AP_PLUS_ABLATION,
     _topp("toppra_ap_a", "toppra", "ap_a", TORQUE, "TOPP-RA on AP case A's path"),
     _topp("toppra_ap_b", "toppra", "ap_b", TORQUE, "TOPP-RA on AP case B's path"),
     _topp("convex_ap_b", "convex_topp", "ap_b", TORQUE, "convex TOPP on AP case B's path"),

@@ -20,7 +20,7 @@ from ...core.validation import segment_deviation_m
 from ..shape import ShapeConstraints, joint_unit_velocity
 from .path import Knots
 
-SAMPLES_PER_TRANSITION = 40  # nominal-time samples per transition for the deviation during planning
+SAMPLES_PER_TRANSITION = 20  # nominal-time samples per transition for the deviation during planning
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

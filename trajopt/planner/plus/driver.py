@@ -33,7 +33,7 @@ from .timing import TimingInfo, profile_duration_s, time_grid, time_optimal, top
 from .via_speeds import PENALTY_S_PER_M, heuristic_speeds, optimise_speeds
 
 METHOD_NAME = "ap_plus"
-POSITION_SAMPLES_PER_TRANSITION = 50  # nominal-time samples per transition for the joint position check
+POSITION_SAMPLES_PER_TRANSITION = 20  # nominal-time samples per transition for the joint position check
 POSITION_TOLERANCE_RAD = 1e-9  # [rad] excursion beyond a joint limit that counts as leaving it
 SPEED_FALLBACK_FACTORS = (0.5, 0.25, 0.0)  # magnitudes tried, times the chosen ones, when a joint leaves its limits
 MAX_FINAL_ROUNDS = 3  # extra rounds when the trajectory's own deviation (1 ms samples) is over the bound

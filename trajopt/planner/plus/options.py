@@ -49,7 +49,7 @@ class ApPlusOptions:
     constraint_set: ConstraintSet = ConstraintSet.TORQUE
     n_grid: int = 400
     n_grid_search: int = 60
-    max_evaluations: int = 120
+    max_evaluations: int = 60
     torque_margin: float = 0.005
     rectification_offset: float = 0.5
     max_rectification_points: int = 8

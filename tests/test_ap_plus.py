@@ -1,0 +1,163 @@
+"""ap_plus: feasibility without scaling, the deviation bound, the exact timing, and each improvement's switch."""
+
+import numpy as np
+import pytest
+
+from trajopt.bench.registry import solve
+from trajopt.core.errors import InvalidInputError, TrajoptError
+from trajopt.core.result import ConstraintSet
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import Task, ViaPoint, thesis_task
+from trajopt.core.validation import validate
+from trajopt.planner import PlannerOptions, plan_ap, step1_shape_constraints
+from trajopt.planner.plus import ApPlusOptions, plan_ap_plus
+from trajopt.planner.plus.path import cubic_end_accelerations
+from trajopt.planner.plus.timing import reconstruct, time_grid, topp_profile
+
+BOUND_M = 0.03
+QUICK = dict(max_evaluations=20)  # a short speed search for the random tasks
+ACTIVE_RATIO = 0.99  # a time-optimal timing saturates some limit: its peak ratio is at least this
+COMPOSITION_TOL_RAD = 1e-10  # q(s(t)) against the path at the grid points
+PARALLEL_TOL = 1e-9  # |v - (v . e) e| at the via points
+AP_ROBUST = dict(keep_position_limits=True, rescale_torque_ratio=1.0, phase2_time_convergence=True)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return irb6()
+
+
+@pytest.fixture(scope="module")
+def planned(robot):
+    task = thesis_task()
+    return {"task": task, "default": plan_ap_plus(robot, task),
+            "3cm": plan_ap_plus(robot, task, ApPlusOptions(max_deviation_m=BOUND_M)),
+            "ap": plan_ap(robot, task, PlannerOptions())}
+
+
+@pytest.mark.parametrize("key", ["default", "3cm"])
+def test_thesis_task_passes_the_validator_without_scaling(robot, planned, key):
+    res = planned[key]
+    rep = validate(res.trajectory, robot, planned["task"].joint_points(robot), constraint_set=res.constraint_set)
+    assert rep.passed, rep.failures
+    # exact timing: some motor is at its limit (the timing is not slack) and none over it on dense samples
+    assert ACTIVE_RATIO <= rep.peak_torque_ratio.max() <= 1.0 + 1e-9
+    # faster than the thesis planner on the same task
+    assert res.duration_s < planned["ap"].duration_s
+
+
+def test_deviation_bound_holds_on_the_trajectory(robot, planned):
+    res = planned["3cm"]
+    rep = validate(res.trajectory, robot, planned["task"].joint_points(robot), step_s=2e-4)
+    assert rep.max_deviation_cm <= 100 * BOUND_M
+    assert max(res.diagnostics.deviation_m) <= BOUND_M
+    assert np.allclose(res.diagnostics.deviation_m, rep.deviation_cm / 100, atol=1e-3)
+    # the unbounded plan (the thesis's step 5) deviates more than the bound on this task
+    assert planned["default"].diagnostics.max_deviation_m > BOUND_M
+
+
+def test_via_speeds_keep_step_1_directions(planned):
+    d = planned["3cm"].diagnostics
+    path = d.path
+    ew = d.shape.joint_unit_velocity
+    v = path.qd(path.via_times_s)
+    for p in range(1, len(v) - 1):
+        assert np.linalg.norm(v[p] - (v[p] @ ew[p]) * ew[p]) < PARALLEL_TOL
+
+
+def test_timing_composes_the_path_exactly(robot, planned):
+    path = planned["3cm"].diagnostics.path
+    grid = time_grid(path, 100)
+    x = topp_profile(robot, path, grid, ConstraintSet.TORQUE, 0.0)
+    traj = reconstruct(path, grid, x)
+    assert np.abs(traj.q(traj.breakpoints_s) - path.q(grid)).max() < COMPOSITION_TOL_RAD
+    sd = np.sqrt(x)
+    assert np.abs(traj.qd(traj.breakpoints_s[1:-1]) - path.qd(grid[1:-1]) * sd[1:-1, None]).max() < 1e-9
+    assert np.allclose(traj.q(traj.via_times_s), path.q(path.via_times_s), atol=COMPOSITION_TOL_RAD)
+
+
+def test_boundary_accelerations_switch(robot, planned):
+    task = planned["task"]
+    off = plan_ap_plus(robot, task, ApPlusOptions(boundary_accelerations=False, dynamic_via_speeds=False))
+    p_off = off.diagnostics.path
+    assert np.abs(p_off.qdd(p_off.breakpoints_s)).max() < 1e-9  # E = F = 0 at every knot
+    on = planned["default"].diagnostics.path
+    a = on.qdd(on.breakpoints_s[1:-1])
+    assert np.abs(a).max() > 1.0
+    # improvement 2's accelerations are the mean of the adjoining cubics' end accelerations
+    b = on.breakpoints_s
+    q, v, h = on.q(b), on.qd(b), np.diff(b)
+    start, end = cubic_end_accelerations(q, v, h)
+    assert np.allclose(a, 0.5 * (end[:-1] + start[1:]), atol=1e-8)
+
+
+def test_dynamic_speeds_switch_and_gain(robot, planned):
+    task = planned["task"]
+    off = plan_ap_plus(robot, task, ApPlusOptions(max_deviation_m=BOUND_M, dynamic_via_speeds=False))
+    d = off.diagnostics
+    assert d.search_evaluations == 0
+    assert d.speed_magnitudes_rad_s == d.heuristic_magnitudes_rad_s
+    on = planned["3cm"].diagnostics
+    assert on.search_evaluations > 0
+    assert on.search_duration_s <= on.heuristic_duration_s
+
+
+def test_knots_through_build_path(planned):
+    # the path meets every knot with the magnitudes and directions the diagnostics give
+    d = planned["3cm"].diagnostics
+    path = d.path
+    K = np.array(d.speed_magnitudes_rad_s)
+    assert len(K) == len(d.knot_kinds) == len(path.breakpoints_s)
+    assert sum(d.rectification_points) == sum(k != "via" for k in d.knot_kinds)
+    v = path.qd(path.breakpoints_s)
+    assert np.allclose(np.linalg.norm(v, axis=1), np.abs(K) * (np.abs(K) > 0), atol=1e-9)
+
+
+def test_torque_speed_set(robot, planned):
+    res = plan_ap_plus(robot, planned["task"], ApPlusOptions(constraint_set="torque+speed", **QUICK))
+    rep = validate(res.trajectory, robot, planned["task"].joint_points(robot), constraint_set="torque+speed")
+    assert rep.passed, rep.failures
+    assert rep.peak_speed_ratio.max() <= 1.0 + 1e-9
+
+
+def _random_task(robot, rng):
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    m = 0.1 * (hi - lo)
+    qs = rng.uniform(lo + m, hi - m, (int(rng.integers(3, 6)), 6))
+    pts = []
+    for k, q in enumerate(qs):
+        p, rpy = robot.hand_position_rpy(q)
+        pts.append(ViaPoint(position_m=tuple(p), rpy_deg=tuple(rpy), command=str(rng.choice(["MOVEA", "MOVEL"])),
+                            name=f"R{k + 1}"))
+    task = Task(tuple(pts), name="random")
+    ok = step1_shape_constraints(robot, task.with_commands("MOVEA")).rectifiable  # MOVEL only where eq. 3.17 has IK
+    pts = [pts[0]] + [ViaPoint(p.position_m, p.rpy_deg, None, p.command if ok[k] else "MOVEA", p.name)
+                      for k, p in enumerate(pts[1:])]
+    return Task(tuple(pts), name="random")
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_tasks_pass_without_scaling(robot, seed):
+    rng = np.random.default_rng(seed)
+    task = _random_task(robot, rng)
+    try:
+        plan_ap(robot, task, PlannerOptions(**AP_ROBUST))
+    except TrajoptError as exc:  # only the tasks AP can plan
+        pytest.skip(f"AP cannot plan this task: {exc}")
+    res = plan_ap_plus(robot, task, ApPlusOptions(max_deviation_m=0.05, **QUICK))
+    rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
+    assert rep.passed, rep.failures
+    movel = np.array([c.value == "MOVEL" for c in task.commands])
+    assert np.all(rep.deviation_cm[movel] <= 5.0 + 1e-9)
+
+
+def test_registry_and_options(robot, planned):
+    res = solve("ap_plus", robot, planned["task"], {"max_deviation_m": "0.05", "max_evaluations": "10"})
+    assert res.ok and res.method == "ap_plus"
+    assert res.diagnostics.max_deviation_m <= 0.05
+    with pytest.raises(InvalidInputError, match="max_deviation_m"):
+        ApPlusOptions(max_deviation_m=-0.01)
+    with pytest.raises(InvalidInputError, match="constraint_set"):
+        ApPlusOptions(constraint_set="speed+acceleration")
+    with pytest.raises(InvalidInputError, match="no option"):
+        solve("ap_plus", robot, planned["task"], {"max_deviation_cm": 3})
