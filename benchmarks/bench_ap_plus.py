@@ -158,10 +158,12 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     robot = irb6()
     lines = thesis_table(robot, args.bound_cm / 100, args.nodes)
+    print("\n".join(lines), flush=True)
     if args.random:
-        lines += [""] + random_table(robot, args.bound_cm / 100, args.random)
+        more = [""] + random_table(robot, args.bound_cm / 100, args.random)
+        print("\n".join(more), flush=True)
+        lines += more
     text = "\n".join(lines)
-    print(text)
     if args.out:
         with open(args.out, "w") as fh:
             fh.write(text + "\n")
