@@ -34,7 +34,7 @@ def test_methods_command_lists_names_sets_and_defaults():
 
 
 def test_unknown_method_and_option_list_the_valid_ones():
-    with pytest.raises(InvalidInputError, match="valid methods: ap, ila, toppra, convex_topp, casadi"):
+    with pytest.raises(InvalidInputError, match="valid methods: ap, ap_plus, ila, toppra, convex_topp, casadi"):
         get_method("nope")
     with pytest.raises(InvalidInputError, match=r"no option 'epsilonn'.*valid options: variant, epsilon"):
         make_options("ap", {"epsilonn": 0.2})
