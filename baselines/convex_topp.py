@@ -33,6 +33,7 @@ from .path import JointPath
 from .topp_common import (
     DEFAULT_N_SUB,
     MAX_SQUARED_PATH_SPEED,
+    ToppDiagnostics,
     path_dynamics,
     profile_duration_s,
     reconstruct,
@@ -110,12 +111,10 @@ def solve_convex_topp(robot, path: JointPath, grid: np.ndarray, *, constraint_se
     t3 = time.perf_counter()
     stats = problem.solver_stats
     return Result("convex_topp", trajectory, constraint_set, status="ok", build_time_s=t1 - t0,
-                      solve_time_s=t3 - t1,
-                      visits_via_points=True,
-                      diagnostics={"solver": f"cvxpy {cp.__version__} / {CONIC_SOLVER}", "status": problem.status,
-                                   "iterations": getattr(stats, "num_iters", None),
-                                   "solver_time_s": getattr(stats, "solve_time", None),
-                                   "objective_s": float(problem.value), "path": path.name,
-                                   "n_intervals": len(grid) - 1, "n_sub": n_sub, "torque_margin": torque_margin,
-                                   "speed_margin": speed_margin, "profile_duration_s": profile_duration_s(grid, x),
-                                   "conic_time_s": t2 - t1, "reconstruct_time_s": t3 - t2, "grid": grid, "x": x})
+                  solve_time_s=t3 - t1, visits_via_points=True,
+                  diagnostics=ToppDiagnostics(
+                      solver=f"cvxpy {cp.__version__} / {CONIC_SOLVER}", status=str(problem.status), path=path.name,
+                      n_intervals=len(grid) - 1, n_sub=n_sub, torque_margin=torque_margin, speed_margin=speed_margin,
+                      profile_duration_s=profile_duration_s(grid, x), coefficients_time_s=t1 - t0,
+                      parameterisation_time_s=t2 - t1, reconstruct_time_s=t3 - t2, grid=grid, x=x,
+                      iterations=getattr(stats, "num_iters", None), objective_s=float(problem.value)))

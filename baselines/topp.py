@@ -24,10 +24,10 @@ from trajopt.core.trajectory import Trajectory
 from .convex_topp import solve_convex_topp
 from .path import JointPath
 from .topp_common import DEFAULT_N_SUB, check_statically_feasible, torque_limits
-from .toppra_baseline import solve_toppra
+from .toppra_baseline import solve_toppra, solve_toppra_library
 
 DEFAULT_N_GRID = 400  # grid intervals (see the module docstring for the measured dense-sampling margin)
-SOLVERS = {"toppra": solve_toppra, "convex": solve_convex_topp}
+SOLVERS = {"toppra": solve_toppra, "toppra_library": solve_toppra_library, "convex": solve_convex_topp}
 
 
 def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, solver: str = "toppra",
@@ -60,7 +60,7 @@ def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, 
     check_statically_feasible(robot, path, grid, torque_limits(robot, torque_margin))
     result = solve(robot, path, grid, constraint_set=constraint_set, n_sub=n_sub, torque_margin=torque_margin,
                    speed_margin=speed_margin)
-    result.diagnostics["grid_request"] = int(n_grid)
+    result.diagnostics.grid_request = int(n_grid)
     return result
 
 
@@ -89,7 +89,7 @@ def retime_trajectory(robot, trajectory: Trajectory, *, constraint_set: Constrai
     result = retime_path(robot, JointPath.from_trajectory(trajectory), constraint_set=constraint_set, solver=solver,
                          n_grid=n_grid, n_sub=n_sub, torque_margin=torque_margin, speed_margin=speed_margin)
     result.visits_via_points = bool(visits_via_points)
-    result.diagnostics["source_duration_s"] = trajectory.duration_s
+    result.diagnostics.source_duration_s = trajectory.duration_s
     return result
 
 

@@ -42,6 +42,50 @@ REST_TOLERANCE_RAD_S = 1e-12  # [rad/s] |q_dot| at a via point below which the t
 
 
 @dataclass
+class ToppDiagnostics:
+    """What a time-optimal path parameterisation reports (TOPP-RA and convex TOPP alike).
+
+    Attributes:
+        solver: the solver and its version.
+        status: the solver's return code or status.
+        path: the path's name.
+        n_intervals: grid intervals.
+        n_sub: torque check sub-intervals per grid interval.
+        torque_margin, speed_margin: limit tightening fractions used in the solve.
+        profile_duration_s: sum of 2 h_i / (sqrt(x_i) + sqrt(x_i+1)) [s] (equals the trajectory's duration).
+        coefficients_time_s: time of the constraint coefficients (batched dynamics) [s].
+        parameterisation_time_s: time of the solver proper [s].
+        reconstruct_time_s: time of the exact reconstruction q(s(t)) [s].
+        grid: the s grid, (N + 1,).
+        x: squared path speed at the grid points, (N + 1,).
+        iterations: solver iterations (convex solver; None for TOPP-RA).
+        objective_s: the solver's objective [s] (convex solver).
+        one_sided_knots: grid points where the path's derivatives jump (rows use the left-hand values there).
+        grid_request: the grid size asked for (the grid adds the path's knots and via parameters).
+        source_duration_s: duration of the re-timed trajectory [s] (re-timing only).
+    """
+
+    solver: str
+    status: str
+    path: str
+    n_intervals: int
+    n_sub: int
+    torque_margin: float
+    speed_margin: float
+    profile_duration_s: float
+    coefficients_time_s: float
+    parameterisation_time_s: float
+    reconstruct_time_s: float
+    grid: np.ndarray
+    x: np.ndarray
+    iterations: int | None = None
+    objective_s: float | None = None
+    one_sided_knots: int = 0
+    grid_request: int | None = None
+    source_duration_s: float | None = None
+
+
+@dataclass
 class PathDynamics:
     """Torque rows per interval: tau = A u_i + B x_i + C at the R check points of interval i.
 

@@ -26,15 +26,20 @@ from trajopt.core.errors import InfeasibleError, SolverError, TrajoptError
 from trajopt.core.result import ConstraintSet, Result
 
 from .path import JointPath
+from .reachability import toppra_profile
 from .topp_common import (
     DEFAULT_N_SUB,
     MAX_SQUARED_PATH_SPEED,
+    ToppDiagnostics,
     check_points,
     one_sided_knots,
+    path_dynamics,
     profile_duration_s,
     reconstruct,
     rest_mask,
+    speed_bounds,
     stage_rows,
+    torque_coefficients,
     torque_limits,
     uses_speed,
 )
@@ -81,12 +86,16 @@ class SampledJointTorqueConstraint(JointTorqueConstraint):
 
     With x linear in s on an interval, the torque at s_i + theta h_i is m u_i + c (x_i + 2 theta h_i u_i) + g,
     linear in the stage variables (u_i, x_i); toppra takes such rows as they are. Rows at theta = 1 use the
-    left-hand path derivatives at a knot where they jump. With ``n_sub = 1`` on a path with continuous q', q''
+    left-hand path derivatives at a knot where they jump. The coefficients (m, c, g) come from three calls of
+    the robot's batched motor inverse dynamics over all check points (:func:`~baselines.topp_common.
+    torque_coefficients`), not from a loop over samples. With ``n_sub = 1`` on a path with continuous q', q''
     the rows are exactly toppra's interpolation rows (tested).
     """
 
-    def __init__(self, inv_dyn, tau_lim, fs_coef, n_sub: int = 1):
-        super().__init__(inv_dyn, tau_lim, fs_coef, discretization_scheme=DiscretizationType.Interpolation)
+    def __init__(self, robot, tau_lim, fs_coef, n_sub: int = 1):
+        super().__init__(robot.inverse_dynamics, tau_lim, fs_coef,
+                         discretization_scheme=DiscretizationType.Interpolation)
+        self.robot = robot
         self.n_sub = int(n_sub)
 
     def compute_constraint_params(self, path, gridpoints):
@@ -94,10 +103,7 @@ class SampledJointTorqueConstraint(JointTorqueConstraint):
         lam = path.scale
         gridpoints = np.asarray(gridpoints) / lam  # rows in s, then in r = lam s: u_s = u_r / lam, x_s = x_r / lam^2
         pts = check_points(path.joint_path, gridpoints, self.n_sub)
-        zero = np.zeros(pts.q.shape[1])
-        g0 = np.array([self.inv_dyn(q, zero, zero) for q in pts.q])
-        m = np.array([self.inv_dyn(q, zero, d) for q, d in zip(pts.q, pts.dq, strict=True)]) - g0
-        c = np.array([self.inv_dyn(q, d, dd) for q, d, dd in zip(pts.q, pts.dq, pts.ddq, strict=True)]) - g0
+        m, c, g0 = torque_coefficients(self.robot, pts.q, pts.dq, pts.ddq)
         g0 = g0 + self.fs_coef[None, :] * np.sign(pts.dq)
         A, B, C = stage_rows(pts, gridpoints, m, c, g0)
         rows = [r.reshape(len(gridpoints) - 1, -1) for r in (A / lam, B / lam ** 2, C)]
@@ -127,7 +133,7 @@ def toppra_constraints(robot, *, constraint_set, n_sub: int, torque_margin: floa
     tau = torque_limits(robot, torque_margin)
     tau_lim = np.column_stack([-tau, tau])
     fs = np.zeros(robot.nq)
-    constraints = [SampledJointTorqueConstraint(robot.inverse_dynamics, tau_lim, fs, n_sub=n_sub),
+    constraints = [SampledJointTorqueConstraint(robot, tau_lim, fs, n_sub=n_sub),
                    RestConstraint(robot.nq)]
     if uses_speed(constraint_set):
         vmax = np.asarray(robot.limits.qd_max_rad_s, dtype=float) * (1.0 - speed_margin)
@@ -135,9 +141,10 @@ def toppra_constraints(robot, *, constraint_set, n_sub: int, torque_margin: floa
     return constraints
 
 
-def solve_toppra(robot, path: JointPath, grid: np.ndarray, *, constraint_set: ConstraintSet | str,
-                 n_sub: int = DEFAULT_N_SUB, torque_margin: float = 0.0, speed_margin: float = 0.0) -> Result:
-    """Time-optimal rest-to-rest parameterisation of ``path`` on ``grid`` with TOPP-RA.
+def solve_toppra_library(robot, path: JointPath, grid: np.ndarray, *, constraint_set: ConstraintSet | str,
+                         n_sub: int = DEFAULT_N_SUB, torque_margin: float = 0.0,
+                         speed_margin: float = 0.0) -> Result:
+    """Time-optimal rest-to-rest parameterisation of ``path`` on ``grid`` with the ``toppra`` library.
 
     Args:
         robot: a :class:`~trajopt.core.robots.SerialRobot`.
@@ -185,12 +192,44 @@ def solve_toppra(robot, path: JointPath, grid: np.ndarray, *, constraint_set: Co
     trajectory = reconstruct(path, grid, x)
     t3 = time.perf_counter()
     return Result("toppra", trajectory, constraint_set, status="ok", build_time_s=t1 - t0,
-                      solve_time_s=t3 - t1,
+                  solve_time_s=t3 - t1,
                       visits_via_points=True,
-                      diagnostics={"solver": f"toppra {TOPPRA_VERSION} TOPPRA/{TOPPRA_SOLVER_WRAPPER}",
-                                   "return_code": code.name, "path": path.name, "n_intervals": len(grid) - 1,
-                                   "torque_margin": torque_margin, "speed_margin": speed_margin,
-                                   "n_sub": n_sub, "one_sided_knots": int(np.sum(one_sided_knots(path, grid))),
-                                   "profile_duration_s": profile_duration_s(grid, x),
-                                   "parameterisation_time_s": t2 - t1, "reconstruct_time_s": t3 - t2,
-                                   "grid": grid, "x": x})
+                      diagnostics=ToppDiagnostics(
+                          solver=f"toppra {TOPPRA_VERSION} TOPPRA/{TOPPRA_SOLVER_WRAPPER}", status=code.name,
+                          path=path.name, n_intervals=len(grid) - 1, n_sub=n_sub, torque_margin=torque_margin,
+                          speed_margin=speed_margin, profile_duration_s=profile_duration_s(grid, x),
+                          coefficients_time_s=t1 - t0, parameterisation_time_s=t2 - t1,
+                          reconstruct_time_s=t3 - t2, grid=grid, x=x,
+                          one_sided_knots=int(np.sum(one_sided_knots(path, grid)))))
+
+
+def solve_toppra(robot, path: JointPath, grid: np.ndarray, *, constraint_set: ConstraintSet | str,
+                 n_sub: int = DEFAULT_N_SUB, torque_margin: float = 0.0, speed_margin: float = 0.0) -> Result:
+    """Time-optimal rest-to-rest parameterisation of ``path`` on ``grid`` with TOPP-RA in closed form.
+
+    The same rows as :func:`solve_toppra_library` (batched coefficients, :func:`~baselines.topp_common.
+    path_dynamics`), solved by :func:`~baselines.reachability.toppra_profile`. Arguments as there.
+
+    Raises:
+        InfeasibleError: the limits admit no motion along the path (a controllable set is empty).
+    """
+    constraint_set = ConstraintSet(constraint_set)
+    grid = np.asarray(grid, dtype=float)
+    t0 = time.perf_counter()
+    dyn = path_dynamics(robot, path, grid, n_sub)
+    x_max = np.full(len(grid), MAX_SQUARED_PATH_SPEED)
+    if uses_speed(constraint_set):
+        x_max = np.minimum(x_max, speed_bounds(robot, dyn.dq, speed_margin))
+    x_max[rest_mask(path, grid)] = 0.0
+    t1 = time.perf_counter()
+    x = toppra_profile(dyn, torque_limits(robot, torque_margin), x_max, name=path.name)
+    t2 = time.perf_counter()
+    trajectory = reconstruct(path, grid, x)
+    t3 = time.perf_counter()
+    diag = ToppDiagnostics(solver="TOPP-RA closed form (baselines.reachability)", status="ok", path=path.name,
+                           n_intervals=len(grid) - 1, n_sub=n_sub, torque_margin=torque_margin,
+                           speed_margin=speed_margin, profile_duration_s=profile_duration_s(grid, x),
+                           coefficients_time_s=t1 - t0, parameterisation_time_s=t2 - t1,
+                           reconstruct_time_s=t3 - t2, grid=grid, x=x)
+    return Result("toppra", trajectory, constraint_set, status="ok", build_time_s=t1 - t0, solve_time_s=t3 - t1,
+                  visits_via_points=True, diagnostics=diag)

@@ -7,8 +7,8 @@ from toppra.constraint import DiscretizationType, JointTorqueConstraint
 from baselines.convex_topp import solve_convex_topp
 from baselines.path import JointPath
 from baselines.topp import retime_path, retime_trajectory, spline_toppra
-from baselines.topp_common import path_dynamics, reconstruct
-from baselines.toppra_baseline import SampledJointTorqueConstraint, ToppraPath, solve_toppra
+from baselines.topp_common import path_dynamics, reconstruct, speed_bounds
+from baselines.toppra_baseline import SampledJointTorqueConstraint, ToppraPath, solve_toppra, solve_toppra_library
 from trajopt.core.errors import InfeasibleError, InvalidInputError, JointLimitError
 from trajopt.core.result import ConstraintSet
 from trajopt.core.robots import irb6
@@ -16,7 +16,10 @@ from trajopt.core.tasks import thesis_task
 from trajopt.core.trajectory import Trajectory, quintic_hermite_piece
 from trajopt.core.validation import Tolerances, validate
 
-SOLVER_AGREEMENT_REL = 0.01  # issue 5: TOPP-RA and the convex solver agree on the duration within 1 %
+SOLVER_AGREEMENT_REL = 1e-6  # closed-form TOPP-RA vs the convex optimum of the same rows (measured ~2e-9)
+RETIMING_AGREEMENT_REL = 5e-5  # same on stop-and-go paths, graded grids near the stops (measured 8e-6)
+ROW_FEASIBILITY_NM = 1e-9  # [N m] closed-form TOPP-RA profile against its own torque rows
+LIBRARY_AGREEMENT_REL = 1e-4  # toppra (rest bound 1e-9, greedy on coupled rows) vs the convex optimum (~4e-5)
 DENSE_TOLERANCES = Tolerances(torque_ratio=1.01)  # issue 5: torque ratio at most 1.01 on 1 ms sampling
 FEASIBLE_TIMING = Tolerances(torque_ratio=1.0, speed_ratio=1.0)  # a reference timing must respect the limits
 CHAIN_RULE_TOL = 1e-9  # q, q_dot, q_ddot of the reconstruction vs the chain rule on the path (round-off)
@@ -111,7 +114,7 @@ def test_sampled_constraint_with_one_sub_interval_equals_stock_interpolation(rob
     grid = spline.grid(30)
     tau_lim = np.column_stack([-robot.limits.tau_max_nm, robot.limits.tau_max_nm])
     stock = JointTorqueConstraint(robot.inverse_dynamics, tau_lim, np.zeros(6), DiscretizationType.Interpolation)
-    ours = SampledJointTorqueConstraint(robot.inverse_dynamics, tau_lim, np.zeros(6), n_sub=1)
+    ours = SampledJointTorqueConstraint(robot, tau_lim, np.zeros(6), n_sub=1)
     a0, b0, c0, F0, g0, _, _ = stock.compute_constraint_params(ToppraPath(spline), grid)
     a1, b1, c1, F1, g1, _, _ = ours.compute_constraint_params(ToppraPath(spline), grid)
     for x, y in ((a0, a1), (b0, b1), (c0, c1)):  # stage N has no interval: toppra never uses its row
@@ -122,7 +125,7 @@ def test_sampled_constraint_with_one_sub_interval_equals_stock_interpolation(rob
 def test_toppra_rows_equal_convex_rows(robot, spline):
     grid = spline.grid(30)
     tau_lim = np.column_stack([-robot.limits.tau_max_nm, robot.limits.tau_max_nm])
-    ours = SampledJointTorqueConstraint(robot.inverse_dynamics, tau_lim, np.zeros(6), n_sub=3)
+    ours = SampledJointTorqueConstraint(robot, tau_lim, np.zeros(6), n_sub=3)
     a, b, c, *_ = ours.compute_constraint_params(ToppraPath(spline), grid)
     dyn = path_dynamics(robot, spline, grid, 3)
     N = len(grid) - 1
@@ -136,6 +139,8 @@ def test_spline_toppra_and_convex_agree_and_validate(robot, points, constraint_s
     results = [spline_toppra(robot, points, constraint_set=constraint_set, solver=s) for s in ("toppra", "convex")]
     T_ra, T_cvx = (r.duration_s for r in results)
     assert abs(T_ra - T_cvx) <= SOLVER_AGREEMENT_REL * T_cvx
+    T_lib = spline_toppra(robot, points, constraint_set=constraint_set, solver="toppra_library").duration_s
+    assert T_cvx <= T_lib <= T_cvx * (1 + LIBRARY_AGREEMENT_REL)
     for res, method in zip(results, ("toppra", "convex_topp"), strict=True):
         assert res.method == method and res.constraint_set is constraint_set
         report = validate(res.trajectory, robot, points, constraint_set=constraint_set, tolerances=DENSE_TOLERANCES)
@@ -145,6 +150,23 @@ def test_spline_toppra_and_convex_agree_and_validate(robot, points, constraint_s
         assert np.max(speed) > 1.0
 
 
+@pytest.mark.parametrize("constraint_set", CONSTRAINT_SETS)
+def test_closed_form_profile_meets_its_rows_and_is_maximal(robot, spline, constraint_set):
+    res = retime_path(robot, spline, constraint_set=constraint_set, n_grid=100)
+    grid, x = res.diagnostics.grid, res.diagnostics.x
+    dyn = path_dynamics(robot, spline, grid, 2)
+    u = np.diff(x) / (2 * np.diff(grid))
+    tau = dyn.A * u[:, None, None] + dyn.B * x[:-1, None, None] + dyn.C
+    assert np.max(np.abs(tau) - robot.limits.tau_max_nm) <= ROW_FEASIBILITY_NM
+    assert x[0] == 0.0 and x[-1] == 0.0 and np.all(x >= 0.0)
+    # maximal (bang-bang): on most intervals a torque row or a speed bound is active
+    active = np.max(np.abs(tau) / robot.limits.tau_max_nm, axis=(1, 2)) > 1 - 1e-9
+    if constraint_set is ConstraintSet.TORQUE_SPEED:
+        bound = speed_bounds(robot, dyn.dq, 0.0)
+        active |= (x[:-1] >= bound[:-1] * (1 - 1e-9)) | (x[1:] >= bound[1:] * (1 - 1e-9))
+    assert np.mean(active) > 0.9
+
+
 def test_speed_limits_never_shorten_the_motion(robot, points):
     T = {cs: spline_toppra(robot, points, constraint_set=cs).duration_s for cs in CONSTRAINT_SETS}
     assert T[ConstraintSet.TORQUE_SPEED] >= T[ConstraintSet.TORQUE]
@@ -152,7 +174,7 @@ def test_speed_limits_never_shorten_the_motion(robot, points):
 
 def test_reconstruction_follows_the_chain_rule(robot, spline, rng):
     res = retime_path(robot, spline, constraint_set="torque", n_grid=60)
-    grid, x = res.diagnostics["grid"], res.diagnostics["x"]
+    grid, x = res.diagnostics.grid, res.diagnostics.x
     traj = res.trajectory
     t = rng.uniform(0, traj.duration_s, 200)
     k = np.clip(np.searchsorted(traj.breakpoints_s, t, side="right") - 1, 0, len(grid) - 2)
@@ -177,14 +199,15 @@ def test_time_optimal_is_never_slower_than_a_feasible_timing(robot, points, buil
         assert res.duration_s <= source.duration_s
         report = validate(res.trajectory, robot, points, constraint_set=constraint_set, tolerances=DENSE_TOLERANCES)
         assert report.passed, report.verdict
-        grid = res.diagnostics["grid"]  # same geometric path: the grid points are reached in order
+        grid = res.diagnostics.grid  # same geometric path: the grid points are reached in order
         assert np.max(np.abs(res.trajectory.q(res.trajectory.breakpoints_s) - source.q(grid * source.duration_s))) \
             < ON_PATH_TOL_RAD
-    assert abs(results[0].duration_s - results[1].duration_s) <= SOLVER_AGREEMENT_REL * results[1].duration_s
+    assert abs(results[0].duration_s - results[1].duration_s) <= RETIMING_AGREEMENT_REL * results[1].duration_s
     # the source path has corners at the via points: the re-timing stops there (measured)
     assert validate(results[0].trajectory, robot, points, constraint_set=constraint_set).stops_at_via_points
     if build is stop_and_go_trapezoid:
-        assert results[0].diagnostics["one_sided_knots"] > 0
+        lib = retime_trajectory(robot, source, constraint_set=constraint_set, solver="toppra_library")
+        assert lib.diagnostics.one_sided_knots > 0
 
 
 # ----------------------------------------------------------------------------- bad input
@@ -203,14 +226,14 @@ def test_zero_length_paths_are_rejected(robot, points):
         retime_trajectory(robot, still, constraint_set="torque")
 
 
-@pytest.mark.parametrize("solve", [solve_toppra, solve_convex_topp])
+@pytest.mark.parametrize("solve", [solve_toppra, solve_toppra_library, solve_convex_topp])
 def test_torque_limits_below_gravity_are_infeasible(points, solve):
     weak = irb6()
     weak.limits = weak.limits.with_torque(weak.limits.tau_max_nm * 0.05)  # motor 2 needs > 25 N m against gravity
     path = JointPath.cubic_spline(points)
     with pytest.raises(InfeasibleError, match="gravity"):
         spline_toppra(weak, points, constraint_set="torque")
-    with pytest.raises(InfeasibleError, match="FailUncontrollable|infeasible"):  # the solver's own verdict
+    with pytest.raises(InfeasibleError, match="FailUncontrollable|infeasible|not controllable"):  # the solver's verdict
         solve(weak, path, path.grid(50), constraint_set="torque")
 
 
