@@ -21,7 +21,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from trajopt.core.errors import InvalidInputError, JointLimitError
-from trajopt.core.trajectory import Trajectory
+from trajopt.core.trajectory import Trajectory, evaluate_pieces, locate_pieces
 
 KNOT_SNAP_TOLERANCE = 1e-12  # a via parameter this close to a knot is that knot
 ZERO_LENGTH_TOLERANCE_RAD = 1e-9  # [rad] a path whose points all lie within this of the start has zero length
@@ -139,18 +139,7 @@ class JointPath:
     def evaluate(self, s, derivative: int = 0, side: str = "right") -> np.ndarray:
         """d^derivative q / ds^derivative at s, shape (len(s), n); at a knot, the piece on ``side`` is used."""
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
-        k = np.searchsorted(self.breakpoints, s, side="right" if side == "right" else "left") - 1
-        k = np.clip(k, 0, len(self.breakpoints) - 2)
-        c = self.coefficients[k]
-        for _ in range(derivative):
-            c = c[:, :, 1:] * np.arange(1, c.shape[2])[None, None, :]
-        if c.shape[2] == 0:
-            return np.zeros((len(s), self.dof))
-        sigma = s - self.breakpoints[k]
-        out = c[:, :, -1].copy()
-        for m in range(c.shape[2] - 2, -1, -1):
-            out = out * sigma[:, None] + c[:, :, m]
-        return out
+        return evaluate_pieces(self.breakpoints, self.coefficients, s, derivative, side)
 
     def via_points(self) -> np.ndarray:
         """The path at its via parameters, (n_via, n) [rad]."""
@@ -233,4 +222,4 @@ class JointPath:
 
     def piece_index(self, s: np.ndarray) -> np.ndarray:
         """Index of the piece holding [s_j, s_{j+1}) for each grid value s_j (right side at knots)."""
-        return np.clip(np.searchsorted(self.breakpoints, s, side="right") - 1, 0, len(self.breakpoints) - 2)
+        return locate_pieces(self.breakpoints, s)[1]

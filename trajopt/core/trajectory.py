@@ -17,6 +17,42 @@ DEFAULT_SAMPLE_STEP_S = 1e-3  # [s] CSV export and dense validation step
 KNOT_MERGE_TOLERANCE_S = 1e-12  # [s] sample times closer than this to a knot are replaced by the knot
 
 
+def locate_pieces(breakpoints: np.ndarray, x, side: str = "right") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(x, piece index, local coordinate x - x_k) of values x in a piecewise polynomial's breakpoints.
+
+    At a knot, ``side = "right"`` takes the piece that starts there, ``"left"`` the piece that ends there; values
+    outside are given to the first or last piece. The one location code of every piecewise polynomial
+    (:class:`Trajectory` in time, :class:`baselines.path.JointPath` in the path parameter).
+    """
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    k = np.searchsorted(breakpoints, x, side="left" if side == "left" else "right") - 1
+    k = np.clip(k, 0, len(breakpoints) - 2)
+    return x, k, x - breakpoints[k]
+
+
+def evaluate_pieces(breakpoints: np.ndarray, coefficients: np.ndarray, x, derivative: int = 0,
+                    side: str = "right") -> np.ndarray:
+    """d^derivative / dx^derivative of the piecewise polynomial at x, shape (len(x), n) (Horner, vectorised).
+
+    Args:
+        breakpoints: knots, shape (K + 1,), increasing.
+        coefficients: shape (K, n, M + 1); coefficients[k, i, m] multiplies (x - x_k)^m.
+        x: where to evaluate (not clamped: values outside extrapolate the end pieces).
+        derivative: order of the derivative (0: the value).
+        side: which piece is used at a knot (see :func:`locate_pieces`).
+    """
+    x, k, local = locate_pieces(breakpoints, x, side)
+    c = coefficients[k]
+    for _ in range(derivative):
+        c = c[:, :, 1:] * np.arange(1, c.shape[2])[None, None, :]
+    if c.shape[2] == 0:
+        return np.zeros((len(x), coefficients.shape[1]))
+    out = c[:, :, -1].copy()
+    for m in range(c.shape[2] - 2, -1, -1):
+        out = out * local[:, None] + c[:, :, m]
+    return out
+
+
 @dataclass
 class Trajectory:
     """Piecewise-polynomial joint trajectory.
@@ -71,23 +107,13 @@ class Trajectory:
         """Motion time [s]."""
         return float(self.breakpoints_s[-1] - self.breakpoints_s[0])
 
-    def _locate(self, t):
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        k = np.clip(np.searchsorted(self.breakpoints_s, t, side="right") - 1, 0, len(self.breakpoints_s) - 2)
-        return t, k, t - self.breakpoints_s[k]
+    def evaluate(self, t, derivative: int = 0, side: str = "right") -> np.ndarray:
+        """Q (derivative 0), q_dot (1) or q_ddot (2) at times t [s]; shape (len(t), n). t is clamped to the ends.
 
-    def evaluate(self, t, derivative: int = 0) -> np.ndarray:
-        """Q (derivative 0), q_dot (1) or q_ddot (2) at times t [s]; shape (len(t), n). t is clamped to the ends."""
-        t, k, tau = self._locate(np.clip(t, self.breakpoints_s[0], self.breakpoints_s[-1]))
-        c = self.coefficients[k]  # (N, n, M+1)
-        for _ in range(derivative):
-            c = c[:, :, 1:] * np.arange(1, c.shape[2])[None, None, :]
-        if c.shape[2] == 0:
-            return np.zeros((len(t), self.n_joints))
-        out = c[:, :, -1].copy()
-        for m in range(c.shape[2] - 2, -1, -1):
-            out = out * tau[:, None] + c[:, :, m]
-        return out
+        At a knot the piece starting there is used (``side = "left"``: the piece ending there).
+        """
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), self.breakpoints_s[0], self.breakpoints_s[-1])
+        return evaluate_pieces(self.breakpoints_s, self.coefficients, t, derivative, side)
 
     def q(self, t) -> np.ndarray:
         """Joint positions [rad] at t [s], shape (N, n)."""
