@@ -19,7 +19,7 @@ from trajopt.core.trajectory import Trajectory
 
 from .casadi_optimal import DEFAULT_NODES_PER_PHASE, plan_casadi
 from .ila import THESIS_T_ACC_S, midpoint_q, plan_ila
-from .topp import DEFAULT_N_GRID, retime_trajectory, spline_toppra
+from .topp import DEFAULT_INTERPOLANT, DEFAULT_N_GRID, retime_trajectory, spline_toppra
 from .topp_common import DEFAULT_N_SUB
 
 TORQUE, TORQUE_SPEED = ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED
@@ -93,6 +93,8 @@ class ToppOptions:
         n_grid: about this many grid intervals along the path.
         n_sub: torque check sub-intervals per grid interval.
         bc_type: end condition of the cubic spline through the via points (``natural`` or ``clamped``).
+        interpolant: the path through the via points: ``limit_aware`` (default: the cubic spline, PCHIP on the
+            joints it would take outside their position limits), ``cubic`` or ``pchip``.
         torque_margin: fraction by which the torque limits are tightened during the solve.
         speed_margin: fraction by which the speed limits are tightened during the solve.
         reference_trajectory: re-time the path this trajectory traces instead of a spline (derived rows).
@@ -103,6 +105,7 @@ class ToppOptions:
     n_grid: int = DEFAULT_N_GRID
     n_sub: int = DEFAULT_N_SUB
     bc_type: str = "natural"
+    interpolant: str = DEFAULT_INTERPOLANT
     torque_margin: float = 0.0
     speed_margin: float = 0.0
     reference_trajectory: Trajectory | None = None
@@ -115,7 +118,7 @@ def _topp(solver: str):
                   torque_margin=options.torque_margin, speed_margin=options.speed_margin)
         q = task.joint_points(robot)
         if options.reference_trajectory is None:
-            res = spline_toppra(robot, q, bc_type=options.bc_type, **kw)
+            res = spline_toppra(robot, q, bc_type=options.bc_type, interpolant=options.interpolant, **kw)
         else:
             res = retime_trajectory(robot, options.reference_trajectory,
                                     visits_via_points=options.reference_visits_via_points, **kw)

@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from trajopt.core.errors import InvalidInputError, JointLimitError
 from trajopt.core.trajectory import Trajectory, evaluate_pieces, locate_pieces
@@ -110,25 +110,38 @@ class JointPath:
             bc_type: scipy CubicSpline end condition (``"natural"``: q'' = 0 at both ends; ``"clamped"``: q' = 0).
             name: a label for messages.
         """
-        P = np.asarray(points, dtype=float)
-        if P.ndim != 2 or P.shape[0] < 2:
-            raise InvalidInputError(f"{name}: need an (n_points >= 2, n) array of joint points, got shape {P.shape}")
-        bad = np.argwhere(~np.isfinite(P))
-        if bad.size:
-            k, i = bad[0]
-            raise InvalidInputError(f"{name}: via point {k + 1}, joint {i + 1} is not finite ({P[k, i]})")
-        chord = np.linalg.norm(np.diff(P, axis=0), axis=1)
-        if np.all(chord <= ZERO_LENGTH_TOLERANCE_RAD):
-            raise InvalidInputError(f"{name}: all via points are the same configuration; the path has zero length")
-        if np.any(chord <= ZERO_LENGTH_TOLERANCE_RAD):
-            k = int(np.argmax(chord <= ZERO_LENGTH_TOLERANCE_RAD))
-            raise InvalidInputError(f"{name}: via points {k + 1} and {k + 2} coincide (segment {k + 1} has zero "
-                                    "length); remove one of them")
-        s = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
-        s[-1] = 1.0
+        P, s = _chord_parameters(points, name)
         spline = CubicSpline(s, P, bc_type=bc_type, axis=0)
-        coefficients = np.transpose(spline.c[::-1], (1, 2, 0))  # (4, K, n) descending -> (K, n, 4) ascending
-        return cls(s, coefficients, s.copy(), name=name)
+        return cls(s, _ascending(spline.c), s.copy(), name=name)
+
+    @classmethod
+    def pchip(cls, points, *, name: str = "PCHIP") -> JointPath:
+        """Shape-preserving piecewise cubic Hermite interpolant (Fritsch-Carlson, C1) at chord-length parameters.
+
+        Each joint is monotone between consecutive via points, so the path never leaves the range of its via
+        points, hence never leaves joint limits they respect; q'' jumps at the via points.
+        """
+        P, s = _chord_parameters(points, name)
+        return cls(s, _ascending(PchipInterpolator(s, P, axis=0).c), s.copy(), name=name)
+
+    @classmethod
+    def limit_aware_spline(cls, points, limits, *, bc_type: str = "natural",
+                           name: str = "limit-aware spline") -> JointPath:
+        """The cubic spline, with PCHIP for the joints whose spline leaves their position limits.
+
+        Both interpolants share the chord-length parameters and knots, so the mixed path is C1 (C2 where no joint
+        is replaced) and stays within the limits. On via points whose spline stays inside, this is the spline.
+        """
+        P, s = _chord_parameters(points, name)
+        c = _ascending(CubicSpline(s, P, bc_type=bc_type, axis=0).c)
+        spline = cls(s, c, s.copy(), name=name)
+        q = spline.evaluate(np.union1d(np.linspace(0.0, 1.0, LIMIT_CHECK_SAMPLES), s))
+        outside = np.any((q > limits.q_upper_rad + POSITION_LIMIT_TOLERANCE_RAD)
+                         | (q < limits.q_lower_rad - POSITION_LIMIT_TOLERANCE_RAD), axis=0)
+        if np.any(outside):
+            c[:, outside] = _ascending(PchipInterpolator(s, P, axis=0).c)[:, outside]
+            spline = cls(s, c, s.copy(), name=f"{name} (PCHIP on joints {(np.flatnonzero(outside) + 1).tolist()})")
+        return spline
 
     # ----------------------------------------------------------------- queries
     @property
@@ -223,3 +236,29 @@ class JointPath:
     def piece_index(self, s: np.ndarray) -> np.ndarray:
         """Index of the piece holding [s_j, s_{j+1}) for each grid value s_j (right side at knots)."""
         return locate_pieces(self.breakpoints, s)[1]
+
+
+def _chord_parameters(points, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Validated joint points (n_points, n) [rad] and their chord-length parameters in [0, 1]."""
+    P = np.asarray(points, dtype=float)
+    if P.ndim != 2 or P.shape[0] < 2:
+        raise InvalidInputError(f"{name}: need an (n_points >= 2, n) array of joint points, got shape {P.shape}")
+    bad = np.argwhere(~np.isfinite(P))
+    if bad.size:
+        k, i = bad[0]
+        raise InvalidInputError(f"{name}: via point {k + 1}, joint {i + 1} is not finite ({P[k, i]})")
+    chord = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    if np.all(chord <= ZERO_LENGTH_TOLERANCE_RAD):
+        raise InvalidInputError(f"{name}: all via points are the same configuration; the path has zero length")
+    if np.any(chord <= ZERO_LENGTH_TOLERANCE_RAD):
+        k = int(np.argmax(chord <= ZERO_LENGTH_TOLERANCE_RAD))
+        raise InvalidInputError(f"{name}: via points {k + 1} and {k + 2} coincide (segment {k + 1} has zero "
+                                "length); remove one of them")
+    s = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+    s[-1] = 1.0
+    return P, s
+
+
+def _ascending(c: np.ndarray) -> np.ndarray:
+    """Coefficients of a scipy piecewise polynomial, (M + 1, K, n) highest power first, as (K, n, M + 1) ascending."""
+    return np.transpose(c[::-1], (1, 2, 0)).copy()

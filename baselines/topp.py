@@ -27,6 +27,8 @@ from .topp_common import DEFAULT_N_SUB, check_statically_feasible, torque_limits
 from .toppra_baseline import solve_toppra, solve_toppra_library
 
 DEFAULT_N_GRID = 400  # grid intervals (see the module docstring for the measured dense-sampling margin)
+INTERPOLANTS = ("limit_aware", "cubic", "pchip")
+DEFAULT_INTERPOLANT = "limit_aware"  # 150 random IRB-6 tasks: see benchmarks/README.md for refusals per interpolant
 SOLVERS = {"toppra": solve_toppra, "toppra_library": solve_toppra_library, "convex": solve_convex_topp}
 
 
@@ -93,10 +95,27 @@ def retime_trajectory(robot, trajectory: Trajectory, *, constraint_set: Constrai
     return result
 
 
+def spline_path(robot, joint_points, *, interpolant: str = DEFAULT_INTERPOLANT,
+                bc_type: str = "natural") -> JointPath:
+    """The joint path through the via points by ``interpolant``.
+
+    ``cubic``: the cubic spline; ``pchip``: the shape-preserving C1 interpolant; ``limit_aware``: the cubic
+    spline, with PCHIP on the joints whose spline would leave their position limits.
+    """
+    if interpolant == "cubic":
+        return JointPath.cubic_spline(joint_points, bc_type=bc_type)
+    if interpolant == "pchip":
+        return JointPath.pchip(joint_points)
+    if interpolant == "limit_aware":
+        return JointPath.limit_aware_spline(joint_points, robot.limits, bc_type=bc_type)
+    raise InvalidInputError(f"unknown interpolant {interpolant!r}; valid: {list(INTERPOLANTS)}")
+
+
 def spline_toppra(robot, joint_points, *, constraint_set: ConstraintSet | str, solver: str = "toppra",
                   n_grid: int = DEFAULT_N_GRID, n_sub: int = DEFAULT_N_SUB, bc_type: str = "natural",
-                  torque_margin: float = 0.0, speed_margin: float = 0.0) -> Result:
-    """The field's default: a cubic spline through the joint via points, then time-optimal parameterisation.
+                  interpolant: str = DEFAULT_INTERPOLANT, torque_margin: float = 0.0,
+                  speed_margin: float = 0.0) -> Result:
+    """The field's default: a spline through the joint via points, then time-optimal parameterisation.
 
     Args:
         robot: a :class:`~trajopt.core.robots.SerialRobot`.
@@ -106,9 +125,11 @@ def spline_toppra(robot, joint_points, *, constraint_set: ConstraintSet | str, s
         n_grid: about this many grid intervals.
         n_sub: torque check sub-intervals per grid interval.
         bc_type: spline end condition (``"natural"`` or ``"clamped"``).
+        interpolant: ``limit_aware`` (default), ``cubic`` (refuses a spline that leaves the position limits) or
+            ``pchip`` (see :func:`spline_path`).
         torque_margin: fraction by which the torque limits are tightened during the solve.
         speed_margin: fraction by which the speed limits are tightened during the solve.
     """
-    path = JointPath.cubic_spline(joint_points, bc_type=bc_type)
+    path = spline_path(robot, joint_points, interpolant=interpolant, bc_type=bc_type)
     return retime_path(robot, path, constraint_set=constraint_set, solver=solver, n_grid=n_grid, n_sub=n_sub,
                        torque_margin=torque_margin, speed_margin=speed_margin)

@@ -243,7 +243,27 @@ def test_unknown_solver_and_path_outside_limits(robot, points):
     near = points.copy()
     near[1, 2] = robot.limits.q_upper_rad[2] - 1e-3  # the spline overshoots the point towards the limit
     with pytest.raises(JointLimitError, match="joint 3"):
-        spline_toppra(robot, near, constraint_set="torque")
+        spline_toppra(robot, near, constraint_set="torque", interpolant="cubic")
+    with pytest.raises(InvalidInputError, match="unknown interpolant"):
+        spline_toppra(robot, near, constraint_set="torque", interpolant="akima")
+
+
+def test_limit_aware_spline_is_the_spline_when_inside_and_stays_inside_otherwise(robot, points):
+    cubic = JointPath.cubic_spline(points)
+    same = JointPath.limit_aware_spline(points, robot.limits)
+    np.testing.assert_array_equal(same.coefficients, cubic.coefficients)  # the thesis spline stays inside
+    near = points.copy()
+    near[1, 2] = robot.limits.q_upper_rad[2] - 1e-3  # the cubic spline overshoots this point beyond the limit
+    path = JointPath.limit_aware_spline(near, robot.limits)
+    assert "PCHIP on joints [3]" in path.name
+    path.check_position_limits(robot.limits)
+    np.testing.assert_allclose(path.via_points(), near, rtol=0, atol=ON_PATH_TOL_RAD)
+    knots = path.breakpoints[1:-1]
+    for d in (0, 1):  # C1 at the knots
+        jump = path.evaluate(knots, d, side="left") - path.evaluate(knots, d, side="right")
+        assert np.max(np.abs(jump)) < CHAIN_RULE_TOL
+    res = spline_toppra(robot, near, constraint_set="torque")
+    assert validate(res.trajectory, robot, near, tolerances=DENSE_TOLERANCES).passed
 
 
 def test_reconstruct_rejects_a_profile_that_never_moves(spline):
