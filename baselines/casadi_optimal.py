@@ -1,30 +1,42 @@
-"""Full time-optimal trajectory through the via points: multi-phase free-time direct transcription (CasADi/IPOPT).
+"""Full time-optimal trajectory through the via points: multi-phase free-time direct transcription (CasADi).
 
-One phase per segment, each with its own duration T_p and N intervals of length h_p = T_p / N. States are q and
-q_dot at the nodes, controls are piecewise-constant accelerations q_ddot on each interval. The double integrator
-is integrated exactly (q_{k+1} = q_k + h v_k + h^2 a_k / 2, v_{k+1} = v_k + h a_k), so the reconstructed
-trajectory (quadratic pieces, C1) *is* the transcribed one, with nothing left to interpolate. Piecewise-constant
-acceleration fits a time-optimal problem, whose torques are bang-bang or on singular arcs; the price is that
-q_ddot jumps at the nodes (continuity_order = 1).
+One phase per segment, each with N intervals of equal length h_p = T_p / N. The transcription is a *triple
+integrator* (chosen by measurement, see ``benchmarks/README.md``): the states at the nodes are (q, q_dot,
+q_ddot, h) and the control on an interval is a constant jerk j, so q is a piecewise cubic, C2, integrated
+exactly (q_{k+1} = q + h v + h^2 a / 2 + h^3 j / 6, ...). The reconstructed trajectory is built from the
+solver's own node states and jerks: it *is* the transcribed one, nothing is interpolated.
 
-Limits: via points and rest (and optionally stops) are bounds on the boundary nodes; joint speeds are linear on
-an interval, so bounds at the nodes are exact; joint positions are quadratic on an interval, and bounding the
-nodes and the middle Bernstein coefficient q_k + h v_k / 2 keeps them inside the limits everywhere. Motor
-torques (through the closed chain, with the symbolic RNEA of :mod:`baselines.casadi_rnea`) are imposed at
-``checks_per_interval`` equally spaced points of every interval including both ends, so the two torques at a
-node (with the acceleration before and after it) are both limited; between check points the dense validator
-measures them, and ``torque_margin`` can tighten the limit. The hand's deviation from the straight segment
-between the via points (variant b) is imposed at the same check points.
+Stage form (what ``fatrop`` needs, and IPOPT does not mind): the decision vector is [x_0, u_0, x_1, ..., x_K]
+with x = (q, v, a, h) and u = (j, dh); h_{k+1} = h_k + dh_k, dh fixed to 0 except on the last interval of a
+phase, so each phase keeps one interval length. Variables are scaled (positions by 1 rad, speeds,
+accelerations, jerks and interval lengths by the magnitudes of the initial guess, passed as NLP parameters);
+constraints are scaled by their limits.
 
-Objective: the sum of the phase durations plus ``regularization / K * sum |a_{k+1} - a_k|^2`` (K intervals):
-without it, the light wrist joints (free directions of the problem) chatter and exploit the gaps between
-check points (joint 5 at 140 rad/s at N = 20, torque 1.15 x the limit between checks). Its weight per
-acceleration jump falls as 1/K, so it vanishes as N grows; the diagnostics report both terms.
+Limits, all imposed so that the reconstructed cubic meets them where they are imposed:
+
+- via points, rest (q_dot = 0 at both ends), optional stops or imposed via speeds: bounds on boundary nodes;
+- joint positions: the cubic on an interval lies in the convex hull of its Bernstein coefficients q_k,
+  q_k + h v_k / 3, q_{k+1} - h v_{k+1} / 3, q_{k+1}; bounding all four keeps q in its limits everywhere;
+- joint speeds (``torque+speed``): q_dot is quadratic; its Bernstein coefficients v_k, v_k + h a_k / 2, v_{k+1}
+  are bounded, so the speed limit holds everywhere;
+- motor torques (closed chain, symbolic RNEA of :mod:`baselines.casadi_rnea`): at ``checks_per_interval`` equally
+  spaced points of every interval, its start included, and at the final node; q, q_dot, q_ddot are continuous,
+  so the torque is too, and between check points the dense validator measures it (``torque_margin`` can tighten);
+- hand deviation from the straight segment between the via points: at the same check points.
+
+Objective: sum of the phase durations plus ``regularization / K * sum |h_k j_k / a_scale|^2``, a vanishing
+weight on the acceleration change per interval that keeps the light wrist from chattering.
+
+Convergence control (:func:`plan_casadi`): the problem at N is solved, then at 2N warm-started from the N solution
+(split exactly: every cubic halves into two cubics, so the guess satisfies the 2N dynamics), and so on until the
+relative N-to-2N gap is below ``gap_target`` or 2N would exceed ``max_nodes_per_phase``. The result is the 2N
+solution (the smaller T*) with both values in :class:`CasadiDiagnostics`.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -35,32 +47,92 @@ from trajopt.core.trajectory import Trajectory
 
 from .casadi_rnea import SymbolicRobot
 
-DEFAULT_NODES_PER_PHASE = 40
-DEFAULT_CHECKS_PER_INTERVAL = 3  # torque/position/deviation check points per interval, both ends included
+DEFAULT_NODES_PER_PHASE = 10  # first N of the refinement (the 10 -> 20 gap is the first one measured)
+DEFAULT_GAP_TARGET = 2e-3  # relative N-to-2N gap at which refinement stops
+DEFAULT_MAX_NODES_PER_PHASE = 80  # refinement cap: the finest N solved
+DEFAULT_TORQUE_MARGIN = 0.005  # limits tightened 0.5 %: the cubic bulges up to 1.4 % between check points
+DEFAULT_CHECKS_PER_INTERVAL = 3  # torque / deviation check points per interval (start included, end excluded)
 GUESS_SPEED_FACTOR = 1.875  # peak / mean speed of a quintic rest-to-rest profile: guess T = factor |dq| / qd_max
 MIN_PHASE_S, MAX_PHASE_S = 1e-3, 60.0  # [s] bounds of every phase duration
 TORQUE_ONLY_SPEED_CAP_FACTOR = np.inf  # optional cap = factor x qd_max under ``torque`` (none by default)
-DEFAULT_REGULARIZATION = 1e-6  # [s / (rad/s^2)^2] weight of sum |a_{k+1} - a_k|^2 / K (vanishes as N grows)
-VIA_REPAIR_TOLERANCE = 1e-6  # [rad] largest acceptable correction of the solver's node states by the exact rollout
-# IPOPT's "acceptable" exit (15 iterations in a row at these tolerances) is taken as success, with its status in
-# Result.status: L-BFGS stalls short of tol = 1e-8 on some instances; 1e-6 on the KKT error of an objective
-# of ~1 s is far below the discretisation error, and the constraint tolerance stays tight.
-SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-DEFAULT_IPOPT = {"hessian_approximation": "limited-memory", "tol": 1e-8, "constr_viol_tol": 1e-9,
-                 "acceptable_tol": 1e-6, "acceptable_constr_viol_tol": 1e-8, "acceptable_dual_inf_tol": 1e-4,
-                 "acceptable_compl_inf_tol": 1e-6, "max_iter": 3000, "print_level": 0, "sb": "yes",
-                 "linear_solver": "mumps"}
+DEFAULT_REGULARIZATION = 1e-6  # [s] weight of sum |h j / a_scale|^2 / K (vanishes as N grows)
+KNOT_JUMP_TOLERANCE = 1e-6  # [rad, rad/s, rad/s^2] largest acceptable gap between consecutive pieces at a node
+SCALE_FLOOR = 1e-3  # smallest variable scale, relative to the largest of its kind
+SOLVERS = ("ipopt", "fatrop")
+JIT_FLAGS = ["-O1"]  # C compiler flags of the just-in-time compiled stage function and its derivatives
+HESSIANS = ("exact", "limited-memory")
+# IPOPT's "acceptable" exit is taken as success (its status is in the diagnostics); the constraint tolerance
+# stays tight. mu_strategy adaptive and the variable scaling are what make the cubic transcription converge fast.
+SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Success")
+DEFAULT_IPOPT = {"tol": 1e-8, "constr_viol_tol": 1e-9, "acceptable_tol": 1e-6, "acceptable_constr_viol_tol": 1e-8,
+                 "acceptable_dual_inf_tol": 1e-4, "acceptable_compl_inf_tol": 1e-6, "max_iter": 3000,
+                 "print_level": 0, "sb": "yes", "linear_solver": "mumps", "mu_strategy": "adaptive"}
+# refined solves start from an exactly split, feasible solution: a small barrier parameter keeps IPOPT near it
+WARM_IPOPT = {"mu_init": 1e-4, "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
+              "warm_start_slack_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6}
+DEFAULT_FATROP = {"tol": 1e-8, "constr_viol_tol": 1e-9, "max_iter": 3000,
+                  "print_level": 0}
+
+
+@dataclass
+class CasadiDiagnostics:
+    """What a CasADi solve reports.
+
+    Attributes:
+        solver: ``ipopt`` or ``fatrop`` and the Hessian (``exact`` / ``limited-memory``).
+        solver_status: the NLP solver's return status.
+        iterations: NLP iterations of the reported (finest) solve.
+        n_nodes_per_phase: N of the finest solve (the reported trajectory).
+        t_star_n_s: T* at N / 2 nodes per phase [s] (NaN without refinement).
+        t_star_2n_s: T* at N nodes per phase [s] (the reported duration).
+        gap: (t_star_n_s - t_star_2n_s) / t_star_2n_s (NaN without refinement).
+        converged: gap below the target (False when refinement stopped at the cap or is off).
+        refinement: (N, T* [s], iterations, solve time [s]) of every solve in order.
+        phase_durations_s: segment durations of the reported trajectory [s].
+        objective: final objective (duration plus regularisation) [s].
+        regularization_term: objective minus duration [s].
+        warm_start: what the first solve started from.
+        knot_jump: largest gap of (q, q_dot, q_ddot) between consecutive pieces (solver round-off).
+        peak_speed_over_qd_max: peak node speed / qd_max (``torque`` set only; NaN otherwise).
+        checks_per_interval, torque_margin, regularization, max_deviation_m: the transcription's settings.
+        decision_vector: the solver's final (scaled) decision vector.
+        node_states: physical (X (nx, K + 1), U (nu, K)) of the solution, for refinement and warm starts.
+    """
+
+    solver: str
+    solver_status: str
+    iterations: int
+    n_nodes_per_phase: int
+    t_star_n_s: float
+    t_star_2n_s: float
+    gap: float
+    converged: bool
+    refinement: list = field(default_factory=list)
+    phase_durations_s: list = field(default_factory=list)
+    objective: float = float("nan")
+    regularization_term: float = float("nan")
+    warm_start: str = ""
+    knot_jump: float = 0.0
+    peak_speed_over_qd_max: float = float("nan")
+    checks_per_interval: int = DEFAULT_CHECKS_PER_INTERVAL
+    torque_margin: float = 0.0
+    regularization: float = DEFAULT_REGULARIZATION
+    max_deviation_m: float | None = None
+    decision_vector: np.ndarray | None = None
+    node_states: tuple | None = None
 
 
 class TimeOptimalProblem:
-    """The transcribed NLP for one robot, via-point list and option set; build once, solve many times."""
+    """The transcribed NLP for one robot, via-point list, N and option set; build once, solve many times."""
 
     def __init__(self, robot, joint_points, *, constraint_set: ConstraintSet | str = ConstraintSet.TORQUE,
                  n_nodes_per_phase: int = DEFAULT_NODES_PER_PHASE, max_deviation_m: float | None = None,
                  stop_at_via: bool = False, checks_per_interval: int = DEFAULT_CHECKS_PER_INTERVAL,
-                 torque_margin: float = 0.0, speed_cap_factor: float = TORQUE_ONLY_SPEED_CAP_FACTOR,
-                 regularization: float = DEFAULT_REGULARIZATION, ipopt_options: dict | None = None,
-                 via_velocities_rad_s=None):
+                 torque_margin: float = DEFAULT_TORQUE_MARGIN, speed_cap_factor: float = TORQUE_ONLY_SPEED_CAP_FACTOR,
+                 regularization: float = DEFAULT_REGULARIZATION, solver: str = "ipopt", hessian: str = "exact",
+                 solver_options: dict | None = None, ipopt_options: dict | None = None,
+                 via_velocities_rad_s=None, symbolic: SymbolicRobot | None = None, expand: bool = False,
+                 jit: bool = False):
         t0 = time.perf_counter()
         self.robot = robot
         self.points = _check_points(robot, joint_points)
@@ -72,237 +144,284 @@ class TimeOptimalProblem:
                                     f"{constraint_set!r}") from None
         if int(n_nodes_per_phase) != n_nodes_per_phase or n_nodes_per_phase < 2:
             raise InvalidInputError(f"n_nodes_per_phase must be an integer >= 2, got {n_nodes_per_phase!r}")
-        if int(checks_per_interval) != checks_per_interval or checks_per_interval < 2:
-            raise InvalidInputError(f"checks_per_interval must be an integer >= 2 (both ends), got "
-                                    f"{checks_per_interval!r}")
+        if int(checks_per_interval) != checks_per_interval or checks_per_interval < 1:
+            raise InvalidInputError(f"checks_per_interval must be an integer >= 1, got {checks_per_interval!r}")
         if max_deviation_m is not None and not (np.isfinite(max_deviation_m) and max_deviation_m > 0):
             raise InvalidInputError(f"max_deviation_m must be > 0 m or None, got {max_deviation_m!r}")
         if not (0.0 <= torque_margin < 1.0):
             raise InvalidInputError(f"torque_margin must be in [0, 1), got {torque_margin!r}")
         if not speed_cap_factor >= 1.0:
             raise InvalidInputError(f"speed_cap_factor must be >= 1 (or inf), got {speed_cap_factor!r}")
-        self.speed_cap_factor = float(speed_cap_factor)
         if not (np.isfinite(regularization) and regularization >= 0):
             raise InvalidInputError(f"regularization must be >= 0, got {regularization!r}")
-        self.regularization = float(regularization)
+        if solver not in SOLVERS:
+            raise InvalidInputError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
+        if hessian not in HESSIANS:
+            raise InvalidInputError(f"hessian must be one of {list(HESSIANS)}, got {hessian!r}")
+        self.speed_cap_factor, self.regularization = float(speed_cap_factor), float(regularization)
         self.N, self.P, self.n = int(n_nodes_per_phase), len(self.points) - 1, robot.nq
+        self.K = self.P * self.N
         self.n_checks = int(checks_per_interval)
         self.max_deviation_m, self.stop_at_via, self.torque_margin = max_deviation_m, bool(stop_at_via), torque_margin
-        self.ipopt_options = {**DEFAULT_IPOPT, **(ipopt_options or {})}
-        self._sym = SymbolicRobot(robot)
+        self.solver_name, self.hessian = solver, hessian
+        self.expand, self.jit = bool(expand), bool(jit)
+        base = DEFAULT_IPOPT if solver == "ipopt" else DEFAULT_FATROP
+        self.solver_options = {**base, **(ipopt_options or {}), **(solver_options or {})}
+        if hessian == "limited-memory":
+            self.solver_options["hessian_approximation"] = "limited-memory"
+        self._sym = symbolic if symbolic is not None else SymbolicRobot(robot)
         if max_deviation_m is not None and self._sym.hand_position is None:
             raise InvalidInputError(f"{robot.name}: max_deviation_m needs a hand frame (hand_frame_id)")
+        self.nx, self.nu = 3 * self.n + 1, self.n + 1
         self._build()
         self.build_time_s = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ layout
-    def _split(self, x):
-        P, N, n = self.P, self.N, self.n
-        K = P * N
-        T = x[:P]
-        Q = ca.reshape(x[P:P + (K + 1) * n], n, K + 1)
-        V = ca.reshape(x[P + (K + 1) * n:P + 2 * (K + 1) * n], n, K + 1)
-        A = ca.reshape(x[P + 2 * (K + 1) * n:], n, K)
-        return T, Q, V, A
+    def split(self, w: np.ndarray, scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(X (nx, K + 1), U (nu, K)) in physical units from a decision vector (scaled by ``scale``)."""
+        nx, nu, K = self.nx, self.nu, self.K
+        w = np.asarray(w, dtype=float).ravel()
+        S = np.ones(nx + nu) if scale is None else scale
+        body = w[:K * (nx + nu)].reshape(K, nx + nu).T * S[:, None]
+        X = np.hstack([body[:nx], (w[K * (nx + nu):] * S[:nx])[:, None]])
+        return X, body[nx:]
 
-    def _interval_function(self) -> ca.Function:
-        """SX function of one interval: (h, q_k, v_k, a_k, q_k+1, v_k+1, segment ends) -> constraint column."""
+    def pack(self, X: np.ndarray, U: np.ndarray, scale: np.ndarray) -> np.ndarray:
+        """Decision vector (scaled) from physical X (nx, K + 1) and U (nu, K)."""
+        body = np.vstack([X[:, :-1], U]) / scale[:, None]
+        return np.concatenate([body.T.ravel(), X[:, -1] / scale[:self.nx]])
+
+    def _stage_function(self) -> ca.Function:
+        """SX function of one interval: (x, u, x_next, scale, segment ends) -> [scaled gap; path constraints]."""
         n = self.n
-        h = ca.SX.sym("h")
-        qk, vk, ak, q1, v1 = (ca.SX.sym(name, n) for name in ("q_k", "v_k", "a_k", "q_k1", "v_k1"))
+        xs, us, xn = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("x_next", self.nx)
+        S = ca.SX.sym("scale", self.nx + self.nu)
         e0, e1 = ca.SX.sym("e0", 3), ca.SX.sym("e1", 3)
-        # exact double integrator; middle Bernstein coefficient of the quadratic q(s) (with the node bounds, q
-        # stays in its limits); torques (and the hand's squared distance from the segment) at the check points
-        g = [q1 - qk - h * vk - 0.5 * h * h * ak, v1 - vk - h * ak, qk + 0.5 * h * vk]
-        for f in np.linspace(0.0, 1.0, self.n_checks):
-            s = f * h
-            qs, vs = qk + s * vk + 0.5 * s * s * ak, vk + s * ak
-            g.append(self._sym.inverse_dynamics(qs, vs, ak))
-            if self.max_deviation_m is not None:
-                g.append(_segment_distance_sq(self._sym.hand_position(qs), e0, e1))
-        return ca.Function("interval", [h, qk, vk, ak, q1, v1, e0, e1], [ca.vertcat(*g)])
-
-    @property
-    def _v_slice(self) -> slice:
-        """Position of the node speeds V in the decision vector."""
-        K1 = self.P * self.N + 1
-        return slice(self.P + K1 * self.n, self.P + 2 * K1 * self.n)
-
-    def _build(self):
-        """One interval function mapped over all K intervals (no Python loop over nodes in the NLP graph)."""
-        P, N, n = self.P, self.N, self.n
-        K = P * N
+        x, u = xs * S[:self.nx], us * S[self.nx:]
+        q, v, a, h = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n]
+        j, dh = u[:n], u[n]
+        q1 = q + h * v + h ** 2 / 2 * a + h ** 3 / 6 * j
+        v1 = v + h * a + h ** 2 / 2 * j
+        a1 = a + h * j
+        gap = xn - ca.vertcat(q1, v1, a1, h + dh) / S[:self.nx]
         lim = self.robot.limits
-        x = ca.MX.sym("x", P + (2 * (K + 1) + K) * n)
-        T, Q, V, A = self._split(x)
-        H = ca.mtimes(T.T, ca.DM(np.kron(np.eye(P), np.ones((1, N))) / N))  # (1, K) interval lengths [s]
-        ends = self.robot.hand_positions(self.points).T if self.max_deviation_m is not None else np.zeros((3, P + 1))
-        E0, E1 = np.repeat(ends[:, :-1], N, axis=1), np.repeat(ends[:, 1:], N, axis=1)
-        G = self._interval_function().map(K)(H, Q[:, :-1], V[:, :-1], A, Q[:, 1:], V[:, 1:], E0, E1)
-        tau_max = np.asarray(lim.tau_max_nm) * (1.0 - self.torque_margin)
-        lo = [np.zeros(2 * n), lim.q_lower_rad]
-        hi = [np.zeros(2 * n), lim.q_upper_rad]
+        tau_scale = ca.DM(1.0 / (np.asarray(lim.tau_max_nm) * (1.0 - self.torque_margin)))
+        path = [q + h * v / 3, q + 2 * h * v / 3 + h ** 2 * a / 6]
+        if self.constraint_set is ConstraintSet.TORQUE_SPEED:
+            path.append((v + h * a / 2) / ca.DM(np.asarray(lim.qd_max_rad_s)))
+        for f in np.arange(self.n_checks) / self.n_checks:
+            s = f * h
+            qs, vs, as_ = q + s * v + s * s / 2 * a + s ** 3 / 6 * j, v + s * a + s * s / 2 * j, a + s * j
+            path.append(self._sym.inverse_dynamics(qs, vs, as_) * tau_scale)
+            if self.max_deviation_m is not None:
+                path.append(_segment_distance_sq(self._sym.hand_position(qs), e0, e1) / self.max_deviation_m ** 2)
+        opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": JIT_FLAGS, "verbose": False}}
+        opts = opts if self.jit else {}
+        return ca.Function("stage", [xs, us, xn, S, e0, e1], [ca.vertcat(gap, *path)], opts)
+
+    def _stage_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lim = self.robot.limits
+        lo = [np.zeros(self.nx), lim.q_lower_rad, lim.q_lower_rad]
+        hi = [np.zeros(self.nx), lim.q_upper_rad, lim.q_upper_rad]
+        if self.constraint_set is ConstraintSet.TORQUE_SPEED:
+            lo.append(-np.ones(self.n))
+            hi.append(np.ones(self.n))
         for _ in range(self.n_checks):
-            lo.append(-tau_max)
-            hi.append(tau_max)
+            lo.append(-np.ones(self.n))
+            hi.append(np.ones(self.n))
             if self.max_deviation_m is not None:
                 lo.append([-np.inf])
-                hi.append([self.max_deviation_m ** 2])
-        self._nlp_g_bounds = tuple(np.tile(np.concatenate(b), K).astype(float) for b in (lo, hi))
-        f = ca.sum1(T)
-        if self.regularization > 0:
-            f = f + self.regularization / K * ca.sumsqr(A[:, 1:] - A[:, :-1])
-        opts = {"ipopt": self.ipopt_options, "print_time": False}
-        self._solver = ca.nlpsol("time_optimal", "ipopt", {"x": x, "f": f, "g": ca.vec(G)}, opts)
-        self._lbx, self._ubx = self._variable_bounds()
+                hi.append([1.0])
+        return np.concatenate(lo).astype(float), np.concatenate(hi).astype(float)
 
-    def _variable_bounds(self):
-        P, N, n = self.P, self.N, self.n
-        K = P * N
+    def _build(self):
+        """One stage function mapped over the K intervals, the final node's torque, and the solver."""
+        n, K, nx, nu = self.n, self.K, self.nx, self.nu
+        w = ca.MX.sym("w", K * (nx + nu) + nx)
+        S = ca.MX.sym("scale", nx + nu)
+        body = ca.reshape(w[:K * (nx + nu)], nx + nu, K)
+        X = ca.horzcat(body[:nx, :], w[K * (nx + nu):])
+        U = body[nx:, :]
+        ends = (self.robot.hand_positions(self.points).T if self.max_deviation_m is not None
+                else np.zeros((3, self.P + 1)))
+        E0, E1 = np.repeat(ends[:, :-1], self.N, axis=1), np.repeat(ends[:, 1:], self.N, axis=1)
+        stage = self._stage_function()
+        G = stage.map(K)(X[:, :-1], U, X[:, 1:], ca.repmat(S, 1, K), E0, E1)
+        xK = X[:, -1] * S[:nx]
+        tau_K = self._sym.inverse_dynamics(xK[:n], xK[n:2 * n], xK[2 * n:3 * n])
+        tau_scale = 1.0 / (np.asarray(self.robot.limits.tau_max_nm) * (1.0 - self.torque_margin))
+        g = ca.vertcat(ca.vec(G), tau_K * ca.DM(tau_scale))
+        lo, hi = self._stage_bounds()
+        self._lbg = np.concatenate([np.tile(lo, K), -np.ones(n)])
+        self._ubg = np.concatenate([np.tile(hi, K), np.ones(n)])
+        Uh = U * ca.repmat(S[nx:], 1, K)
+        Xh = X[:, :-1] * ca.repmat(S[:nx], 1, K)
+        f = ca.sum2(Xh[3 * n, :])
+        if self.regularization > 0:
+            jerk_step = ca.repmat(Xh[3 * n, :], n, 1) * Uh[:n, :] / ca.repmat(S[2 * n:3 * n], 1, K)
+            f = f + self.regularization / K * ca.sumsqr(jerk_step)
+        nlp = {"x": w, "p": S, "f": f, "g": g}
+        if self.solver_name == "ipopt":
+            opts = {"ipopt": self.solver_options, "print_time": False, "expand": self.expand}
+        else:
+            opts = {"fatrop": self.solver_options, "print_time": False, "expand": self.expand,
+                    "structure_detection": "auto", "equality": list(self._lbg == self._ubg)}
+        self._solver = ca.nlpsol("time_optimal", self.solver_name, nlp, opts)
+        self._x_bounds, self._u_bounds = self._variable_bounds()
+
+    def _variable_bounds(self) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """Physical bounds ((X_lo, X_hi), (U_lo, U_hi))."""
+        P, N, n, K = self.P, self.N, self.n, self.K
         lim = self.robot.limits
-        inf = np.inf
         vmax = np.asarray(lim.qd_max_rad_s) * (1.0 if self.constraint_set is ConstraintSet.TORQUE_SPEED
                                                else self.speed_cap_factor)
-        Ql, Qu = np.tile(lim.q_lower_rad[:, None], K + 1), np.tile(lim.q_upper_rad[:, None], K + 1)
-        Vl, Vu = np.tile(-np.asarray(vmax)[:, None], K + 1), np.tile(np.asarray(vmax)[:, None], K + 1)
+        Xl = np.vstack([np.tile(lim.q_lower_rad[:, None], K + 1), np.tile(-vmax[:, None], K + 1),
+                        np.full((n, K + 1), -np.inf), np.full((1, K + 1), MIN_PHASE_S / N)])
+        Xu = np.vstack([np.tile(lim.q_upper_rad[:, None], K + 1), np.tile(vmax[:, None], K + 1),
+                        np.full((n, K + 1), np.inf), np.full((1, K + 1), MAX_PHASE_S / N)])
         for p in range(P + 1):
-            Ql[:, p * N] = Qu[:, p * N] = self.points[p]
-        rest = [0, K] if not self.stop_at_via else [p * N for p in range(P + 1)]
-        for k in rest:
-            Vl[:, k] = Vu[:, k] = 0.0
+            Xl[:n, p * N] = Xu[:n, p * N] = self.points[p]
+        for k in ([0, K] if not self.stop_at_via else [p * N for p in range(P + 1)]):
+            Xl[n:2 * n, k] = Xu[n:2 * n, k] = 0.0
         if self.via_velocities is not None:
             for p in range(1, P):
-                Vl[:, p * N] = Vu[:, p * N] = self.via_velocities[p]
-        Al, Au = np.full((n, K), -inf), np.full((n, K), inf)
-        lb = np.concatenate([np.full(P, MIN_PHASE_S), Ql.ravel("F"), Vl.ravel("F"), Al.ravel("F")])
-        ub = np.concatenate([np.full(P, MAX_PHASE_S), Qu.ravel("F"), Vu.ravel("F"), Au.ravel("F")])
-        return lb, ub
+                Xl[n:2 * n, p * N] = Xu[n:2 * n, p * N] = self.via_velocities[p]
+        Ul = np.vstack([np.full((n, K), -np.inf), np.zeros((1, K))])
+        Uu = np.vstack([np.full((n, K), np.inf), np.zeros((1, K))])
+        for p in range(1, P):
+            Ul[n, p * N - 1], Uu[n, p * N - 1] = -np.inf, np.inf  # the interval length changes between phases
+        return (Xl, Xu), (Ul, Uu)
 
     # ------------------------------------------------------------------ initial guesses
-    def default_guess(self) -> np.ndarray:
-        """Quintic rest-to-rest joint interpolation, durations from the speed limits (GUESS_SPEED_FACTOR)."""
+    def _states_at(self, T: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """X, U from phase durations and node samples (q, v, a of shape (n, K + 1)); jerk by differences."""
+        h = np.repeat(T / self.N, self.N)
+        hK = np.append(h, h[-1])
+        X = np.vstack([q, v, a, hK[None, :]])
+        U = np.vstack([np.diff(a, axis=1) / h[None, :], np.diff(hK)[None, :]])
+        return X, U
+
+    def default_guess(self) -> tuple[np.ndarray, np.ndarray]:
+        """Quintic rest-to-rest joint interpolation per phase, durations from the speed limits."""
         lim = self.robot.limits
         dq = np.abs(np.diff(self.points, axis=0))
         T = np.maximum(GUESS_SPEED_FACTOR * np.max(dq / lim.qd_max_rad_s, axis=1), 0.1)
         s = np.linspace(0.0, 1.0, self.N + 1)
-        blend, dblend = 10 * s**3 - 15 * s**4 + 6 * s**5, (30 * s**2 - 60 * s**3 + 30 * s**4)
-        Q, V = [self.points[0][:, None]], [np.zeros((self.n, 1))]
+        b0, b1 = 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4
+        b2 = 60 * s - 180 * s**2 + 120 * s**3
+        q, v, a = [self.points[0][:, None]], [np.zeros((self.n, 1))], [np.zeros((self.n, 1))]
         for p in range(self.P):
             d = (self.points[p + 1] - self.points[p])[:, None]
-            Q.append(self.points[p][:, None] + d * blend[None, 1:])
-            V.append(d * dblend[None, 1:] / T[p])
-        return self._pack(T, np.hstack(Q), np.hstack(V))
+            q.append(self.points[p][:, None] + d * b0[None, 1:])
+            v.append(d * b1[None, 1:] / T[p])
+            a.append(d * b2[None, 1:] / T[p] ** 2)
+        return self._states_at(T, np.hstack(q), np.hstack(v), np.hstack(a))
 
-    def guess_from(self, trajectory: Trajectory) -> np.ndarray:
+    def guess_from(self, trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
         """Sample any trajectory through the same via points at the nodes (phase durations from its via times).
 
-        Under ``torque+speed`` a guess faster than the speed limits (the thesis planner reaches 4.2 rad/s) is
-        slowed down uniformly until its node speeds respect them: slowing a motion scales its velocity torques by
-        1/c^2 and keeps the gravity torques, so the guess stays inside the torque limits, where clipping the
-        speeds alone would leave a guess that violates its own integrator constraints.
+        Under ``torque+speed`` a guess faster than the speed limits is slowed down uniformly until its node
+        speeds respect them (slowing keeps gravity torques and divides velocity torques by c^2).
         """
         vt = np.asarray(trajectory.via_times_s, dtype=float)
         if len(vt) != self.P + 1 or np.any(np.diff(vt) <= 0) or trajectory.n_joints != self.n:
             raise InvalidInputError(f"warm start: need {self.P + 1} increasing via times and {self.n} joints, got "
                                     f"via times {vt.tolist()} and {trajectory.n_joints} joints")
         T = np.diff(vt)
+        # node times just inside each phase (left side at a via point) so one-sided derivatives stay in the phase
         t = np.concatenate([[vt[0]]] + [vt[p] + T[p] * np.arange(1, self.N + 1) / self.N for p in range(self.P)])
-        Q, V = trajectory.q(t).T, trajectory.qd(t).T
-        vmax = -self._lbx[self._v_slice].reshape(self.n, -1, order="F")
-        c = max(1.0, float(np.max(np.abs(V) / np.where(vmax > 0, vmax, np.inf))))
-        return self._pack(c * T, Q, V / c)
+        q, v, a = trajectory.q(t).T, trajectory.qd(t).T, trajectory.qdd(t).T
+        vmax = self._x_bounds[1][self.n:2 * self.n]
+        c = max(1.0, float(np.max(np.abs(v) / np.where(vmax > 0, vmax, np.inf))))
+        return self._states_at(c * T, q, v / c, a / c ** 2)
 
-    def _pack(self, T, Q, V) -> np.ndarray:
-        h = np.repeat(T / self.N, self.N)
-        A = np.diff(V, axis=1) / h[None, :]
-        x = np.concatenate([T, Q.ravel("F"), V.ravel("F"), A.ravel("F")])
-        return np.clip(x, self._lbx, self._ubx)
+    def refine_from(self, coarse: TimeOptimalProblem, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exact split of a coarse solution (N / 2 nodes per phase) into this problem's 2x finer nodes."""
+        if coarse.N * 2 != self.N or coarse.P != self.P:
+            raise InvalidInputError(f"refine_from: need a coarse problem with N = {self.N // 2}, got N = {coarse.N}")
+        n, K = self.n, self.K
+        Xf = np.empty((self.nx, K + 1))
+        Xf[:, ::2] = X
+        q, v, a, h = X[:n, :-1], X[n:2 * n, :-1], X[2 * n:3 * n, :-1], X[3 * n, :-1] / 2
+        j = U[:n]
+        Xf[:n, 1::2] = q + h * v + h ** 2 / 2 * a + h ** 3 / 6 * j
+        Xf[n:2 * n, 1::2] = v + h * a + h ** 2 / 2 * j
+        Xf[2 * n:3 * n, 1::2] = a + h * j
+        Xf[3 * n, :] = np.append(np.repeat(h, 2), h[-1])
+        Uf = np.vstack([np.repeat(j, 2, axis=1), np.diff(Xf[3 * n])[None, :]])
+        return Xf, Uf
+
+    def scale_of(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Variable scales (nx + nu,): 1 rad for q, the guess's largest magnitude per row for the others."""
+        n = self.n
+        mag = np.concatenate([np.max(np.abs(X), axis=1), np.max(np.abs(U), axis=1)])
+        S = np.ones(self.nx + self.nu)
+        for rows in (slice(n, 2 * n), slice(2 * n, 3 * n), slice(3 * n + 1, 4 * n + 1)):
+            m = mag[rows]
+            S[rows] = np.maximum(m, SCALE_FLOOR * max(float(np.max(m)), 1e-12))
+        S[3 * n] = S[4 * n + 1] = max(mag[3 * n], 1e-6)
+        return S
 
     # ------------------------------------------------------------------ solve
-    def solve(self, warm_start: Trajectory | np.ndarray | None = None) -> Result:
-        """Solve from the default guess, a Trajectory, or a decision vector; raise SolverError on failure."""
+    def solve(self, warm_start: Trajectory | tuple | None = None) -> Result:
+        """Solve from the default guess, a Trajectory, or physical (X, U); raise SolverError on failure."""
         if warm_start is None:
-            x0, source = self.default_guess(), "quintic guess"
+            (X0, U0), source = self.default_guess(), "quintic guess"
         elif isinstance(warm_start, Trajectory):
-            x0, source = self.guess_from(warm_start), "trajectory"
+            (X0, U0), source = self.guess_from(warm_start), "trajectory"
         else:
-            x0, source = np.asarray(warm_start, dtype=float), "vector"
-            if x0.shape != self._lbx.shape:
-                raise InvalidInputError(f"warm start vector must have shape {self._lbx.shape}, got {x0.shape}")
-        lbg, ubg = self._nlp_g_bounds
+            X0, U0 = (np.asarray(y, dtype=float) for y in warm_start)
+            source = "states"
+            if X0.shape != (self.nx, self.K + 1) or U0.shape != (self.nu, self.K):
+                raise InvalidInputError(f"warm start states must have shapes {(self.nx, self.K + 1)} and "
+                                        f"{(self.nu, self.K)}, got {X0.shape} and {U0.shape}")
+        (Xl, Xu), (Ul, Uu) = self._x_bounds, self._u_bounds
+        X0, U0 = np.clip(X0, Xl, Xu), np.clip(U0, Ul, Uu)
+        S = self.scale_of(X0, U0)
+        lbx, ubx, x0 = self.pack(Xl, Ul, S), self.pack(Xu, Uu, S), self.pack(X0, U0, S)
         t0 = time.perf_counter()
-        sol = self._solver(x0=x0, lbx=self._lbx, ubx=self._ubx, lbg=lbg, ubg=ubg)
+        sol = self._solver(x0=x0, p=S, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg)
         solve_time = time.perf_counter() - t0
         stats = self._solver.stats()
         status = str(stats.get("return_status", "unknown"))
         iters = int(stats.get("iter_count", -1))
         what = (f"casadi time-optimal ({self.constraint_set.value}, N = {self.N}, stop_at_via = {self.stop_at_via}, "
-                f"max_deviation_m = {self.max_deviation_m})")
-        if status not in SUCCESS_STATUSES:
-            raise SolverError(f"{what}: IPOPT failed after {iters} iterations from the {source}; check that the "
-                              "limits admit a motion through the via points (e.g. torque limits above gravity)",
-                              status)
-        x = np.array(sol["x"]).ravel()
-        T, Q, V, A = (np.array(ca.DM(y)) for y in self._split(ca.DM(x)))
-        traj, repair = self._rollout(T.ravel(), A)
-        node_err = float(np.max(np.abs(traj.q(traj.breakpoints_s).T - Q)))
-        if node_err > VIA_REPAIR_TOLERANCE:
-            raise SolverError(f"{what}: the exact rollout leaves the solver's nodes by {node_err:.3g} rad "
-                              f"(> {VIA_REPAIR_TOLERANCE:g}); the solution is not consistent", status)
-        diag = {"solver_status": status, "iterations": iters, "n_nodes_per_phase": self.N,
-                "checks_per_interval": self.n_checks, "torque_margin": self.torque_margin,
-                "regularization": self.regularization,
-                "phase_durations_s": T.ravel().tolist(), "objective": float(sol["f"]),
-                "regularization_term": float(sol["f"]) - float(np.sum(T)),
-                "max_deviation_m": self.max_deviation_m, "warm_start": source, "rollout_repair_rad_s2": repair,
-                "rollout_node_error_rad": node_err, "decision_vector": x}
+                f"max_deviation_m = {self.max_deviation_m}, {self.solver_name})")
+        if status not in SUCCESS_STATUSES and not stats.get("success", False):
+            raise SolverError(f"{what}: the NLP solver failed after {iters} iterations from the {source}; check "
+                              "that the limits admit a motion through the via points (e.g. torque limits above "
+                              "gravity)", status)
+        w = np.array(sol["x"]).ravel()
+        X, U = self.split(w, S)
+        traj, jump = self.trajectory_of(X, U)
+        if jump > KNOT_JUMP_TOLERANCE:
+            raise SolverError(f"{what}: consecutive pieces differ by {jump:.3g} at a node (> {KNOT_JUMP_TOLERANCE:g});"
+                              " the solution is not consistent", status)
+        T = X[3 * self.n, :-1].reshape(self.P, self.N).sum(axis=1)
+        peak = float("nan")
         if self.constraint_set is ConstraintSet.TORQUE:
-            peak = float(np.max(np.abs(V) / np.asarray(self.robot.limits.qd_max_rad_s)[:, None]))
-            diag["peak_speed_over_qd_max"] = peak
-            diag["speed_cap_active"] = bool(peak > self.speed_cap_factor * (1.0 - 1e-6))
+            peak = float(np.max(np.abs(X[self.n:2 * self.n]) / np.asarray(self.robot.limits.qd_max_rad_s)[:, None]))
+        diag = CasadiDiagnostics(
+            solver=f"{self.solver_name}/{self.hessian}", solver_status=status, iterations=iters,
+            n_nodes_per_phase=self.N, t_star_n_s=float("nan"), t_star_2n_s=traj.duration_s, gap=float("nan"),
+            converged=False, refinement=[(self.N, traj.duration_s, iters, solve_time)],
+            phase_durations_s=T.tolist(), objective=float(sol["f"]),
+            regularization_term=float(sol["f"]) - float(np.sum(T)), warm_start=source, knot_jump=jump,
+            peak_speed_over_qd_max=peak, checks_per_interval=self.n_checks, torque_margin=self.torque_margin,
+            regularization=self.regularization, max_deviation_m=self.max_deviation_m, decision_vector=w)
+        diag.node_states = (X, U)
         return Result("casadi", traj, self.constraint_set, Status.OK, self.build_time_s, solve_time,
-                          visits_via_points=True, diagnostics=diag)
+                      visits_via_points=True, diagnostics=diag)
 
-    def _fixed_end_velocity(self, p: int) -> np.ndarray | None:
-        """The joint speed [rad/s] imposed at the end of phase p (rest, a stop, a given via speed), or None."""
-        if self.stop_at_via or p == self.P - 1:
-            return np.zeros(self.n)
-        return None if self.via_velocities is None else self.via_velocities[p + 1].copy()
-
-    def _rollout(self, T: np.ndarray, A: np.ndarray) -> tuple[Trajectory, float]:
-        """Exact double-integrator pieces; per phase, A gets the least-norm correction that lands on the via point.
-
-        Returns the trajectory and the largest correction [rad/s^2] (solver round-off, ~1e-9 or less).
-        """
-        N, n = self.N, self.n
-        coeffs, durations, repair = [], [], 0.0
-        v0 = np.zeros(n)
-        for p in range(self.P):
-            h = T[p] / N
-            a = A[:, p * N:(p + 1) * N].copy()
-            v_end = self._fixed_end_velocity(p)
-            # q_N = q_0 + N h v_0 + h^2 sum_k (N - k - 1/2) a_k ;  v_N = v_0 + h sum_k a_k
-            w_q = h * h * (N - np.arange(N) - 0.5)
-            w_v = np.full(N, h)
-            rows = [w_q] if v_end is None else [w_q, w_v]
-            M = np.array(rows)
-            target_q = self.points[p + 1] - self.points[p] - N * h * v0
-            for i in range(n):
-                r = [target_q[i] - w_q @ a[i]] + ([] if v_end is None else [v_end[i] - v0[i] - w_v @ a[i]])
-                da = M.T @ np.linalg.solve(M @ M.T, np.array(r))
-                a[i] += da
-                repair = max(repair, float(np.max(np.abs(da))))
-            q = self.points[p].copy()
-            for k in range(N):
-                coeffs.append(np.stack([q, v0, 0.5 * a[:, k]], axis=-1))
-                durations.append(h)
-                q, v0 = q + h * v0 + 0.5 * h * h * a[:, k], v0 + h * a[:, k]
-            if v_end is not None:
-                v0 = v_end
-            # the next phase starts exactly on its via point (the rolled-out end equals it to round-off)
-        breakpoints = np.concatenate([[0.0], np.cumsum(durations)])
-        traj = Trajectory(breakpoints, np.array(coeffs), breakpoints[::N].copy(), continuity_order=1)
-        return traj, repair
+    def trajectory_of(self, X: np.ndarray, U: np.ndarray) -> tuple[Trajectory, float]:
+        """The piecewise cubic of node states and jerks, and its largest gap between consecutive pieces."""
+        n = self.n
+        q, v, a, h, j = X[:n, :-1], X[n:2 * n, :-1], X[2 * n:3 * n, :-1], X[3 * n, :-1], U[:n]
+        coeffs = np.stack([q, v, a / 2, j / 6], axis=-1).transpose(1, 0, 2)  # (K, n, 4)
+        ends = np.vstack([q + h * v + h ** 2 / 2 * a + h ** 3 / 6 * j, v + h * a + h ** 2 / 2 * j, a + h * j])
+        jump = float(np.max(np.abs(ends - X[:3 * n, 1:])))
+        breakpoints = np.concatenate([[0.0], np.cumsum(h)])
+        return Trajectory(breakpoints, coeffs, breakpoints[::self.N].copy(), continuity_order=2), jump
 
 
 def _check_via_velocities(via_velocities_rad_s, points: np.ndarray, stop_at_via: bool) -> np.ndarray | None:
@@ -351,39 +470,60 @@ def _check_points(robot, joint_points) -> np.ndarray:
 
 def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = ConstraintSet.TORQUE,
                 n_nodes_per_phase: int = DEFAULT_NODES_PER_PHASE, max_deviation_m: float | None = None,
-                stop_at_via: bool = False, warm_start: Trajectory | None = None,
-                ipopt_options: dict | None = None, **options) -> Result:
-    """Fastest trajectory through ``joint_points`` [rad] under the limits (see module docstring).
+                stop_at_via: bool = False, warm_start: Trajectory | None = None, refine: bool = False,
+                gap_target: float = DEFAULT_GAP_TARGET, max_nodes_per_phase: int = DEFAULT_MAX_NODES_PER_PHASE,
+                warm_refinement: bool = True, **options) -> Result:
+    """Fastest trajectory through ``joint_points`` [rad] under the limits, refined to a converged N.
 
     Args:
         robot: robot with a ``pin.Model`` (``model``) and optional closed-chain coupling maps.
         joint_points: via points (n_points, nq) [rad]; rest at the first and the last.
         constraint_set: ``torque`` (motor torques and joint positions) or ``torque+speed``.
-        n_nodes_per_phase: intervals per segment.
+        n_nodes_per_phase: intervals per segment of the first solve.
         max_deviation_m: bound on the hand's distance from each straight segment [m] (None: free path).
         stop_at_via: zero joint speed at every via point.
-        warm_start: any Trajectory through the same via points (sampled at the nodes).
-        ipopt_options: IPOPT options overriding DEFAULT_IPOPT.
+        warm_start: any Trajectory through the same via points (sampled at the nodes) for the first solve.
+        refine: double N (warm-started from the previous solution) until the relative N-to-2N gap is below
+            ``gap_target`` or 2N exceeds ``max_nodes_per_phase``; False (default here; the registered method
+            ``casadi`` refines): one solve at ``n_nodes_per_phase``.
+        gap_target: relative gap (T_N - T_2N) / T_2N at which refinement stops.
+        max_nodes_per_phase: largest N solved.
+        warm_refinement: start the refined IPOPT solves with a small barrier parameter (``WARM_IPOPT``).
         **options: ``checks_per_interval``, ``torque_margin``, ``regularization``, ``speed_cap_factor``,
-            ``via_velocities_rad_s`` (joint speeds imposed at the via points, (n_points, nq) [rad/s], zero at
-            both ends: the free path with another method's via-point speeds) (see :class:`TimeOptimalProblem`).
+            ``solver`` (``ipopt`` / ``fatrop``), ``hessian`` (``exact`` / ``limited-memory``),
+            ``solver_options`` / ``ipopt_options`` (override the defaults), ``via_velocities_rad_s`` (joint
+            speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends).
 
     Raises:
-        InvalidInputError: bad arguments. SolverError: IPOPT did not succeed (its status is attached).
+        InvalidInputError: bad arguments. SolverError: the NLP solver did not succeed (its status is attached).
     """
-    problem = TimeOptimalProblem(robot, joint_points, constraint_set=constraint_set,
-                                 n_nodes_per_phase=n_nodes_per_phase, max_deviation_m=max_deviation_m,
-                                 stop_at_via=stop_at_via, ipopt_options=ipopt_options, **options)
-    return problem.solve(warm_start)
-
-
-def discretisation_study(robot, joint_points, *, n_nodes_per_phase: int = DEFAULT_NODES_PER_PHASE,
-                         **kwargs) -> dict:
-    """Optima for N and 2N nodes per phase (the 2N problem warm-started from the N solution)."""
-    coarse = plan_casadi(robot, joint_points, n_nodes_per_phase=n_nodes_per_phase, **kwargs)
-    kwargs = {k: v for k, v in kwargs.items() if k != "warm_start"}
-    fine = plan_casadi(robot, joint_points, n_nodes_per_phase=2 * n_nodes_per_phase,
-                       warm_start=coarse.trajectory, **kwargs)
-    t_n, t_2n = coarse.duration_s, fine.duration_s
-    return {"N": n_nodes_per_phase, "T_N_s": t_n, "T_2N_s": t_2n, "difference_s": t_n - t_2n,
-            "relative_difference": (t_n - t_2n) / t_2n, "result_N": coarse, "result_2N": fine}
+    if not (np.isfinite(gap_target) and gap_target > 0):
+        raise InvalidInputError(f"gap_target must be > 0, got {gap_target!r}")
+    if refine and int(max_nodes_per_phase) < 2 * n_nodes_per_phase:
+        raise InvalidInputError(f"max_nodes_per_phase = {max_nodes_per_phase} leaves no refinement of "
+                                f"N = {n_nodes_per_phase}; give at least {2 * n_nodes_per_phase} or refine=False")
+    kw = dict(constraint_set=constraint_set, max_deviation_m=max_deviation_m, stop_at_via=stop_at_via, **options)
+    problem = TimeOptimalProblem(robot, joint_points, n_nodes_per_phase=n_nodes_per_phase, **kw)
+    kw["symbolic"] = problem._sym
+    res = problem.solve(warm_start)
+    build, solve, history = problem.build_time_s, res.solve_time_s, list(res.diagnostics.refinement)
+    warm = res.diagnostics.warm_start
+    previous = res
+    warm_kw = dict(kw)
+    if problem.solver_name == "ipopt" and warm_refinement:
+        warm_kw["solver_options"] = {**WARM_IPOPT, **(kw.get("solver_options") or {})}
+    while refine and 2 * problem.N <= max_nodes_per_phase:
+        fine = TimeOptimalProblem(robot, joint_points, n_nodes_per_phase=2 * problem.N, **warm_kw)
+        res = fine.solve(fine.refine_from(problem, *previous.diagnostics.node_states))
+        build, solve = build + fine.build_time_s, solve + res.solve_time_s
+        history += res.diagnostics.refinement
+        t_n, t_2n = previous.duration_s, res.duration_s
+        gap = (t_n - t_2n) / t_2n
+        d = res.diagnostics
+        d.t_star_n_s, d.t_star_2n_s, d.gap, d.converged = t_n, t_2n, gap, bool(abs(gap) < gap_target)
+        problem, previous = fine, res
+        if d.converged:
+            break
+    res.diagnostics.refinement, res.diagnostics.warm_start = history, warm
+    res.build_time_s, res.solve_time_s = build, solve
+    return res

@@ -17,7 +17,14 @@ from trajopt.core.methods import MethodSpec
 from trajopt.core.result import ConstraintSet, Result
 from trajopt.core.trajectory import Trajectory
 
-from .casadi_optimal import DEFAULT_NODES_PER_PHASE, plan_casadi
+from .casadi_optimal import (
+    DEFAULT_CHECKS_PER_INTERVAL,
+    DEFAULT_GAP_TARGET,
+    DEFAULT_MAX_NODES_PER_PHASE,
+    DEFAULT_NODES_PER_PHASE,
+    DEFAULT_TORQUE_MARGIN,
+    plan_casadi,
+)
 from .ila import THESIS_T_ACC_S, midpoint_q, plan_ila
 from .topp import DEFAULT_INTERPOLANT, DEFAULT_N_GRID, retime_trajectory, spline_toppra
 from .topp_common import DEFAULT_N_SUB
@@ -137,37 +144,65 @@ CONVEX_TOPP = MethodSpec("convex_topp", "convex time-optimal path parameterisati
 # --------------------------------------------------------------------------------------------------- CasADi
 @dataclass(frozen=True)
 class CasadiOptions:
-    """Options of the full time-optimal trajectory through the via points (CasADi/IPOPT).
+    """Options of the full time-optimal trajectory through the via points (CasADi).
 
     Attributes:
         constraint_set: ``torque`` (default) or ``torque+speed``.
-        n_nodes_per_phase: transcription intervals per segment.
+        n_nodes_per_phase: transcription intervals per segment of the first solve.
+        refine: double N, warm-started from the previous solution, until the relative N-to-2N gap of T* is
+            below ``gap_target`` or 2N would exceed ``max_nodes_per_phase`` (the diagnostics say which N and gap).
+        gap_target: relative N-to-2N gap at which refinement stops (0.2 %).
+        max_nodes_per_phase: refinement cap (largest N solved).
+        solver: ``ipopt`` (default) or ``fatrop``.
+        hessian: ``exact`` (default) or ``limited-memory`` (L-BFGS).
+        checks_per_interval: torque / deviation check points per interval.
+        torque_margin: fraction by which the torque limits are tightened in the transcription.
         max_deviation_m: bound on the hand's distance from the straight lines between via points [m]; None: free.
         stop_at_via_points: zero joint speed at every via point.
         via_velocities_rad_s: joint speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends.
-        warm_start: a trajectory through the same via points to start IPOPT from (default: a quintic guess).
+        warm_start: a trajectory through the same via points to start from; None: ``initial_guess``.
+        initial_guess: without ``warm_start``: ``toppra`` (default: TOPP-RA re-timing of the limit-aware spline
+            through the via points, feasible by construction) or ``quintic`` (rest-to-rest quintics).
     """
 
     constraint_set: ConstraintSet = ConstraintSet.TORQUE
     n_nodes_per_phase: int = DEFAULT_NODES_PER_PHASE
+    refine: bool = True
+    gap_target: float = DEFAULT_GAP_TARGET
+    max_nodes_per_phase: int = DEFAULT_MAX_NODES_PER_PHASE
+    solver: str = "ipopt"
+    hessian: str = "exact"
+    checks_per_interval: int = DEFAULT_CHECKS_PER_INTERVAL
+    torque_margin: float = DEFAULT_TORQUE_MARGIN
     max_deviation_m: float | None = None
     stop_at_via_points: bool = False
     via_velocities_rad_s: Any = None
     warm_start: Trajectory | None = None
+    initial_guess: str = "toppra"
+
+    def __post_init__(self):
+        if self.initial_guess not in ("toppra", "quintic"):
+            raise InvalidInputError(f"casadi: initial_guess must be 'toppra' or 'quintic', got {self.initial_guess!r}")
 
 
 def solve_casadi(robot, task, options: CasadiOptions) -> Result:
     """Plan a task with the CasADi time-optimal transcription (see :func:`baselines.casadi_optimal.plan_casadi`)."""
     q = task.joint_points(robot)
     extra = {} if options.via_velocities_rad_s is None else {"via_velocities_rad_s": options.via_velocities_rad_s}
+    warm = options.warm_start
+    if warm is None and options.initial_guess == "toppra":
+        warm = spline_toppra(robot, q, constraint_set=options.constraint_set).trajectory
     res = plan_casadi(robot, q, constraint_set=options.constraint_set, n_nodes_per_phase=options.n_nodes_per_phase,
-                      max_deviation_m=options.max_deviation_m, stop_at_via=options.stop_at_via_points,
-                      warm_start=options.warm_start, **extra)
+                      refine=options.refine, gap_target=options.gap_target,
+                      max_nodes_per_phase=options.max_nodes_per_phase, solver=options.solver,
+                      hessian=options.hessian, checks_per_interval=options.checks_per_interval,
+                      torque_margin=options.torque_margin, max_deviation_m=options.max_deviation_m,
+                      stop_at_via=options.stop_at_via_points, warm_start=warm, **extra)
     res.via_points_q, res.options = q, options
     return res
 
 
-CASADI = MethodSpec("casadi", "time-optimal trajectory through the via points, free path (CasADi/IPOPT)",
+CASADI = MethodSpec("casadi", "time-optimal trajectory through the via points, refined to an N-to-2N gap (CasADi)",
                     CasadiOptions, (TORQUE, TORQUE_SPEED), solve_casadi)
 
 METHODS = (ILA, TOPPRA, CONVEX_TOPP, CASADI)

@@ -15,6 +15,7 @@ DENSE_TORQUE_RATIO = 1.01  # peak |tau| / tau_max allowed on 1 ms sampling (torq
 DEVIATION_SLACK_CM = 0.05  # [cm] hand deviation allowed above delta between check points
 SAME_OPTIMUM_S = 1e-5  # [s] two solves of one NLP from different guesses
 N_TEST = 10  # nodes per phase in the tests (the tables use more; see benchmarks/bench_casadi.py)
+KNOT_JUMP_RAD = 1e-7  # gap of (q, q_dot, q_ddot) between consecutive cubic pieces (IPOPT constraint tolerance)
 
 
 @pytest.fixture(scope="module")
@@ -72,12 +73,14 @@ def test_free_path_passes_dense_validation(robot, points, free_speed):
     assert rep.passed, rep.failures
     assert np.max(rep.peak_torque_ratio) <= DENSE_TORQUE_RATIO
     assert free_speed.method == "casadi" and free_speed.status == "ok"
-    assert free_speed.diagnostics["solver_status"] == "Solve_Succeeded"
     d = free_speed.diagnostics
-    assert d["iterations"] > 0
-    np.testing.assert_allclose(np.sum(d["phase_durations_s"]), free_speed.duration_s, rtol=1e-12)
+    assert d.solver_status == "Solve_Succeeded" and d.iterations > 0 and d.n_nodes_per_phase == N_TEST
+    np.testing.assert_allclose(np.sum(d.phase_durations_s), free_speed.duration_s, rtol=1e-12)
     np.testing.assert_allclose(free_speed.trajectory.via_times_s, np.concatenate(
-        [[0.0], np.cumsum(d["phase_durations_s"])]), atol=1e-12)
+        [[0.0], np.cumsum(d.phase_durations_s)]), atol=1e-12)
+    # the reported cubic is what was constrained: pieces meet to the solver's tolerance, C2
+    assert d.knot_jump < KNOT_JUMP_RAD
+    assert np.max(free_speed.trajectory.knot_jumps()) < KNOT_JUMP_RAD
 
 
 def test_restrictions_never_beat_the_free_path(robot, points, free_speed):
@@ -105,8 +108,11 @@ def test_restrictions_never_beat_the_free_path(robot, points, free_speed):
 def test_warm_start_reaches_the_same_optimum(robot, points, free_speed):
     problem = TimeOptimalProblem(robot, points, constraint_set="torque+speed", n_nodes_per_phase=N_TEST)
     warm = problem.solve(free_speed.trajectory)
-    assert warm.diagnostics["warm_start"] == "trajectory"
-    assert abs(warm.duration_s - free_speed.duration_s) <= SAME_OPTIMUM_S
+    assert warm.diagnostics.warm_start == "trajectory"
+    # a local method: restarted from its own solution it may move to a better local optimum, never a worse one
+    assert warm.duration_s <= free_speed.duration_s + SAME_OPTIMUM_S
+    again = problem.solve(warm.diagnostics.node_states)
+    assert again.diagnostics.warm_start == "states" and again.duration_s <= warm.duration_s + SAME_OPTIMUM_S
     with pytest.raises(InvalidInputError, match="via times"):
         problem.guess_from(type(free_speed.trajectory)(np.array([0.0, 1.0]), np.zeros((1, 6, 1)),
                                                       np.array([0.0, 1.0])))
@@ -145,10 +151,10 @@ def test_fast_warm_start_is_slowed_to_the_speed_limits(robot, points):
     peak = np.max(np.abs(fast.trajectory.qd(fast.trajectory.sample(1e-3)[0])) / vmax)
     assert peak > 1.5  # the torque-only optimum is faster than the speed limits
     problem = TimeOptimalProblem(robot, points, constraint_set="torque+speed", n_nodes_per_phase=N_TEST)
-    x0 = problem.guess_from(fast.trajectory)
-    T, _, V, _ = problem._split(x0)
-    V = np.array(V)
-    c = np.array(T).ravel() / np.diff(fast.trajectory.via_times_s)
+    X, _ = problem.guess_from(fast.trajectory)
+    V = X[6:12]
+    T = X[18, :-1].reshape(problem.P, problem.N).sum(axis=1)
+    c = T / np.diff(fast.trajectory.via_times_s)
     np.testing.assert_allclose(c, c[0], rtol=1e-12)  # one uniform time scale
     assert c[0] > 1.0 and np.max(np.abs(V) / vmax[:, None]) <= 1.0 + 1e-12
 
