@@ -161,8 +161,9 @@ class CasadiOptions:
         stop_at_via_points: zero joint speed at every via point.
         via_velocities_rad_s: joint speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends.
         warm_start: a trajectory through the same via points to start from; None: ``initial_guess``.
-        initial_guess: without ``warm_start``: ``toppra`` (default: TOPP-RA re-timing of the limit-aware spline
-            through the via points, feasible by construction) or ``quintic`` (rest-to-rest quintics).
+        initial_guess: without ``warm_start``: ``quintic`` (default: rest-to-rest quintics per segment) or
+            ``toppra`` (the TOPP-RA re-timing of the limit-aware spline, feasible by construction; measured on the
+            thesis task at N = 10: same T*, 107 IPOPT iterations against 24, see benchmarks/README.md).
     """
 
     constraint_set: ConstraintSet = ConstraintSet.TORQUE
@@ -178,7 +179,7 @@ class CasadiOptions:
     stop_at_via_points: bool = False
     via_velocities_rad_s: Any = None
     warm_start: Trajectory | None = None
-    initial_guess: str = "toppra"
+    initial_guess: str = "quintic"
 
     def __post_init__(self):
         if self.initial_guess not in ("toppra", "quintic"):

@@ -90,10 +90,16 @@ def register(key: str, method: str, case: str, description: str = ""):
     return deco
 
 
+def _via_points_q(res, ctx: Context):
+    """The via points a row's trajectory refers to: from dict diagnostics (ILA, AP) or the task's."""
+    d = res.diagnostics
+    return d.get("via_points_q", ctx.joint_points) if isinstance(d, dict) else ctx.joint_points
+
+
 def evaluate_row(ctx: Context, spec: RowSpec) -> dict:
     """Run (or fetch) a row, validate it densely, return its table entry."""
     res = ctx.get(spec.key)
-    via_q = res.diagnostics.get("via_points_q", ctx.joint_points)
+    via_q = _via_points_q(res, ctx)
     tol = STRICT_TOLERANCES if res.method in STRICT_METHODS else Tolerances()
     rep = validate(res.trajectory, ctx.robot, np.asarray(via_q), constraint_set=res.constraint_set,
                    require_via=res.visits_via_points, tolerances=tol)
@@ -209,7 +215,7 @@ def _figures(ctx: Context, entries: list[dict], fig_dir: Path) -> None:
         if "_result" not in e:
             continue
         res = e["_result"]
-        via_q = res.diagnostics.get("via_points_q", ctx.joint_points)
+        via_q = _via_points_q(res, ctx)
         title = f"{e['row']}: {e['method']} case {e['case']} ({e['constraint_set']}), T = {e['duration_s']:.3f} s"
         save(plot_hand_path(ctx.robot, res.trajectory, via_q, title), fig_dir / f"path_{e['row']}.png")
         save(plot_motor_torques(ctx.robot, res.trajectory, title), fig_dir / f"torques_{e['row']}.png")
