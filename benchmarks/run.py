@@ -146,6 +146,7 @@ def growth(robot, n_tasks: int) -> list[dict]:
 def plot_growth(rows: list[dict], path: Path) -> None:
     """Log-log plot of compute time against the number of via points."""
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -157,6 +158,7 @@ def plot_growth(rows: list[dict], path: Path) -> None:
     ax.set_xlabel("via points")
     ax.set_ylabel("compute time per task [s]")
     ax.set_xticks(GROWTH_COUNTS, [str(c) for c in GROWTH_COUNTS])
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
