@@ -1,11 +1,12 @@
 """Time-optimal path parameterisation entry points: re-time a trajectory's path, or spline + TOPP-RA.
 
-Both solvers (:func:`~baselines.toppra_baseline.solve_toppra`, :func:`~baselines.convex_topp.solve_convex_topp`)
-solve the same discrete problem on the same grid (:mod:`baselines.topp_common`): torque rows at both ends and
+The solvers (:func:`~baselines.toppra_baseline.solve_toppra`, closed-form TOPP-RA; ``toppra_library``, the
+``toppra`` package on the same rows; :func:`~baselines.convex_topp.solve_convex_topp`) solve the same discrete
+problem on the same grid (:mod:`baselines.topp_common`): torque rows at both ends and
 the midpoint of every interval (``n_sub = 2``), s_dot = 0 at the ends and at stationary points of the path.
-Measured on the thesis paths (``benchmarks/bench_topp.py``, 400-480 intervals): durations agree within
-1e-4 relative (the convex optimum is the shorter one: TOPP-RA's greedy pass is not exactly optimal for rows that
-couple x_i and x_{i+1}, and its rest bound is 1e-9 rather than 0).
+Measured (``tests/test_topp.py``): the closed form and the convex optimum agree within 2e-9 relative on the
+thesis spline and 1e-5 on stop-and-go paths (the conic solver's tolerance near the graded stops); the ``toppra``
+library is up to 1e-4 above them (its rest bound is 1e-9 rather than 0).
 
 Grid (``DEFAULT_N_GRID`` and :meth:`JointPath.grid`): about 400 intervals, every path knot and via parameter
 included, shared between spans by the mean of their shares of joint-space length, of s and of tangent turning

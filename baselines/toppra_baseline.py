@@ -1,12 +1,13 @@
-"""TOPP-RA (toppra's reachability-analysis algorithm) on a joint path, with the shared model's motor torques.
+"""TOPP-RA (reachability analysis) on a joint path, with the shared model's motor torques: two engines.
 
-The torque constraint is toppra's :class:`~toppra.constraint.JointTorqueConstraint` fed by the robot's motor
-inverse dynamics ``robot.inverse_dynamics(q, v, a)`` (closed chain included: its outputs are the 6 motor torques,
-limited by ``tau_max``), with the *interpolation* discretisation; the optional speed constraint is toppra's
-:class:`~toppra.constraint.JointVelocityConstraint`. On a path whose q' or q'' jump at a knot on the grid,
-the stock constraint would evaluate both sides of the knot with the right-hand derivatives; there
-:class:`OneSidedJointTorqueConstraint` (same callable, same limits) uses the left-hand ones for the rows at the
-end of the interval before the knot. See :mod:`baselines.topp_common` for the discretisation and reconstruction.
+:func:`solve_toppra` (method ``toppra``): the closed-form passes of :mod:`baselines.reachability` on the rows of
+:func:`~baselines.topp_common.path_dynamics` (three batched inverse-dynamics calls over all check points).
+:func:`solve_toppra_library` (solver ``toppra_library``, the cross-check): the ``toppra`` library on the same
+rows, through :class:`SampledJointTorqueConstraint` (a :class:`~toppra.constraint.JointTorqueConstraint` whose
+coefficients come from the same batched call, torque rows at ``n_sub + 1`` points of every interval, left-hand
+derivatives at knots where they jump), :class:`RestConstraint` and toppra's
+:class:`~toppra.constraint.JointVelocityConstraint` under ``torque+speed``. See :mod:`baselines.topp_common` for
+the discretisation and the reconstruction.
 """
 
 from __future__ import annotations
