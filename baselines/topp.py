@@ -1,11 +1,12 @@
 """Time-optimal path parameterisation entry points: re-time a trajectory's path, or spline + TOPP-RA.
 
-Both solvers (:func:`~baselines.toppra_baseline.solve_toppra`, :func:`~baselines.convex_topp.solve_convex_topp`)
-solve the same discrete problem on the same grid (:mod:`baselines.topp_common`): torque rows at both ends and
+The solvers (:func:`~baselines.toppra_baseline.solve_toppra`, closed-form TOPP-RA; ``toppra_library``, the
+``toppra`` package on the same rows; :func:`~baselines.convex_topp.solve_convex_topp`) solve the same discrete
+problem on the same grid (:mod:`baselines.topp_common`): torque rows at both ends and
 the midpoint of every interval (``n_sub = 2``), s_dot = 0 at the ends and at stationary points of the path.
-Measured on the thesis paths (``benchmarks/bench_topp.py``, 400-480 intervals): durations agree within
-1e-4 relative (the convex optimum is the shorter one: TOPP-RA's greedy pass is not exactly optimal for rows that
-couple x_i and x_{i+1}, and its rest bound is 1e-9 rather than 0).
+Measured (``tests/test_topp.py``): the closed form and the convex optimum agree within 2e-9 relative on the
+thesis spline and 1e-5 on stop-and-go paths (the conic solver's tolerance near the graded stops); the ``toppra``
+library is up to 1e-4 above them (its rest bound is 1e-9 rather than 0).
 
 Grid (``DEFAULT_N_GRID`` and :meth:`JointPath.grid`): about 400 intervals, every path knot and via parameter
 included, shared between spans by the mean of their shares of joint-space length, of s and of tangent turning
@@ -24,10 +25,12 @@ from trajopt.core.trajectory import Trajectory
 from .convex_topp import solve_convex_topp
 from .path import JointPath
 from .topp_common import DEFAULT_N_SUB, check_statically_feasible, torque_limits
-from .toppra_baseline import solve_toppra
+from .toppra_baseline import solve_toppra, solve_toppra_library
 
 DEFAULT_N_GRID = 400  # grid intervals (see the module docstring for the measured dense-sampling margin)
-SOLVERS = {"toppra": solve_toppra, "convex": solve_convex_topp}
+INTERPOLANTS = ("limit_aware", "cubic", "pchip")
+DEFAULT_INTERPOLANT = "limit_aware"  # 150 random IRB-6 tasks: see benchmarks/README.md for refusals per interpolant
+SOLVERS = {"toppra": solve_toppra, "toppra_library": solve_toppra_library, "convex": solve_convex_topp}
 
 
 def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, solver: str = "toppra",
@@ -60,7 +63,7 @@ def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, 
     check_statically_feasible(robot, path, grid, torque_limits(robot, torque_margin))
     result = solve(robot, path, grid, constraint_set=constraint_set, n_sub=n_sub, torque_margin=torque_margin,
                    speed_margin=speed_margin)
-    result.diagnostics["grid_request"] = int(n_grid)
+    result.diagnostics.grid_request = int(n_grid)
     return result
 
 
@@ -89,14 +92,31 @@ def retime_trajectory(robot, trajectory: Trajectory, *, constraint_set: Constrai
     result = retime_path(robot, JointPath.from_trajectory(trajectory), constraint_set=constraint_set, solver=solver,
                          n_grid=n_grid, n_sub=n_sub, torque_margin=torque_margin, speed_margin=speed_margin)
     result.visits_via_points = bool(visits_via_points)
-    result.diagnostics["source_duration_s"] = trajectory.duration_s
+    result.diagnostics.source_duration_s = trajectory.duration_s
     return result
+
+
+def spline_path(robot, joint_points, *, interpolant: str = DEFAULT_INTERPOLANT,
+                bc_type: str = "natural") -> JointPath:
+    """The joint path through the via points by ``interpolant``.
+
+    ``cubic``: the cubic spline; ``pchip``: the shape-preserving C1 interpolant; ``limit_aware``: the cubic
+    spline, with PCHIP on the joints whose spline would leave their position limits.
+    """
+    if interpolant == "cubic":
+        return JointPath.cubic_spline(joint_points, bc_type=bc_type)
+    if interpolant == "pchip":
+        return JointPath.pchip(joint_points)
+    if interpolant == "limit_aware":
+        return JointPath.limit_aware_spline(joint_points, robot.limits, bc_type=bc_type)
+    raise InvalidInputError(f"unknown interpolant {interpolant!r}; valid: {list(INTERPOLANTS)}")
 
 
 def spline_toppra(robot, joint_points, *, constraint_set: ConstraintSet | str, solver: str = "toppra",
                   n_grid: int = DEFAULT_N_GRID, n_sub: int = DEFAULT_N_SUB, bc_type: str = "natural",
-                  torque_margin: float = 0.0, speed_margin: float = 0.0) -> Result:
-    """The field's default: a cubic spline through the joint via points, then time-optimal parameterisation.
+                  interpolant: str = DEFAULT_INTERPOLANT, torque_margin: float = 0.0,
+                  speed_margin: float = 0.0) -> Result:
+    """The field's default: a spline through the joint via points, then time-optimal parameterisation.
 
     Args:
         robot: a :class:`~trajopt.core.robots.SerialRobot`.
@@ -106,9 +126,11 @@ def spline_toppra(robot, joint_points, *, constraint_set: ConstraintSet | str, s
         n_grid: about this many grid intervals.
         n_sub: torque check sub-intervals per grid interval.
         bc_type: spline end condition (``"natural"`` or ``"clamped"``).
+        interpolant: ``limit_aware`` (default), ``cubic`` (refuses a spline that leaves the position limits) or
+            ``pchip`` (see :func:`spline_path`).
         torque_margin: fraction by which the torque limits are tightened during the solve.
         speed_margin: fraction by which the speed limits are tightened during the solve.
     """
-    path = JointPath.cubic_spline(joint_points, bc_type=bc_type)
+    path = spline_path(robot, joint_points, interpolant=interpolant, bc_type=bc_type)
     return retime_path(robot, path, constraint_set=constraint_set, solver=solver, n_grid=n_grid, n_sub=n_sub,
                        torque_margin=torque_margin, speed_margin=speed_margin)

@@ -30,7 +30,7 @@ from ..core.result import ConstraintSet, Result
 from ..core.tasks import Command, Task
 from ..core.validation import feasible_duration_s, validate
 from .registry import get_method
-from .rows import QUICK_CASADI_NODES, ROWS, TABLE_CASADI_NODES, Row
+from .rows import QUICK_CASADI_MAX_NODES, QUICK_CASADI_NODES, ROWS, TABLE_CASADI_MAX_NODES, TABLE_CASADI_NODES, Row
 from .thesis_reference import THESIS_TABLE_4_2
 
 COLUMNS = ["row", "method", "case", "constraint_set", "compared_in", "expected_verdict", "verdict", "duration_s",
@@ -71,14 +71,23 @@ class Context:
 
     @property
     def casadi_nodes(self) -> int:
-        """Nodes per phase of the CasADi rows."""
+        """Nodes per phase of the CasADi rows (the first solve of the T* rows)."""
         return QUICK_CASADI_NODES if self.quick else TABLE_CASADI_NODES
+
+    @property
+    def casadi_max_nodes(self) -> int:
+        """The refinement cap of the T* rows."""
+        return QUICK_CASADI_MAX_NODES if self.quick else TABLE_CASADI_MAX_NODES
 
     def options_of(self, row: Row) -> dict[str, Any]:
         """The option values a row runs with: its own, the run's settings, and what its source provides."""
         values = dict(row.options)
         if row.method == "casadi":
             values.setdefault("n_nodes_per_phase", self.casadi_nodes)
+            # T* rows refine N -> 2N until the gap is below 0.2 % (capped); the restricted optima solve once
+            values.setdefault("refine", row.optimum)
+            if row.optimum:
+                values.setdefault("max_nodes_per_phase", self.casadi_max_nodes)
         if row.source_use == "rectification_point":
             values["added_point_q_rad"] = self.rectification_point()
         elif row.source_row is not None:
@@ -160,7 +169,7 @@ def t_star_refined(ctx: Context, key: str) -> tuple[float, float, float]:
     """
     res = ctx.get(key)
     diag = res.diagnostics
-    if hasattr(diag, "t_star_n_s") and hasattr(diag, "t_star_2n_s"):
+    if math.isfinite(getattr(diag, "t_star_n_s", math.nan)) and math.isfinite(getattr(diag, "t_star_2n_s", math.nan)):
         return float(diag.t_star_n_s), float(diag.t_star_2n_s), 0.0
     row = ctx.rows[key]
     values = ctx.options_of(row)
