@@ -16,32 +16,23 @@ import casadi as ca
 import numpy as np
 
 from trajopt.core.errors import InvalidInputError
+from trajopt.core.robots.joints import PRISMATIC, joint_axes
 
-_AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
 
-
-def _rot(axis: int, angle):
-    """Rotation matrix (CasADi) about a coordinate axis."""
+def _axis_rotation(axis: np.ndarray, angle):
+    """Rotation matrix (CasADi) about a unit axis (Rodrigues): c I + s [a]x + (1 - c) a a^T."""
     c, s = ca.cos(angle), ca.sin(angle)
-    if axis == 0:
-        return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
-    if axis == 1:
-        return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
-    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
-
-
-def _unit(axis: int) -> np.ndarray:
-    e = np.zeros(3)
-    e[axis] = 1.0
-    return e
+    a = axis
+    K = ca.DM([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return c * ca.DM.eye(3) + s * K + (1 - c) * ca.DM(np.outer(a, a))
 
 
 def coupling_maps(robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(tree_from_q, tree_offset, motor_torque_from_tree) of a robot; identity maps for an open chain."""
+    """(tree_from_q, tree_offset, motor_torque_from_tree) of a robot (identity maps for an open chain)."""
     nt = robot.model.nq
-    C = np.asarray(getattr(robot, "tree_from_q", np.eye(nt)), dtype=float)
-    off = np.asarray(getattr(robot, "tree_offset", np.zeros(nt)), dtype=float)
-    B = np.asarray(getattr(robot, "motor_torque_from_tree", np.eye(nt)), dtype=float)
+    C = np.asarray(robot.tree_from_q, dtype=float)
+    off = np.asarray(robot.tree_offset, dtype=float)
+    B = np.asarray(robot.motor_torque_from_tree, dtype=float)
     if C.shape != (nt, robot.nq) or off.shape != (nt,) or B.shape != (robot.nq, nt):
         raise InvalidInputError(f"{robot.name}: coupling maps of shapes {C.shape}, {off.shape}, {B.shape} do not "
                                 f"match a tree of {nt} joints and {robot.nq} planning coordinates")
@@ -51,7 +42,8 @@ def coupling_maps(robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class _Joint:
     parent: int
-    axis: int
+    prismatic: bool
+    axis: np.ndarray  # (3,) unit axis in the joint frame
     R_placement: np.ndarray  # (3, 3) rotation of the joint frame (q = 0) in the parent joint frame
     p_placement: np.ndarray  # (3,) origin of the joint frame in the parent joint frame [m]
     mass_kg: float
@@ -61,26 +53,23 @@ class _Joint:
 
 def _joints_of(model) -> list[_Joint]:
     joints = []
-    for j in range(1, model.njoints):
-        jm = model.joints[j]
-        kind = jm.shortname()
-        if kind not in _AXES:
-            raise InvalidInputError(f"joint {model.names[j]!r} is a {kind}; the symbolic RNEA supports only "
-                                    f"{sorted(_AXES)} (add the joint type to baselines/casadi_rnea.py)")
-        if jm.idx_q != j - 1 or jm.idx_v != j - 1:
-            raise InvalidInputError(f"joint {model.names[j]!r}: expected q/v index {j - 1}, got "
-                                    f"{jm.idx_q}/{jm.idx_v} (joints must be ordered as in the model)")
-        M, inertia = model.jointPlacements[j], model.inertias[j]
-        joints.append(_Joint(int(model.parents[j]), _AXES[kind], np.array(M.rotation), np.array(M.translation),
-                             float(inertia.mass), np.array(inertia.lever), np.array(inertia.inertia)))
+    for j, jt in enumerate(joint_axes(model), start=1):
+        inertia = model.inertias[j]
+        joints.append(_Joint(jt.parent, jt.kind == PRISMATIC, jt.axis, jt.placement_rotation,
+                             jt.placement_translation, float(inertia.mass), np.array(inertia.lever),
+                             np.array(inertia.inertia)))
     return joints
 
 
 def _placements(joints: list[_Joint], q_tree):
-    """Local placements (R_i, p_i) of each joint frame in its parent's frame at q_tree."""
+    """Placements (R_i, p_i) of each joint frame in its parent's frame at q_tree (joint motion included)."""
     out = []
     for i, jt in enumerate(joints):
-        out.append((ca.mtimes(ca.DM(jt.R_placement), _rot(jt.axis, q_tree[i])), ca.DM(jt.p_placement)))
+        R0, p0 = ca.DM(jt.R_placement), ca.DM(jt.p_placement)
+        if jt.prismatic:
+            out.append((R0, p0 + ca.mtimes(R0, ca.DM(jt.axis)) * q_tree[i]))
+        else:
+            out.append((ca.mtimes(R0, _axis_rotation(jt.axis, q_tree[i])), p0))
     return out
 
 
@@ -98,16 +87,23 @@ def rnea_tree_expr(model, q_tree, v_tree, a_tree):
         k, p = i + 1, jt.parent
         R, t = X[i]
         Rt = R.T
-        S = ca.DM(_unit(jt.axis))
+        S = ca.DM(jt.axis)
         # motion transform parent -> child: w' = R^T w, v' = R^T (v - t x w)
-        w = ca.mtimes(Rt, v_ang[p]) + S * v_tree[i]
-        vl = ca.mtimes(Rt, v_lin[p] - ca.cross(t, v_ang[p]))
+        w_p = ca.mtimes(Rt, v_ang[p])
+        vl_p = ca.mtimes(Rt, v_lin[p] - ca.cross(t, v_ang[p]))
         aw_p = ca.mtimes(Rt, a_ang[p])
         al_p = ca.mtimes(Rt, a_lin[p] - ca.cross(t, a_ang[p]))
-        # a = X a_parent + S qdd + v x (S qd); motion cross (vl, w) x (0, s): (vl x s, w x s)
+        # v = X v_parent + S qd; a = X a_parent + S qdd + v x (S qd), motion cross (vl, w) x (sl, sw) =
+        # (w x sl + vl x sw, w x sw); revolute: S = (0; axis), prismatic: S = (axis; 0)
         sq = S * v_tree[i]
-        a_ang[k] = aw_p + S * a_tree[i] + ca.cross(w, sq)
-        a_lin[k] = al_p + ca.cross(vl, sq)
+        if jt.prismatic:
+            w, vl = w_p, vl_p + sq
+            a_ang[k] = aw_p
+            a_lin[k] = al_p + S * a_tree[i] + ca.cross(w, sq)
+        else:
+            w, vl = w_p + sq, vl_p
+            a_ang[k] = aw_p + S * a_tree[i] + ca.cross(w, sq)
+            a_lin[k] = al_p + ca.cross(vl, sq)
         v_lin[k], v_ang[k] = vl, w
         m, c, Ic = jt.mass_kg, ca.DM(jt.com_m), ca.DM(jt.inertia_com_kg_m2)
         # I * motion: lin = m (v - c x w), ang = Ic w + c x lin
@@ -121,7 +117,7 @@ def rnea_tree_expr(model, q_tree, v_tree, a_tree):
     tau = [None] * n
     for i in range(n - 1, -1, -1):
         k, jt = i + 1, joints[i]
-        tau[i] = f_ang[k][jt.axis]
+        tau[i] = ca.dot(ca.DM(jt.axis), f_lin[k] if jt.prismatic else f_ang[k])
         p = jt.parent
         if p > 0:
             R, t = X[i]
@@ -154,14 +150,10 @@ class SymbolicRobot:
 
     Attributes:
         inverse_dynamics: ``casadi.Function`` (q, v, a) -> motor torques [N m] in planning coordinates.
-        hand_position: ``casadi.Function`` q -> hand position [m] in the base frame (if the robot has a
-            ``hand_frame_id``; otherwise None).
+        hand_position: ``casadi.Function`` q -> position [m] of the hand frame (``hand_frame_id``) in the base frame.
     """
 
     def __init__(self, robot, symbol=ca.SX):
-        if not hasattr(robot, "model"):
-            raise InvalidInputError(f"{getattr(robot, 'name', robot)!r} has no pin.Model attribute 'model'; the "
-                                    "symbolic dynamics need one")
         C, off, B = coupling_maps(robot)
         n = robot.nq
         q, v, a = symbol.sym("q", n), symbol.sym("v", n), symbol.sym("a", n)
@@ -169,7 +161,5 @@ class SymbolicRobot:
         tau_tree = rnea_tree_expr(robot.model, qt, ca.mtimes(ca.DM(C), v), ca.mtimes(ca.DM(C), a))
         self.inverse_dynamics = ca.Function("inverse_dynamics", [q, v, a], [ca.mtimes(ca.DM(B), tau_tree)],
                                             ["q", "v", "a"], ["tau"])
-        self.hand_position = None
-        if hasattr(robot, "hand_frame_id"):
-            pos = frame_position_expr(robot.model, int(robot.hand_frame_id), qt)
-            self.hand_position = ca.Function("hand_position", [q], [pos], ["q"], ["p"])
+        pos = frame_position_expr(robot.model, int(robot.hand_frame_id), qt)
+        self.hand_position = ca.Function("hand_position", [q], [pos], ["q"], ["p"])

@@ -62,9 +62,9 @@ def test_symbolic_rnea_generic_axes_and_unsupported_joint():
     for _ in range(5):
         x = [rng.normal(size=3) for _ in range(3)]
         np.testing.assert_allclose(np.array(f(*x)).ravel(), pin.rnea(model, data, *x), atol=RNEA_TOLERANCE_NM)
-    model.addJoint(parent, pin.JointModelPX(), pin.SE3.Identity(), "slider")
-    with pytest.raises(InvalidInputError, match="JointModelPX"):
-        rnea_tree_expr(model, ca.SX.sym("q", 4), ca.SX.sym("v", 4), ca.SX.sym("a", 4))
+    model.addJoint(parent, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")  # prismatic is supported now
+    with pytest.raises(InvalidInputError, match="JointModelSpherical"):
+        rnea_tree_expr(model, ca.SX.sym("q", 6), ca.SX.sym("v", 6), ca.SX.sym("a", 6))
 
 
 def test_free_path_passes_dense_validation(robot, points, free_speed):

@@ -1,19 +1,25 @@
-"""Robot models: the interface planners need, and the thesis's ASEA IRB-6."""
+"""Robot models: one robot type (:class:`Arm`) for every arm; the thesis's IRB-6 and URDF arms are instances."""
 
+from .arm import Arm
 from .base import JointLimits, SerialRobot
-from .irb6 import Irb6, irb6
+from .coupling import MotorCoupling
+from .ik import IkSolver, NumericalIK
+from .irb6 import irb6
+from .urdf import example_robot_data_urdf, from_urdf, panda, ur5
 
-ROBOTS = {"irb6": irb6}
+ROBOTS = {"irb6": irb6, "ur5": ur5, "panda": panda}
 
 
-def make_robot(name: str):
+def make_robot(name: str) -> Arm:
     """Build a robot by name (see ``ROBOTS``)."""
     from ..errors import InvalidInputError
 
     try:
-        return ROBOTS[name]()
+        factory = ROBOTS[name]
     except KeyError:
         raise InvalidInputError(f"unknown robot {name!r}; valid names: {sorted(ROBOTS)}") from None
+    return factory()
 
 
-__all__ = ["JointLimits", "SerialRobot", "Irb6", "irb6", "make_robot", "ROBOTS"]
+__all__ = ["Arm", "IkSolver", "JointLimits", "MotorCoupling", "NumericalIK", "SerialRobot", "ROBOTS",
+           "example_robot_data_urdf", "from_urdf", "irb6", "make_robot", "panda", "ur5"]

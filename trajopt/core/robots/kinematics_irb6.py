@@ -119,3 +119,31 @@ def inverse_kinematics_irb6(g: Irb6Geometry, p: np.ndarray, R6: np.ndarray, limi
         q_ref = np.asarray(q_ref, dtype=float)
         found.sort(key=lambda q: float(np.sum((q - q_ref) ** 2)))
     return found[0]
+
+
+@dataclass(frozen=True)
+class Irb6ClosedFormIK:
+    """The IRB-6's closed-form IK (appendix C.2) as the robot's IK solver.
+
+    Attributes:
+        geometry: DH lengths of chain 1 [m].
+    """
+
+    geometry: Irb6Geometry
+
+    def solve(self, robot, position_m: np.ndarray, rpy_deg: np.ndarray, *, point_name: str, q_ref) -> np.ndarray:
+        """Joint vector [rad] inside ``robot.limits`` for a hand pose (position [m], roll-pitch-yaw [deg]).
+
+        When several branches lie inside the limits, the one closest to ``q_ref`` [rad] is returned (default: the
+        first in the thesis's branch order).
+
+        Raises:
+            UnreachablePoseError: the pose is outside the workspace.
+            JointLimitError: every solution violates a joint limit (the message lists them).
+        """
+        from .irb6 import HAND_IN_FRAME6_ROTATION
+        from .rotations import rpy_deg_to_matrix
+
+        R6 = rpy_deg_to_matrix(rpy_deg) @ HAND_IN_FRAME6_ROTATION.T
+        return inverse_kinematics_irb6(self.geometry, np.asarray(position_m, float), R6, robot.limits,
+                                       point_name=point_name, q_ref=q_ref, fk=robot.forward_kinematics)

@@ -1,0 +1,266 @@
+"""The one robot type: a Pinocchio tree, its motor coupling, its limits, its hand frame and an IK solver.
+
+Every arm (the IRB-6 with its parallelogram, a URDF arm) is an :class:`Arm`; it owns the ``pin.Model`` and its
+``pin.Data`` and implements :class:`~trajopt.core.robots.base.SerialRobot`. Planning coordinates ``q`` are
+[rad] for revolute and [m] for prismatic joints; torques are motor torques [N m] (forces [N] on a prismatic
+joint) through the coupling (:mod:`.coupling`; identity for an open chain).
+
+Batched calls evaluate all samples in one call: inverse dynamics by ``pinocchio.rneaInParallel`` over a pool
+of model/data copies, hand positions by numpy forward kinematics (:mod:`.joints`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InvalidInputError, check_vector
+from .base import JointLimits
+from .coupling import MotorCoupling
+from .ik import IkSolver, NumericalIK
+from .joints import REVOLUTE, frame_positions_batch, joint_axes
+
+BATCH_THREADS = max(1, min(4, os.cpu_count() or 1))  # threads of pinocchio.rneaInParallel
+
+
+class Arm:
+    """A serial arm on one Pinocchio model (see the module docstring).
+
+    Attributes:
+        name: robot name (``irb6``, ``ur5``, ``panda``, or the URDF's robot name).
+        nq: number of planning coordinates.
+        joint_names: name of each planning coordinate.
+        joint_kinds: ``"revolute"`` or ``"prismatic"`` for each planning coordinate.
+        motor_names: name of each motor.
+        limits: joint position, speed, acceleration and motor torque limits (may be replaced by a copy).
+        listing_point_zero_rad: the vector the planner's listing variant reads as a Cartesian "point 0".
+        model: the ``pin.Model`` (tree; gravity set explicitly).
+        data: its ``pin.Data``.
+        end_effector: name of the hand frame in the model.
+        hand_frame_id: its frame id.
+        coupling: the motor coupling (identity for an open chain).
+        ik_solver: the inverse-kinematics solver (:class:`~trajopt.core.robots.ik.NumericalIK` by default).
+        description: one line saying what the arm is (first line of :meth:`summary`).
+    """
+
+    def __init__(self, model: pin.Model, *, name: str, end_effector: str, limits: JointLimits,
+                 coupling: MotorCoupling | None = None, joint_names: tuple[str, ...] | None = None,
+                 joint_kinds: tuple[str, ...] | None = None, listing_point_zero_rad=None,
+                 ik_solver: IkSolver | None = None, description: str = ""):
+        self.model = model
+        self.data = model.createData()
+        self.name = str(name)
+        self._joints = joint_axes(model)
+        if model.nq != model.nv or model.nq != len(self._joints):
+            raise InvalidInputError(f"{name}: model has nq = {model.nq}, nv = {model.nv} for {len(self._joints)} "
+                                    "joints; every joint must have one coordinate")
+        self.coupling = MotorCoupling.identity(model.nq) if coupling is None else coupling
+        if self.coupling.n_tree != model.nq:
+            raise InvalidInputError(f"{name}: the coupling maps {self.coupling.n_tree} tree coordinates, the model "
+                                    f"has {model.nq}")
+        self.nq = self.coupling.n
+        identity = self.coupling.is_identity
+        if joint_names is None:
+            joint_names = tuple(j.name for j in self._joints) if identity else tuple(f"q{i + 1}" for i in
+                                                                                     range(self.nq))
+        if joint_kinds is None:
+            joint_kinds = tuple(j.kind for j in self._joints) if identity else (REVOLUTE,) * self.nq
+        if len(joint_names) != self.nq or len(joint_kinds) != self.nq:
+            raise InvalidInputError(f"{name}: {len(joint_names)} joint names and {len(joint_kinds)} kinds for "
+                                    f"{self.nq} planning coordinates")
+        self.joint_names, self.joint_kinds = tuple(joint_names), tuple(joint_kinds)
+        self.motor_names = self.coupling.motor_names or self.joint_names
+        if limits.n != self.nq:
+            raise InvalidInputError(f"{name}: limits for {limits.n} joints, the arm has {self.nq}")
+        self.limits = limits
+        if not model.existFrame(end_effector):
+            frames = [f.name for f in model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)]
+            raise InvalidInputError(f"{name}: no frame {end_effector!r} for the end effector; frames: "
+                                    f"{', '.join(frames)}")
+        self.end_effector = str(end_effector)
+        self.hand_frame_id = int(model.getFrameId(end_effector))
+        self.listing_point_zero_rad = np.array(limits.q_upper_rad if listing_point_zero_rad is None
+                                               else listing_point_zero_rad, dtype=float)
+        self.ik_solver: IkSolver = NumericalIK() if ik_solver is None else ik_solver
+        self.description = description or f"{name} ({self.nq} joints)"
+        self._pool: pin.ModelPool | None = None
+
+    # ------------------------------------------------------------------ coordinates
+    @property
+    def gravity_m_s2(self) -> float:
+        """Magnitude of the model's gravity [m/s^2]."""
+        return float(np.linalg.norm(self.model.gravity.linear))
+
+    @property
+    def tree_from_q(self) -> np.ndarray:
+        """(nt, nq) map from planning to tree coordinates (identity for an open chain)."""
+        return self.coupling.tree_from_q
+
+    @property
+    def tree_offset(self) -> np.ndarray:
+        """(nt,) offset of the tree coordinates [rad] or [m]."""
+        return self.coupling.tree_offset
+
+    @property
+    def motor_torque_from_tree(self) -> np.ndarray:
+        """(nq, nt) map from the tree's generalized forces to motor torques."""
+        return self.coupling.motor_torque_from_tree
+
+    @property
+    def motor_from_q(self) -> np.ndarray:
+        """(nq, nq) map from planning to motor coordinates."""
+        return self.coupling.motor_from_q
+
+    @property
+    def motor_offset(self) -> np.ndarray:
+        """(nq,) offset of the motor coordinates [rad] or [m]."""
+        return self.coupling.motor_offset
+
+    def tree_state(self, q, v, a) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tree coordinates and their rates from planning coordinates."""
+        C = self.coupling.tree_from_q
+        return C @ q + self.coupling.tree_offset, C @ v, C @ a
+
+    def motor_angles(self, q) -> np.ndarray:
+        """Motor coordinates u [rad] or [m] at q."""
+        return self.coupling.motor_from_q @ np.asarray(q, dtype=float) + self.coupling.motor_offset
+
+    def _check_batch(self, name: str, X) -> np.ndarray:
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        if X.ndim != 2 or X.shape[1] != self.nq:
+            raise InvalidInputError(f"{self.name}: {name} must have shape (N, {self.nq}), got {X.shape}")
+        return X
+
+    def _tree_batch(self, Q, V=None, A=None):
+        C = self.coupling.tree_from_q.T
+        Qt = self._check_batch("Q", Q) @ C + self.coupling.tree_offset
+        if V is None:
+            return Qt
+        V, A = self._check_batch("V", V), self._check_batch("A", A)
+        if not V.shape == A.shape == (Qt.shape[0], self.nq):
+            raise InvalidInputError(f"{self.name}: Q, V, A of shapes {Qt.shape[0]}, {V.shape}, {A.shape} rows")
+        return Qt, V @ C, A @ C
+
+    # ------------------------------------------------------------------ dynamics
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        """Motor torques [N m], shape (nq,), at q, v [rad/s], a [rad/s^2] (planning coordinates)."""
+        n = self.nq
+        q, v, a = check_vector("q", q, n), check_vector("v", v, n), check_vector("a", a, n)
+        qt, vt, at = self.tree_state(q, v, a)
+        return self.coupling.motor_torque_from_tree @ pin.rnea(self.model, self.data, qt, vt, at)
+
+    def gravity_torque(self, q) -> np.ndarray:
+        """Gravity part G(q) of the motor torques [N m], shape (nq,)."""
+        q = check_vector("q", q, self.nq)
+        qt = self.coupling.tree_from_q @ q + self.coupling.tree_offset
+        return self.coupling.motor_torque_from_tree @ pin.computeGeneralizedGravity(self.model, self.data, qt)
+
+    def inverse_dynamics_split(self, q, v, a) -> tuple[np.ndarray, np.ndarray]:
+        """Motor torques as (G(q), M(q) a + C(q, v) v) [N m] (annex B.3, eq. B.1)."""
+        tau_g = self.gravity_torque(q)
+        return tau_g, self.inverse_dynamics(q, v, a) - tau_g
+
+    def _rnea_batch(self, Qt: np.ndarray, Vt: np.ndarray, At: np.ndarray) -> np.ndarray:
+        """Tree generalized forces for stacked tree states (N, nt) in one call of pinocchio.rneaInParallel."""
+        if Qt.shape[0] == 0:
+            return np.zeros((0, self.model.nv))
+        if self._pool is None:
+            self._pool = pin.ModelPool(self.model, BATCH_THREADS)
+        # (N, nt) row-major is (nt, N) column-major: the layout Pinocchio expects, no copy.
+        tau = pin.rneaInParallel(BATCH_THREADS, self._pool, Qt.T, Vt.T, At.T)
+        return np.asarray(tau).T
+
+    def inverse_dynamics_batch(self, Q, V, A) -> np.ndarray:
+        """Motor torques [N m] for stacked states (N, nq) -> (N, nq), all samples in one call."""
+        Qt, Vt, At = self._tree_batch(Q, V, A)
+        return self._rnea_batch(Qt, Vt, At) @ self.coupling.motor_torque_from_tree.T
+
+    def gravity_torque_batch(self, Q) -> np.ndarray:
+        """Gravity motor torques [N m] for stacked configurations (N, nq) -> (N, nq)."""
+        Qt = self._tree_batch(Q)
+        zero = np.zeros_like(Qt)
+        return self._rnea_batch(Qt, zero, zero) @ self.coupling.motor_torque_from_tree.T
+
+    def mechanical_energy(self, q, v) -> float:
+        """Kinetic plus potential energy [J] (potential zero at base height)."""
+        qt, vt, _ = self.tree_state(np.asarray(q, float), np.asarray(v, float), np.zeros(self.nq))
+        return float(pin.computeKineticEnergy(self.model, self.data, qt, vt)
+                     + pin.computePotentialEnergy(self.model, self.data, qt))
+
+    # ------------------------------------------------------------------ kinematics
+    def forward_kinematics(self, q) -> np.ndarray:
+        """Hand pose in the base frame, 4x4 homogeneous matrix [m]."""
+        q = check_vector("q", q, self.nq)
+        qt = self.coupling.tree_from_q @ q + self.coupling.tree_offset
+        pin.framesForwardKinematics(self.model, self.data, qt)
+        return self.data.oMf[self.hand_frame_id].homogeneous.copy()
+
+    def hand_position_rpy(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """Hand position [m] and roll-pitch-yaw [deg] (R = Rz(yaw) Ry(pitch) Rx(roll)) in the base frame."""
+        from .rotations import matrix_to_rpy_deg
+
+        X = self.forward_kinematics(q)
+        return X[:3, 3].copy(), matrix_to_rpy_deg(X[:3, :3])
+
+    def hand_positions(self, Q) -> np.ndarray:
+        """Hand positions [m] for stacked configurations (N, nq) -> (N, 3), vectorised over the samples."""
+        frame = self.model.frames[self.hand_frame_id]
+        return frame_positions_batch(self._joints, int(frame.parentJoint), np.array(frame.placement.translation),
+                                     self._tree_batch(Q))
+
+    def inverse_kinematics(self, position_m, rpy_deg, *, point_name: str = "pose", q_ref=None) -> np.ndarray:
+        """Joint vector [rad] inside the joint limits reaching a hand pose (the arm's IK solver).
+
+        Args:
+            position_m: hand position in the base frame [m].
+            rpy_deg: roll, pitch, yaw [deg] (R = Rz(yaw) Ry(pitch) Rx(roll)).
+            point_name: name of the point, used in error messages.
+            q_ref: the previous point [rad]: the solution closest to it (its branch) is preferred.
+
+        Raises:
+            InvalidInputError: a non-finite or ill-shaped input.
+            UnreachablePoseError: the pose is out of reach.
+            JointLimitError: every solution found violates a joint limit.
+        """
+        p = check_vector(f"{point_name}: position_m", position_m, 3)
+        rpy = check_vector(f"{point_name}: rpy_deg", rpy_deg, 3)
+        if q_ref is not None:
+            q_ref = check_vector(f"{point_name}: q_ref", q_ref, self.nq)
+        return self.ik_solver.solve(self, p, rpy, point_name=point_name, q_ref=q_ref)
+
+    def hand_jacobian(self, q) -> np.ndarray:
+        """6 x nq Jacobian: q_dot -> (linear [m/s], angular [rad/s]) hand velocity in the base frame."""
+        q = check_vector("q", q, self.nq)
+        qt = self.coupling.tree_from_q @ q + self.coupling.tree_offset
+        J = pin.computeFrameJacobian(self.model, self.data, qt, self.hand_frame_id,
+                                     pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return J @ self.coupling.tree_from_q
+
+    def hand_jacobian_dot(self, q, v) -> np.ndarray:
+        """Time derivative of :meth:`hand_jacobian` along v [rad/s], 6 x nq."""
+        q, v = check_vector("q", q, self.nq), check_vector("v", v, self.nq)
+        qt, vt, _ = self.tree_state(q, v, np.zeros(self.nq))
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, qt, vt)
+        pin.updateFramePlacements(self.model, self.data)
+        Jd = pin.getFrameJacobianTimeVariation(self.model, self.data, self.hand_frame_id,
+                                               pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return Jd @ self.coupling.tree_from_q
+
+    def summary(self) -> str:
+        """A human-readable summary of the model (masses, limits, gravity)."""
+        lim = self.limits
+        lines = [f"{self.description} (Pinocchio {pin.__version__}): tree of {self.model.njoints - 1} joints, "
+                 f"gravity {self.gravity_m_s2:g} m/s^2, hand frame {self.end_effector!r}",
+                 f"total mass {sum(i.mass for i in self.model.inertias):.2f} kg",
+                 "joint  q_min       q_max       qd_max      motor                tau_max[N m]"]
+        for i in range(self.nq):
+            rev = self.joint_kinds[i] == REVOLUTE
+            conv, unit = (math.degrees, "deg") if rev else (float, "m")
+            lo, hi = conv(lim.q_lower_rad[i]), conv(lim.q_upper_rad[i])
+            lines.append(f"  {i + 1}  {lo:8.1f}{unit:>4} {hi:8.1f}{unit:>4} {lim.qd_max_rad_s[i]:6.2f} "
+                         f"{'rad/s' if rev else 'm/s'}  {self.motor_names[i]:20s} "
+                         f"{lim.tau_max_nm[i]:7.1f}")
+        return "\n".join(lines)

@@ -1,0 +1,111 @@
+"""The joints of a Pinocchio tree as axes, and batched forward kinematics on them (numpy, no Python loop per sample).
+
+Every joint of a planning model has one coordinate: revolute about a unit axis (Pinocchio's ``RX``, ``RY``,
+``RZ``, ``RevoluteUnaligned``) or prismatic along one (``PX``, ``PY``, ``PZ``, ``PrismaticUnaligned``). The
+axis is expressed in the joint's frame; the joint's placement (``model.jointPlacements``) gives that frame in
+its parent's frame at q = 0, as in Pinocchio. The symbolic RNEA of the CasADi baseline reads the same list.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InvalidInputError
+
+REVOLUTE, PRISMATIC = "revolute", "prismatic"
+_ALIGNED = {"JointModelRX": (REVOLUTE, 0), "JointModelRY": (REVOLUTE, 1), "JointModelRZ": (REVOLUTE, 2),
+            "JointModelPX": (PRISMATIC, 0), "JointModelPY": (PRISMATIC, 1), "JointModelPZ": (PRISMATIC, 2)}
+_UNALIGNED = {"JointModelRevoluteUnaligned": REVOLUTE, "JointModelPrismaticUnaligned": PRISMATIC}
+SUPPORTED_JOINTS = tuple(sorted((*_ALIGNED, *_UNALIGNED)))
+
+
+@dataclass(frozen=True)
+class JointAxis:
+    """One joint of the tree.
+
+    Attributes:
+        name: the joint's name in the model.
+        kind: ``"revolute"`` (coordinate in [rad]) or ``"prismatic"`` (coordinate in [m]).
+        axis: unit axis in the joint frame, shape (3,).
+        parent: index of the parent joint (0: the base), as ``model.parents``.
+        placement_rotation: rotation of the joint frame in the parent joint frame at q = 0, (3, 3).
+        placement_translation: origin of the joint frame in the parent joint frame [m], (3,).
+    """
+
+    name: str
+    kind: str
+    axis: np.ndarray
+    parent: int
+    placement_rotation: np.ndarray
+    placement_translation: np.ndarray
+
+
+def joint_axes(model) -> list[JointAxis]:
+    """The joints 1..njoints-1 of a ``pin.Model`` as :class:`JointAxis` (index i-1 for joint i).
+
+    Raises:
+        InvalidInputError: a joint type other than :data:`SUPPORTED_JOINTS`, or joints not stored in order.
+    """
+    out = []
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        kind_name = jm.shortname()
+        if kind_name in _ALIGNED:
+            kind, k = _ALIGNED[kind_name]
+            axis = np.zeros(3)
+            axis[k] = 1.0
+        elif kind_name in _UNALIGNED:
+            kind, axis = _UNALIGNED[kind_name], np.array(jm.axis, dtype=float)
+            axis = axis / np.linalg.norm(axis)
+        else:
+            raise InvalidInputError(f"joint {model.names[j]!r} is a {kind_name}; supported joints: "
+                                    f"{', '.join(SUPPORTED_JOINTS)} (lock it, or make it revolute or prismatic)")
+        if jm.idx_q != j - 1 or jm.idx_v != j - 1:
+            raise InvalidInputError(f"joint {model.names[j]!r}: expected q/v index {j - 1}, got "
+                                    f"{jm.idx_q}/{jm.idx_v} (one coordinate per joint, in model order)")
+        M = model.jointPlacements[j]
+        out.append(JointAxis(str(model.names[j]), kind, axis, int(model.parents[j]), np.array(M.rotation),
+                             np.array(M.translation)))
+    return out
+
+
+def axis_rotations(axis: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
+    """Rotation matrices about a unit axis (Rodrigues) for N angles [rad], shape (N, 3, 3)."""
+    a = np.asarray(axis, dtype=float)
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    c, s = np.cos(angles_rad)[:, None, None], np.sin(angles_rad)[:, None, None]
+    return c * np.eye(3) + s * K + (1.0 - c) * np.outer(a, a)
+
+
+def frame_positions_batch(joints: list[JointAxis], parent_joint: int, frame_translation: np.ndarray,
+                          Q_tree: np.ndarray) -> np.ndarray:
+    """Base-frame positions [m] of a frame fixed to joint ``parent_joint`` for stacked tree coordinates.
+
+    Args:
+        joints: the tree's joints (:func:`joint_axes`).
+        parent_joint: the frame's parent joint (``frame.parentJoint``).
+        frame_translation: the frame's origin in the parent joint frame [m] (``frame.placement.translation``).
+        Q_tree: tree coordinates, shape (N, nt).
+
+    Returns:
+        Positions, shape (N, 3).
+    """
+    chain, j = [], int(parent_joint)
+    while j > 0:
+        chain.append(j)
+        j = joints[j - 1].parent
+    N = Q_tree.shape[0]
+    R = np.broadcast_to(np.eye(3), (N, 3, 3))
+    p = np.zeros((N, 3))
+    for j in reversed(chain):
+        jt = joints[j - 1]
+        p = p + R @ jt.placement_translation
+        R = R @ jt.placement_rotation
+        qj = Q_tree[:, j - 1]
+        if jt.kind == REVOLUTE:
+            R = R @ axis_rotations(jt.axis, qj)
+        else:
+            p = p + (R @ jt.axis) * qj[:, None]
+    return p + R @ np.asarray(frame_translation, dtype=float)
