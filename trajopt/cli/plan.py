@@ -58,12 +58,11 @@ def _jsonable(x: Any) -> Any:
 
 def _cmd_plan(args) -> int:
     from ..bench.registry import get_method
-    from ..core.robots import make_robot
     from ..core.tasks import load_task
     from ..core.validation import validate
 
     task = load_task(args.task)
-    robot = make_robot(task.robot)
+    robot = task.build_robot()
     spec = get_method(args.method)
     options = spec.make_options(_option_values(args))
     result = spec.run(robot, task, options)

@@ -1,4 +1,7 @@
-"""Tasks: via points (Cartesian pose or joint vector) with the thesis's VAL command for each segment.
+"""Tasks: via points (Cartesian pose or joint vector) with the thesis's VAL command for each segment, and the robot.
+
+A task names its robot: ``robot = "irb6" | "ur5" | "panda"`` (:data:`trajopt.core.robots.ROBOTS`), or a URDF file
+``urdf = "path/to/arm.urdf"`` with ``end_effector = "frame"`` (a relative path is relative to the task file).
 
 A point's ``command`` is the command that *moves to* that point (the VAL program of the thesis, section 4.1):
 MOVEA (joint motion, no rectification point) or MOVEL (rectified: the planner may add a rectification point
@@ -66,11 +69,21 @@ class ViaPoint:
 
 @dataclass(frozen=True)
 class Task:
-    """An ordered list of via points; segment j goes from point j to point j + 1."""
+    """An ordered list of via points; segment j goes from point j to point j + 1.
+
+    Attributes:
+        points: the via points.
+        name: task name.
+        robot: robot name (``irb6``, ``ur5``, ``panda``), or the robot's name when ``urdf`` is given.
+        urdf: path of the robot's URDF file (absolute, or relative to the working directory), or None.
+        end_effector: the hand frame of the URDF robot (required with ``urdf``).
+    """
 
     points: tuple[ViaPoint, ...]
     name: str = "task"
     robot: str = "irb6"
+    urdf: str | None = None
+    end_effector: str | None = None
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
@@ -78,6 +91,17 @@ class Task:
         if len(self.points) < 2:
             raise InvalidInputError(f"task {self.name!r} has {len(self.points)} point(s); a trajectory needs at "
                                     "least two via points")
+        if (self.urdf is None) != (self.end_effector is None):
+            raise InvalidInputError(f"task {self.name!r}: give urdf and end_effector together (the hand frame of "
+                                    "the URDF arm)")
+
+    def build_robot(self):
+        """The task's robot: :func:`~trajopt.core.robots.make_robot` by name, or :func:`from_urdf` of its URDF."""
+        from .robots import from_urdf, make_robot
+
+        if self.urdf is not None:
+            return from_urdf(self.urdf, end_effector=str(self.end_effector), name=self.robot)
+        return make_robot(self.robot)
 
     @property
     def n_segments(self) -> int:
@@ -92,7 +116,8 @@ class Task:
     def with_commands(self, command: Command | str) -> Task:
         """The same points with one command for every segment (case A: MOVEA, case B: MOVEL)."""
         pts = tuple(ViaPoint(p.position_m, p.rpy_deg, p.q_rad, Command(command), p.name) for p in self.points)
-        return Task(pts, name=f"{self.name}-{Command(command).value}", robot=self.robot)
+        return Task(pts, name=f"{self.name}-{Command(command).value}", robot=self.robot, urdf=self.urdf,
+                    end_effector=self.end_effector)
 
     def joint_points(self, robot) -> np.ndarray:
         """Via points in joint space [rad], shape (n_points, nq); IK of Cartesian points (cached).
@@ -107,6 +132,9 @@ class Task:
                 if p.is_cartesian:
                     q = robot.inverse_kinematics(p.position_m, p.rpy_deg, point_name=label, q_ref=q_prev)
                 else:
+                    if len(p.q_rad) != robot.nq:
+                        raise InvalidInputError(f"{label}: {len(p.q_rad)} joint values for robot {robot.name!r}, "
+                                                f"which has {robot.nq} joints ({', '.join(robot.joint_names)})")
                     q = check_vector(f"{label}: q_rad", p.q_rad, robot.nq)
                     lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
                     bad = np.flatnonzero((q < lo - 1e-12) | (q > hi + 1e-12))
@@ -114,8 +142,8 @@ class Task:
                         from .errors import JointLimitError
 
                         i = int(bad[0])
-                        raise JointLimitError(f"{label}: theta{i + 1} = {math.degrees(q[i]):.2f} deg is outside "
-                                              f"[{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
+                        raise JointLimitError(f"{label}: {robot.joint_names[i]} = {math.degrees(q[i]):.2f} deg is "
+                                              f"outside [{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
                 if q_prev is not None and np.all(np.abs(q - q_prev) < SAME_POINT_TOLERANCE_RAD):
                     raise InvalidInputError(f"{label} is identical to the previous point (segment {k} has zero "
                                             "length); remove one of them")
@@ -141,13 +169,41 @@ def thesis_task(command: Command | str = Command.MOVEL) -> Task:
     return Task(pts, name="thesis")
 
 
+TASK_KEYS = ("robot", "urdf", "end_effector", "points")
+
+
 def load_task(path: str | Path) -> Task:
-    """Read a task from a TOML file (``robot``, ``[[points]]`` with position_m/rpy_deg or q_deg, command)."""
+    """Read a task from a TOML file.
+
+    Keys: ``robot`` (a name of :data:`~trajopt.core.robots.ROBOTS`, default ``irb6``) or ``urdf`` (a URDF path,
+    relative to the task file) with ``end_effector``; ``[[points]]`` with ``position_m`` + ``rpy_deg`` or ``q_deg``
+    (``q_rad``), and ``command``. Joint points are checked against the robot's number of joints here.
+    """
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise InvalidInputError(f"cannot read task file {path}: {exc}") from None
+    unknown = sorted(set(data) - set(TASK_KEYS))
+    if unknown:
+        raise InvalidInputError(f"{path}: unknown keys {unknown}; valid: {', '.join(TASK_KEYS)}")
+    robot_name, urdf, end_effector = data.get("robot"), data.get("urdf"), data.get("end_effector")
+    if urdf is not None:
+        if not isinstance(urdf, str) or not isinstance(end_effector, str):
+            raise InvalidInputError(f"{path}: urdf = \"path/to/arm.urdf\" needs end_effector = \"frame name\" (the "
+                                    "hand frame)")
+        urdf_path = Path(urdf) if Path(urdf).is_absolute() else path.parent / urdf
+        urdf = str(urdf_path)
+        robot_name = str(robot_name) if robot_name is not None else urdf_path.stem
+    else:
+        if end_effector is not None:
+            raise InvalidInputError(f"{path}: end_effector is only read with urdf = \"path/to/arm.urdf\"")
+        from .robots import ROBOTS
+
+        robot_name = "irb6" if robot_name is None else str(robot_name)
+        if robot_name not in ROBOTS:
+            raise InvalidInputError(f"{path}: unknown robot {robot_name!r}; valid: {', '.join(sorted(ROBOTS))}, "
+                                    "or urdf = \"path/to/arm.urdf\" with end_effector")
     raw = data.get("points")
     if not isinstance(raw, list):
         raise InvalidInputError(f"{path}: no [[points]] table")
@@ -166,4 +222,12 @@ def load_task(path: str | Path) -> Task:
             q = np.radians(np.asarray(entry["q_deg"], dtype=float))
         pts.append(ViaPoint(entry.get("position_m"), entry.get("rpy_deg"), None if q is None else tuple(q),
                             Command(command), name))
-    return Task(tuple(pts), name=path.stem, robot=str(data.get("robot", "irb6")))
+    task = Task(tuple(pts), name=path.stem, robot=robot_name, urdf=urdf, end_effector=end_effector)
+    joint_points = [(k, p) for k, p in enumerate(pts) if not p.is_cartesian]
+    if joint_points:
+        robot = task.build_robot()
+        for k, p in joint_points:
+            if len(p.q_rad) != robot.nq:
+                raise InvalidInputError(f"{path}: {p.name or f'point {k + 1}'}: {len(p.q_rad)} joint values for robot "
+                                        f"{robot.name!r}, which has {robot.nq} joints ({', '.join(robot.joint_names)})")
+    return task

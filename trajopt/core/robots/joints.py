@@ -57,7 +57,7 @@ def joint_axes(model) -> list[JointAxis]:
             axis = np.zeros(3)
             axis[k] = 1.0
         elif kind_name in _UNALIGNED:
-            kind, axis = _UNALIGNED[kind_name], np.array(jm.axis, dtype=float)
+            kind, axis = _UNALIGNED[kind_name], np.array(jm.extract().axis, dtype=float)
             axis = axis / np.linalg.norm(axis)
         else:
             raise InvalidInputError(f"joint {model.names[j]!r} is a {kind_name}; supported joints: "
@@ -69,14 +69,6 @@ def joint_axes(model) -> list[JointAxis]:
         out.append(JointAxis(str(model.names[j]), kind, axis, int(model.parents[j]), np.array(M.rotation),
                              np.array(M.translation)))
     return out
-
-
-def axis_rotations(axis: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
-    """Rotation matrices about a unit axis (Rodrigues) for N angles [rad], shape (N, 3, 3)."""
-    a = np.asarray(axis, dtype=float)
-    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    c, s = np.cos(angles_rad)[:, None, None], np.sin(angles_rad)[:, None, None]
-    return c * np.eye(3) + s * K + (1.0 - c) * np.outer(a, a)
 
 
 def frame_positions_batch(joints: list[JointAxis], parent_joint: int, frame_translation: np.ndarray,
@@ -97,15 +89,22 @@ def frame_positions_batch(joints: list[JointAxis], parent_joint: int, frame_tran
         chain.append(j)
         j = joints[j - 1].parent
     N = Q_tree.shape[0]
-    R = np.broadcast_to(np.eye(3), (N, 3, 3))
+    R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
     p = np.zeros((N, 3))
+
+    def times(M):  # R @ M for a constant 3x3 (or 3-vector) M, as one matrix product over all samples
+        return (R.reshape(-1, 3) @ M).reshape((N, 3, 3) if np.ndim(M) == 2 else (N, 3))
+
     for j in reversed(chain):
         jt = joints[j - 1]
-        p = p + R @ jt.placement_translation
-        R = R @ jt.placement_rotation
+        p = p + times(jt.placement_translation)
+        R = times(jt.placement_rotation)
         qj = Q_tree[:, j - 1]
-        if jt.kind == REVOLUTE:
-            R = R @ axis_rotations(jt.axis, qj)
+        a = jt.axis
+        if jt.kind == REVOLUTE:  # R Rot(a, q) = c R + s R [a]x + (1 - c) (R a) a^T
+            K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+            c, s = np.cos(qj)[:, None, None], np.sin(qj)[:, None, None]
+            R = c * R + s * times(K) + (1.0 - c) * (times(a)[:, :, None] * a)
         else:
-            p = p + (R @ jt.axis) * qj[:, None]
-    return p + R @ np.asarray(frame_translation, dtype=float)
+            p = p + times(a) * qj[:, None]
+    return p + times(np.asarray(frame_translation, dtype=float))

@@ -61,7 +61,7 @@ def _bounded(model: pin.Model) -> pin.Model:
         if kind in _UNBOUNDED:
             jm = _UNBOUNDED[kind]()
         elif kind == "JointModelRevoluteUnboundedUnaligned":
-            jm = pin.JointModelRevoluteUnaligned(*np.asarray(model.joints[j].axis, float))
+            jm = pin.JointModelRevoluteUnaligned(*np.asarray(jm.extract().axis, float))
         lo, hi = model.lowerPositionLimit[model.idx_qs[j]], model.upperPositionLimit[model.idx_qs[j]]
         if kind in _UNBOUNDED or kind == "JointModelRevoluteUnboundedUnaligned":
             lo, hi = -CONTINUOUS_LIMIT_RAD, CONTINUOUS_LIMIT_RAD
@@ -93,7 +93,9 @@ def _lock(model: pin.Model, locked_joints: Sequence[str] | Mapping[str, float], 
 
 
 def _limit(name: str, given, from_urdf: np.ndarray, n: int, where: str, positive: bool) -> np.ndarray:
-    arr = np.asarray(from_urdf if given is None else np.broadcast_to(np.asarray(given, float), (n,)), float)
+    arr = np.array(from_urdf if given is None else given, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
     if arr.shape != (n,):
         raise InvalidInputError(f"{where}: {name} must have {n} values, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0.0)):

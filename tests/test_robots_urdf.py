@@ -1,0 +1,323 @@
+"""URDF arms (UR5, Panda, arbitrary trees): limits, dynamics against pinocchio.rnea, numerical IK, errors."""
+
+import math
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from baselines.casadi_rnea import SymbolicRobot, rnea_tree_expr
+from trajopt.core.errors import InvalidInputError, JointLimitError, TrajoptError, UnreachablePoseError
+from trajopt.core.robots import Arm, JointLimits, SerialRobot, from_urdf, make_robot, panda, ur5
+from trajopt.core.robots.rotations import rotation_angle_rad
+from trajopt.core.robots.urdf import PANDA_URDF, UR5_URDF, example_robot_data_urdf
+from trajopt.core.trajectory import Trajectory
+from trajopt.core.validation import validate
+
+RNEA_TOLERANCE_NM = 1e-9  # [N m] every evaluator against pinocchio.rnea (all float64; measured ~1e-13)
+BATCH_TOLERANCE_NM = 1e-12  # [N m] batched vs single-sample calls of the same Pinocchio algorithm
+FK_TOLERANCE_M = 1e-12  # [m] numpy / symbolic forward kinematics vs Pinocchio
+IK_POSITION_M = 1e-9  # [m] FK(IK(FK(q))) vs FK(q)
+IK_ROTATION_RAD = 1e-9  # [rad]
+IK_ROUND_TRIPS = 1000  # random in-limit configurations per arm
+IK_SUCCESS_FRACTION = 0.99  # at least this fraction of round trips must succeed; the rest must raise clearly
+JACOBIAN_FD_STEP = 1e-6
+JACOBIAN_FD_TOL = 1e-8  # central differences: O(h^2) ~ 1e-12 plus round-off ~ 1e-10
+GRAVITY_M_S2 = 9.80621
+
+
+@pytest.fixture(scope="module")
+def arms():
+    return {"ur5": ur5(), "panda": panda()}
+
+
+def _reference_model(name):
+    """An independent Pinocchio model of the same URDF (fingers locked for the Panda), gravity set explicitly."""
+    path = example_robot_data_urdf(UR5_URDF if name == "ur5" else PANDA_URDF)
+    model = pin.buildModelFromUrdf(str(path))
+    if name == "panda":
+        ids = [model.getJointId(f"panda_finger_joint{k}") for k in (1, 2)]
+        model = pin.buildReducedModel(model, ids, pin.neutral(model))
+    model.gravity = pin.Motion(np.array([0.0, 0.0, -GRAVITY_M_S2]), np.zeros(3))
+    return model
+
+
+def _random_states(rng, robot, n):
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    return (rng.uniform(lo, hi, (n, robot.nq)), rng.uniform(-3.0, 3.0, (n, robot.nq)),
+            rng.uniform(-20.0, 20.0, (n, robot.nq)))
+
+
+def test_ur5_and_panda_limits_come_from_the_urdf(arms):
+    u, p = arms["ur5"], arms["panda"]
+    np.testing.assert_array_equal(u.limits.tau_max_nm, [150, 150, 150, 28, 28, 28])
+    np.testing.assert_array_equal(p.limits.tau_max_nm, [87, 87, 87, 87, 12, 12, 12])
+    assert (u.nq, p.nq) == (6, 7)
+    assert p.joint_names == tuple(f"panda_joint{k}" for k in range(1, 8))  # fingers locked
+    np.testing.assert_allclose(p.limits.q_lower_rad[3], -3.0718, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(p.limits.qd_max_rad_s[4:], 2.61, rtol=0, atol=1e-12)
+    assert u.limits.qdd_max_rad_s2 is None and p.limits.qdd_max_rad_s2 is None  # a URDF has none
+    np.testing.assert_array_equal(u.listing_point_zero_rad, u.limits.q_upper_rad)
+    assert (u.end_effector, p.end_effector) == ("tool0", "panda_hand_tcp")
+    for r in (u, p):
+        assert r.model.gravity.linear[2] == -GRAVITY_M_S2
+        assert isinstance(r, SerialRobot)
+        np.testing.assert_array_equal(r.tree_from_q, np.eye(r.nq))
+        np.testing.assert_array_equal(r.motor_torque_from_tree, np.eye(r.nq))
+
+
+def test_limit_overrides_and_acceleration_limits():
+    r = ur5(tau_max_nm=[100, 100, 100, 20, 20, 20], qd_max_rad_s=1.0, qdd_max_rad_s2=8.0,
+            q_lower_rad=-math.pi, q_upper_rad=math.pi, gravity_m_s2=9.81)
+    np.testing.assert_array_equal(r.limits.tau_max_nm, [100, 100, 100, 20, 20, 20])
+    np.testing.assert_array_equal(r.limits.qd_max_rad_s, np.ones(6))
+    np.testing.assert_array_equal(r.limits.qdd_max_rad_s2, np.full(6, 8.0))
+    np.testing.assert_array_equal(r.limits.q_upper_rad, np.full(6, math.pi))
+    assert r.gravity_m_s2 == 9.81
+    assert make_robot("ur5").limits.tau_max_nm[0] == 150.0
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_every_dynamics_evaluator_agrees_with_pinocchio_rnea(arms, name):
+    robot, model = arms[name], _reference_model(name)
+    data = model.createData()
+    rng = np.random.default_rng(12)
+    Q, V, A = _random_states(rng, robot, 40)
+    ref = np.array([pin.rnea(model, data, q, v, a) for q, v, a in zip(Q, V, A, strict=True)])
+    ref_g = np.array([pin.rnea(model, data, q, 0 * q, 0 * q) for q in Q])
+    assert np.max(np.abs(ref)) > 10.0  # the states load the motors: the comparison is not vacuous
+    sym = SymbolicRobot(robot)
+    single = np.array([robot.inverse_dynamics(q, v, a) for q, v, a in zip(Q, V, A, strict=True)])
+    symbolic = np.array([np.array(sym.inverse_dynamics(q, v, a)).ravel() for q, v, a in zip(Q, V, A, strict=True)])
+    for tau in (single, robot.inverse_dynamics_batch(Q, V, A), symbolic):
+        np.testing.assert_allclose(tau, ref, rtol=0, atol=RNEA_TOLERANCE_NM)
+    np.testing.assert_allclose(robot.gravity_torque_batch(Q), ref_g, rtol=0, atol=RNEA_TOLERANCE_NM)
+    np.testing.assert_allclose(robot.inverse_dynamics_batch(Q, V, A), single, rtol=0, atol=BATCH_TOLERANCE_NM)
+    g, rest = robot.inverse_dynamics_split(Q[0], V[0], A[0])
+    np.testing.assert_allclose(g, ref_g[0], rtol=0, atol=RNEA_TOLERANCE_NM)
+    np.testing.assert_allclose(g + rest, ref[0], rtol=0, atol=RNEA_TOLERANCE_NM)
+    # hand positions: numpy batch and symbolic against Pinocchio's frame placement
+    fid = model.getFrameId(robot.end_effector)
+    ref_hand = []
+    for q in Q:
+        pin.framesForwardKinematics(model, data, q)
+        ref_hand.append(data.oMf[fid].translation.copy())
+    np.testing.assert_allclose(robot.hand_positions(Q), ref_hand, rtol=0, atol=FK_TOLERANCE_M)
+    np.testing.assert_allclose(np.array(sym.hand_position(Q[0])).ravel(), ref_hand[0], rtol=0, atol=FK_TOLERANCE_M)
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_validator_torques_are_pinocchio_rnea_of_the_samples(arms, name):
+    robot, model = arms[name], _reference_model(name)
+    data = model.createData()
+    rng = np.random.default_rng(3)
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    q0, q1 = lo + (hi - lo) * rng.uniform(0.3, 0.45, robot.nq), lo + (hi - lo) * rng.uniform(0.55, 0.7, robot.nq)
+    T = 0.8  # [s] a quintic rest-to-rest motion
+    coeffs = np.zeros((1, robot.nq, 6))  # coefficients[0, i, m] multiplies t^m
+    d = q1 - q0
+    coeffs[0, :, 0], coeffs[0, :, 3], coeffs[0, :, 4], coeffs[0, :, 5] = q0, 10 * d / T ** 3, -15 * d / T ** 4, \
+        6 * d / T ** 5
+    traj = Trajectory.from_pieces([T], coeffs, [0.0, T])
+    rep = validate(traj, robot, np.vstack([q0, q1]), constraint_set="torque")
+    _, q, qd, qdd = traj.sample(1e-3)
+    tau = np.array([pin.rnea(model, data, *x) for x in zip(q, qd, qdd, strict=True)])
+    np.testing.assert_allclose(rep.peak_torque_ratio, np.max(np.abs(tau), axis=0) / robot.limits.tau_max_nm,
+                               rtol=0, atol=RNEA_TOLERANCE_NM / np.max(robot.limits.tau_max_nm))
+    assert rep.via_joint_error_rad.max() < 1e-12
+
+
+def _random_tree(rng):
+    """A chain of every supported joint type, random placements and inertias, gravity not along an axis."""
+    model = pin.Model()
+    model.gravity = pin.Motion(np.array([0.3, -0.2, -GRAVITY_M_S2]), np.zeros(3))
+    joints = (pin.JointModelRX(), pin.JointModelRY(), pin.JointModelRZ(),
+              pin.JointModelRevoluteUnaligned(*(rng.normal(size=3))), pin.JointModelPX(), pin.JointModelPY(),
+              pin.JointModelPZ(), pin.JointModelPrismaticUnaligned(*(rng.normal(size=3))))
+    parent = 0
+    for k, jm in enumerate(joints):
+        parent = model.addJoint(parent, jm, pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3)), f"j{k}")
+        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tip", parent, 0, pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3)),
+                             pin.FrameType.OP_FRAME))
+    return model
+
+
+def test_revolute_about_any_axis_and_prismatic_joints_agree_with_pinocchio():
+    rng = np.random.default_rng(8)
+    model = _random_tree(rng)
+    data = model.createData()
+    n = model.nq
+    limits = JointLimits(np.full(n, -2.0), np.full(n, 2.0), np.ones(n), np.ones(n))
+    robot = Arm(model, name="tree", end_effector="tip", limits=limits)  # its own data; pin.rnea uses `data`
+    assert robot.joint_kinds == ("revolute",) * 4 + ("prismatic",) * 4
+    q, v, a = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
+    f = ca.Function("f", [q, v, a], [rnea_tree_expr(model, q, v, a)])
+    sym = SymbolicRobot(robot)
+    Q, V, A = (rng.normal(size=(25, n)) for _ in range(3))
+    ref = np.array([pin.rnea(model, data, *x) for x in zip(Q, V, A, strict=True)])
+    np.testing.assert_allclose(robot.inverse_dynamics_batch(Q, V, A), ref, rtol=0, atol=RNEA_TOLERANCE_NM)
+    np.testing.assert_allclose([np.array(f(*x)).ravel() for x in zip(Q, V, A, strict=True)], ref, rtol=0,
+                               atol=RNEA_TOLERANCE_NM)
+    hand = []
+    for x in Q:
+        pin.framesForwardKinematics(model, data, x)
+        hand.append(data.oMf[model.getFrameId("tip")].translation.copy())
+    np.testing.assert_allclose(robot.hand_positions(Q), hand, rtol=0, atol=FK_TOLERANCE_M)
+    np.testing.assert_allclose([np.array(sym.hand_position(x)).ravel() for x in Q], hand, rtol=0, atol=FK_TOLERANCE_M)
+
+
+URDF_WITH_CONTINUOUS_AND_PRISMATIC = """<?xml version="1.0"?>
+<robot name="slider_arm">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0.1 0 0.2"/><mass value="3.0"/>
+    <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.04" iyz="0" izz="0.03"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0 0.1 0"/><mass value="2.0"/>
+    <inertia ixx="0.02" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.01"/></inertial></link>
+  <link name="l3"><inertial><origin xyz="0 0 0.05"/><mass value="1.0"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+  <link name="tool"/>
+  <joint name="turn" type="continuous"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.3"/><axis xyz="0 0 1"/><limit effort="40" velocity="2.0"/></joint>
+  <joint name="lift" type="prismatic"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.2 0 0.1" rpy="0.3 0 0"/><axis xyz="0 0.6 0.8"/>
+    <limit effort="200" velocity="0.5" lower="-0.1" upper="0.4"/></joint>
+  <joint name="tilt" type="revolute"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0 0.3 0" rpy="0 0.2 0"/><axis xyz="1 0 0"/>
+    <limit effort="15" velocity="3.0" lower="-1.5" upper="1.5"/></joint>
+  <joint name="tool_joint" type="fixed"><parent link="l3"/><child link="tool"/><origin xyz="0 0 0.1"/></joint>
+</robot>
+"""
+
+
+def test_urdf_with_continuous_and_prismatic_joints(tmp_path):
+    path = tmp_path / "slider_arm.urdf"
+    path.write_text(URDF_WITH_CONTINUOUS_AND_PRISMATIC)
+    robot = from_urdf(path, end_effector="tool")
+    assert robot.name == "slider_arm" and robot.joint_kinds == ("revolute", "prismatic", "revolute")
+    np.testing.assert_allclose(robot.limits.q_lower_rad, [-2 * math.pi, -0.1, -1.5], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(robot.limits.tau_max_nm, [40.0, 200.0, 15.0])
+    original = pin.buildModelFromUrdf(str(path))  # turn is a continuous joint there: q = (cos, sin)
+    original.gravity = pin.Motion(np.array([0.0, 0.0, -GRAVITY_M_S2]), np.zeros(3))
+    data = original.createData()
+    rng = np.random.default_rng(5)
+    Q, V, A = _random_states(rng, robot, 10)
+    for q, v, a in zip(Q, V, A, strict=True):
+        q_orig = np.r_[math.cos(q[0]), math.sin(q[0]), q[1:]]
+        np.testing.assert_allclose(robot.inverse_dynamics(q, v, a), pin.rnea(original, data, q_orig, v, a),
+                                   rtol=0, atol=RNEA_TOLERANCE_NM)
+        pin.framesForwardKinematics(original, data, q_orig)
+        np.testing.assert_allclose(robot.forward_kinematics(q), data.oMf[original.getFrameId("tool")].homogeneous,
+                                   rtol=0, atol=FK_TOLERANCE_M)
+    sym = SymbolicRobot(robot)
+    np.testing.assert_allclose(np.array(sym.inverse_dynamics(Q[0], V[0], A[0])).ravel(),
+                               robot.inverse_dynamics(Q[0], V[0], A[0]), rtol=0, atol=RNEA_TOLERANCE_NM)
+
+
+def test_urdf_errors_say_what_to_do(tmp_path):
+    with pytest.raises(InvalidInputError, match="does not exist"):
+        from_urdf(tmp_path / "none.urdf", end_effector="tool")
+    path = tmp_path / "arm.urdf"
+    path.write_text(URDF_WITH_CONTINUOUS_AND_PRISMATIC)
+    with pytest.raises(InvalidInputError, match="no frame 'gripper'.*tool"):
+        from_urdf(path, end_effector="gripper")
+    with pytest.raises(InvalidInputError, match="no joint 'wrist' to lock"):
+        from_urdf(path, end_effector="tool", locked_joints=("wrist",))
+    with pytest.raises(InvalidInputError, match="tau_max_nm must have 3 values"):
+        from_urdf(path, end_effector="tool", tau_max_nm=[1.0, 2.0])
+    with pytest.raises(InvalidInputError, match=r"qd_max_rad_s\[1\].*pass qd_max_rad_s="):
+        from_urdf(path, end_effector="tool", qd_max_rad_s=[1.0, 0.0, 1.0])
+    with pytest.raises(InvalidInputError, match="lower limit"):
+        from_urdf(path, end_effector="tool", q_lower_rad=0.5, q_upper_rad=0.2)
+    path.write_text("<robot name='x'><link name='a'/>")
+    with pytest.raises(InvalidInputError, match="cannot read URDF"):
+        from_urdf(path, end_effector="a")
+    with pytest.raises(InvalidInputError, match="shape \\(N, 6\\)"):
+        ur5().inverse_dynamics_batch(np.zeros((3, 5)), np.zeros((3, 5)), np.zeros((3, 5)))
+
+
+def test_locked_joint_at_a_value(tmp_path):
+    path = tmp_path / "arm.urdf"
+    path.write_text(URDF_WITH_CONTINUOUS_AND_PRISMATIC)
+    full = from_urdf(path, end_effector="tool")
+    locked = from_urdf(path, end_effector="tool", locked_joints={"lift": 0.2})
+    assert locked.joint_names == ("turn", "tilt")
+    q = np.array([0.4, -0.7])
+    np.testing.assert_allclose(locked.forward_kinematics(q), full.forward_kinematics([0.4, 0.2, -0.7]), rtol=0,
+                               atol=FK_TOLERANCE_M)
+    tau_full = full.inverse_dynamics([0.4, 0.2, -0.7], [0.5, 0.0, 1.0], [1.0, 0.0, -2.0])
+    np.testing.assert_allclose(locked.inverse_dynamics(q, [0.5, 1.0], [1.0, -2.0]), tau_full[[0, 2]], rtol=0,
+                               atol=RNEA_TOLERANCE_NM)
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_hand_jacobian_against_finite_differences(arms, name):
+    robot = arms[name]
+    rng = np.random.default_rng(4)
+    h = JACOBIAN_FD_STEP
+    for q in _random_states(rng, robot, 5)[0]:
+        J, X = robot.hand_jacobian(q), robot.forward_kinematics(q)
+        J_fd = np.zeros_like(J)
+        for i in range(robot.nq):
+            e = np.zeros(robot.nq)
+            e[i] = h
+            Xp, Xm = robot.forward_kinematics(q + e), robot.forward_kinematics(q - e)
+            J_fd[:3, i] = (Xp[:3, 3] - Xm[:3, 3]) / (2 * h)
+            dR = (Xp[:3, :3] - Xm[:3, :3]) / (2 * h) @ X[:3, :3].T
+            J_fd[3:, i] = [dR[2, 1], dR[0, 2], dR[1, 0]]
+        np.testing.assert_allclose(J, J_fd, rtol=0, atol=JACOBIAN_FD_TOL)
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_ik_round_trip_on_random_in_limit_configurations(arms, name):
+    robot = arms[name]
+    rng = np.random.default_rng(2024)
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    ok, failures = 0, []
+    for k in range(IK_ROUND_TRIPS):
+        q = rng.uniform(lo, hi)
+        pos, rpy = robot.hand_position_rpy(q)
+        try:
+            q_ik = robot.inverse_kinematics(pos, rpy, point_name=f"sample {k}")
+        except TrajoptError as exc:
+            failures.append(str(exc))
+            continue
+        assert np.all(q_ik >= lo) and np.all(q_ik <= hi)
+        X, X_ik = robot.forward_kinematics(q), robot.forward_kinematics(q_ik)
+        assert np.linalg.norm(X_ik[:3, 3] - X[:3, 3]) < IK_POSITION_M
+        assert rotation_angle_rad(X_ik[:3, :3], X[:3, :3]) < IK_ROTATION_RAD
+        ok += 1
+    assert ok >= IK_SUCCESS_FRACTION * IK_ROUND_TRIPS, failures[:3]
+    for msg in failures:  # every failure names the point and the pose, and says which limit or what to do
+        assert msg.startswith("sample ") and "pose (position" in msg and ("outside" in msg or "move the point" in msg)
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_ik_seeded_from_the_previous_point_stays_on_its_branch(arms, name):
+    robot = arms[name]
+    rng = np.random.default_rng(77)
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    for _ in range(50):
+        q = lo + (hi - lo) * rng.uniform(0.1, 0.9, robot.nq)
+        q_ref = q + rng.uniform(-0.05, 0.05, robot.nq)  # [rad] the previous point, a little away
+        pos, rpy = robot.hand_position_rpy(q)
+        q_ik = robot.inverse_kinematics(pos, rpy, q_ref=q_ref)
+        if robot.nq == 6:  # the UR5: the nearby solution is q itself
+            np.testing.assert_allclose(q_ik, q, rtol=0, atol=1e-8)
+        else:  # the redundant Panda: a nearby solution on the same branch
+            assert np.max(np.abs(q_ik - q)) < 0.2
+
+
+def test_ik_errors_name_the_pose(arms):
+    robot = arms["ur5"]
+    with pytest.raises(UnreachablePoseError, match=r"far: no inverse-kinematics solution for pose \(position "
+                                                   r"\[3.0, 0.0, 0.5\] m.*out of reach of ur5"):
+        robot.inverse_kinematics([3.0, 0.0, 0.5], [0.0, 90.0, 0.0], point_name="far")
+    narrow = ur5(q_lower_rad=[-0.5, -math.pi, -math.pi, -math.pi, -math.pi, -math.pi],
+                 q_upper_rad=[0.5, math.pi, math.pi, math.pi, math.pi, math.pi])
+    pos, rpy = narrow.hand_position_rpy([1.8, -1.0, 1.2, -0.5, 1.0, 0.3])  # the other branch: 1.8 - pi + ...
+    with pytest.raises(JointLimitError, match=r"behind: .*shoulder_pan_joint = .* outside \[-28.6 deg, 28.6 deg\]"):
+        narrow.inverse_kinematics(pos, rpy, point_name="behind")
+    with pytest.raises(InvalidInputError, match="position_m"):
+        robot.inverse_kinematics([np.nan, 0.0, 0.5], [0.0, 90.0, 0.0])
