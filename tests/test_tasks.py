@@ -41,3 +41,58 @@ def test_bad_tasks(tmp_path, robot):
         load_task(f)
     with pytest.raises(InvalidInputError, match="either"):
         ViaPoint(position_m=(0.7, 0, 0.8), rpy_deg=(0, 135, 0), q_rad=(0,) * 6)
+
+
+def test_task_file_names_a_urdf_robot(tmp_path):
+    f = tmp_path / "ur5.toml"
+    f.write_text('robot = "ur5"\n[[points]]\nq_deg = [0, -90, 90, -90, -90, 0]\n'
+                 '[[points]]\nq_deg = [30, -60, 60, -90, -90, 10]\n')
+    task = load_task(f)
+    robot = task.build_robot()
+    assert (robot.name, robot.nq) == ("ur5", 6)
+    np.testing.assert_allclose(np.degrees(task.joint_points(robot)[1]), [30, -60, 60, -90, -90, 10], atol=1e-12)
+    # a Cartesian point through the numerical IK
+    f.write_text('robot = "panda"\n[[points]]\nq_deg = [0, 0, 0, -90, 0, 90, 45]\n'
+                 '[[points]]\nposition_m = [0.4, 0.1, 0.5]\nrpy_deg = [180, 0, 0]\n')
+    task = load_task(f)
+    panda = task.build_robot()
+    q = task.joint_points(panda)
+    X = panda.forward_kinematics(q[1])
+    np.testing.assert_allclose(X[:3, 3], [0.4, 0.1, 0.5], rtol=0, atol=1e-9)
+    assert np.max(np.abs(q[1] - q[0])) < 1.5  # seeded from the previous point: a nearby configuration
+
+
+def test_task_file_with_a_urdf_path_relative_to_the_task_file(tmp_path):
+    from trajopt.core.robots.urdf import UR5_URDF, example_robot_data_urdf
+
+    (tmp_path / "arms").mkdir()
+    (tmp_path / "arms" / "my_ur5.urdf").write_text(example_robot_data_urdf(UR5_URDF).read_text())
+    (tmp_path / "tasks").mkdir()
+    f = tmp_path / "tasks" / "t.toml"
+    f.write_text('urdf = "../arms/my_ur5.urdf"\nend_effector = "tool0"\n[[points]]\nq_deg = [0, -90, 90, -90, -90, 0]\n'
+                 '[[points]]\nq_deg = [30, -60, 60, -90, -90, 10]\n')
+    task = load_task(f)
+    robot = task.build_robot()
+    assert robot.name == "my_ur5" and robot.end_effector == "tool0"
+    assert task.with_commands("MOVEA").urdf == task.urdf
+    np.testing.assert_array_equal(robot.limits.tau_max_nm, [150, 150, 150, 28, 28, 28])
+
+
+@pytest.mark.parametrize("text, match", [
+    ('robot = "kuka"\n', r"unknown robot 'kuka'; valid: irb6, panda, ur5"),
+    ('urdf = "arm.urdf"\n', "needs end_effector"),
+    ('end_effector = "tool0"\n', "only read with urdf"),
+    ('robots = "ur5"\n', r"unknown keys \['robots'\]"),
+    ('robot = "ur5"\n', r"point 2: 5 joint values for robot 'ur5', which has 6 joints \(shoulder_pan_joint"),
+])
+def test_bad_robot_in_task_file(tmp_path, text, match):
+    f = tmp_path / "t.toml"
+    f.write_text(text + '[[points]]\nq_deg = [0, -90, 90, -90, -90, 0]\n[[points]]\nq_deg = [30, -60, 60, -90, -90]\n')
+    with pytest.raises(InvalidInputError, match=match):
+        load_task(f)
+
+
+def test_joint_count_checked_against_the_robot(robot):
+    task = Task((ViaPoint(q_rad=(0, 1.5, 4.5, 1, 0, 1.5)), ViaPoint(q_rad=(0, 1.5, 4.5, 1, 0), name="short")))
+    with pytest.raises(InvalidInputError, match="short: 5 joint values for robot 'irb6', which has 6 joints"):
+        task.joint_points(robot)
