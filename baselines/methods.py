@@ -17,7 +17,7 @@ from trajopt.core.methods import MethodSpec
 from trajopt.core.result import ConstraintSet, Result
 from trajopt.core.trajectory import Trajectory
 
-from .casadi_optimal import DEFAULT_NODES_PER_PHASE, plan_casadi
+from .casadi_optimal import DEFAULT_CHECKS_PER_INTERVAL, DEFAULT_NODES_PER_PHASE, plan_casadi
 from .ila import THESIS_T_ACC_S, midpoint_q, plan_ila
 from .topp import DEFAULT_N_GRID, retime_trajectory, spline_toppra
 from .topp_common import DEFAULT_N_SUB
@@ -143,6 +143,7 @@ class CasadiOptions:
         stop_at_via_points: zero joint speed at every via point.
         via_velocities_rad_s: joint speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends.
         warm_start: a trajectory through the same via points to start IPOPT from (default: a quintic guess).
+        checks_per_interval: torque (and deviation) check points per interval, both ends included.
     """
 
     constraint_set: ConstraintSet = ConstraintSet.TORQUE
@@ -151,6 +152,7 @@ class CasadiOptions:
     stop_at_via_points: bool = False
     via_velocities_rad_s: Any = None
     warm_start: Trajectory | None = None
+    checks_per_interval: int = DEFAULT_CHECKS_PER_INTERVAL
 
 
 def solve_casadi(robot, task, options: CasadiOptions) -> Result:
@@ -159,7 +161,7 @@ def solve_casadi(robot, task, options: CasadiOptions) -> Result:
     extra = {} if options.via_velocities_rad_s is None else {"via_velocities_rad_s": options.via_velocities_rad_s}
     res = plan_casadi(robot, q, constraint_set=options.constraint_set, n_nodes_per_phase=options.n_nodes_per_phase,
                       max_deviation_m=options.max_deviation_m, stop_at_via=options.stop_at_via_points,
-                      warm_start=options.warm_start, **extra)
+                      warm_start=options.warm_start, checks_per_interval=options.checks_per_interval, **extra)
     res.via_points_q, res.options = q, options
     return res
 

@@ -1,0 +1,133 @@
+"""Every registered method on URDF arms (UR5, Panda): seeded random joint-space tasks through the registry.
+
+Each ``ok`` trajectory must visit its via points at the via times, stay within the position limits and, sampled
+every millisecond, within 1 % of the motor torque limits: directly for the exact methods (TOPP-RA, convex TOPP,
+CasADi), after the uniform time scaling to the torque limits for the methods that do not hold them exactly
+(AP at its own 5 % convergence tolerance, ILA which has no torque limits). T* from CasADi (free path) must be
+below every other method's duration on the same task. Coarse settings keep the runtime modest.
+
+The thesis planner may end ``not_converged`` instead: its step-6 loop stops when no bound changes by more than
+5 %, and on a 7-joint arm the bounds can cycle (seen on a 6-point Panda task, variant text: segments 1 and 3
+alternate between about 0.26/0.28 s and 0.68/1.25 s for hundreds of passes). That is the method's own verdict, with a
+message naming the phase; every other method must return ``ok``.
+"""
+
+import ast
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from trajopt.bench.registry import solve
+from trajopt.core.robots import panda, ur5
+from trajopt.core.tasks import Task, ViaPoint
+from trajopt.core.validation import Tolerances, validate
+from trajopt.planner.driver import uniform_torque_rescale
+
+ROOT = Path(__file__).resolve().parents[1]
+STRICT = Tolerances(torque_ratio=1.01)  # 1 % of the torque limits at 1 ms samples
+SAMPLE_STEP_S = 1e-3  # [s]
+VIA_TOLERANCE_RAD = 1e-9  # [rad] at the via times
+DEVIATION_BOUND_M = 0.05  # [m] CasADi's deviation-bounded variant
+DEVIATION_SLACK_CM = 0.05  # [cm] allowed above the bound between CasADi's check points (as tests/test_casadi.py)
+AP_ACCELERATION_RAD_S2 = 5.0  # [rad/s^2] the planner's starting acceleration bounds (a URDF gives none)
+CASADI_NODES = 12  # nodes per phase: coarse, for runtime
+CASADI_CHECKS = 6  # torque check points per interval (both ends): keeps the torques within 1 % between them
+TASKS = {"ur5-3": ("ur5", 3, 11), "ur5-6": ("ur5", 6, 12), "panda-3": ("panda", 3, 14), "panda-5": ("panda", 5, 13)}
+METHODS = {  # row -> (registry name, options, exact)
+    "ap_listing": ("ap", {"variant": "listing", "initial_acceleration_rad_s2": AP_ACCELERATION_RAD_S2}, False),
+    "ap_text": ("ap", {"variant": "text", "initial_acceleration_rad_s2": AP_ACCELERATION_RAD_S2}, False),
+    "ila": ("ila", {"stop_at_points": True}, False),
+    "toppra": ("toppra", {"n_grid": 200}, True),
+    "convex_topp": ("convex_topp", {"n_grid": 200}, True),
+    "casadi_free": ("casadi", {"n_nodes_per_phase": CASADI_NODES, "checks_per_interval": CASADI_CHECKS}, True),
+    "casadi_deviation": ("casadi", {"n_nodes_per_phase": CASADI_NODES, "checks_per_interval": CASADI_CHECKS,
+                                    "max_deviation_m": DEVIATION_BOUND_M}, True),
+}
+ROBOTS = {"ur5": ur5, "panda": panda}
+_CACHE: dict = {}
+
+
+def random_joint_task(rng: np.random.Generator, robot, n_points: int) -> Task:
+    """Via points drawn around the middle of the joint ranges (at most 1.2 rad away), case A commands."""
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    mid, span = 0.5 * (lo + hi), np.minimum(0.3 * (hi - lo), 1.2)
+    pts = tuple(ViaPoint(q_rad=tuple(mid + span * rng.uniform(-1.0, 1.0, robot.nq)), command="MOVEA",
+                         name=f"P{k + 1}") for k in range(n_points))
+    return Task(pts, name="random", robot=robot.name)
+
+
+def results(task_id: str):
+    """(robot, task, via points, {row: (Result, trajectory to check)}) of one task, computed once per session."""
+    if task_id not in _CACHE:
+        robot_name, n_points, seed = TASKS[task_id]
+        robot = ROBOTS[robot_name]()
+        task = random_joint_task(np.random.default_rng(seed), robot, n_points)
+        out = {}
+        for row, (method, options, exact) in METHODS.items():
+            res = solve(method, robot, task, options)
+            checked = res.trajectory
+            if res.ok and not exact:  # the uniform time scaling to the torque limits
+                checked, _ = uniform_torque_rescale(robot, res.trajectory, 1.0)
+            out[row] = (res, checked)
+        _CACHE[task_id] = (robot, task, task.joint_points(robot), out)
+    return _CACHE[task_id]
+
+
+@pytest.mark.parametrize("task_id", TASKS)
+def test_every_method_returns_a_valid_trajectory(task_id):
+    robot, task, via_q, out = results(task_id)
+    assert 3 <= len(via_q) <= 6 and via_q.shape[1] == robot.nq
+    for row, (res, traj) in out.items():
+        if row.startswith("ap_") and res.status.value == "not_converged":
+            assert res.message.startswith("phase ") and "did not converge" in res.message, res.message
+            continue
+        assert res.ok, f"{task_id} {row}: {res.status.value}: {res.message}"
+        rep = validate(traj, robot, via_q, constraint_set="torque", step_s=SAMPLE_STEP_S, tolerances=STRICT)
+        assert rep.passed, f"{task_id} {row}: {rep.failures}"
+        assert np.max(rep.via_joint_error_rad) <= VIA_TOLERANCE_RAD, row
+        assert np.max(rep.position_violation_rad) <= STRICT.position_rad, row
+        assert np.max(rep.peak_torque_ratio) <= STRICT.torque_ratio, row
+        if row == "casadi_deviation":
+            assert rep.max_deviation_cm <= 100.0 * DEVIATION_BOUND_M + DEVIATION_SLACK_CM
+
+
+@pytest.mark.parametrize("task_id", TASKS)
+def test_time_optimum_is_below_every_other_method(task_id):
+    _, _, _, out = results(task_id)
+    t_star = out["casadi_free"][1].duration_s
+    others = {row: traj.duration_s for row, (res, traj) in out.items() if row != "casadi_free" and res.ok}
+    slower = {row: t for row, t in others.items() if not t > t_star}
+    assert not slower, f"{task_id}: T* = {t_star:.4f} s is not below {slower}"
+    # the path-constrained optima agree with each other (same spline, same grid)
+    np.testing.assert_allclose(others["toppra"], others["convex_topp"], rtol=1e-3)
+
+
+def _irb6_names() -> set[str]:
+    tree = ast.parse((ROOT / "trajopt" / "core" / "robots" / "irb6.py").read_text())
+    names = {"irb6", "kinematics_irb6", "Irb6ClosedFormIK", "Irb6Geometry"}
+    for node in tree.body:
+        if isinstance(node, ast.Assign):
+            names.update(t.id for t in node.targets if isinstance(t, ast.Name))
+        elif isinstance(node, ast.FunctionDef | ast.ClassDef):
+            names.add(node.name)
+    return {n for n in names if not n.startswith("_")}
+
+
+def test_no_method_imports_the_irb6_module_or_its_constants():
+    names = _irb6_names()
+    assert {"LINK_LENGTHS_M", "TAU_MAX_NM", "BLOCK_DATA_UPPER_LIMITS_RAD", "irb6"} <= names  # the check has teeth
+    offenders = []
+    for folder in (ROOT / "trajopt" / "planner", ROOT / "baselines"):
+        for path in sorted(folder.rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.Import):
+                    offenders += [f"{path.name}: import {a.name}" for a in node.names if "irb6" in a.name.lower()]
+                elif isinstance(node, ast.ImportFrom):
+                    if "irb6" in (node.module or "").lower():
+                        offenders.append(f"{path.name}: from {node.module}")
+                    if "robots" in (node.module or ""):
+                        offenders += [f"{path.name}: import {a.name}" for a in node.names if a.name in names]
+                elif isinstance(node, ast.Constant) and node.value == "irb6":
+                    offenders.append(f"{path.name}: the robot name 'irb6'")
+    assert not offenders, offenders
