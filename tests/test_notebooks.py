@@ -9,11 +9,11 @@ from nbclient import NotebookClient
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 NOTEBOOK_TIMEOUT_S = 600
 EXPECTED_OUTPUT = {"01_chapter4": "results_chapter4/table.csv", "02_epsilon_sweep": "results_sweep/sweep.csv",
-                   "03_suboptimality": "results_subopt/table.csv"}
+                   "03_suboptimality": "results_subopt/table.csv", "any_robot": "results_any_robot/durations.csv"}
 
 
-def test_there_are_three_notebooks():
-    assert [p.stem[:2] for p in NOTEBOOKS] == ["01", "02", "03"]
+def test_there_are_four_notebooks():
+    assert [p.stem for p in NOTEBOOKS] == sorted(EXPECTED_OUTPUT)
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

@@ -10,6 +10,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt  # headless machines fall back to Agg by themselves
 import numpy as np
 
+from ..core.errors import InvalidInputError
 from ..core.trajectory import Trajectory
 
 VIEWS = (("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2))
@@ -40,13 +41,31 @@ def plot_hand_path(robot, trajectory: Trajectory, via_points_q, title: str = "",
     return fig
 
 
+def joint_grid(n: int, *, sharex: bool = True, height_per_row_in: float = 3.0):
+    """A figure with one axis per joint: 3 columns up to 6 joints (the IRB-6's 2 x 3), 4 beyond; spare axes hidden.
+
+    Returns:
+        (figure, list of the n axes).
+    """
+    ncols = 3 if n <= 6 else 4
+    nrows = -(-n // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(13 if ncols == 3 else 16, height_per_row_in * nrows),
+                             sharex=sharex, squeeze=False)
+    flat = list(axes.flat)
+    for a in flat[n:]:
+        a.set_visible(False)
+    for a in flat[max(0, n - ncols):n]:
+        a.xaxis.set_tick_params(labelbottom=True)
+    return fig, flat[:n]
+
+
 def plot_motor_torques(robot, trajectory: Trajectory, title: str = "", step_s: float = 2e-3):
-    """The six motor torques [N m] against their limits, via-point times dashed (fig. 4.6)."""
+    """The motor torques [N m] against their limits, via-point times dashed (fig. 4.6), one axis per motor."""
     t, q, qd, qdd = trajectory.sample(step_s)
     tau = robot.inverse_dynamics_batch(q, qd, qdd)
     lim = robot.limits.tau_max_nm
-    fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True)
-    for i, a in enumerate(axes.flat):
+    fig, axes = joint_grid(robot.nq)
+    for i, a in enumerate(axes):
         a.plot(t, tau[:, i], lw=1.4)
         a.axhline(lim[i], color="r", lw=0.8)
         a.axhline(-lim[i], color="r", lw=0.8)
@@ -55,8 +74,46 @@ def plot_motor_torques(robot, trajectory: Trajectory, title: str = "", step_s: f
         a.set_title(f"motor {i + 1} (|tau| <= {lim[i]:g} N m)", fontsize=9)
         a.set_ylabel("torque [N m]")
         a.grid(alpha=0.3)
-    for a in axes[1]:
+    for a in axes[-min(3 if robot.nq <= 6 else 4, robot.nq):]:
         a.set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_methods_joints(robot, trajectories, quantity: str = "torque", title: str = "", step_s: float = 2e-3):
+    """Several methods' trajectories overlaid, one axis per joint (sized to the robot's number of joints).
+
+    Args:
+        robot: the robot (its limits are drawn in red).
+        trajectories: mapping label -> :class:`~trajopt.core.trajectory.Trajectory`.
+        quantity: ``"torque"`` (motor torques [N m] against the torque limits), ``"speed"`` (joint speeds
+            [rad/s] against the speed limits) or ``"position"`` (joint positions [rad] against the position limits).
+        title: figure title.
+        step_s: sampling step [s].
+    """
+    if quantity not in ("torque", "speed", "position"):
+        raise InvalidInputError(f"quantity must be 'torque', 'speed' or 'position', got {quantity!r}")
+    lim = robot.limits
+    fig, axes = joint_grid(robot.nq)
+    for label, traj in trajectories.items():
+        t, q, qd, qdd = traj.sample(step_s)
+        y = robot.inverse_dynamics_batch(q, qd, qdd) if quantity == "torque" else qd if quantity == "speed" else q
+        for i, a in enumerate(axes):
+            line, = a.plot(t, y[:, i], lw=1.3, label=f"{label} ({traj.duration_s:.3f} s)")
+            a.plot(traj.via_times_s, np.interp(traj.via_times_s, t, y[:, i]), "o", ms=3, color=line.get_color())
+    bounds = {"torque": (-lim.tau_max_nm, lim.tau_max_nm), "speed": (-lim.qd_max_rad_s, lim.qd_max_rad_s),
+              "position": (lim.q_lower_rad, lim.q_upper_rad)}[quantity]
+    unit = {"torque": "torque [N m]", "speed": "speed [rad/s]", "position": "position [rad]"}[quantity]
+    names = robot.motor_names if quantity == "torque" else robot.joint_names
+    for i, a in enumerate(axes):
+        for b in bounds:
+            a.axhline(b[i], color="r", lw=0.8)
+        a.set_title(names[i], fontsize=9)
+        a.set_ylabel(unit)
+        a.set_xlabel("t [s]")
+        a.grid(alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
     return fig
