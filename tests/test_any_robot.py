@@ -57,12 +57,21 @@ def random_joint_task(rng: np.random.Generator, robot, n_points: int) -> Task:
     return Task(pts, name="random", robot=robot.name)
 
 
-def results(task_id: str):
-    """(robot, task, via points, {row: (Result, trajectory to check)}) of one task, computed once per session."""
-    if task_id not in _CACHE:
+def setup_task(task_id: str):
+    """(robot, task, via points [rad]) of one task, built once per session."""
+    key = ("setup", task_id)
+    if key not in _CACHE:
         robot_name, n_points, seed = TASKS[task_id]
         robot = ROBOTS[robot_name]()
         task = random_joint_task(np.random.default_rng(seed), robot, n_points)
+        _CACHE[key] = (robot, task, task.joint_points(robot))
+    return _CACHE[key]
+
+
+def results(task_id: str):
+    """(robot, task, via points, {row: (Result, trajectory to check)}) of one task, computed once per session."""
+    if task_id not in _CACHE:
+        robot, task, via_q = setup_task(task_id)
         out = {}
         for row, (method, options, exact) in METHODS.items():
             res = solve(method, robot, task, options)
@@ -70,7 +79,7 @@ def results(task_id: str):
             if res.ok and not exact:  # the uniform time scaling to the torque limits
                 checked, _ = uniform_torque_rescale(robot, res.trajectory, 1.0)
             out[row] = (res, checked)
-        _CACHE[task_id] = (robot, task, task.joint_points(robot), out)
+        _CACHE[task_id] = (robot, task, via_q, out)
     return _CACHE[task_id]
 
 
@@ -101,6 +110,24 @@ def test_time_optimum_is_below_every_other_method(task_id):
     assert not slower, f"{task_id}: T* = {t_star:.4f} s is not below {slower}"
     # the path-constrained optima agree with each other (same spline, same grid)
     np.testing.assert_allclose(others["toppra"], others["convex_topp"], rtol=1e-3)
+
+
+@pytest.mark.parametrize("task_id", TASKS)
+@pytest.mark.parametrize("variant", ["listing", "text"])
+def test_thesis_planner_with_rectification_points_on_urdf_arms(task_id, variant):
+    """Case B (MOVEL): the rectification points through the numerical IK. The result is a valid trajectory, or
+    the method's own verdict naming the segment or the rectification point (never a foreign exception)."""
+    robot, task, via_q = setup_task(task_id)
+    res = solve("ap", robot, task.with_commands("MOVEL"),
+                {"variant": variant, "initial_acceleration_rad_s2": AP_ACCELERATION_RAD_S2})
+    if not res.ok:
+        assert res.status.value in ("infeasible", "not_converged"), res.message
+        assert res.message.startswith(("segment ", "rectification point of segment ", "phase ")), res.message
+        return
+    assert res.diagnostics["rectified_segments"], "no segment rectified: the numerical IK was not exercised"
+    scaled, _ = uniform_torque_rescale(robot, res.trajectory, 1.0)
+    rep = validate(scaled, robot, via_q, constraint_set="torque", step_s=SAMPLE_STEP_S, tolerances=STRICT)
+    assert rep.passed, rep.failures
 
 
 def _irb6_names() -> set[str]:

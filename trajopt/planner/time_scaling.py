@@ -180,6 +180,13 @@ def step7_time_scaling(model: SegmentModel, robot, j: int, tlent: float, *, tole
         (True if no bound changed by more than ``tolerance``, {"min_scale": smallest k over the samples,
         "n_samples": samples, "scale": k per joint and sub-segment (nq, 6), NaN where not sampled}).
     """
+    bad = np.argwhere(model.T[:, j, :] < 0.0)
+    if bad.size:  # STEP5 around a rectification point (``ligne``) never fails, but can leave this behind
+        i, k = (int(x) for x in bad[0])
+        raise InfeasibleError(f"segment {j + 1}: joint {i + 1} was coordinated with a negative sub-segment duration "
+                              f"({model.T[i, j, k]:.3g} s in sub-segment {k + 1}): it cannot pass the rectification "
+                              "point in the segment time; plan the segment with MOVEA, choose a smaller epsilon, or "
+                              "move its via points")
     ts = sample_times(model, j, tolerance * tlent)
     q, qd, qdd, kt = evaluate_segment(model, j, ts)
     g, rest = split_dynamics(robot, q, qd, qdd)
