@@ -3,6 +3,7 @@ and the energy balance."""
 
 import numpy as np
 import pinocchio as pin
+import pytest
 from conftest import random_state
 
 from tests.reference.thesis_newton_euler import thesis_motor_torques
@@ -83,3 +84,23 @@ def test_potential_energy_uses_explicit_gravity(robot):
     com_z = pin.centerOfMass(robot.model, robot.data, qt)[2]
     np.testing.assert_allclose(pin.computePotentialEnergy(robot.model, robot.data, qt),
                                total_mass * GRAVITY_M_S2 * com_z, rtol=1e-12)
+
+
+def test_parallelogram_is_a_motor_coupling(robot):
+    from trajopt.core.errors import InvalidInputError
+    from trajopt.core.robots import MotorCoupling
+
+    c = robot.coupling
+    assert isinstance(c, MotorCoupling) and (c.n, c.n_tree) == (6, 8) and not c.is_identity
+    assert robot.motor_names == ("theta1", "theta2", "theta1'", "theta4", "theta5", "theta6")
+    # tau_u = (d q_tree / d u)^T tau_tree with d q_tree / d u = C M^-1 (virtual work)
+    np.testing.assert_allclose(c.motor_torque_from_tree, (c.tree_from_q @ np.linalg.inv(c.motor_from_q)).T,
+                               rtol=0, atol=1e-15)
+    q = np.radians([10.0, 90.0, 260.0, 60.0, -90.0, 90.0])
+    theta1p, theta2p = (c.tree_from_q @ q + c.tree_offset)[6:]
+    np.testing.assert_allclose([theta1p, theta2p], [q[1] + q[2] - np.pi, 3 * np.pi - q[2]], rtol=0, atol=1e-15)
+    assert MotorCoupling.identity(3).is_identity
+    with pytest.raises(InvalidInputError, match="invertible"):
+        MotorCoupling(np.eye(2), np.zeros(2), np.zeros((2, 2)), np.zeros(2))
+    with pytest.raises(InvalidInputError, match="shapes"):
+        MotorCoupling(np.eye(2), np.zeros(3), np.eye(2), np.zeros(2))

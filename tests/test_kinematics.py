@@ -128,3 +128,26 @@ def test_irb6_implements_the_robot_interface(robot):
     from trajopt.core.robots import SerialRobot
 
     assert isinstance(robot, SerialRobot)
+
+
+NUMERICAL_IK_AGREEMENT_RAD = 1e-9  # [rad] numerical IK (LM) vs the closed form, same branch
+
+
+def test_numerical_ik_agrees_with_the_closed_form(robot, rng):
+    # The IRB-6 is one instance of the robot type: the generic numerical IK, run on its model and coupling,
+    # finds the closed form's solution when seeded nearby (the specialised solver is a faster, exact shortcut).
+    from trajopt.core.robots import NumericalIK
+
+    numerical = NumericalIK()
+    for _ in range(30):
+        q, _, _ = random_state(rng, robot)
+        pos, rpy = robot.hand_position_rpy(q)
+        q_closed = robot.inverse_kinematics(pos, rpy, q_ref=q)
+        q_num = numerical.solve(robot, pos, rpy, point_name="sample", q_ref=q_closed + rng.uniform(-0.05, 0.05, 6))
+        np.testing.assert_allclose(q_num, q_closed, rtol=0, atol=NUMERICAL_IK_AGREEMENT_RAD)
+
+
+def test_batched_hand_positions_match_forward_kinematics(robot, rng):
+    Q = np.array([random_state(rng, robot)[0] for _ in range(20)])
+    np.testing.assert_allclose(robot.hand_positions(Q), [robot.forward_kinematics(q)[:3, 3] for q in Q], rtol=0,
+                               atol=1e-12)

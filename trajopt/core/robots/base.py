@@ -1,4 +1,4 @@
-"""What a planner needs from a robot: the interface every arm (IRB-6, a URDF arm later) implements.
+"""What a planner needs from a robot: the interface every arm (the IRB-6, a URDF arm) implements.
 
 Planning coordinates ``q`` are the robot's independent joint angles [rad] (for the IRB-6: the chain-1 angles
 theta1..theta6 of Table A.6). Torques are *motor* torques [N m], which may differ from the generalized
@@ -8,7 +8,7 @@ forces in ``q`` when actuators sit on a closed chain (the IRB-6 drives theta1' i
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -61,25 +61,40 @@ class JointLimits:
 class SerialRobot(Protocol):
     """The robot interface used by planners, baselines and the validator.
 
-    All arrays are float64; ``q``, ``v``, ``a`` are planning coordinates [rad], [rad/s], [rad/s^2].
+    All arrays are float64; ``q``, ``v``, ``a`` are planning coordinates [rad], [rad/s], [rad/s^2] ([m], [m/s],
+    [m/s^2] for a prismatic joint). :class:`trajopt.core.robots.arm.Arm` implements it for every arm.
 
-    The CasADi baseline also needs the Pinocchio model it derives its symbolic dynamics from: ``model``
-    (``pin.Model``), ``hand_frame_id``, and, for closed chains, the affine maps ``tree_from_q``, ``tree_offset``
-    and ``motor_torque_from_tree`` (identity for an open chain, which is what a URDF arm gives).
+    The CasADi baseline derives its symbolic dynamics from the Pinocchio model: ``model`` (``pin.Model``),
+    ``hand_frame_id``, and the affine maps ``tree_from_q``, ``tree_offset`` and ``motor_torque_from_tree`` of
+    the motor coupling (identity for an open chain, which is what a URDF arm gives).
 
     Attributes:
         name: robot name (``irb6``, ``ur5``, ...).
         nq: number of planning coordinates.
+        joint_names: name of each planning coordinate (error messages, plots).
+        motor_names: name of each motor (plots).
         limits: joint position, speed, acceleration and motor torque limits.
         listing_point_zero_rad: the joint vector the planner's ``listing`` variant reads as a Cartesian "point 0"
             (appendix E's STEP1 reads ``XYT(., 0)``, by storage association the BLOCK DATA's upper joint limits;
             see :mod:`trajopt.planner.shape`). The IRB-6: BLOCK DATA's limits; other arms: upper position limits.
+        model: the Pinocchio tree (``pin.Model``), gravity set explicitly.
+        hand_frame_id: id of the hand (end-effector) frame in ``model``.
+        tree_from_q: (nt, nq) map from planning to tree coordinates.
+        tree_offset: (nt,) offset of the tree coordinates.
+        motor_torque_from_tree: (nq, nt) map from tree generalized forces to motor torques.
     """
 
     name: str
     nq: int
+    joint_names: tuple[str, ...]
+    motor_names: tuple[str, ...]
     limits: JointLimits
     listing_point_zero_rad: np.ndarray
+    model: Any
+    hand_frame_id: int
+    tree_from_q: np.ndarray
+    tree_offset: np.ndarray
+    motor_torque_from_tree: np.ndarray
 
     def inverse_dynamics(self, q, v, a) -> np.ndarray:
         """Motor torques [N m], shape (nq,)."""
