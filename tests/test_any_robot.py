@@ -13,6 +13,9 @@ message naming the phase; every other method must return ``ok``.
 """
 
 import ast
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -128,6 +131,25 @@ def test_thesis_planner_with_rectification_points_on_urdf_arms(task_id, variant)
     scaled, _ = uniform_torque_rescale(robot, res.trajectory, 1.0)
     rep = validate(scaled, robot, via_q, constraint_set="torque", step_s=SAMPLE_STEP_S, tolerances=STRICT)
     assert rep.passed, rep.failures
+
+
+def test_plan_command_on_a_urdf_robot_writes_one_column_per_joint(tmp_path):
+    task = tmp_path / "panda.toml"
+    task.write_text('robot = "panda"\n' + "".join(
+        f'[[points]]\nq_deg = {q}\ncommand = "MOVEA"\n'
+        for q in ([0, 0, 0, -90, 0, 90, 45], [30, 20, 0, -100, 10, 100, 30], [60, -10, 10, -80, 0, 110, 0])))
+    accel = ["--option", f"initial_acceleration_rad_s2={AP_ACCELERATION_RAD_S2}"]
+    for method, extra in (("toppra", []), ("ap", accel)):
+        out = tmp_path / method
+        subprocess.run([sys.executable, "-m", "trajopt.cli", "plan", str(task), "--method", method, "--out", str(out),
+                        *extra], check=True, capture_output=True, text=True)
+        header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+        assert header == ["t"] + [f"{x}{i}" for x in "qva" for i in range(1, 8)]
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["status"] == "ok" and summary["method"] == method
+    no_accel = subprocess.run([sys.executable, "-m", "trajopt.cli", "plan", str(task), "--method", "ap", "--out",
+                               str(tmp_path / "x")], capture_output=True, text=True)
+    assert no_accel.returncode != 0 and "initial_acceleration_rad_s2" in no_accel.stderr
 
 
 def _irb6_names() -> set[str]:
