@@ -4,8 +4,10 @@ For each robot (the IRB-6 with its parallelogram, the UR5, the Panda) and ``--sa
 joint limits: motor torques by ``robot.inverse_dynamics_batch`` (one ``pinocchio.rneaInParallel`` call, the
 coupling applied to all samples at once), gravity torques by ``gravity_torque_batch``, hand positions by
 ``hand_positions`` (numpy forward kinematics), each against a Python loop of ``pinocchio.rnea`` /
-``framesForwardKinematics`` per sample. Printed: median time of ``--repeat`` runs [ms], the loop / batch ratio
-and the largest difference between the two (the batch is checked, not only timed).
+``framesForwardKinematics`` per sample. Printed: median time of ``--repeat`` runs [ms] per thread count of
+``rneaInParallel`` (``robot.batch_threads``; the library's default is 1), the loop / batch ratio and the largest
+difference between the two (the batch is checked, not only timed). The machine's load average is printed too:
+timings on a shared machine vary with it.
 
 Run: ``python benchmarks/bench_dynamics.py [--samples 10000] [--repeat 7]``.
 """
@@ -13,6 +15,7 @@ Run: ``python benchmarks/bench_dynamics.py [--samples 10000] [--repeat 7]``.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -20,7 +23,6 @@ import numpy as np
 import pinocchio as pin
 
 from trajopt.core.robots import make_robot
-from trajopt.core.robots.arm import BATCH_THREADS
 
 
 def median_time_s(fn, repeat: int) -> tuple[float, np.ndarray]:
@@ -63,11 +65,13 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=10_000)
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--robots", default="irb6,ur5,panda")
+    ap.add_argument("--threads", default="1,2", help="rneaInParallel thread counts to measure")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(2026)
-    print(f"# {args.samples} samples, median of {args.repeat} runs, rneaInParallel threads: {BATCH_THREADS}, "
-          f"Pinocchio {pin.__version__}")
-    print(f"{'robot':7s} {'quantity':18s} {'batch [ms]':>11s} {'loop [ms]':>10s} {'loop/batch':>10s} "
+    threads = [int(x) for x in args.threads.split(",")]
+    print(f"# {args.samples} samples, median of {args.repeat} runs, Pinocchio {pin.__version__}, "
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+    print(f"{'robot':7s} {'quantity':18s} {'threads':>7s} {'batch [ms]':>11s} {'loop [ms]':>10s} {'loop/batch':>10s} "
           f"{'max diff':>9s}")
     for name in args.robots.split(","):
         robot = make_robot(name)
@@ -76,11 +80,13 @@ def main(argv=None) -> int:
         Q = rng.uniform(lo, hi, (args.samples, n))
         V, A = rng.uniform(-2.0, 2.0, (args.samples, n)), rng.uniform(-10.0, 10.0, (args.samples, n))
         for label, batch, loop in cases(robot, Q, V, A):
-            t_batch, out_batch = median_time_s(batch, args.repeat)
             t_loop, out_loop = median_time_s(loop, max(1, args.repeat // 2))
-            diff = float(np.max(np.abs(out_batch - out_loop)))
-            print(f"{name:7s} {label:18s} {1e3 * t_batch:11.2f} {1e3 * t_loop:10.2f} {t_loop / t_batch:10.1f} "
-                  f"{diff:9.1e}")
+            for n_threads in threads if label != "hand positions" else [1]:
+                robot.batch_threads = n_threads
+                t_batch, out_batch = median_time_s(batch, args.repeat)
+                diff = float(np.max(np.abs(out_batch - out_loop)))
+                print(f"{name:7s} {label:18s} {n_threads:7d} {1e3 * t_batch:11.2f} {1e3 * t_loop:10.2f} "
+                      f"{t_loop / t_batch:10.1f} {diff:9.1e}")
     return 0
 
 

@@ -12,7 +12,6 @@ of model/data copies, hand positions by numpy forward kinematics (:mod:`.joints`
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 import pinocchio as pin
@@ -23,7 +22,9 @@ from .coupling import MotorCoupling
 from .ik import IkSolver, NumericalIK
 from .joints import REVOLUTE, frame_positions_batch, joint_axes
 
-BATCH_THREADS = max(1, min(4, os.cpu_count() or 1))  # threads of pinocchio.rneaInParallel
+# Threads of pinocchio.rneaInParallel: one by default, since sweeps and suites run methods in parallel processes
+# and more threads per process oversubscribe the cores (measured: 2 threads on a loaded 2-core machine are slower).
+DEFAULT_BATCH_THREADS = 1
 
 
 class Arm:
@@ -44,6 +45,7 @@ class Arm:
         coupling: the motor coupling (identity for an open chain).
         ik_solver: the inverse-kinematics solver (:class:`~trajopt.core.robots.ik.NumericalIK` by default).
         description: one line saying what the arm is (first line of :meth:`summary`).
+        batch_threads: threads of the batched inverse dynamics (``pinocchio.rneaInParallel``).
     """
 
     def __init__(self, model: pin.Model, *, name: str, end_effector: str, limits: JointLimits,
@@ -86,7 +88,9 @@ class Arm:
                                                else listing_point_zero_rad, dtype=float)
         self.ik_solver: IkSolver = NumericalIK() if ik_solver is None else ik_solver
         self.description = description or f"{name} ({self.nq} joints)"
+        self.batch_threads = DEFAULT_BATCH_THREADS
         self._pool: pin.ModelPool | None = None
+        self._pool_size = 0
 
     # ------------------------------------------------------------------ coordinates
     @property
@@ -167,10 +171,11 @@ class Arm:
         """Tree generalized forces for stacked tree states (N, nt) in one call of pinocchio.rneaInParallel."""
         if Qt.shape[0] == 0:
             return np.zeros((0, self.model.nv))
-        if self._pool is None:
-            self._pool = pin.ModelPool(self.model, BATCH_THREADS)
+        threads = max(1, int(self.batch_threads))
+        if self._pool is None or self._pool_size != threads:
+            self._pool, self._pool_size = pin.ModelPool(self.model, threads), threads
         # (N, nt) row-major is (nt, N) column-major: the layout Pinocchio expects, no copy.
-        tau = pin.rneaInParallel(BATCH_THREADS, self._pool, Qt.T, Vt.T, At.T)
+        tau = pin.rneaInParallel(threads, self._pool, Qt.T, Vt.T, At.T)
         return np.asarray(tau).T
 
     def inverse_dynamics_batch(self, Q, V, A) -> np.ndarray:
