@@ -18,8 +18,8 @@ Variants of the velocity direction (the oracle README and its REPAIRS.md N14 exp
     What appendix E does and what produced Table 4.2: STEP1 calls ``VECT(V(1,2), DELTA(J+1), XYT, J)``, so the
     direction used at point j + 1 is the bisector *at point j*; for j = 1 the listing reads ``XYT(., 0)``, which
     by storage association is the BLOCK DATA's upper joint limits in radians, taken as a Cartesian "point 0"
-    (``robot.listing_point_zero_rad``; a robot without that attribute uses its upper joint limits, padded with zeros
-    or cut to six values, which is what the listing's storage association amounts to).
+    (``robot.listing_point_zero_rad``: the IRB-6's BLOCK DATA limits, a URDF arm's upper joint limits, padded with
+    zeros or cut to six values, which is what the listing's storage association amounts to).
 ``"text"``
     Eq. 3.13 as written: the bisector at the point itself (the oracle's ``eqfix`` build, ``-DVECT_FIX``).
 
@@ -181,10 +181,7 @@ def task_poses(robot, task, joint_points: np.ndarray) -> np.ndarray:
 
 def listing_point_zero(robot) -> np.ndarray:
     """The listing's "point 0" (``XYT(., 0)`` = the upper joint limits by storage association), shape (6,)."""
-    p0 = getattr(robot, "listing_point_zero_rad", None)
-    if p0 is None:
-        p0 = np.asarray(robot.limits.q_upper_rad, dtype=float)
-    p0 = np.asarray(p0, dtype=float)[:6]
+    p0 = np.asarray(robot.listing_point_zero_rad, dtype=float)[:6]
     return np.r_[p0, np.zeros(6 - len(p0))]
 
 

@@ -102,8 +102,7 @@ def admissible_scale(tau_gravity: np.ndarray, tau_rest: np.ndarray, tau_max: np.
 def split_dynamics(robot, q, qd, qdd):
     """(G(q), M q_ddot + C q_dot) motor torques [N m] for stacked states, each (N, nq)."""
     tau = robot.inverse_dynamics_batch(q, qd, qdd)
-    grav = getattr(robot, "gravity_torque_batch", None)
-    g = grav(q) if grav is not None else robot.inverse_dynamics_batch(q, np.zeros_like(qd), np.zeros_like(qdd))
+    g = robot.gravity_torque_batch(q)
     return g, tau - g
 
 
