@@ -104,3 +104,11 @@ def test_parallelogram_is_a_motor_coupling(robot):
         MotorCoupling(np.eye(2), np.zeros(2), np.zeros((2, 2)), np.zeros(2))
     with pytest.raises(InvalidInputError, match="shapes"):
         MotorCoupling(np.eye(2), np.zeros(3), np.eye(2), np.zeros(2))
+
+
+def test_batch_of_one_sample_keeps_its_shape(robot, rng):
+    q, v, a = random_state(rng, robot)
+    assert robot.inverse_dynamics_batch(q[None], v[None], a[None]).shape == (1, 6)
+    np.testing.assert_allclose(robot.inverse_dynamics_batch(q[None], v[None], a[None])[0],
+                               robot.inverse_dynamics(q, v, a), rtol=0, atol=1e-12)
+    assert robot.gravity_torque_batch(q).shape == (1, 6) and robot.hand_positions(q).shape == (1, 3)

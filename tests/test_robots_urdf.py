@@ -321,3 +321,45 @@ def test_ik_errors_name_the_pose(arms):
         narrow.inverse_kinematics(pos, rpy, point_name="behind")
     with pytest.raises(InvalidInputError, match="position_m"):
         robot.inverse_kinematics([np.nan, 0.0, 0.5], [0.0, 90.0, 0.0])
+
+
+def test_a_closed_chain_urdf_arm_supplies_its_motor_coupling(tmp_path):
+    # A made-up closure on the slider arm: the tilt joint follows the turn joint (tilt = 0.5 - 2 turn), and the
+    # second motor drives turn + lift. Motor torques follow by virtual work: tau_u . u_dot = tau_tree . qt_dot.
+    from trajopt.core.robots import MotorCoupling
+
+    path = tmp_path / "arm.urdf"
+    path.write_text(URDF_WITH_CONTINUOUS_AND_PRISMATIC)
+    C = np.array([[1.0, 0.0], [0.0, 1.0], [-2.0, 0.0]])
+    coupling = MotorCoupling(C, np.array([0.0, 0.0, 0.5]), np.array([[1.0, 0.0], [1.0, 1.0]]), np.zeros(2),
+                             ("m1", "m2"))
+    with pytest.raises(InvalidInputError, match="with a motor coupling, give q_lower_rad"):
+        from_urdf(path, end_effector="tool", motor_coupling=coupling)
+    robot = from_urdf(path, end_effector="tool", motor_coupling=coupling, q_lower_rad=[-0.5, -0.1],
+                      q_upper_rad=[0.5, 0.4], qd_max_rad_s=[2.0, 0.5], tau_max_nm=[40.0, 200.0])
+    assert robot.nq == 2 and robot.joint_names == ("q1", "q2") and robot.motor_names == ("m1", "m2")
+    full = from_urdf(path, end_effector="tool")
+    sym = SymbolicRobot(robot)
+    rng = np.random.default_rng(9)
+    for _ in range(10):
+        q, v, a = rng.uniform(-0.4, 0.4, 2), rng.normal(size=2), rng.normal(size=2)
+        qt, vt, at = C @ q + [0.0, 0.0, 0.5], C @ v, C @ a
+        tau_tree = full.inverse_dynamics(qt, vt, at)
+        tau = robot.inverse_dynamics(q, v, a)
+        np.testing.assert_allclose(tau @ (robot.motor_from_q @ v), tau_tree @ vt, rtol=0, atol=RNEA_TOLERANCE_NM)
+        np.testing.assert_allclose(np.array(sym.inverse_dynamics(q, v, a)).ravel(), tau, rtol=0,
+                                   atol=RNEA_TOLERANCE_NM)
+        np.testing.assert_allclose(robot.forward_kinematics(q), full.forward_kinematics(qt), rtol=0,
+                                   atol=FK_TOLERANCE_M)
+    np.testing.assert_allclose(robot.inverse_dynamics_batch(q[None], v[None], a[None])[0], tau, rtol=0,
+                               atol=BATCH_TOLERANCE_NM)
+
+
+def test_arm_constructor_checks_its_parts(arms):
+    u = arms["ur5"]
+    with pytest.raises(InvalidInputError, match="limits for 5 joints, the arm has 6"):
+        Arm(u.model, name="x", end_effector="tool0", limits=JointLimits(*(np.ones(5),) * 4))
+    from trajopt.core.robots import MotorCoupling
+
+    with pytest.raises(InvalidInputError, match="maps 7 tree coordinates, the model has 6"):
+        Arm(u.model, name="x", end_effector="tool0", limits=u.limits, coupling=MotorCoupling.identity(7))

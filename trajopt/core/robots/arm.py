@@ -176,7 +176,7 @@ class Arm:
             self._pool, self._pool_size = pin.ModelPool(self.model, threads), threads
         # (N, nt) row-major is (nt, N) column-major: the layout Pinocchio expects, no copy.
         tau = pin.rneaInParallel(threads, self._pool, Qt.T, Vt.T, At.T)
-        return np.asarray(tau).T
+        return np.asarray(tau).reshape(self.model.nv, Qt.shape[0]).T  # a single sample comes back as a vector
 
     def inverse_dynamics_batch(self, Q, V, A) -> np.ndarray:
         """Motor torques [N m] for stacked states (N, nq) -> (N, nq), all samples in one call."""
