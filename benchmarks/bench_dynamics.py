@@ -4,10 +4,10 @@ For each robot (the IRB-6 with its parallelogram, the UR5, the Panda) and ``--sa
 joint limits: motor torques by ``robot.inverse_dynamics_batch`` (one ``pinocchio.rneaInParallel`` call, the
 coupling applied to all samples at once), gravity torques by ``gravity_torque_batch``, hand positions by
 ``hand_positions`` (numpy forward kinematics), each against a Python loop of ``pinocchio.rnea`` /
-``framesForwardKinematics`` per sample. Printed: median time of ``--repeat`` runs [ms] per thread count of
-``rneaInParallel`` (``robot.batch_threads``; the library's default is 1), the loop / batch ratio and the largest
-difference between the two (the batch is checked, not only timed). The machine's load average is printed too:
-timings on a shared machine vary with it.
+``framesForwardKinematics`` per sample. Printed: median wall and CPU time of ``--repeat`` runs [ms] per thread
+count of ``rneaInParallel`` (``robot.batch_threads``; the library's default is 1), the loop / batch ratio and the
+largest difference between the two (the batch is checked, not only timed). The machine's load average is
+printed too: wall times on a shared machine grow with it, the CPU time of a single-threaded call does not.
 
 Run: ``python benchmarks/bench_dynamics.py [--samples 10000] [--repeat 7]``.
 """
@@ -25,14 +25,18 @@ import pinocchio as pin
 from trajopt.core.robots import make_robot
 
 
-def median_time_s(fn, repeat: int) -> tuple[float, np.ndarray]:
-    """Median wall time [s] of ``fn()`` over ``repeat`` runs, and its last output."""
-    times, out = [], None
+def median_time_s(fn, repeat: int) -> tuple[float, float, np.ndarray]:
+    """Median wall time [s] and median process CPU time [s] of ``fn()`` over ``repeat`` runs, and its last output.
+
+    On a shared machine the wall time grows with the load; the CPU time of a single-threaded call does not.
+    """
+    wall, cpu, out = [], [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return statistics.median(wall), statistics.median(cpu), out
 
 
 def loop_torques(robot, Q, V, A) -> np.ndarray:
@@ -71,8 +75,8 @@ def main(argv=None) -> int:
     threads = [int(x) for x in args.threads.split(",")]
     print(f"# {args.samples} samples, median of {args.repeat} runs, Pinocchio {pin.__version__}, "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
-    print(f"{'robot':7s} {'quantity':18s} {'threads':>7s} {'batch [ms]':>11s} {'loop [ms]':>10s} {'loop/batch':>10s} "
-          f"{'max diff':>9s}")
+    print(f"{'robot':7s} {'quantity':17s} {'threads':>7s} {'batch [ms]':>10s} {'(CPU)':>7s} {'loop [ms]':>9s} "
+          f"{'(CPU)':>7s} {'loop/batch':>10s} {'max diff':>8s}")
     for name in args.robots.split(","):
         robot = make_robot(name)
         lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
@@ -80,13 +84,13 @@ def main(argv=None) -> int:
         Q = rng.uniform(lo, hi, (args.samples, n))
         V, A = rng.uniform(-2.0, 2.0, (args.samples, n)), rng.uniform(-10.0, 10.0, (args.samples, n))
         for label, batch, loop in cases(robot, Q, V, A):
-            t_loop, out_loop = median_time_s(loop, max(1, args.repeat // 2))
+            t_loop, c_loop, out_loop = median_time_s(loop, max(1, args.repeat // 2))
             for n_threads in threads if label != "hand positions" else [1]:
                 robot.batch_threads = n_threads
-                t_batch, out_batch = median_time_s(batch, args.repeat)
+                t_batch, c_batch, out_batch = median_time_s(batch, args.repeat)
                 diff = float(np.max(np.abs(out_batch - out_loop)))
-                print(f"{name:7s} {label:18s} {n_threads:7d} {1e3 * t_batch:11.2f} {1e3 * t_loop:10.2f} "
-                      f"{t_loop / t_batch:10.1f} {diff:9.1e}")
+                print(f"{name:7s} {label:17s} {n_threads:7d} {1e3 * t_batch:10.2f} {1e3 * c_batch:7.2f} "
+                      f"{1e3 * t_loop:9.2f} {1e3 * c_loop:7.2f} {t_loop / t_batch:10.1f} {diff:8.1e}")
     return 0
 
 
