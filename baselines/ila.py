@@ -19,23 +19,68 @@ times are A 2.252 s, B 3.052 s, C 3.452 s. The thesis prints 3.05 s and 3.45 s f
 time, as here) but 1.83 s for A, which is sum_j T_j without the two end half-blends. Its account of B ("three
 points, each adding 2 T_acc") charges 2 T_acc to the added point passed without stopping, which annex E's
 algorithm does not do; so its three times cannot all come from annex E under one timing convention. This module
-follows annex E; ``diagnostics["sum_segment_times_s"]`` gives the figure comparable to the thesis's case A.
+follows annex E; ``diagnostics.sum_segment_times_s`` gives the figure comparable to the thesis's case A.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from trajopt.core.errors import InvalidInputError
-from trajopt.core.result import ConstraintSet, Result
+from trajopt.core.joint_points import check_joint_points
+from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.trajectory import Trajectory
 
 THESIS_T_ACC_S = 0.2  # [s] Table A.5 (seed lines 1497-1556) and section 4.2.1: transition half-time
 MIN_PIECE_S = 1e-12  # [s] a constant-speed piece shorter than this (T_j = 2 T_acc exactly) is dropped
 LIMITING_TIE_S = 1e-12  # [s] T_j within this of 2 T_acc counts as set by the blend floor
+
+
+@dataclass
+class IlaDiagnostics:
+    """What ILA reports besides its trajectory.
+
+    Attributes:
+        t_acc_s: T_acc, half the blend duration [s].
+        qd_max_rad_s: the joint speed limits used [rad/s].
+        segment_times_s: T_j of every segment [s] (annex E step 1).
+        segment_speeds_rad_s: constant joint speeds of every segment [rad/s], (n_segments, nq).
+        limiting_joint: per segment, the 1-based joint at its speed limit, or 0 when T_j = 2 T_acc (blend floor).
+        stop_at: indices of the points where the arm stops.
+        added_points_at: indices of points added by the method (not task via points).
+        n_motions: number of rest-to-rest motions.
+        n_transitions: number of blends.
+        point_times_s: instant at which each point is reported [s].
+        nominal_point_times_s: blend centre of each point [s].
+        sum_segment_times_s: sum_j T_j [s] (the figure comparable to the thesis's case A).
+        time_between_nominal_ends_s: from the first to the last nominal point time [s].
+        added_point_q_rad: the added point [rad] (thesis cases B and C), if any.
+        added_point_source: where the added point comes from.
+        thesis_case: ``A``, ``B`` or ``C`` when run by :func:`ila_thesis_cases`.
+        enforces_torque_limits: always False: ILA keeps joint speeds only (no torques, no positions).
+    """
+
+    t_acc_s: float
+    qd_max_rad_s: list[float]
+    segment_times_s: list[float]
+    segment_speeds_rad_s: list[list[float]]
+    limiting_joint: list[int]
+    stop_at: list[int]
+    added_points_at: list[int]
+    n_motions: int
+    n_transitions: int
+    point_times_s: list[float]
+    nominal_point_times_s: list[float]
+    sum_segment_times_s: float
+    time_between_nominal_ends_s: float
+    added_point_q_rad: list[float] | None = None
+    added_point_source: str = ""
+    thesis_case: str = ""
+    enforces_torque_limits: bool = False
 
 
 def blend_coefficients(q_k: np.ndarray, v_in: np.ndarray, v_out: np.ndarray, t_acc_s: float) -> np.ndarray:
@@ -60,15 +105,8 @@ def segment_times(joint_points: np.ndarray, qd_max_rad_s: np.ndarray, t_acc_s: f
 
 
 def _check_inputs(robot, joint_points, t_acc_s, qd_max_rad_s, stop_at, added_points_at):
-    q = np.asarray(joint_points, dtype=float)
+    q = check_joint_points(robot, joint_points, who="ILA")
     nq = robot.nq
-    if q.ndim != 2 or q.shape[1] != nq:
-        raise InvalidInputError(f"ILA: joint_points must have shape (n_points, {nq}), got shape {q.shape}")
-    if len(q) < 2:
-        raise InvalidInputError(f"ILA: need at least two points, got {len(q)}")
-    if not np.all(np.isfinite(q)):
-        bad = np.argwhere(~np.isfinite(q))[0]
-        raise InvalidInputError(f"ILA: joint_points[{bad[0]}, {bad[1]}] = {q[bad[0], bad[1]]} is not finite")
     if not (np.isfinite(t_acc_s) and t_acc_s > 0):
         raise InvalidInputError(f"ILA: t_acc_s must be a finite time > 0 s, got {t_acc_s!r}")
     qd = robot.limits.qd_max_rad_s if qd_max_rad_s is None else qd_max_rad_s
@@ -159,25 +197,13 @@ def plan_ila(robot, joint_points, *, t_acc_s: float = THESIS_T_ACC_S, qd_max_rad
     interior_task = task_idx[1:-1]
     stops_everywhere = all(k in stops for k in interior_task)
     n_motions = len(stops) + 1
-    diagnostics = {
-        "t_acc_s": float(t_acc_s),
-        "qd_max_rad_s": qd_max.tolist(),
-        "segment_times_s": seg_t.tolist(),
-        "segment_speeds_rad_s": seg_v.tolist(),
-        "limiting_joint": limiting.tolist(),  # 1-based joint; 0 when T_j = 2 T_acc (blend floor)
-        "stop_at": stops,
-        "added_points_at": added,
-        "n_motions": n_motions,
-        "n_transitions": n_blends,
-        "point_times_s": point_time.tolist(),
-        "nominal_point_times_s": nominal_time.tolist(),
-        "sum_segment_times_s": float(seg_t.sum()),
-        # sum_j T_j + 2 T_acc (n_motions - 1): the time from the first to the last nominal point time
-        "time_between_nominal_ends_s": float(nominal_time[-1] - nominal_time[0]),
-        "limits_enforced": "joint speed only (via T_j); motor torques and joint positions are NOT checked",
-        "enforces_torque_limits": False,
-    }
-    return Result(method="ila", trajectory=traj, constraint_set=ConstraintSet.SPEED_ACCELERATION, status="ok",
+    diagnostics = IlaDiagnostics(
+        t_acc_s=float(t_acc_s), qd_max_rad_s=qd_max.tolist(), segment_times_s=seg_t.tolist(),
+        segment_speeds_rad_s=seg_v.tolist(), limiting_joint=limiting.tolist(), stop_at=stops,
+        added_points_at=added, n_motions=n_motions, n_transitions=n_blends, point_times_s=point_time.tolist(),
+        nominal_point_times_s=nominal_time.tolist(), sum_segment_times_s=float(seg_t.sum()),
+        time_between_nominal_ends_s=float(nominal_time[-1] - nominal_time[0]))
+    return Result(method="ila", trajectory=traj, constraint_set=ConstraintSet.SPEED_ACCELERATION, status=Status.OK,
                       build_time_s=0.0, solve_time_s=time.perf_counter() - t0,
                       visits_via_points=stops_everywhere,
                       diagnostics=diagnostics)
@@ -198,50 +224,36 @@ def midpoint_q(robot, joint_points, segment: int) -> np.ndarray:
                                     point_name=f"midpoint of segment {segment + 1}", q_ref=q[segment])
 
 
-def rectification_q(robot, task, joint_points, segment: int, *, epsilon: float = 0.10,
-                    variant: str = "text") -> np.ndarray:
-    """The rectification point of eq. 3.17 (the planner's step 1) of one segment, in joint space [rad]."""
-    from trajopt.planner.shape import step1_shape_constraints
-
-    shape = step1_shape_constraints(robot, task, joint_points, epsilon=epsilon, variant=variant)
-    return np.asarray(shape.rectification_q_of(segment), dtype=float)
-
-
-def ila_thesis_cases(robot, task, *, t_acc_s: float = THESIS_T_ACC_S, qd_max_rad_s=None, added_point=None,
-                     epsilon: float = 0.10, variant: str = "text") -> dict[str, Result]:
+def ila_thesis_cases(robot, task, *, added_point, t_acc_s: float = THESIS_T_ACC_S,
+                     qd_max_rad_s=None) -> dict[str, Result]:
     """Section 4.2.1's three ILA runs on a task: A (no stop), B (stops + added point), C (B, also stopping there).
 
     A: the task's points, no stop. B: stop at every intermediate point, and add one point inside the last
     segment, passed without stopping. C: as B, and stop at the added point too.
 
     Which added point: the thesis puts "un seul point au centre du dernier segment", after Taylor, and calls it a
-    rectification point, but does not define it for ILA. By default (``added_point=None``) it is the planner's
-    rectification point of eq. 3.17 (:func:`trajopt.planner.shape.step1_shape_constraints`, shape factor
-    ``epsilon`` = 0.10 as in BLOCK DATA), so ILA and the proposed algorithm share one shape constraint. Its
-    default ``variant="text"`` takes the end directions of eq. 3.13 as written: ILA's program is not in
-    appendix E, so nothing says the listing's STEP1 indexing slip (the direction at point j + 1 is the bisector at
-    point j) applied to it; ``variant="listing"`` reproduces the slip. ``added_point="midpoint"`` takes the IK of
-    the Cartesian midpoint instead (:func:`midpoint_q`); an array (nq,) [rad] is used as given. The choice changes
-    the last segment's path, and sum_j T_j only if the two halves are not limited by the same, monotone joint at
-    its speed limit (on the thesis task joint 1 limits both, so sum_j T_j is unchanged).
+    rectification point, but does not define it for ILA. The table (:mod:`trajopt.bench.rows`) gives the planner's
+    rectification point of eq. 3.17 (step 1, shape factor 0.10, end directions of eq. 3.13 as written: ILA's
+    program is not in appendix E, so nothing says the listing's STEP1 indexing slip applied to it), so ILA and
+    the proposed algorithm share one shape constraint; ``added_point="midpoint"`` takes the IK of the Cartesian
+    midpoint instead (:func:`midpoint_q`); an array (nq,) [rad] is used as given. The choice changes the last
+    segment's path, and sum_j T_j only if the two halves are not limited by the same, monotone joint at its speed
+    limit (on the thesis task joint 1 limits both, so sum_j T_j is unchanged).
 
     Returns:
         ``{"A": ..., "B": ..., "C": ...}``; each trajectory's ``via_times_s`` lists the task's points only, and
-        ``diagnostics["added_point_q_rad"]`` / ``["added_point_source"]`` record the added point.
+        ``diagnostics.added_point_q_rad`` and ``.added_point_source`` record the added point.
 
     Raises:
-        InvalidInputError: bad arguments (see :func:`plan_ila`), an unknown ``added_point`` or ``variant``.
+        InvalidInputError: bad arguments (see :func:`plan_ila`) or an unknown ``added_point``.
         JointLimitError, UnreachablePoseError: the added point has no inverse kinematics inside the joint limits.
     """
     q = task.joint_points(robot)
     last = len(q) - 2  # index of the last segment
-    if added_point is None:
-        q_add, source = rectification_q(robot, task, q, last, epsilon=epsilon, variant=variant), \
-            f"eq. 3.17 rectification point (step 1, epsilon={epsilon}, variant={variant!r})"
-    elif isinstance(added_point, str) and added_point == "midpoint":
+    if isinstance(added_point, str) and added_point == "midpoint":
         q_add, source = midpoint_q(robot, q, last), "IK of the Cartesian midpoint of the last segment"
     elif isinstance(added_point, str):
-        raise InvalidInputError(f"ILA: added_point must be None, 'midpoint' or a joint vector, got {added_point!r}")
+        raise InvalidInputError(f"ILA: added_point must be 'midpoint' or a joint vector, got {added_point!r}")
     else:
         q_add = np.asarray(added_point, dtype=float)
         if q_add.shape != (robot.nq,) or not np.all(np.isfinite(q_add)):
@@ -259,8 +271,8 @@ def ila_thesis_cases(robot, task, *, t_acc_s: float = THESIS_T_ACC_S, qd_max_rad
                       added_points_at=[k_add]),
     }
     for name, res in cases.items():
-        res.diagnostics["thesis_case"] = name
+        res.diagnostics.thesis_case = name
         if name != "A":
-            res.diagnostics["added_point_q_rad"] = q_add.tolist()
-            res.diagnostics["added_point_source"] = source
+            res.diagnostics.added_point_q_rad = q_add.tolist()
+            res.diagnostics.added_point_source = source
     return cases

@@ -34,12 +34,14 @@ VIA_TOLERANCE_RAD = 1e-9  # [rad] at the via times
 DEVIATION_BOUND_M = 0.05  # [m] CasADi's deviation-bounded variant
 DEVIATION_SLACK_CM = 0.05  # [cm] allowed above the bound between CasADi's check points (as tests/test_casadi.py)
 AP_ACCELERATION_RAD_S2 = 5.0  # [rad/s^2] the planner's starting acceleration bounds (a URDF gives none)
+AP_OPTIONS = {"initial_acceleration_rad_s2": AP_ACCELERATION_RAD_S2,
+              "keep_position_limits": True}  # the listing itself does not check them
 CASADI_NODES = 12  # nodes per phase: coarse, for runtime
 CASADI_CHECKS = 6  # torque check points per interval (both ends): keeps the torques within 1 % between them
 TASKS = {"ur5-3": ("ur5", 3, 11), "ur5-6": ("ur5", 6, 12), "panda-3": ("panda", 3, 14), "panda-5": ("panda", 5, 13)}
 METHODS = {  # row -> (registry name, options, exact)
-    "ap_listing": ("ap", {"variant": "listing", "initial_acceleration_rad_s2": AP_ACCELERATION_RAD_S2}, False),
-    "ap_text": ("ap", {"variant": "text", "initial_acceleration_rad_s2": AP_ACCELERATION_RAD_S2}, False),
+    "ap_listing": ("ap", {"variant": "listing", **AP_OPTIONS}, False),
+    "ap_text": ("ap", {"variant": "text", **AP_OPTIONS}, False),
     "ila": ("ila", {"stop_at_points": True}, False),
     "toppra": ("toppra", {"n_grid": 200}, True),
     "convex_topp": ("convex_topp", {"n_grid": 200}, True),
@@ -121,13 +123,12 @@ def test_thesis_planner_with_rectification_points_on_urdf_arms(task_id, variant)
     """Case B (MOVEL): the rectification points through the numerical IK. The result is a valid trajectory, or
     the method's own verdict naming the segment or the rectification point (never a foreign exception)."""
     robot, task, via_q = setup_task(task_id)
-    res = solve("ap", robot, task.with_commands("MOVEL"),
-                {"variant": variant, "initial_acceleration_rad_s2": AP_ACCELERATION_RAD_S2})
+    res = solve("ap", robot, task.with_commands("MOVEL"), {"variant": variant, **AP_OPTIONS})
     if not res.ok:
         assert res.status.value in ("infeasible", "not_converged"), res.message
         assert res.message.startswith(("segment ", "rectification point of segment ", "phase ")), res.message
         return
-    assert res.diagnostics["rectified_segments"], "no segment rectified: the numerical IK was not exercised"
+    assert res.diagnostics.rectified_segments, "no segment rectified: the numerical IK was not exercised"
     scaled, _ = uniform_torque_rescale(robot, res.trajectory, 1.0)
     rep = validate(scaled, robot, via_q, constraint_set="torque", step_s=SAMPLE_STEP_S, tolerances=STRICT)
     assert rep.passed, rep.failures

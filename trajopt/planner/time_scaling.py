@@ -28,6 +28,7 @@ from .segment import N_SUB, SegmentModel, quartic_coefficients, quartic_evaluate
 
 UNBOUNDED_SCALE = 3.4e38  # the listing's 3.4E38 (REAL*4 maximum) for "no torque limit on k^2"
 MIN_ACCELERATION_RAD_S2 = 0.1  # STEP7's AMAX1(AMAX, .1)
+NEGATIVE_DURATION_TOLERANCE_S = 1e-12  # [s] a sub-segment shorter than minus this is a coordination failure
 MIN_CHANGE_RAD = 1e-3  # STEP7's EPS: a sub-segment whose distance or speed change is below this keeps its bound
 
 
@@ -160,7 +161,7 @@ def _propagate(model: SegmentModel, i: int, j: int, k_last: int) -> None:
             amax[i, j, 5] = amax[i, j, 3]
 
 
-def step7_time_scaling(model: SegmentModel, robot, j: int, tlent: float, *, tolerance: float, jerk: float,
+def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *, tolerance: float, jerk: float,
                        speed_cap=None, scale_last: bool = False) -> tuple[bool, dict]:
     """STEP7 on segment j: new VMAX / AMAX from the dynamics; returns (converged, details).
 
@@ -168,7 +169,7 @@ def step7_time_scaling(model: SegmentModel, robot, j: int, tlent: float, *, tole
         model: the segment model (bounds updated in place).
         robot: a SerialRobot (motor torques, limits).
         j: segment (0-based).
-        tlent: the segment time [s] (refinement step = tolerance * tlent).
+        duration_s: the segment time [s] (refinement step = tolerance * duration_s).
         tolerance: relative change below which a bound has converged (thesis: 0.05).
         jerk: jerk bound [rad/s^3] (math.inf: none).
         speed_cap: per-joint speed limits [rad/s] the plateau speeds may not exceed, or None (the listing).
@@ -179,14 +180,14 @@ def step7_time_scaling(model: SegmentModel, robot, j: int, tlent: float, *, tole
         (True if no bound changed by more than ``tolerance``, {"min_scale": smallest k over the samples,
         "n_samples": samples, "scale": k per joint and sub-segment (nq, 6), NaN where not sampled}).
     """
-    bad = np.argwhere(model.T[:, j, :] < 0.0)
+    bad = np.argwhere(model.T[:, j, :] < -NEGATIVE_DURATION_TOLERANCE_S)
     if bad.size:  # STEP5 around a rectification point (``ligne``) never fails, but can leave this behind
         i, k = (int(x) for x in bad[0])
         raise InfeasibleError(f"segment {j + 1}: joint {i + 1} was coordinated with a negative sub-segment duration "
                               f"({model.T[i, j, k]:.3g} s in sub-segment {k + 1}): it cannot pass the rectification "
                               "point in the segment time; plan the segment with MOVEA, choose a smaller epsilon, or "
                               "move its via points")
-    ts = sample_times(model, j, tolerance * tlent)
+    ts = sample_times(model, j, tolerance * duration_s)
     q, qd, qdd, kt = evaluate_segment(model, j, ts)
     g, rest = split_dynamics(robot, q, qd, qdd)
     k2 = admissible_scale(g, rest, np.asarray(robot.limits.tau_max_nm, float), ts, f"segment {j + 1}")
@@ -210,8 +211,8 @@ def step7_time_scaling(model: SegmentModel, robot, j: int, tlent: float, *, tole
                 flags.append([ks[r], mins[r]])
         flags_all.append(flags)
         for k, c2 in flags:
-            scale[i, k] = math.sqrt(min(c2, UNBOUNDED_SCALE))
+            scale[i, int(k)] = math.sqrt(min(c2, UNBOUNDED_SCALE))
     converged = not _update_bounds(model, j, flags_all, tolerance, jerk, speed_cap)
     for i, flags in enumerate(flags_all):
-        _propagate(model, i, j, flags[-1][0])
+        _propagate(model, i, j, int(flags[-1][0]))
     return converged, {"min_scale": float(np.sqrt(np.min(k2))), "n_samples": N, "scale": scale}

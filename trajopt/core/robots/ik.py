@@ -38,6 +38,10 @@ class IkSolver(Protocol):
         """Joint vector inside the robot's limits reaching the hand pose; raises a TrajoptError otherwise."""
         ...
 
+    def listing_solve(self, robot, pose_rad: np.ndarray, *, point_name: str) -> np.ndarray:
+        """The thesis program's own IK of a pose (x, y, z [m], roll, pitch, yaw [rad]), or :meth:`solve`'s."""
+        ...
+
 
 @dataclass(frozen=True)
 class NumericalIK:
@@ -96,6 +100,11 @@ class NumericalIK:
         raise UnreachablePoseError(f"{point_name}: no inverse-kinematics solution for {pose} from {len(seeds)} "
                                    f"seeds (closest residual {best[0]:.3g}); the pose is probably out of reach of "
                                    f"{robot.name}: move the point")
+
+    def listing_solve(self, robot, pose_rad: np.ndarray, *, point_name: str) -> np.ndarray:
+        """An arm without a listing of its own: :meth:`solve` of the pose (x, y, z [m], roll, pitch, yaw [rad])."""
+        pose = np.asarray(pose_rad, dtype=float)
+        return self.solve(robot, pose[:3], np.degrees(pose[3:]), point_name=point_name, q_ref=None)
 
     def _converged(self, err: np.ndarray) -> bool:
         return bool(np.linalg.norm(err[:3]) <= self.position_tolerance_m

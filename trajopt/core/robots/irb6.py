@@ -53,6 +53,7 @@ QDD_MAX_RAD_S2 = (6.5,) * 6
 # The BLOCK DATA's upper limits [rad] (theta5 up to 360 deg there); the listing's STEP1 reads them as a
 # Cartesian "point 0" (see trajopt.planner and the oracle README).
 BLOCK_DATA_UPPER_LIMITS_RAD = tuple(math.radians(x) for x in (170.0, 130.0, 295.0, 180.0, 360.0, 120.0))
+BLOCK_DATA_LOWER_LIMITS_RAD = tuple(math.radians(x) for x in (-170.0, 50.0, 230.0, 0.0, 0.0, 60.0))
 MOTOR_NAMES = ("theta1", "theta2", "theta1'", "theta4", "theta5", "theta6")
 # G of appendix C: hand frame X = T G.
 HAND_IN_FRAME6_ROTATION = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
