@@ -3,6 +3,7 @@
 import numpy as np
 
 from trajopt.core.result import ConstraintSet
+from trajopt.core.robots import irb6
 from trajopt.core.trajectory import Trajectory, quintic_hermite_piece
 from trajopt.core.validation import LIMIT_TOLERANCE, feasible_duration_s, segment_deviation_m, validate
 
@@ -89,7 +90,7 @@ def test_no_time_scaling_makes_gravity_or_a_position_limit_feasible(robot):
     q0 = np.radians([0.0, 97.501, 234.749, 72.75, -90.0, 90.0])
     q1 = np.radians([10.0, 90.0, 250.0, 70.0, -90.0, 90.0])
     slow = _rest_to_rest(q0, q1, 3.0)
-    weak = type(robot)()
+    weak = irb6()  # a fresh IRB-6 (the session's robot keeps its limits)
     weak.limits = weak.limits.with_torque([150.0, 20.0, 300.0, 50.0, 25.0, 25.0])  # gravity on motor 2: 26 N m
     assert np.isnan(feasible_duration_s(slow, weak, constraint_set="torque"))
     beyond = q1.copy()

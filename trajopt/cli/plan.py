@@ -63,7 +63,6 @@ def _jsonable(x: Any) -> Any:
 def _cmd_plan(args) -> int:
     from ..bench.registry import get_method
     from ..core.files import atomic_write_text, check_out_dir, prepare_out_dir
-    from ..core.robots import make_robot
     from ..core.tasks import load_task
     from ..core.validation import validate
 
@@ -72,7 +71,7 @@ def _cmd_plan(args) -> int:
     out = Path(args.out)
     check_out_dir(args.out)
     task = load_task(args.task)
-    robot = make_robot(task.robot)
+    robot = task.build_robot()
     print(f"{task.name}: planning with {spec.name} ({options.constraint_set.value}) ...", flush=True)
     result = spec.run(robot, task, options)
     out = prepare_out_dir(out, owned=OWNED_OUTPUTS)

@@ -1,4 +1,7 @@
-"""Tasks: via points (Cartesian pose or joint vector) with the thesis's VAL command for each segment.
+"""Tasks: via points (Cartesian pose or joint vector) with the thesis's VAL command for each segment, and the robot.
+
+A task names its robot: ``robot = "irb6" | "ur5" | "panda"`` (:data:`trajopt.core.robots.ROBOTS`), or a URDF file
+``urdf = "path/to/arm.urdf"`` with ``end_effector = "frame"`` (a relative path is relative to the task file).
 
 A point's ``command`` is the command that *moves to* that point (the VAL program of the thesis, section 4.1):
 MOVEA (joint motion, no rectification point) or MOVEL (rectified: the planner may add a rectification point
@@ -8,7 +11,6 @@ in the segment ending there). The first point's command is ignored.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -36,6 +38,7 @@ class ViaPoint:
     q_rad: tuple[float, ...] | None = None
     command: Command = Command.MOVEL
     name: str = ""
+    q_key: str = "q_rad"  # how the file gave the joint values (q_deg or q_rad), for messages in its units
 
     def __post_init__(self):
         cartesian = self.position_m is not None or self.rpy_deg is not None
@@ -66,11 +69,21 @@ class ViaPoint:
 
 @dataclass(frozen=True)
 class Task:
-    """An ordered list of via points; segment j goes from point j to point j + 1."""
+    """An ordered list of via points; segment j goes from point j to point j + 1.
+
+    Attributes:
+        points: the via points.
+        name: task name.
+        robot: robot name (``irb6``, ``ur5``, ``panda``), or the robot's name when ``urdf`` is given.
+        urdf: path of the robot's URDF file (absolute, or relative to the working directory), or None.
+        end_effector: the hand frame of the URDF robot (required with ``urdf``).
+    """
 
     points: tuple[ViaPoint, ...]
     name: str = "task"
     robot: str = "irb6"
+    urdf: str | None = None
+    end_effector: str | None = None
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
@@ -78,6 +91,17 @@ class Task:
         if len(self.points) < 2:
             raise InvalidInputError(f"task {self.name!r} has {len(self.points)} point(s); a trajectory needs at "
                                     "least two via points")
+        if (self.urdf is None) != (self.end_effector is None):
+            raise InvalidInputError(f"task {self.name!r}: give urdf and end_effector together (the hand frame of "
+                                    "the URDF arm)")
+
+    def build_robot(self):
+        """The task's robot: :func:`~trajopt.core.robots.make_robot` by name, or :func:`from_urdf` of its URDF."""
+        from .robots import from_urdf, make_robot
+
+        if self.urdf is not None:
+            return from_urdf(self.urdf, end_effector=str(self.end_effector), name=self.robot)
+        return make_robot(self.robot)
 
     @property
     def n_segments(self) -> int:
@@ -91,8 +115,10 @@ class Task:
 
     def with_commands(self, command: Command | str) -> Task:
         """The same points with one command for every segment (case A: MOVEA, case B: MOVEL)."""
-        pts = tuple(ViaPoint(p.position_m, p.rpy_deg, p.q_rad, Command(command), p.name) for p in self.points)
-        return Task(pts, name=f"{self.name}-{Command(command).value}", robot=self.robot)
+        pts = tuple(ViaPoint(p.position_m, p.rpy_deg, p.q_rad, Command(command), p.name, p.q_key)
+                    for p in self.points)
+        return Task(pts, name=f"{self.name}-{Command(command).value}", robot=self.robot, urdf=self.urdf,
+                    end_effector=self.end_effector)
 
     def joint_points(self, robot) -> np.ndarray:
         """Via points in joint space [rad], shape (n_points, nq); IK of Cartesian points (cached).
@@ -107,15 +133,19 @@ class Task:
                 if p.is_cartesian:
                     q = robot.inverse_kinematics(p.position_m, p.rpy_deg, point_name=label, q_ref=q_prev)
                 else:
-                    q = check_vector(f"{label}: q_rad", p.q_rad, robot.nq)
+                    values = p.q_rad or ()
+                    if len(values) != robot.nq:
+                        raise InvalidInputError(f"{label}: {p.q_key} has {len(values)} values; robot {robot.name!r} "
+                                                f"has {robot.nq} joints ({', '.join(robot.joint_names)})")
+                    q = check_vector(f"{label}: {p.q_key}", values, robot.nq)
                     lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
                     bad = np.flatnonzero((q < lo - 1e-12) | (q > hi + 1e-12))
                     if bad.size:
                         from .errors import JointLimitError
 
                         i = int(bad[0])
-                        raise JointLimitError(f"{label}: theta{i + 1} = {math.degrees(q[i]):.2f} deg is outside "
-                                              f"[{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
+                        raise JointLimitError(f"{label}: {robot.joint_names[i]} = {math.degrees(q[i]):.2f} deg is "
+                                              f"outside [{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
                 if q_prev is not None and np.all(np.abs(q - q_prev) < SAME_POINT_TOLERANCE_RAD):
                     raise InvalidInputError(f"{label} is identical to the previous point (segment {k} has zero "
                                             "length); remove one of them")
@@ -142,28 +172,30 @@ def thesis_task(command: Command | str = Command.MOVEL) -> Task:
 
 
 def load_task(path: str | Path) -> Task:
-    """Read a task from a TOML file (``robot``, ``[[points]]`` with position_m/rpy_deg or q_deg, command)."""
+    """Read a task from a TOML file (the schema and its messages: :mod:`trajopt.core.task_file`).
+
+    Keys: ``robot`` (a name of :data:`~trajopt.core.robots.ROBOTS`, default ``irb6``) or ``urdf`` (a URDF path,
+    relative to the task file) with ``end_effector``; ``[[points]]`` with ``position_m`` + ``rpy_deg`` or ``q_deg``
+    (``q_rad``), ``command`` and ``name``. Joint points are checked against the robot's number of joints here.
+
+    Raises:
+        InvalidInputError: every problem of the file, on one line naming the file, the point and the key.
+    """
+    from .task_file import check_point, check_top, parse_toml, read_task_text
+
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise InvalidInputError(f"cannot read task file {path}: {exc}") from None
-    raw = data.get("points")
-    if not isinstance(raw, list):
-        raise InvalidInputError(f"{path}: no [[points]] table")
-    pts = []
-    for k, entry in enumerate(raw):
-        name = entry.get("name", f"point {k + 1}")
-        unknown = set(entry) - {"position_m", "rpy_deg", "q_deg", "q_rad", "command", "name"}
-        if unknown:
-            raise InvalidInputError(f"{path}: {name}: unknown keys {sorted(unknown)}; valid: position_m, rpy_deg, "
-                                    "q_deg, q_rad, command, name")
-        command = str(entry.get("command", "MOVEL")).upper()
-        if command not in Command.__members__:
-            raise InvalidInputError(f"{path}: {name}: unknown command {command!r}; valid: MOVEA, MOVEL")
-        q = entry.get("q_rad")
-        if "q_deg" in entry:
-            q = np.radians(np.asarray(entry["q_deg"], dtype=float))
-        pts.append(ViaPoint(entry.get("position_m"), entry.get("rpy_deg"), None if q is None else tuple(q),
-                            Command(command), name))
-    return Task(tuple(pts), name=path.stem, robot=str(data.get("robot", "irb6")))
+    data = parse_toml(path, read_task_text(path))
+    robot_name, urdf, end_effector, raw = check_top(path, data)
+    checked = [check_point(path, k + 1, entry) for k, entry in enumerate(raw)]
+    pts = tuple(ViaPoint(c.get("position_m"), c.get("rpy_deg"), c.get("q_rad"), Command(c["command"]), c["name"],
+                         q_key=c.get("q_key", "q_rad")) for c in checked)
+    task = Task(pts, name=path.stem, robot=robot_name, urdf=urdf, end_effector=end_effector)
+    joint = [(c, p) for c, p in zip(checked, pts, strict=True) if not p.is_cartesian]
+    if joint:
+        robot = task.build_robot()
+        for c, p in joint:
+            n = len(p.q_rad or ())
+            if n != robot.nq:
+                raise InvalidInputError(f"{c['where']}: {p.q_key} has {n} values; robot {robot.name!r} has "
+                                        f"{robot.nq} joints ({', '.join(robot.joint_names)})")
+    return task

@@ -28,6 +28,7 @@ from .segment import N_SUB, SegmentModel, quartic_coefficients, quartic_evaluate
 
 UNBOUNDED_SCALE = 3.4e38  # the listing's 3.4E38 (REAL*4 maximum) for "no torque limit on k^2"
 MIN_ACCELERATION_RAD_S2 = 0.1  # STEP7's AMAX1(AMAX, .1)
+NEGATIVE_DURATION_TOLERANCE_S = 1e-12  # [s] a sub-segment shorter than minus this is a coordination failure
 MIN_CHANGE_RAD = 1e-3  # STEP7's EPS: a sub-segment whose distance or speed change is below this keeps its bound
 
 
@@ -102,8 +103,7 @@ def admissible_scale(tau_gravity: np.ndarray, tau_rest: np.ndarray, tau_max: np.
 def split_dynamics(robot, q, qd, qdd):
     """(G(q), M q_ddot + C q_dot) motor torques [N m] for stacked states, each (N, nq)."""
     tau = robot.inverse_dynamics_batch(q, qd, qdd)
-    grav = getattr(robot, "gravity_torque_batch", None)
-    g = grav(q) if grav is not None else robot.inverse_dynamics_batch(q, np.zeros_like(qd), np.zeros_like(qdd))
+    g = robot.gravity_torque_batch(q)
     return g, tau - g
 
 
@@ -180,6 +180,13 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
         (True if no bound changed by more than ``tolerance``, {"min_scale": smallest k over the samples,
         "n_samples": samples, "scale": k per joint and sub-segment (nq, 6), NaN where not sampled}).
     """
+    bad = np.argwhere(model.T[:, j, :] < -NEGATIVE_DURATION_TOLERANCE_S)
+    if bad.size:  # STEP5 around a rectification point (``ligne``) never fails, but can leave this behind
+        i, k = (int(x) for x in bad[0])
+        raise InfeasibleError(f"segment {j + 1}: joint {i + 1} was coordinated with a negative sub-segment duration "
+                              f"({model.T[i, j, k]:.3g} s in sub-segment {k + 1}): it cannot pass the rectification "
+                              "point in the segment time; plan the segment with MOVEA, choose a smaller epsilon, or "
+                              "move its via points")
     ts = sample_times(model, j, tolerance * duration_s)
     q, qd, qdd, kt = evaluate_segment(model, j, ts)
     g, rest = split_dynamics(robot, q, qd, qdd)
@@ -194,7 +201,7 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
         starts = np.flatnonzero(change)
         mins = np.minimum.reduceat(k2[:, i], starts).tolist()
         ks = ki[starts].tolist()
-        flags = [[0, UNBOUNDED_SCALE]]
+        flags: list[list[float]] = [[0, UNBOUNDED_SCALE]]
         for r, s0 in enumerate(starts.tolist()):
             if ks[r] == flags[-1][0]:
                 flags[-1][1] = min(flags[-1][1], mins[r])
@@ -203,8 +210,8 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
             else:
                 flags.append([ks[r], mins[r]])
         flags_all.append(flags)
-        for k, c2 in flags:
-            scale[i, int(k)] = math.sqrt(min(c2, UNBOUNDED_SCALE))
+        for k_flag, c2 in flags:
+            scale[i, int(k_flag)] = math.sqrt(min(c2, UNBOUNDED_SCALE))
     converged = not _update_bounds(model, j, flags_all, tolerance, jerk, speed_cap)
     for i, flags in enumerate(flags_all):
         _propagate(model, i, j, int(flags[-1][0]))

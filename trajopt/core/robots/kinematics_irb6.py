@@ -57,7 +57,7 @@ def _branches(g: Irb6Geometry, p: np.ndarray, R6: np.ndarray):
         z3 = np.array([s1, -c1, 0.0])
         a6, b6 = float(x6 @ z3), float(-y6 @ z3)  # = s5 c6, s5 s6
         if math.hypot(a6, b6) < WRIST_SINGULAR_TOLERANCE:
-            th6_list = (math.pi / 2,)
+            th6_list: tuple[float, ...] = (math.pi / 2,)
         else:
             th6_0 = math.atan2(b6, a6)
             th6_list = (th6_0, th6_0 + math.pi)
@@ -200,3 +200,62 @@ def listing_invkin(g: Irb6Geometry, pose_rad, lower_rad, upper_rad) -> tuple[np.
         t[3] = listing_angle(math.atan2(yny, xnx) - t[1] - t[2])
     bad = [i for i in range(6) if not (math.isfinite(t[i]) and listing_check(t[i], lower_rad[i], upper_rad[i]))]
     return np.array(t), bad
+
+
+@dataclass(frozen=True)
+class Irb6ClosedFormIK:
+    """The IRB-6's closed-form IK (appendix C.2) as the robot's IK solver.
+
+    Attributes:
+        geometry: DH lengths of chain 1 [m].
+    """
+
+    geometry: Irb6Geometry
+
+    def solve(self, robot, position_m: np.ndarray, rpy_deg: np.ndarray, *, point_name: str, q_ref) -> np.ndarray:
+        """Joint vector [rad] inside ``robot.limits`` for a hand pose (position [m], roll-pitch-yaw [deg]).
+
+        When several branches lie inside the limits, the one closest to ``q_ref`` [rad] is returned (default: the
+        first in the thesis's branch order).
+
+        Raises:
+            UnreachablePoseError: the pose is outside the workspace.
+            JointLimitError: every solution violates a joint limit (the message lists them).
+        """
+        from .irb6 import HAND_IN_FRAME6_ROTATION
+        from .rotations import rpy_deg_to_matrix
+
+        R6 = rpy_deg_to_matrix(rpy_deg) @ HAND_IN_FRAME6_ROTATION.T
+        return inverse_kinematics_irb6(self.geometry, np.asarray(position_m, float), R6, robot.limits,
+                                       point_name=point_name, q_ref=q_ref, fk=robot.forward_kinematics)
+
+    def listing_solve(self, robot, pose_rad: np.ndarray, *, point_name: str) -> np.ndarray:
+        """Appendix E's own inverse kinematics (INVKIN): its one branch, angles as the listing represents them.
+
+        The planner's faithful variants use it (a pose has up to eight solutions; the listing takes one and
+        stops when that one is outside its limits, "Le point suivant n'est pas accessible"). theta1 in
+        (-pi, pi], theta2..theta6 in [0, 2 pi) (ANGPOS), limits of the BLOCK DATA (theta5 in [0, 360] deg).
+
+        Args:
+            robot: the IRB-6 (unused: the listing's limits are the BLOCK DATA's).
+            pose_rad: hand pose (x, y, z [m], roll, pitch, yaw [rad]), R = Rz(yaw) Ry(pitch) Rx(roll).
+            point_name: name of the point, used in error messages.
+
+        Raises:
+            JointLimitError: the listing's solution violates a joint limit (the listing stops there).
+        """
+        from .irb6 import BLOCK_DATA_LOWER_LIMITS_RAD, BLOCK_DATA_UPPER_LIMITS_RAD
+
+        pose = np.asarray(pose_rad, dtype=float)
+        lo = [math.remainder(x, 2.0 * math.pi) if i == 0 else x % (2.0 * math.pi) or 0.0
+              for i, x in enumerate(BLOCK_DATA_LOWER_LIMITS_RAD)]
+        hi = [math.remainder(x, 2.0 * math.pi) if i == 0 else x for i, x in enumerate(BLOCK_DATA_UPPER_LIMITS_RAD)]
+        q, bad = listing_invkin(self.geometry, pose, lo, hi)
+        if bad:
+            desc = ", ".join(f"theta{i + 1} = {math.degrees(q[i]):.2f} deg outside [{math.degrees(lo[i]):.0f}, "
+                             f"{math.degrees(hi[i]):.0f}]" if math.isfinite(q[i]) else
+                             f"theta{i + 1} out of reach" for i in bad)
+            raise JointLimitError(f"{point_name}: the listing's inverse kinematics (INVKIN, one branch) of position "
+                                  f"{np.round(pose[:3], 4).tolist()} m gives {desc} (the thesis program stops: "
+                                  "'Le point suivant n'est pas accessible')")
+        return q
