@@ -36,7 +36,7 @@ DEVIATION_SLACK_CM = 0.05  # [cm] allowed above the bound between CasADi's check
 AP_ACCELERATION_RAD_S2 = 5.0  # [rad/s^2] the planner's starting acceleration bounds (a URDF gives none)
 AP_OPTIONS = {"initial_acceleration_rad_s2": AP_ACCELERATION_RAD_S2,
               "keep_position_limits": True}  # the listing itself does not check them
-CASADI_NODES = 12  # nodes per phase: coarse, for runtime
+CASADI_NODES = 12  # nodes per phase: coarse, for runtime (one solve, no N -> 2N refinement)
 CASADI_CHECKS = 6  # torque check points per interval (both ends): keeps the torques within 1 % between them
 TASKS = {"ur5-3": ("ur5", 3, 11), "ur5-6": ("ur5", 6, 12), "panda-3": ("panda", 3, 14), "panda-5": ("panda", 5, 13)}
 METHODS = {  # row -> (registry name, options, exact)
@@ -45,9 +45,10 @@ METHODS = {  # row -> (registry name, options, exact)
     "ila": ("ila", {"stop_at_points": True}, False),
     "toppra": ("toppra", {"n_grid": 200}, True),
     "convex_topp": ("convex_topp", {"n_grid": 200}, True),
-    "casadi_free": ("casadi", {"n_nodes_per_phase": CASADI_NODES, "checks_per_interval": CASADI_CHECKS}, True),
+    "casadi_free": ("casadi", {"n_nodes_per_phase": CASADI_NODES, "checks_per_interval": CASADI_CHECKS,
+                               "refine": False}, True),
     "casadi_deviation": ("casadi", {"n_nodes_per_phase": CASADI_NODES, "checks_per_interval": CASADI_CHECKS,
-                                    "max_deviation_m": DEVIATION_BOUND_M}, True),
+                                    "max_deviation_m": DEVIATION_BOUND_M, "refine": False}, True),
 }
 ROBOTS = {"ur5": ur5, "panda": panda}
 _CACHE: dict = {}

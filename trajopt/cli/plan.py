@@ -17,6 +17,8 @@ import numpy as np
 
 OWNED_OUTPUTS = ("trajectory.csv", "summary.json")
 VALIDATOR_FAILED = 3  # exit code when the planned trajectory fails the validator
+METHOD_FAILED = 1  # exit code when the method did not converge or its solver failed (its status is printed)
+SHOWN_VIA_TIMES = 8  # via times printed on the summary line
 
 
 # shortcuts for common options: flag -> option name (given only when the user sets them)
@@ -62,9 +64,12 @@ def _jsonable(x: Any) -> Any:
 
 def _cmd_plan(args) -> int:
     from ..bench.registry import get_method
+    from ..core.errors import InvalidInputError
     from ..core.files import atomic_write_text, check_out_dir, prepare_out_dir
+    from ..core.result import Status
     from ..core.tasks import load_task
     from ..core.validation import validate
+    from . import one_line
 
     spec = get_method(args.method)
     options = spec.make_options(_option_values(args))
@@ -80,8 +85,10 @@ def _cmd_plan(args) -> int:
                                "message": result.message}
     if not result.ok:
         atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-        print(f"{task.name}: {result.method} {result.status.value}: {result.message}")
-        return 1
+        if result.status is Status.INFEASIBLE:  # the limits admit no motion: a problem of the input
+            raise InvalidInputError(f"{task.name}: {result.method}: {result.message}")
+        print(f"{task.name}: {result.method} {result.status.value}: {one_line(result.message)}")
+        return METHOD_FAILED
     assert result.trajectory is not None and result.via_points_q is not None
     report = validate(result.trajectory, robot, result.via_points_q,
                       constraint_set=result.constraint_set.comparison_set, require_via=result.visits_via_points)
@@ -103,9 +110,12 @@ def _cmd_plan(args) -> int:
         "solve_time_s": result.solve_time_s,
     }
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    vt = result.trajectory.via_times_s[1:]
+    shown = ", ".join(f"{t:.4f}" for t in vt[:SHOWN_VIA_TIMES]) + (f", ... ({len(vt)} in all)"
+                                                                     if len(vt) > SHOWN_VIA_TIMES else "")
     print(f"{task.name}: {result.method} {result.duration_s:.4f} s ({result.constraint_set.value}), via times "
-          + ", ".join(f"{t:.4f}" for t in result.trajectory.via_times_s[1:])
-          + "; validator: " + report.verdict + f"; wrote {out / 'trajectory.csv'} and {out / 'summary.json'}")
+          f"{shown} s; validator: {one_line(report.verdict)}; wrote {out / 'trajectory.csv'} and "
+          f"{out / 'summary.json'}")
     return 0 if report.passed else VALIDATOR_FAILED
 
 

@@ -37,6 +37,8 @@ class SolverError(TrajoptError):
 
 def fmt_number(x) -> str:
     """A number as a user reads it: 4 significant digits, no numpy repr (``1e+308``, ``nan``, ``-0.5``)."""
+    if isinstance(x, bool):
+        return str(x).lower()
     try:
         v = float(x)
     except (TypeError, ValueError):

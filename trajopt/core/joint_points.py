@@ -13,7 +13,9 @@ import numpy as np
 
 from .errors import InvalidInputError, JointLimitError, fmt_number
 
-SAME_POINT_TOLERANCE_RAD = 1e-9  # [rad] consecutive via points closer than this (every joint) are identical
+# [rad] consecutive via points closer than this on every joint are the same point: a segment that short has no
+# meaningful timing (the planner's profiles degenerate, e.g. points 1e-6 deg apart)
+SAME_POINT_TOLERANCE_RAD = 1e-6
 LIMIT_SLACK_RAD = 1e-12  # [rad] round-off allowed beyond a position limit (an IK solution on the limit)
 
 

@@ -69,7 +69,8 @@ def _numbers(where: str, key: str, value: Any, size: int | None) -> tuple[float,
                                 f"{fmt_number(value) if not isinstance(value, dict) else 'a table'}")
     for v in value:
         if isinstance(v, bool) or not isinstance(v, int | float):
-            shown = f"'{v}'" if isinstance(v, str) else ("a list" if isinstance(v, list) else fmt_number(v))
+            shown = (f"'{v}'" if isinstance(v, str) else "a list" if isinstance(v, list)
+                     else str(v).lower() if isinstance(v, bool) else fmt_number(v))
             raise InvalidInputError(f"{where}: {key} must hold numbers only, got {shown}")
     bad = [v for v in value if not math.isfinite(v) or abs(v) > MAX_ABS_VALUE]
     if bad:

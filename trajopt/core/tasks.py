@@ -18,8 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InvalidInputError, check_vector
-
-SAME_POINT_TOLERANCE_RAD = 1e-9  # [rad] consecutive via points closer than this (every joint) are identical
+from .joint_points import SAME_POINT_TOLERANCE_RAD
 
 
 class Command(StrEnum):
@@ -147,8 +146,8 @@ class Task:
                         raise JointLimitError(f"{label}: {robot.joint_names[i]} = {math.degrees(q[i]):.2f} deg is "
                                               f"outside [{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
                 if q_prev is not None and np.all(np.abs(q - q_prev) < SAME_POINT_TOLERANCE_RAD):
-                    raise InvalidInputError(f"{label} is identical to the previous point (segment {k} has zero "
-                                            "length); remove one of them")
+                    raise InvalidInputError(f"{label} is identical to the previous point (every joint within "
+                                            f"{SAME_POINT_TOLERANCE_RAD:g} rad: segment {k} has no length); remove one")
                 qs.append(q)
                 q_prev = q
             self._cache[key] = np.array(qs)

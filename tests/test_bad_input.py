@@ -1,0 +1,168 @@
+"""Malformed input: every bad task file or option gives exit code 2 and one line naming the value, no traceback."""
+
+import math
+import re
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from trajopt.cli import main
+from trajopt.core.errors import TrajoptError
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import load_task
+
+GOOD = 'q_deg = [0.0, 97.5, 234.7, 72.75, -90.0, 90.0]'
+GOOD2 = 'q_deg = [20.0, 90.0, 260.0, 60.0, -90.0, 90.0]'
+MAX_LINE = 400  # trajopt.cli.MAX_MESSAGE_CHARS
+
+
+def _two(first: str, second: str = GOOD2, top: str = 'robot = "irb6"\n') -> str:
+    return f"{top}[[points]]\n{first}\n[[points]]\n{second}\n"
+
+
+CASES = {  # name: (task file text or None, extra CLI arguments, what the one error line must contain)
+    "q_deg string": (_two('q_deg = "abc"'), [], "q_deg must be a list of joint numbers, got 'abc'"),
+    "position_m string": (_two('position_m = "x"\nrpy_deg = [0, 135, 0]'), [], "position_m must be a list"),
+    "q_deg scalar": (_two("q_deg = 5.0"), [], "got 5"),
+    "points not tables": ('points = [1, 2]\n', [], "each point is a [[points]] table"),
+    "string inside q_deg": (_two('q_deg = [0.0, "97.5", 234.7, 72.75, -90.0, 90.0]'), [], "got '97.5'"),
+    "bool inside q_deg": (_two("q_deg = [0.0, true, 234.7, 72.75, -90.0, 90.0]"), [], "got true"),
+    "q_deg and q_rad": (_two(GOOD + "\nq_rad = [0, 1.7, 4.1, 1.27, -1.57, 1.57]"), [], "q_deg and q_rad"),
+    "unknown top key": (_two(GOOD, top='robot = "irb6"\nspeed = 3\n'), [], "unknown key 'speed'"),
+    "unknown point key": (_two(GOOD + "\nqdeg = [1]"), [], "unknown key 'qdeg'"),
+    "nan in q_deg": (_two("q_deg = [0.0, nan, 234.7, 72.75, -90.0, 90.0]"), [], "q_deg holds nan"),
+    "inf in position": (_two("position_m = [inf, 0, 1]\nrpy_deg = [0, 135, 0]"), [], "position_m holds inf"),
+    "huge number": (_two("q_deg = [1e308, 97.5, 234.7, 72.75, -90.0, 90.0]"), [], "holds 1e+308"),
+    "q_deg too short": (_two("q_deg = [0.0, 97.5, 234.7]"), [], "q_deg has 3 values; robot 'irb6' has 6 joints"),
+    "position wrong length": (_two("position_m = [0.7, 0.0]\nrpy_deg = [0, 135, 0]"), [], "must have 3 values"),
+    "missing rpy": (_two("position_m = [0.7, 0.0, 0.8]"), [], "missing rpy_deg"),
+    "empty point": (_two("name = 'A'"), [], "missing q_deg or position_m"),
+    "unknown robot": (_two(GOOD, top='robot = "kuka"\n'), [], "unknown robot 'kuka'"),
+    "robot not text": (_two(GOOD, top="robot = 3\n"), [], "robot must be text, got 3"),
+    "unknown command": (_two(GOOD, GOOD2 + '\ncommand = "MOVEX"'), [], "unknown command 'MOVEX'"),
+    "command not text": (_two(GOOD, GOOD2 + "\ncommand = 1"), [], "unknown command 1"),
+    "one point": ('[[points]]\n' + GOOD + "\n", [], "1 point(s); a task needs at least two"),
+    "no points": ('robot = "irb6"\n', [], "no [[points]] tables"),
+    "empty file": ("", [], "is empty"),
+    "toml syntax": ("[[points]\nq_deg = [1\n", [], "is not valid TOML"),
+    "out of limits": (_two("q_deg = [175.0, 97.5, 234.7, 72.75, -90.0, 90.0]"), [], "175.00 deg is outside"),
+    "identical points": (_two(GOOD, 'q_deg = [0.000001, 97.5, 234.7, 72.75, -90.0, 90.0]'), [], "identical"),
+    "unreachable pose": (_two("position_m = [5.0, 0.0, 0.8]\nrpy_deg = [0, 135, 0]"), [], "point 1"),
+    "unknown method": (_two(GOOD), ["--method", "nope"], "unknown method 'nope'; valid methods: ap"),
+    "option of another method": (_two(GOOD), ["--method", "ila", "--epsilon", "nan"], "no option 'epsilon'"),
+    "tolerance for toppra": (_two(GOOD), ["--method", "toppra", "--tolerance", "nan"], "no option 'tolerance'"),
+    "epsilon out of range": (_two(GOOD), ["--epsilon", "1.5"], "epsilon must be in [0, 1]"),
+    "epsilon nan": (_two(GOOD), ["--epsilon", "nan"], "not finite"),
+    "option without value": (_two(GOOD), ["-o", "variant"], "--option expects KEY=VALUE"),
+    "option wrong type": (_two(GOOD), ["-o", "max_iterations_phase1=many"], "cannot read 'many' as int"),
+    "empty out": (_two(GOOD), ["--out", ""], "--out: give an output folder"),
+    "gravity above the torque limit": (_two(GOOD, top='urdf = "weak.urdf"\nend_effector = "tool0"\n'),
+                                       ["--method", "toppra"], "gravity"),
+}
+
+
+@pytest.fixture()
+def weak_ur5(tmp_path):
+    from trajopt.core.robots import example_robot_data_urdf
+
+    text = example_robot_data_urdf("ur_description/urdf/ur5_robot.urdf").read_text()
+    text = re.sub(r'effort="[0-9.]+"', 'effort="1.0"', text)  # 1 N m: far below gravity on the shoulder
+    (tmp_path / "weak.urdf").write_text(text)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_malformed_input_is_one_clear_line(tmp_path, capsys, weak_ur5, name):
+    text, extra, expected = CASES[name]
+    task = tmp_path / "task.toml"
+    task.write_text(text)
+    if name == "gravity above the torque limit":
+        task.write_text(text.replace(GOOD, "q_deg = [0, -90, 90, -90, -90, 0]").replace(
+            GOOD2, "q_deg = [30, -60, 60, -90, -90, 10]"))
+    args = ["plan", str(task), "--out", str(tmp_path / "out"), *extra]
+    if "--out" in extra:
+        args = ["plan", str(task), *extra]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert err.startswith("trajopt: error: ") and len(err) <= MAX_LINE + 20
+    assert expected in err, err
+    assert "np.float64" not in err and "array(" not in err
+
+
+@pytest.mark.parametrize("kind", ["binary", "not utf-8", "folder", "missing"])
+def test_unreadable_task_files(tmp_path, capsys, kind):
+    path = tmp_path / "task.toml"
+    if kind == "binary":
+        path.write_bytes(b"\x00\x01\x02 points")
+    elif kind == "not utf-8":
+        path.write_bytes(_two(GOOD).encode() + b"# caf\xe9\n")
+    elif kind == "folder":
+        path.mkdir()
+    assert main(["plan", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and {"binary": "binary file", "not utf-8": "not UTF-8",
+                                           "folder": "is a folder", "missing": "does not exist"}[kind] in err
+
+
+@pytest.mark.parametrize("where", ["file", "under a file"])
+def test_out_blocked_by_a_file(tmp_path, capsys, where):
+    task = tmp_path / "task.toml"
+    task.write_text(_two(GOOD))
+    blocker = tmp_path / "blocker"
+    blocker.write_text("")
+    out = blocker if where == "file" else blocker / "sub"
+    assert main(["plan", str(task), "--out", str(out)]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
+    assert main(["reproduce", "--out", str(out), "--rows", "ila_a"]) == 2
+
+
+def test_a_long_task_that_fails_says_so_in_one_short_line(tmp_path, capsys):
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    robot = irb6()
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    qs = rng.uniform(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), (200, 6))
+    text = "".join("[[points]]\nq_deg = [" + ", ".join(f"{math.degrees(x):.4f}" for x in q) + "]\n" for q in qs)
+    task = tmp_path / "long.toml"
+    task.write_text(text)
+    code = main(["plan", str(task), "--method", "ila", "--out", str(tmp_path / "o")])
+    out = capsys.readouterr()
+    assert code in (0, 3) and "Traceback" not in out.err
+    assert all(len(line) <= 2000 for line in out.out.splitlines())
+
+
+# ----------------------------------------------------------------------------- fuzzing the task loader
+numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6))
+values = st.one_of(numbers, st.text(max_size=5), st.booleans(), st.lists(numbers, max_size=8),
+                   st.lists(st.one_of(numbers, st.text(max_size=3), st.booleans()), max_size=7))
+keys = st.sampled_from(["q_deg", "q_rad", "position_m", "rpy_deg", "command", "name", "speed"])
+
+
+def _toml(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "nan" if v != v else ("inf" if v == math.inf else "-inf" if v == -math.inf else repr(v))
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    return "[" + ", ".join(_toml(x) for x in v) + "]"
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(points=st.lists(st.dictionaries(keys, values, max_size=4), max_size=4),
+       robot=st.sampled_from(["irb6", "ur5", "kuka", ""]))
+def test_fuzzed_task_files_load_or_raise_the_package_error(tmp_path, points, robot):
+    text = (f'robot = "{robot}"\n' if robot else "") + "".join(
+        "[[points]]\n" + "".join(f"{k} = {_toml(v)}\n" for k, v in p.items()) for p in points)
+    path = tmp_path / "fuzz.toml"
+    path.write_text(text)
+    try:
+        task = load_task(path)
+        task.joint_points(task.build_robot())
+    except TrajoptError as exc:
+        message = str(exc)
+        assert "\n" not in message and "Traceback" not in message and len(message) < 600, message
