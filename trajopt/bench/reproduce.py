@@ -17,14 +17,14 @@ import platform
 import sys
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..core.errors import InvalidInputError
+from ..core.errors import InvalidInputError, TrajoptError
 from ..core.files import atomic_write_text, prepare_out_dir
 from ..core.result import ConstraintSet, Result
 from ..core.tasks import Command, Task
@@ -59,6 +59,7 @@ class Context:
     thesis: bool = True
     results: dict[str, Result] = field(default_factory=dict)
     rows: dict[str, Row] = field(default_factory=lambda: dict(ROWS))
+    planner_acceleration_rad_s2: float | None = None
 
     def task(self, case: str) -> Task:
         """The task of a case: A every segment MOVEA, B every segment MOVEL."""
@@ -82,6 +83,8 @@ class Context:
     def options_of(self, row: Row) -> dict[str, Any]:
         """The option values a row runs with: its own, the run's settings, and what its source provides."""
         values = dict(row.options)
+        if row.method == "ap" and self.planner_acceleration_rad_s2 is not None:
+            values.setdefault("initial_acceleration_rad_s2", self.planner_acceleration_rad_s2)
         if row.method == "casadi":
             values.setdefault("n_nodes_per_phase", self.casadi_nodes)
             # T* rows refine N -> 2N until the gap is below 0.2 % (capped); the restricted optima solve once
@@ -136,8 +139,18 @@ def _thesis_columns(key: str, thesis: bool) -> dict:
 
 
 def evaluate_row(ctx: Context, row: Row) -> dict:
-    """Run (or fetch) a row, validate it densely in its comparison set, return its table entry."""
-    res = ctx.get(row.key)
+    """Run (or fetch) a row, validate it densely in its comparison set, return its table entry.
+
+    A row that cannot run on this robot or task (its input is refused, e.g. a rectification point without an
+    inverse kinematics solution) is an entry with verdict ``error`` and the message.
+    """
+    try:
+        res = ctx.get(row.key)
+    except TrajoptError as exc:
+        return {"row": row.key, "method": row.method, "case": row.case, "expected_verdict": row.expected_verdict,
+                "expected_reason": row.expected_reason, "status": "invalid_input", "source_row": row.source_row,
+                "verdict": "error", "failures": f"{type(exc).__name__}: {exc}", **_thesis_columns(row.key, ctx.thesis),
+                "_result": None}
     compared = res.constraint_set.comparison_set
     entry: dict[str, Any] = {"row": row.key, "method": row.method, "case": row.case,
                              "constraint_set": res.constraint_set.value, "compared_in": compared.value,
@@ -202,15 +215,20 @@ def _add_ratios(ctx: Context, entries: list[dict], progress: Callable[..., Any])
 
 
 def mismatches(df) -> list[str]:
-    """Rows whose verdict differs from their expected verdict, as ``row: got X, expected Y`` lines."""
-    bad = df[df["verdict"] != df["expected_verdict"]]
+    """Rows whose verdict differs from their expected verdict, as ``row: got X, expected Y`` lines.
+
+    Rows without an expectation (another task than the thesis's) are not judged.
+    """
+    judged = df[df["expected_verdict"].fillna("").astype(str) != ""]
+    bad = judged[judged["verdict"] != judged["expected_verdict"]]
     return [f"{r.row}: verdict {r.verdict}, expected {r.expected_verdict}"
             + (f" ({r.failures})" if isinstance(r.failures, str) and r.failures else "") for r in bad.itertuples()]
 
 
 def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, quick: bool = False,
                   figures: bool = True, robot=None, task: Task | None = None,
-                  row_specs: dict[str, Row] | None = None, progress: Callable[..., Any] = print):
+                  row_specs: dict[str, Row] | None = None, planner_acceleration_rad_s2: float | None = None,
+                  progress: Callable[..., Any] = print):
     """Run the rows, write the table, trajectories and figures into ``out_dir``; return the pandas DataFrame.
 
     Args:
@@ -221,6 +239,8 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
         robot: the robot (default: the IRB-6).
         task: the task (default: the thesis task of Table 4.1); cases A and B give it MOVEA / MOVEL throughout.
         row_specs: the row definitions (default: :data:`trajopt.bench.rows.ROWS`).
+        planner_acceleration_rad_s2: the thesis planner rows' initial acceleration bounds [rad/s^2] (default: the
+            robot's acceleration limits).
         progress: where progress lines go (``print``-like).
 
     Returns:
@@ -240,7 +260,10 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
     out = prepare_out_dir(out_dir, OWNED_OUTPUTS)
     thesis = task is None
     ctx = Context(robot if robot is not None else irb6(), task if task is not None else thesis_task(), quick,
-                  thesis=thesis and robot is None, rows=specs)
+                  thesis=thesis and robot is None, rows=specs, planner_acceleration_rad_s2=planner_acceleration_rad_s2)
+    if not ctx.thesis:  # the expected verdicts are the thesis task's; elsewhere the table reports, not judges
+        specs = {k: replace(r, expected_verdict="", expected_reason="") for k, r in specs.items()}
+        ctx.rows = specs
     entries: list[dict] = []
     t_start = time.perf_counter()
     try:
@@ -343,7 +366,7 @@ def _figures(ctx: Context, entries: list[dict], fig_dir: Path) -> None:
 
     for e in entries:
         res = e["_result"]
-        if not res.ok:
+        if res is None or not res.ok:
             continue
         via_q = res.via_points_q if res.via_points_q is not None else ctx.joint_points
         title = f"{e['row']}: {e['method']} case {e['case']} ({e['constraint_set']}), T = {e['duration_s']:.3f} s"

@@ -60,7 +60,7 @@ class Row:
     def __post_init__(self):
         if self.case not in ("A", "B"):
             raise ValueError(f"row {self.key}: case must be 'A' or 'B', got {self.case!r}")
-        if self.expected_verdict not in VERDICTS:
+        if self.expected_verdict not in (*VERDICTS, ""):
             raise ValueError(f"row {self.key}: expected_verdict must be one of {VERDICTS}")
         if self.source_use is not None and self.source_use not in SOURCE_USES:
             raise ValueError(f"row {self.key}: source_use must be one of {SOURCE_USES}")

@@ -7,9 +7,23 @@ import sys
 
 def _cmd_reproduce(args) -> int:
     from ..bench.reproduce import mismatches, run_reproduce
+    from ..core.errors import InvalidInputError
+    from ..core.files import check_out_dir
+    from ..core.robots import make_robot
+    from ..core.tasks import load_task
 
+    check_out_dir(args.out)
     rows = [r.strip() for r in args.rows.split(",") if r.strip()] if args.rows else None
-    df = run_reproduce(args.out, rows=rows, quick=args.quick, figures=not args.no_figures)
+    task = load_task(args.task) if args.task else None
+    robot = None
+    if args.robot:
+        if task is None:
+            raise InvalidInputError("--robot needs --task TASK.toml (the thesis task is the IRB-6's)")
+        robot = make_robot(args.robot)
+    elif task is not None:
+        robot = task.build_robot()
+    df = run_reproduce(args.out, rows=rows, quick=args.quick, figures=not args.no_figures, robot=robot, task=task,
+                       planner_acceleration_rad_s2=args.planner_acceleration)
     print()
     print(df[["row", "compared_in", "duration_s", "duration_feasible_s", "ratio_to_optimum", "max_deviation_cm",
               "peak_torque_ratio", "expected_verdict", "verdict"]].to_string(index=False))
@@ -30,4 +44,10 @@ def register(subparsers) -> None:
     p.add_argument("--rows", default="", help="comma-separated row keys (default: all)")
     p.add_argument("--quick", action="store_true", help="short configuration (coarser CasADi nodes), for tests")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--task", default="", help="a task file instead of the thesis task (its cases A and B: every "
+                                               "segment MOVEA / MOVEL); its robot unless --robot")
+    p.add_argument("--robot", default="", help="robot name (irb6, ur5, panda) for --task")
+    p.add_argument("--planner-acceleration", type=float, default=None, metavar="RAD_S2",
+                   help="initial acceleration bounds of the thesis planner's rows [rad/s^2] (default: the robot's "
+                        "acceleration limits; required for a robot without them, such as a URDF arm)")
     p.set_defaults(func=_cmd_reproduce)
