@@ -1,4 +1,4 @@
-"""The epsilon sweep: tidy rows, reruns skip what exists, failures are rows."""
+"""The epsilon sweep on the suite engine: tidy rows, reruns skip what is stored, failures are rows."""
 
 from pathlib import Path
 
@@ -8,28 +8,52 @@ import pandas as pd
 from trajopt.bench.sweep import SWEEP_COLUMNS, SweepConfig, run_epsilon_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
+THESIS_AP_B_S = 1.5898  # AP case B at epsilon 0.1 (the oracle's figure)
 
 
-def test_config_file_has_at_least_21_values_from_0_to_half():
+def test_config_file_sweeps_epsilon_from_0_to_1():
     cfg = SweepConfig.from_toml(ROOT / "experiments" / "epsilon_sweep" / "config.toml")
-    assert len(cfg.epsilons) >= 21 and cfg.epsilons[0] == 0.0 and cfg.epsilons[-1] == 0.5
+    assert len(cfg.epsilons) >= 21 and cfg.epsilons[0] == 0.0 and cfg.epsilons[-1] == 1.0
+    assert cfg.suite is None
+    suite_cfg = SweepConfig.from_toml(ROOT / "experiments" / "epsilon_sweep" / "smoke_suite.toml")
+    assert Path(suite_cfg.suite).name == "smoke.toml" and Path(suite_cfg.suite).exists()
+    # one AP job per epsilon and one frontier job per AP job, on every task of the suite
+    from trajopt.bench.suite import expand_jobs
+
+    jobs = expand_jobs(suite_cfg.suite_config(), check_options=False)
+    n_tasks = len({j.task_id for j in jobs})
+    assert n_tasks == 3 and len(jobs) == 2 * n_tasks * len(suite_cfg.epsilons)
+    frontier = [j for j in jobs if j.entry == "casadi_frontier"]
+    assert all(j.source.entry == "ap_eps" and j.use == "deviation_bound" for j in frontier)
 
 
 def test_sweep_rows_rerun_and_failures(tmp_path):
     out = tmp_path / "sweep.csv"
     log = []
-    cfg = SweepConfig(epsilons=(0.1, 1.5), frontier=False)  # 1.5 is outside [0, 1]: a row with its error
+    cfg = SweepConfig(epsilons=(0.1, 1.5), frontier=False, workers=1)  # 1.5 is outside [0, 1]: a row with its error
     df = run_epsilon_sweep(cfg, out, progress=log.append)
-    assert list(df.columns) == SWEEP_COLUMNS and len(df) == 2
+    assert list(df.columns) == SWEEP_COLUMNS and len(df) == 2 and df.attrs["n_run"] == 2
     ok = df[df.epsilon == 0.1].iloc[0]
-    # AP case B at the thesis's epsilon (oracle: 1.5898 s); motor 3 at 1.017 x its limit fails the 1 % tolerance
-    assert ok.status == "ok" and ok.verdict == "fail"
-    np.testing.assert_allclose(ok.duration_s, 1.5898, rtol=1e-4)
+    # AP case B at the thesis's epsilon; motor 3 at 1.017 x its limit fails the 1 % tolerance
+    assert ok.status == "ok" and ok.verdict == "fail" and ok.task == "thesis"
+    np.testing.assert_allclose(ok.duration_s, THESIS_AP_B_S, rtol=1e-4)
     np.testing.assert_allclose(ok.peak_torque_ratio, 1.0166, rtol=1e-3)
     assert ok.duration_s < ok.duration_feasible_s < ok.duration_s * ok.peak_torque_ratio ** 0.5
     bad = df[df.epsilon == 1.5].iloc[0]
     assert bad.status == "error" and "epsilon" in bad.error and "[0, 1]" in bad.error
-    n_log = len(log)
     again = run_epsilon_sweep(cfg, out, progress=log.append)
-    assert len(again) == 2 and len(log) == n_log  # nothing recomputed
+    assert again.attrs["n_run"] == 0  # nothing recomputed
+    pd.testing.assert_frame_equal(again, df, check_dtype=False)
     assert len(pd.read_csv(out)) == 2
+
+
+def test_frontier_is_the_optimum_at_ap_deviation(tmp_path):
+    cfg = SweepConfig(epsilons=(0.1,), frontier=True, casadi_nodes_per_phase=8, workers=1)
+    df = run_epsilon_sweep(cfg, tmp_path / "sweep.csv", progress=lambda *a, **k: None)
+    ap = df[df.kind == "ap"].iloc[0]
+    fr = df[df.kind == "casadi_frontier"].iloc[0]
+    assert fr.status == "ok", fr.error
+    assert fr.bound_cm == ap.max_deviation_cm and fr.epsilon == 0.1
+    # the bounded optimum keeps the bound (validator's deviation, 1 ms sampling, between the nodes: 2 %)
+    assert fr.max_deviation_cm <= ap.max_deviation_cm * 1.02
+    assert fr.duration_feasible_s < ap.duration_feasible_s

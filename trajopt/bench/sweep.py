@@ -1,24 +1,32 @@
-"""The shape-factor sweep: AP case B over epsilon, with the CasADi deviation-bounded optimum as the frontier.
+"""The shape-factor sweep on the suite engine: AP over epsilon, the deviation-bounded optimum as the frontier.
 
-Rows are tidy (one per method and epsilon) and appended to the CSV as soon as they are computed, so an
-interrupted sweep loses nothing; a rerun skips the rows already there; a failure is a row with its error.
+The sweep is a suite (:mod:`trajopt.bench.suite`) with one method-option sweep: the entry ``ap_eps`` (the
+thesis planner, one job per epsilon) and the derived entry ``casadi_frontier`` (CasADi with the hand's
+deviation bounded by the deviation each AP job achieved, warm-started from it; constraint set ``torque``).
+Its tasks are the thesis task (case B, MOVEL everywhere) by default, or every task of a suite file's
+generators (``suite = "..."``). The jobs run on Dask into a store beside the CSV (``<stem>_store/``), so an
+interrupted sweep loses nothing and a rerun skips what is stored; a failure is a row with its error. The tidy
+CSV (one row per task, kind and epsilon) is written atomically at the end.
 """
 
 from __future__ import annotations
 
-import time
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..core.errors import InvalidInputError, TrajoptError
+from ..core.errors import InvalidInputError
+from ..core.files import atomic_path
 
-SWEEP_COLUMNS = ["kind", "variant", "epsilon", "bound_cm", "status", "error", "duration_s", "duration_feasible_s",
-                 "max_deviation_cm",
-                 "iterations_phase1", "iterations_phase2", "peak_torque_ratio", "peak_speed_ratio", "verdict",
-                 "compute_time_s"]
+SWEEP_COLUMNS = ["task", "kind", "variant", "epsilon", "bound_cm", "status", "error", "duration_s",
+                 "duration_feasible_s", "max_deviation_cm", "peak_torque_ratio", "peak_speed_ratio", "verdict",
+                 "compute_time_s", "job_key"]
+AP_ENTRY, FRONTIER_ENTRY = "ap_eps", "casadi_frontier"
+SWEEP_KEYS = {"epsilon_min", "epsilon_max", "n_epsilon", "epsilons", "variant", "frontier", "casadi_nodes_per_phase",
+              "suite", "workers"}
 
 
 @dataclass(frozen=True)
@@ -30,117 +38,120 @@ class SweepConfig:
         variant: step-1 variant of the planner (``listing`` or ``text``).
         frontier: also solve the CasADi optimum with the deviation bound each AP row achieved.
         casadi_nodes_per_phase: transcription nodes per segment for the frontier.
+        suite: a suite file whose generators give the tasks (None: the thesis task, case B).
+        workers: local Dask worker processes (None: one per core).
     """
 
     epsilons: tuple[float, ...]
     variant: str = "listing"
     frontier: bool = True
     casadi_nodes_per_phase: int = 20
+    suite: str | None = None
+    workers: int | None = None
 
     @classmethod
     def from_toml(cls, path: str | Path) -> SweepConfig:
-        """Read ``epsilon_min``, ``epsilon_max``, ``n_epsilon`` (or ``epsilons``), ``variant``, ``frontier``..."""
+        """Read ``epsilon_min``, ``epsilon_max``, ``n_epsilon`` (or ``epsilons``), ``variant``, ``frontier``...
+
+        A relative ``suite`` path is read from the sweep file's folder.
+        """
+        path = Path(path)
         try:
-            d = tomllib.loads(Path(path).read_text())
-        except (OSError, tomllib.TOMLDecodeError) as exc:
+            d = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
             raise InvalidInputError(f"cannot read sweep config {path}: {exc}") from None
+        unknown = sorted(set(d) - SWEEP_KEYS)
+        if unknown:
+            raise InvalidInputError(f"{path}: unknown key {unknown[0]}; valid: {', '.join(sorted(SWEEP_KEYS))}")
         if "epsilons" in d:
             eps = tuple(float(x) for x in d["epsilons"])
         else:
-            eps = tuple(np.round(np.linspace(d.get("epsilon_min", 0.0), d.get("epsilon_max", 0.5),
+            eps = tuple(np.round(np.linspace(d.get("epsilon_min", 0.0), d.get("epsilon_max", 1.0),
                                              int(d.get("n_epsilon", 21))), 6).tolist())
+        suite = d.get("suite")
+        if suite is not None:
+            suite = str((path.parent / suite).resolve())
         return cls(eps, str(d.get("variant", "listing")), bool(d.get("frontier", True)),
-                   int(d.get("casadi_nodes_per_phase", 20)))
+                   int(d.get("casadi_nodes_per_phase", 20)), suite, d.get("workers"))
+
+    def suite_config(self):
+        """The sweep as a suite (see the module docstring)."""
+        from ..core.tasks import thesis_task
+        from .suite.config import MethodEntry, SuiteConfig
+
+        eps = tuple(round(float(e), 6) for e in self.epsilons)
+        methods = [MethodEntry(AP_ENTRY, "ap", {"variant": self.variant}, ("torque",), {"epsilon": eps})]
+        if self.frontier:
+            methods.append(MethodEntry(FRONTIER_ENTRY, "casadi", {"n_nodes_per_phase": self.casadi_nodes_per_phase},
+                                       ("torque",), source=AP_ENTRY, use="deviation_bound"))
+        if self.suite is not None:
+            base = SuiteConfig.from_toml(self.suite)
+            return SuiteConfig(f"epsilon-sweep-{base.name}", base.generators, tuple(methods), ("torque",),
+                               base.settings)
+        task = thesis_task("MOVEL")
+        from ..core.tasks import Task
+
+        task = Task(task.points, name="thesis", robot=task.robot)
+        return SuiteConfig("epsilon-sweep-thesis", (), tuple(methods), ("torque",), tasks=(task,))
 
 
-def _existing(path: Path):
+def tidy(df):
+    """Suite rows of a sweep as the sweep's tidy table (:data:`SWEEP_COLUMNS`)."""
     import pandas as pd
 
-    if path.exists() and path.stat().st_size > 0:
-        return pd.read_csv(path)
-    return pd.DataFrame(columns=SWEEP_COLUMNS)
+    ap = df[df["method"] == AP_ENTRY]
+    by_key = ap.set_index("job_key")
+    rows = []
+    for r in df.itertuples():
+        if r.method not in (AP_ENTRY, FRONTIER_ENTRY):
+            continue
+        row = {"task": r.task, "kind": "ap" if r.method == AP_ENTRY else FRONTIER_ENTRY, "job_key": r.job_key,
+               "status": "ok" if r.status == "ok" else "error",
+               "error": "" if r.status == "ok" else f"{r.status}: {r.message}",
+               "duration_s": r.duration_s, "duration_feasible_s": r.duration_feasible_s,
+               "max_deviation_cm": r.max_deviation_cm, "peak_torque_ratio": r.peak_torque_ratio,
+               "peak_speed_ratio": r.peak_speed_ratio, "verdict": r.verdict, "compute_time_s": r.compute_time_s}
+        import json
+
+        opts = json.loads(r.options)
+        if r.method == AP_ENTRY:
+            row |= {"variant": opts.get("variant"), "epsilon": float(opts["epsilon"])}
+        else:
+            src = by_key.loc[r.source_key] if r.source_key in by_key.index else None
+            if src is not None:
+                src_opts = json.loads(src["options"])
+                row |= {"variant": src_opts.get("variant"), "epsilon": float(src_opts["epsilon"]),
+                        "bound_cm": src["max_deviation_cm"]}
+        rows.append(row)
+    out = pd.DataFrame(rows, columns=SWEEP_COLUMNS)
+    return out.sort_values(["task", "kind", "epsilon"], kind="stable").reset_index(drop=True)
 
 
-def _append(path: Path, row: dict) -> None:
-    import pandas as pd
+def run_epsilon_sweep(config: SweepConfig, out_csv: str | Path, *, progress=print, scheduler: str | None = None):
+    """Run (or complete) the sweep; write the tidy CSV ``out_csv``; return it as a DataFrame.
 
-    new = not path.exists() or path.stat().st_size == 0
-    pd.DataFrame([{c: row.get(c) for c in SWEEP_COLUMNS}]).to_csv(path, mode="a", header=new, index=False)
-
-
-def _measured(robot, res, t0: float) -> dict:
-    """The sweep columns of a result, validated in its comparison set (a failed method: its status)."""
-    from ..core.validation import feasible_duration_s, validate
-
-    if not res.ok:
-        return {"status": "error", "error": f"{res.status.value}: {res.message}"}
-    cs = res.constraint_set.comparison_set
-    rep = validate(res.trajectory, robot, res.via_points_q, constraint_set=cs)
-    return {"status": "ok", "duration_s": res.duration_s, "max_deviation_cm": rep.max_deviation_cm,
-            "duration_feasible_s": feasible_duration_s(res.trajectory, robot, constraint_set=cs, report=rep),
-            "peak_torque_ratio": float(rep.peak_torque_ratio.max()),
-            "peak_speed_ratio": float(rep.peak_speed_ratio.max()), "verdict": "pass" if rep.passed else "fail",
-            "compute_time_s": time.perf_counter() - t0}
-
-
-def _ap_row(robot, task, eps: float, variant: str) -> dict:
-    from .registry import solve
-
-    t0 = time.perf_counter()
-    res = solve("ap", robot, task, {"epsilon": eps, "variant": variant})
-    row = _measured(robot, res, t0)
-    if res.ok:
-        d = res.diagnostics
-        it = d.iterations if hasattr(d, "iterations") else d["iterations"]
-        row |= {"iterations_phase1": it.get("phase1"), "iterations_phase2": it.get("phase2")}
-    return row
-
-
-def _frontier_row(robot, task, bound_cm: float, n_nodes: int, warm) -> dict:
-    from .registry import solve
-
-    t0 = time.perf_counter()
-    res = solve("casadi", robot, task, {"constraint_set": "torque", "n_nodes_per_phase": n_nodes,
-                                        "max_deviation_m": bound_cm / 100.0, "warm_start": warm})
-    return _measured(robot, res, t0)
-
-
-def run_epsilon_sweep(config: SweepConfig, out_csv: str | Path, *, progress=print):
-    """Run (or complete) the sweep into ``out_csv``; return all rows as a DataFrame."""
-    from ..core.robots import irb6
-    from ..core.tasks import thesis_task
-    from .registry import solve
+    The DataFrame's ``attrs["n_run"]`` is the number of jobs this call ran (0 when everything was stored).
+    """
+    from .suite.runner import run_suite
+    from .suite.store import STORE_NAME, Store
 
     out_csv = Path(out_csv)
-    out_csv.parent.mkdir(parents=True, exist_ok=True)
-    robot = irb6()
-    task = thesis_task("MOVEL")
-    done = _existing(out_csv)
-    have = {(r.kind, r.variant, round(float(r.epsilon), 6)) for r in done.itertuples()}
-    for eps in config.epsilons:
-        eps = round(float(eps), 6)
-        for kind in ("ap", "casadi_frontier") if config.frontier else ("ap",):
-            if (kind, config.variant, eps) in have:
-                continue
-            row = {"kind": kind, "variant": config.variant, "epsilon": eps}
-            try:
-                if kind == "ap":
-                    row |= _ap_row(robot, task, eps, config.variant)
-                    ap_dev = row["max_deviation_cm"]
-                else:
-                    ap = _existing(out_csv)
-                    sel = ap[(ap.kind == "ap") & (ap.variant == config.variant) & np.isclose(ap.epsilon, eps)
-                             & (ap.status == "ok")]
-                    if sel.empty:
-                        raise InvalidInputError(f"no successful AP row at epsilon = {eps} to take the bound from")
-                    ap_dev = float(sel.max_deviation_cm.iloc[0])
-                    row["bound_cm"] = ap_dev
-                    warm = solve("ap", robot, task, {"epsilon": eps, "variant": config.variant}).trajectory
-                    row |= _frontier_row(robot, task, ap_dev, config.casadi_nodes_per_phase, warm)
-            except TrajoptError as exc:
-                row |= {"status": "error", "error": f"{type(exc).__name__}: {exc}"}
-            _append(out_csv, row)
-            detail = (f"T = {row['duration_s']:.4f} s, dev = {row['max_deviation_cm']:.2f} cm"
-                      if row["status"] == "ok" else str(row.get("error", "")))
-            progress(f"epsilon {eps:.3f} {kind:16s} {row['status']:5s} {detail}")
-    return _existing(out_csv)
+    store_dir = out_csv.parent / f"{out_csv.stem}_store"
+    for e in config.epsilons:
+        if not math.isfinite(float(e)):
+            raise InvalidInputError(f"epsilon must be a finite number, got {e!r}")
+    suite = config.suite_config()
+    run = run_suite(suite, store_dir, scheduler=scheduler, workers=config.workers, check_options=False,
+                    progress=progress, progress_bar=False)
+    from .suite.jobs import expand_jobs
+
+    keys = {j.key for j in expand_jobs(suite, check_options=False)}
+    with Store(store_dir / STORE_NAME) as s:
+        df = tidy(s.frame(keys))
+    with atomic_path(out_csv) as tmp:
+        df.to_csv(tmp, index=False)
+    df.attrs["n_run"] = run.n_run
+    df.attrs["interrupted_by"] = run.interrupted_by
+    if run.interrupted_by:
+        raise KeyboardInterrupt(f"sweep interrupted by {run.interrupted_by}; {run.n_stored} of {run.n_jobs} jobs kept")
+    return df

@@ -50,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
         cli_reproduce.register(sub)
     except ImportError:  # pragma: no cover
         pass
+    from . import suite as cli_suite
+
+    cli_suite.register(sub)
     return parser
 
 

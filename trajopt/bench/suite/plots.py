@@ -1,0 +1,84 @@
+"""Figures of a suite report: T/T* against deviation, empirical CDFs of T/T*, the epsilon-sweep frontier.
+
+The only module of the suite package that imports matplotlib (figures are saved with
+:func:`trajopt.bench.plotting.save`, atomically).
+"""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt  # headless machines fall back to Agg by themselves
+import numpy as np
+
+
+def _ok(df):
+    return df[(df["status"] == "ok") & np.isfinite(df["ratio_to_optimum"].astype(float))]
+
+
+def _label(method: str, compared_in: str) -> str:
+    return f"{method} ({compared_in})"
+
+
+def plot_ratio_vs_deviation(df, title: str = ""):
+    """T/T* (on the feasible duration) against the hand's maximum deviation [cm], one colour per method."""
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    ok = _ok(df)
+    for (method, cs), g in ok.groupby(["method", "compared_in"]):
+        ax.scatter(g["max_deviation_cm"], g["ratio_to_optimum"], s=12, alpha=0.7, label=_label(method, cs))
+    ax.axhline(1.0, color="k", lw=0.8, ls=":")
+    ax.set_xlabel("max hand deviation from the straight segments [cm]")
+    ax.set_ylabel("T / T* (feasible duration over the free-path optimum)")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(title or "time ratio against deviation")
+    fig.tight_layout()
+    return fig
+
+
+def plot_ratio_ecdf(df, title: str = ""):
+    """Empirical CDF of T/T* per method (only jobs with a ratio: refusals are not in the curves)."""
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    ok = _ok(df)
+    for (method, cs), g in ok.groupby(["method", "compared_in"]):
+        x = np.sort(g["ratio_to_optimum"].to_numpy(dtype=float))
+        y = np.arange(1, len(x) + 1) / len(x)
+        ax.step(x, y, where="post", label=f"{_label(method, cs)}, n = {len(x)}")
+    ax.axvline(1.0, color="k", lw=0.8, ls=":")
+    ax.set_xscale("log")
+    ax.set_xlabel("T / T*")
+    ax.set_ylabel("fraction of tasks")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title(title or "empirical CDF of T / T*")
+    fig.tight_layout()
+    return fig
+
+
+def plot_sweep_frontier(df, title: str = "", max_tasks: int = 8):
+    """Epsilon sweep: AP's time against deviation per task, the deviation-bounded optimum on the same axes.
+
+    Args:
+        df: suite rows with ``method`` in {``ap_eps``, ``casadi_frontier``} (the sweep's entries), ``epsilon``.
+        title: figure title.
+        max_tasks: tasks drawn (the first ones by name).
+    """
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    ok = df[df["status"] == "ok"]
+    tasks = sorted(ok["task"].unique())[:max_tasks]
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, task in enumerate(tasks):
+        c = colors[k % len(colors)]
+        ap = ok[(ok["task"] == task) & (ok["method"] == "ap_eps")].sort_values("epsilon")
+        fr = ok[(ok["task"] == task) & (ok["method"] == "casadi_frontier")].sort_values("max_deviation_cm")
+        ax.plot(ap["max_deviation_cm"], ap["duration_feasible_s"], "o", color=c, ms=4,
+                label=f"{task}: AP (epsilon 0 to 1)")
+        if len(fr):
+            ax.plot(fr["max_deviation_cm"], fr["duration_feasible_s"], "-", color=c, lw=1.2,
+                    label=f"{task}: optimum at AP's deviation")
+    ax.set_xlabel("max hand deviation from the straight segments [cm]")
+    ax.set_ylabel("feasible motion time [s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6, loc="best")
+    ax.set_title(title or "shape factor: time against deviation, with the deviation-bounded optimum")
+    fig.tight_layout()
+    return fig

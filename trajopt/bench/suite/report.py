@@ -1,0 +1,113 @@
+"""``trajopt suite-report DIR``: per robot and method, success, T/T*, deviation, peak ratios, compute time.
+
+Every number is computed from the store (:func:`~.store.load_jobs`). T/T* is ``ratio_to_optimum`` on
+``duration_feasible_s`` (the duration after the smallest uniform time scaling keeping every limit of the
+comparison set), over T* of the same task and set; a method's refusals (any status but ``ok``) are counted per
+status and leave no ratio. Writes ``DIR/report.md`` and ``DIR/figures/*.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ...core.files import atomic_write_text
+from .store import STORE_NAME, Store, load_jobs
+
+
+def _q(x, p: float) -> float:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.percentile(x, p)) if x.size else math.nan
+
+
+def summary_table(df):
+    """One row per robot, comparison set and method: counts, success rate, T/T*, deviation, peaks, compute time."""
+    import pandas as pd
+
+    rows = []
+    for (robot, cs, method), g in df.groupby(["robot", "compared_in", "method"], sort=True):
+        ok = g[g["status"] == "ok"]
+        refused = g[g["status"] != "ok"]["status"].value_counts()
+        ratio = ok["ratio_to_optimum"]
+        rows.append({
+            "robot": robot, "compared_in": cs, "method": method, "jobs": len(g), "ok": len(ok),
+            "success_rate": len(ok) / len(g) if len(g) else math.nan,
+            "refusals": ", ".join(f"{k} {v}" for k, v in refused.items()) or "-",
+            "validator_pass_rate": float((ok["verdict"] == "pass").mean()) if len(ok) else math.nan,
+            "n_ratio": int(np.isfinite(ratio.astype(float)).sum()),
+            "ratio_median": _q(ratio, 50), "ratio_p90": _q(ratio, 90), "ratio_max": _q(ratio, 100),
+            "deviation_median_cm": _q(ok["max_deviation_cm"], 50),
+            "peak_torque_ratio_median": _q(ok["peak_torque_ratio"], 50),
+            "peak_torque_ratio_max": _q(ok["peak_torque_ratio"], 100),
+            "peak_speed_ratio_median": _q(ok["peak_speed_ratio"], 50),
+            "peak_speed_ratio_max": _q(ok["peak_speed_ratio"], 100),
+            "compute_median_s": _q(g["compute_time_s"], 50), "compute_p90_s": _q(g["compute_time_s"], 90)})
+    return pd.DataFrame(rows)
+
+
+def headline_table(df):
+    """Per robot and method: median and p90 of T/T* (the README's table)."""
+    s = summary_table(df)
+    return s[["robot", "compared_in", "method", "n_ratio", "ratio_median", "ratio_p90", "success_rate"]]
+
+
+def _fmt(v) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
+    return str(v)
+
+
+def markdown_table(df) -> str:
+    """A DataFrame as a Markdown table (numbers to 3 significant digits)."""
+    cols = list(df.columns)
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, r in df.iterrows():
+        lines.append("| " + " | ".join(_fmt(r[c]) for c in cols) + " |")
+    return "\n".join(lines)
+
+
+def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
+    """Write ``report.md`` (and figures) for a suite folder; return the report's path."""
+    out = Path(suite_dir)
+    df = load_jobs(out)
+    with Store(out / STORE_NAME) as s:
+        meta = s.meta()
+    info = {}
+    if (out / "suite.json").exists():
+        info = json.loads((out / "suite.json").read_text(encoding="utf-8"))
+    name = info.get("name", meta.get("suite", out.name))
+    statuses = df["status"].value_counts()
+    lines = [f"# Suite `{name}`", ""]
+    if info.get("description"):
+        lines += [info["description"], ""]
+    lines += [f"- tasks: {df['task'].nunique()}, jobs stored: {len(df)}"
+              + (f" of {info['n_jobs']}" if "n_jobs" in info else ""),
+              "- statuses: " + ", ".join(f"{k} {v}" for k, v in statuses.items())]
+    runs = sorted((k, json.loads(v)) for k, v in meta.items() if k.startswith("run "))
+    for _, r in runs:
+        lines.append(f"- run: `{r.get('command', '')}`: {r.get('n_run', 0)} jobs in {r.get('wall_time_s', 0):.0f} s "
+                     f"on {r.get('workers', '?')} worker(s){' (interrupted)' if r.get('interrupted_by') else ''}")
+    lines += ["", "T/T* is `ratio_to_optimum`: the feasible duration (after the smallest uniform time scaling that "
+              "keeps every limit of the comparison set within the validator's 1 % tolerance) over T*, the "
+              "free-path CasADi optimum of the same task and set (its own feasible duration). A method's "
+              "refusals (statuses other than ok) have no ratio and are listed per status.", "",
+              "## Headline: T/T* per robot and method", "", markdown_table(headline_table(df)), "",
+              "## Per robot and method", "", markdown_table(summary_table(df)), ""]
+    if figures:
+        from ..plotting import save
+        from .plots import plot_ratio_ecdf, plot_ratio_vs_deviation
+
+        lines += ["## Figures", ""]
+        for robot, g in df.groupby("robot"):
+            for stem, fn, what in (("ratio_vs_deviation", plot_ratio_vs_deviation, "T/T* against deviation"),
+                                   ("ratio_ecdf", plot_ratio_ecdf, "empirical CDF of T/T*")):
+                path = save(fn(g, f"{robot}: {what}"), out / "figures" / f"{robot}_{stem}.png")
+                lines.append(f"![{robot}: {what}](figures/{path.name})")
+        lines.append("")
+    return atomic_write_text(out / "report.md", "\n".join(lines))

@@ -1,0 +1,288 @@
+"""Running a suite on Dask: a LocalCluster (one single-threaded worker process per core) or a given scheduler.
+
+``run_suite(config, out_dir)`` expands the suite into jobs, skips those the store already holds (resume is the
+default when the folder exists; ``force`` starts over), submits the rest to Dask, stores each row as it
+arrives (one SQLite transaction per job), and ends by exporting ``jobs.csv`` and ``jobs.parquet``. Each job
+runs in the worker's guarded executor (:mod:`.executor`): a timeout or a crash is a row with its status.
+
+SIGINT and SIGTERM stop a run: pending jobs are cancelled, the cluster is closed, the store keeps every job
+finished so far (and ``jobs.partial.csv`` is exported); :attr:`SuiteRun.exit_code` is then 130 or 143.
+Worker processes of a LocalCluster ignore SIGINT (a terminal's Ctrl-C reaches the whole process group; the
+coordinating process alone decides).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import shutil
+import signal
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ...core.errors import InvalidInputError
+from ...core.files import atomic_write_text
+from .config import SuiteConfig
+from .jobs import Job, expand_jobs, generated_tasks
+from .store import STORE_NAME, Store, export
+
+OWNED = (STORE_NAME, STORE_NAME + "-wal", STORE_NAME + "-shm", "jobs.csv", "jobs.parquet", "jobs.partial.csv",
+         "jobs.partial.parquet", "tasks.json", "suite.json", "report.md", "figures")
+EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+@dataclass
+class SuiteRun:
+    """What a run did.
+
+    Attributes:
+        out_dir: the suite folder.
+        n_jobs: jobs of the suite.
+        n_skipped: jobs already in the store (resume).
+        n_run: jobs run and stored by this run.
+        n_failed: of those, rows whose status is not ok.
+        wall_time_s: wall time of the run [s].
+        interrupted_by: the signal's name when a signal stopped the run, else empty.
+        csv_path: the exported CSV (``jobs.csv``, or ``jobs.partial.csv`` after an interrupt).
+    """
+
+    out_dir: Path
+    n_jobs: int
+    n_skipped: int
+    n_run: int
+    n_failed: int
+    wall_time_s: float
+    interrupted_by: str = ""
+    csv_path: Path | None = None
+
+    @property
+    def exit_code(self) -> int:
+        """0, or 130 (SIGINT) / 143 (SIGTERM) after an interrupt."""
+        if not self.interrupted_by:
+            return 0
+        return EXIT_CODES[signal.Signals[self.interrupted_by]]
+
+    @property
+    def n_stored(self) -> int:
+        """Jobs of the suite in the store after the run."""
+        return self.n_skipped + self.n_run
+
+
+def prepare_out_dir(out_dir: str | Path, force: bool) -> tuple[Path, bool]:
+    """Check the suite folder; with ``force`` remove what a suite run owns there. Returns (path, resuming)."""
+    if str(out_dir).strip() == "":
+        raise InvalidInputError("--out: give an output folder (got an empty path)")
+    out = Path(out_dir)
+    for parent in (out, *out.parents):
+        if parent.exists() and not parent.is_dir():
+            raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
+    has_store = (out / STORE_NAME).exists()
+    if out.exists() and not has_store and not force and any(out.iterdir()):
+        raise InvalidInputError(f"--out {out}: the folder exists and holds no suite store; choose an empty or new "
+                                "folder, or give --force to use it anyway")
+    if force:
+        for name in OWNED:
+            p = out / name
+            if p.is_dir():
+                shutil.rmtree(p)
+            elif p.exists():
+                p.unlink()
+        has_store = False
+    out.mkdir(parents=True, exist_ok=True)
+    return out, has_store
+
+
+class _Stop:
+    """Signal flag: the first SIGINT / SIGTERM asks the run to stop."""
+
+    def __init__(self):
+        self.signal: signal.Signals | None = None
+
+    def __call__(self, signum, frame) -> None:
+        if self.signal is None:
+            self.signal = signal.Signals(signum)
+
+
+@contextlib.contextmanager
+def _signals(stop: _Stop):
+    if not _main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _start_client(scheduler: str | None, workers: int, memory_limit_mb: int, say: Callable[..., Any]):
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise InvalidInputError(f"--scheduler {scheduler}: cannot connect ({exc}); check the address and that "
+                                    "`dask scheduler` runs there") from None
+        return client, None
+    # workers inherit an ignored SIGINT: a terminal's Ctrl-C is the coordinating process's to handle
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
+    try:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               memory_limit=f"{memory_limit_mb + 1500}MiB", dashboard_address="127.0.0.1:0",
+                               silence_logs=logging.ERROR, host="127.0.0.1")
+        client = Client(cluster)
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
+    return client, cluster
+
+
+def _close(client, cluster) -> None:
+    with contextlib.suppress(Exception):
+        client.close(timeout=5)
+    if cluster is not None:
+        with contextlib.suppress(Exception):
+            cluster.close(timeout=5)
+
+
+def _write_inputs(out: Path, config: SuiteConfig, tasks, jobs: list[Job], config_text: str | None) -> None:
+    meta = [{"task": t.task_id, "robot": t.robot, "generator": t.generator, "n_points": len(t.task.points),
+             "movel_segments": sum(1 for c in t.task.commands if c.value == "MOVEL"),
+             "movel_downgraded": t.movel_downgraded} for t in tasks]
+    atomic_write_text(out / "tasks.json", json.dumps(meta, indent=1))
+    atomic_write_text(out / "suite.json", json.dumps({"name": config.name, "description": config.description,
+                                                      "n_jobs": len(jobs), "config": config_text}, indent=1))
+
+
+def _row_of_error(exc: BaseException, job: Job) -> dict[str, Any]:
+    name = type(exc).__name__
+    what = "its worker died" if name == "KilledWorker" else f"{name}: {exc}"
+    return {"status": "crashed", "message": f"the job could not run on Dask ({what})"[:1000],
+            "compared_in": job.compared_in}
+
+
+def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None = None, workers: int | None = None,
+              force: bool = False, config_text: str | None = None, check_options: bool = True,
+              progress: Callable[..., Any] = print, progress_bar: bool | None = None) -> SuiteRun:
+    """Run (or complete) a suite into ``out_dir`` (see the module docstring).
+
+    Args:
+        config: the suite.
+        out_dir: the suite folder (store, exports, report).
+        scheduler: address of an existing Dask scheduler (``tcp://host:8786``); None: a LocalCluster.
+        workers: LocalCluster worker processes (default: the number of cores).
+        force: start over: remove the store and the exports first.
+        config_text: the suite file's text, recorded in ``suite.json``.
+        check_options: check every entry's options before running (see :func:`~.jobs.expand_jobs`).
+        progress: where progress lines go (``print``-like).
+        progress_bar: draw a tqdm bar (default: when stderr is a terminal).
+    """
+    t_start = time.perf_counter()
+    out, resuming = prepare_out_dir(out_dir, force)
+    tasks = generated_tasks(config)
+    jobs = expand_jobs(config, tasks, check_options=check_options)
+    keys = [j.key for j in jobs]
+    if len(set(keys)) != len(keys):
+        raise InvalidInputError(f"suite {config.name!r}: two jobs have the same inputs (a method entry repeats "
+                                "another); remove the duplicate")
+    _write_inputs(out, config, tasks, jobs, config_text)
+    stop = _Stop()
+    with Store(out / STORE_NAME) as store, _signals(stop):
+        store.set_meta("suite", config.name)
+        stored = store.keys()
+        pending = [j for j in jobs if j.key not in stored]
+        n_skipped = len(jobs) - len(pending)
+        extra = len(stored - set(keys))
+        progress(f"suite {config.name}: {len(tasks)} tasks, {len(jobs)} jobs"
+                 + (f", {n_skipped} already in the store (resume)" if resuming else "")
+                 + (f"; {extra} stored jobs belong to no job of this suite (kept, not exported)" if extra else ""))
+        n_run = n_failed = 0
+        if pending and stop.signal is None:
+            n_run, n_failed = _run_pending(config, pending, store, stop, scheduler,
+                                           workers or os.cpu_count() or 1, progress, progress_bar)
+        complete = store.keys() >= set(keys)
+        csv = export(store, out, keys, partial=not complete)
+        run = SuiteRun(out, len(jobs), n_skipped, n_run, n_failed, time.perf_counter() - t_start,
+                       stop.signal.name if stop.signal is not None else "", csv)
+        if n_run:
+            store.set_meta(f"run {time.strftime('%Y-%m-%dT%H:%M:%S')}", json.dumps({
+                "command": " ".join(["trajopt", *sys.argv[1:]]) if config_text is not None else "run_suite(...)",
+                "n_run": n_run, "n_failed": n_failed, "wall_time_s": run.wall_time_s,
+                "workers": scheduler or (workers or os.cpu_count()), "interrupted_by": run.interrupted_by}))
+    if run.interrupted_by:
+        progress(f"trajopt suite: interrupted by {run.interrupted_by}: kept {run.n_stored} of {run.n_jobs} jobs in "
+                 f"{out / STORE_NAME} (exported {csv.name}); run the same command again to resume")
+    else:
+        progress(f"suite {config.name}: {run.n_stored}/{run.n_jobs} jobs stored ({n_run} run, {n_failed} not ok), "
+                 f"{run.wall_time_s:.1f} s; wrote {csv}")
+    return run
+
+
+def _run_pending(config: SuiteConfig, pending: list[Job], store: Store, stop: _Stop, scheduler: str | None,
+                 workers: int, progress: Callable[..., Any], progress_bar: bool | None) -> tuple[int, int]:
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    from .executor import run_guarded
+
+    s = config.settings
+    client, cluster = _start_client(scheduler, workers, s.memory_limit_mb, progress)
+    n_run = n_failed = 0
+    bar = None
+    try:
+        n_workers = len(client.scheduler_info().get("workers", {}))
+        progress(f"dask: {client.scheduler.address}, {n_workers} worker(s); dashboard: "
+                 f"{client.dashboard_link or 'unavailable'}")
+        by_key = {f"suite-{j.key}": j for j in pending}
+        futures = [client.submit(run_guarded, j.to_dict(), s.timeout_s, s.memory_limit_mb, s.store_trajectories,
+                                 key=k, pure=False) for k, j in by_key.items()]
+        ac = as_completed(futures)
+        del futures
+        show = sys.stderr.isatty() if progress_bar is None else progress_bar
+        bar = tqdm(total=len(by_key), unit="job", disable=not show, dynamic_ncols=True, file=sys.stderr)
+        t0 = last_line = time.perf_counter()
+        while not ac.is_empty():
+            if stop.signal is not None:
+                break
+            if not show and time.perf_counter() - last_line > 30.0:
+                last_line = time.perf_counter()
+                rate = n_run / max(last_line - t0, 1e-9)
+                eta = f"{(len(by_key) - n_run) / rate:.0f} s" if rate > 0 else "unknown"
+                progress(f"  {n_run}/{len(by_key)} done, {n_failed} failed, {len(by_key) - n_run} remaining, "
+                         f"ETA {eta}")
+            if not ac.has_ready():
+                time.sleep(0.1)
+                continue
+            for f in ac.next_batch(block=False):
+                job = by_key[f.key]
+                if f.status == "finished":
+                    row = f.result()
+                elif f.status == "cancelled":
+                    continue
+                else:
+                    row = _row_of_error(f.exception(), job)
+                store.add(job, row)
+                f.release()
+                n_run += 1
+                n_failed += row.get("status") != "ok"
+                bar.update(1)
+                bar.set_postfix(done=n_run, failed=n_failed, remaining=len(by_key) - n_run, refresh=False)
+    finally:
+        if bar is not None:
+            bar.close()
+        _close(client, cluster)
+    return n_run, n_failed

@@ -1,0 +1,183 @@
+"""The crash-safe result store: SQLite in WAL mode, one row per finished job, each written in a transaction.
+
+A run killed at any point (SIGKILL included) leaves the store as of its last committed job: SQLite rolls an
+unfinished transaction back on the next open. The primary key is the job key, so a job is stored at most
+once; ``--resume`` runs only the jobs of the suite that the store does not hold.
+
+:func:`export` writes ``jobs.csv`` and ``jobs.parquet`` (atomically, through
+:func:`trajopt.core.files.atomic_path`) with :data:`CSV_COLUMNS` first; T* and ``ratio_to_optimum`` are joined
+there: T* of a job is ``duration_feasible_s`` of the optimum job (the free-path CasADi entry) of the same task
+in the same comparison set, and ``ratio_to_optimum = duration_feasible_s / T*``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from ...core.files import atomic_path
+from .jobs import Job
+
+STORE_NAME = "store.sqlite"
+CSV_COLUMNS = ["job_key", "robot", "task", "method", "constraint_set", "status", "duration_s", "duration_feasible_s",
+               "t_star_s", "ratio_to_optimum", "max_deviation_cm", "compute_time_s", "message"]
+EXTRA_COLUMNS = ["method_name", "variant", "compared_in", "verdict", "peak_torque_ratio", "peak_speed_ratio",
+                 "epsilon", "n_points", "optimum", "source_key", "source_use", "wall_time_s", "failures", "options"]
+_FIELDS = ["job_key", "robot", "task", "method", "method_name", "variant", "constraint_set", "compared_in", "status",
+           "verdict", "duration_s", "duration_feasible_s", "max_deviation_cm", "peak_torque_ratio", "peak_speed_ratio",
+           "epsilon", "compute_time_s", "wall_time_s", "n_points", "optimum", "source_key", "source_use", "message",
+           "failures", "options", "finished_at"]
+_REAL = {"duration_s", "duration_feasible_s", "max_deviation_cm", "peak_torque_ratio", "peak_speed_ratio", "epsilon",
+         "compute_time_s", "wall_time_s", "finished_at"}
+_INT = {"n_points", "optimum"}
+SCHEMA = ("CREATE TABLE IF NOT EXISTS jobs (" + ", ".join(
+    f"{f} {'TEXT PRIMARY KEY' if f == 'job_key' else 'REAL' if f in _REAL else 'INTEGER' if f in _INT else 'TEXT'}"
+    for f in _FIELDS) + ", trajectory BLOB)")
+
+
+def _options_text(options: dict[str, Any]) -> str:
+    return json.dumps(options, sort_keys=True, default=str)
+
+
+class Store:
+    """The SQLite store of a suite folder.
+
+    Args:
+        path: the database file (``DIR/store.sqlite``).
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=NORMAL")
+        self.db.execute(SCHEMA)
+        self.db.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT)")
+
+    def close(self) -> None:
+        """Close the database (the WAL is checkpointed into the file)."""
+        self.db.close()
+
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def keys(self) -> set[str]:
+        """Keys of the stored jobs."""
+        return {r[0] for r in self.db.execute("SELECT job_key FROM jobs")}
+
+    def count(self) -> int:
+        """Number of stored jobs."""
+        return int(self.db.execute("SELECT COUNT(*) FROM jobs").fetchone()[0])
+
+    def set_meta(self, name: str, value: str) -> None:
+        """Record a run property (suite name, config text, ...)."""
+        with self.db:
+            self.db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (name, value))
+
+    def meta(self) -> dict[str, str]:
+        """Run properties."""
+        return dict(self.db.execute("SELECT name, value FROM meta").fetchall())
+
+    def add(self, job: Job, row: dict[str, Any]) -> bool:
+        """Store a finished job's row in one transaction; False if the key was already stored."""
+        values: dict[str, Any] = {
+            "job_key": job.key, "robot": job.robot, "task": job.task_id, "method": job.entry,
+            "method_name": job.method, "variant": job.variant, "constraint_set": job.constraint_set,
+            "n_points": job.n_points, "optimum": int(job.optimum),
+            "source_key": job.source.key if job.source is not None else None, "source_use": job.use,
+            "options": _options_text(job.options), "finished_at": time.time()}
+        for f in _FIELDS:
+            if f not in values:
+                v = row.get(f)
+                if f in _REAL and v is not None:
+                    v = float(v)
+                values[f] = v
+        values["compared_in"] = values["compared_in"] or job.compared_in
+        cols = [*_FIELDS, "trajectory"]
+        params = [values[f] for f in _FIELDS] + [row.get("trajectory")]
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            cur = self.db.execute(f"INSERT OR IGNORE INTO jobs ({', '.join(cols)}) VALUES "
+                                  f"({', '.join('?' * len(cols))})", params)
+            self.db.execute("COMMIT")
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
+        return cur.rowcount == 1
+
+    def trajectory(self, key: str):
+        """The stored trajectory of a job (None if the run did not keep it)."""
+        from .jobs import trajectory_from_bytes
+
+        r = self.db.execute("SELECT trajectory FROM jobs WHERE job_key = ?", (key,)).fetchone()
+        return None if r is None or r[0] is None else trajectory_from_bytes(r[0])
+
+    def frame(self, keys: Iterable[str] | None = None):
+        """The stored rows as a pandas DataFrame (without trajectories), T* and ratio joined (see the module)."""
+        import pandas as pd
+
+        df = pd.read_sql_query(f"SELECT {', '.join(_FIELDS)} FROM jobs ORDER BY task, method, variant, "
+                               "constraint_set", self.db)
+        if keys is not None:
+            df = df[df["job_key"].isin(set(keys))]
+        return with_ratios(df)
+
+
+def with_ratios(df):
+    """Add ``t_star_s`` and ``ratio_to_optimum`` (T* from the optimum job of the same task and comparison set)."""
+    import pandas as pd
+
+    df = df.copy()
+    opt = df[(df["optimum"] == 1) & (df["status"] == "ok")][["task", "compared_in", "duration_feasible_s"]]
+    opt = opt.groupby(["task", "compared_in"], as_index=False)["duration_feasible_s"].min()
+    opt = opt.rename(columns={"duration_feasible_s": "t_star_s"})
+    df = df.merge(opt, on=["task", "compared_in"], how="left")
+    df["ratio_to_optimum"] = pd.to_numeric(df["duration_feasible_s"], errors="coerce") / df["t_star_s"]
+    return df[CSV_COLUMNS + [c for c in EXTRA_COLUMNS if c in df.columns]]
+
+
+def export(store: Store, out_dir: str | Path, keys: Iterable[str] | None = None, *, partial: bool = False) -> Path:
+    """Write ``jobs.csv`` and ``jobs.parquet`` (or ``jobs.partial.*``) atomically; return the CSV path.
+
+    A complete export removes an older partial one; a partial export removes the complete files, which no
+    longer describe the store.
+    """
+    out = Path(out_dir)
+    df = store.frame(keys)
+    stem, stale = ("jobs.partial", "jobs") if partial else ("jobs", "jobs.partial")
+    with atomic_path(out / f"{stem}.csv") as tmp:
+        df.to_csv(tmp, index=False)
+    with atomic_path(out / f"{stem}.parquet") as tmp:
+        df.to_parquet(tmp, index=False)
+    for suffix in (".csv", ".parquet"):
+        (out / f"{stale}{suffix}").unlink(missing_ok=True)
+    return out / f"{stem}.csv"
+
+
+def load_jobs(path: str | Path):
+    """A suite folder's (or a store file's) rows as a DataFrame, T* and ratio joined."""
+    path = Path(path)
+    db = path / STORE_NAME if path.is_dir() else path
+    if not db.exists():
+        from ...core.errors import InvalidInputError
+
+        raise InvalidInputError(f"{path}: no suite store ({STORE_NAME}); run `trajopt suite CONFIG --out {path}`")
+    with Store(db) as s:
+        return s.frame()
+
+
+def finite(x: Any) -> bool:
+    """True for a finite number."""
+    try:
+        return math.isfinite(float(x))
+    except (TypeError, ValueError):
+        return False
