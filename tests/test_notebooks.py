@@ -9,11 +9,11 @@ from nbclient import NotebookClient
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 NOTEBOOK_TIMEOUT_S = 600
 EXPECTED_OUTPUT = {"01_chapter4": "results_chapter4/table.csv", "02_epsilon_sweep": "results_sweep/sweep.csv",
-                   "03_suboptimality": "results_subopt/table.csv"}
+                   "03_suboptimality": "results_subopt/table.csv", "suite_analysis": "results_suite/jobs.csv"}
 
 
-def test_there_are_three_notebooks():
-    assert [p.stem[:2] for p in NOTEBOOKS] == ["01", "02", "03"]
+def test_the_notebooks_are_the_listed_ones():
+    assert [p.stem[:2] for p in NOTEBOOKS] == ["01", "02", "03", "su"]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

@@ -133,7 +133,7 @@ def _start_client(scheduler: str | None, workers: int, memory_limit_mb: int, say
 
     if scheduler:
         try:
-            client = Client(scheduler, timeout="20s")
+            client = Client(scheduler, timeout="5s")
         except (OSError, TimeoutError) as exc:
             raise InvalidInputError(f"--scheduler {scheduler}: cannot connect ({exc}); check the address and that "
                                     "`dask scheduler` runs there") from None

@@ -1,0 +1,197 @@
+"""Suite engine, in process: config checks, seeded task generators, job keys, guarded execution, store, report."""
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from trajopt.bench.suite import GeneratorConfig, Store, SuiteConfig, expand_jobs, generate_tasks, generated_tasks
+from trajopt.bench.suite import jobs as jobs_mod
+from trajopt.bench.suite.executor import run_guarded, shutdown
+from trajopt.bench.suite.store import with_ratios
+from trajopt.core.errors import InvalidInputError
+from trajopt.core.robots import irb6
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "experiments" / "suites" / "smoke.toml"
+SUITES = ROOT / "experiments" / "suites"
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return irb6()
+
+
+@pytest.fixture(scope="module")
+def smoke():
+    return SuiteConfig.from_toml(SMOKE)
+
+
+def test_default_suites_read_and_expand(smoke):
+    for name in ("irb6", "ur5", "panda"):
+        cfg = SuiteConfig.from_toml(SUITES / f"{name}.toml")
+        assert sum(g.n_tasks for g in cfg.generators) >= 100
+        assert {g.robot for g in cfg.generators} == {name}
+        keys = {m.key for m in cfg.methods}
+        assert {"ap_listing", "ap_text", "ila", "toppra_spline", "toppra_ap", "convex_topp_ap", "casadi_free",
+                "casadi_dev_ap"} <= keys
+        assert [m.key for m in cfg.methods if m.optimum] == ["casadi_free"]
+    jobs = expand_jobs(smoke)
+    assert len(jobs) == 3 * 6 and len({j.key for j in jobs}) == len(jobs)
+    derived = [j for j in jobs if j.source is not None]
+    assert {j.entry for j in derived} == {"toppra_ap", "casadi_dev_ap"}
+    assert all(j.source.entry == "ap_listing" and j.source.task_id == j.task_id for j in derived)
+    ila = [j for j in jobs if j.entry == "ila"]
+    assert all(j.constraint_set == "speed+acceleration" and j.compared_in == "torque+speed" for j in ila)
+
+
+@pytest.mark.parametrize("text, needle", [
+    ('name = "x"\nbogus = 1\n[[methods]]\nkey = "a"\nmethod = "ap"\n', "unknown key bogus"),
+    ('[[generators]]\nname = "g"\nn_points = "three"\n[[methods]]\nkey = "a"\nmethod = "ap"\n', "n_points"),
+    ('[[generators]]\nname = "g"\n[[methods]]\nkey = "b"\nmethod = "toppra"\nsource = "a"\nuse = "retime"\n',
+     "not an earlier entry"),
+    ('[[generators]]\nname = "g"\n[[methods]]\nkey = "a"\nmethod = "ap"\nuse = "retime"\n', "source and use"),
+    ('[[generators]]\nname = "g"\nspace = "polar"\n[[methods]]\nkey = "a"\nmethod = "ap"\n', "space"),
+    ('[[generators]]\nname = "g"\n', "no [[methods]]"),
+    ('constraint_sets = ["torque", "speed"]\n', "unknown set"),
+    ('[[generators]]\nname = "g"\n[settings]\ntimeout_s = nan\n[[methods]]\nkey = "a"\nmethod = "ap"\n', "timeout_s"),
+    ("[[generators]\n", "cannot read suite file"),
+])
+def test_bad_suite_files_are_one_line_errors(tmp_path, text, needle):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(InvalidInputError) as exc:
+        SuiteConfig.from_toml(p)
+    assert needle in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_bad_options_are_refused_before_running(smoke):
+    entry = replace(smoke.methods[0], options={"variant": "listing", "epsilon": 2.0})
+    cfg = replace(smoke, methods=(entry, *smoke.methods[1:]))
+    with pytest.raises(InvalidInputError, match=r"epsilon must be in \[0, 1\]"):
+        expand_jobs(cfg)
+    entry = replace(smoke.methods[0], options={"colour": "red"})
+    with pytest.raises(InvalidInputError, match="has no option 'colour'"):
+        expand_jobs(replace(smoke, methods=(entry, *smoke.methods[1:])))
+
+
+@pytest.mark.parametrize("space", ["joint", "cartesian"])
+def test_generated_tasks_keep_their_bounds_and_are_seeded(robot, space):
+    cfg = GeneratorConfig("g", n_tasks=6, n_points=(3, 6), space=space, movel_fraction=0.7, margin=0.1,
+                          min_hand_distance_m=0.2, max_gravity_ratio=0.8)
+    tasks = generate_tasks(robot, np.random.default_rng(5), cfg)
+    again = generate_tasks(robot, np.random.default_rng(5), cfg)
+    other = generate_tasks(robot, np.random.default_rng(6), cfg)
+    assert [t.task for t in tasks] == [t.task for t in again]
+    assert [t.task for t in tasks] != [t.task for t in other]
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    for gt in tasks:
+        assert 3 <= len(gt.task.points) <= 6 and gt.task_id.startswith("g-")
+        q = gt.task.joint_points(robot)
+        if space == "joint":  # the drawn configurations, inside the limits with the margin
+            assert np.all(q >= lo + 0.1 * (hi - lo)) and np.all(q <= hi - 0.1 * (hi - lo))
+        else:  # IK may choose another solution: inside the limits
+            assert np.all(q >= lo) and np.all(q <= hi)
+        hand = robot.hand_positions(q)
+        assert np.all(np.linalg.norm(np.diff(hand, axis=0), axis=1) >= 0.2 - 1e-9)
+        gravity = np.abs(robot.gravity_torque_batch(q)) / robot.limits.tau_max_nm
+        if space == "joint":
+            assert gravity.max() <= 0.8
+        # every MOVEL kept has a rectification point with an IK (both step-1 variants)
+        from trajopt.planner.shape import step1_shape_constraints
+
+        movel = np.array([c.value == "MOVEL" for c in gt.task.commands])
+        for variant in ("listing", "text"):
+            ok = step1_shape_constraints(robot, gt.task, q, variant=variant).rectifiable
+            assert np.all(ok[movel])
+
+
+def test_generator_gives_up_with_a_clear_error(robot):
+    cfg = GeneratorConfig("tight", n_tasks=1, n_points=(3, 3), min_hand_distance_m=50.0, max_draws=20)
+    with pytest.raises(InvalidInputError, match="min_hand_distance_m"):
+        generate_tasks(robot, np.random.default_rng(0), cfg)
+    with pytest.raises(InvalidInputError, match="max_gravity_ratio"):
+        generate_tasks(robot, np.random.default_rng(0), replace(cfg, max_gravity_ratio=1e-6, min_hand_distance_m=0))
+
+
+def test_job_keys_hash_every_input_and_the_version(smoke, monkeypatch):
+    jobs = expand_jobs(smoke)
+    assert [j.key for j in expand_jobs(smoke)] == [j.key for j in jobs]  # reproducible
+    j = jobs[0]
+    base = dict(robot=j.robot, task=j.task, method=j.method, options=j.options, constraint_set=j.constraint_set,
+                source_key=None, use=None)
+    assert jobs_mod.job_key(**base) == j.key
+    assert jobs_mod.job_key(**(base | {"options": j.options | {"epsilon": 0.2}})) != j.key
+    moved = {**j.task, "points": [dict(p) for p in j.task["points"]]}
+    moved["points"][0]["q_rad"] = [moved["points"][0]["q_rad"][0] + 1e-12, *moved["points"][0]["q_rad"][1:]]
+    assert jobs_mod.job_key(**(base | {"task": moved})) != j.key
+    assert jobs_mod.job_key(**(base | {"constraint_set": "torque+speed"})) != j.key
+    monkeypatch.setattr(jobs_mod, "package_version", lambda: "99.0")
+    assert jobs_mod.job_key(**base) != j.key
+
+
+def test_a_derived_job_runs_its_source_and_measures_in_its_comparison_set(smoke):
+    jobs = {(j.task_id, j.entry): j for j in expand_jobs(smoke)}
+    tid = sorted({t for t, _ in jobs})[0]
+    ap = jobs_mod.run_job(jobs[tid, "ap_listing"].to_dict())
+    topp = jobs_mod.run_job(jobs[tid, "toppra_ap"].to_dict())
+    assert ap["status"] == "ok" and topp["status"] == "ok"
+    # TOPP-RA re-times AP's path: same geometric path (same deviation), not slower than AP's feasible time
+    np.testing.assert_allclose(topp["max_deviation_cm"], ap["max_deviation_cm"], rtol=1e-3)
+    assert topp["duration_feasible_s"] <= ap["duration_feasible_s"]
+    ila = jobs_mod.run_job(jobs[tid, "ila"].to_dict())
+    assert ila["status"] == "ok" and ila["compared_in"] == "torque+speed"
+
+
+def test_guarded_execution_turns_timeouts_and_crashes_into_rows(smoke):
+    job = next(j for j in expand_jobs(smoke) if j.entry == "casadi_free")
+    try:
+        row = run_guarded(job.to_dict(), timeout_s=0.05, memory_limit_mb=4000)
+        assert row["status"] == "timeout" and "0.05 s" in row["message"]
+        row = run_guarded(job.to_dict(), timeout_s=60, memory_limit_mb=120)  # too little to import numpy
+        assert row["status"] == "crashed" and "memory" in row["message"]
+        row = run_guarded(job.to_dict(), timeout_s=120, memory_limit_mb=4000)  # a fresh child after both
+        assert row["status"] == "ok" and row["duration_s"] > 0
+    finally:
+        shutdown()
+
+
+def test_store_keeps_each_job_once_and_joins_t_star(tmp_path, smoke):
+    jobs = [j for j in expand_jobs(smoke) if j.task_id == "irb6-0000"]
+    rows = {"casadi_free": 1.0, "toppra_spline": 1.25, "ap_listing": 1.5, "ila": 2.0}
+    with Store(tmp_path / "s.sqlite") as s:
+        for j in jobs:
+            if j.entry in rows:
+                r = {"status": "ok", "duration_s": rows[j.entry], "duration_feasible_s": rows[j.entry],
+                     "compared_in": j.compared_in, "compute_time_s": 0.1}
+                assert s.add(j, r)
+                assert not s.add(j, r)  # the primary key: at most once
+        assert s.count() == 4
+        frame = s.frame()
+        df = frame.set_index("method")
+    assert df.loc["toppra_spline", "t_star_s"] == 1.0 and df.loc["toppra_spline", "ratio_to_optimum"] == 1.25
+    assert df.loc["ap_listing", "ratio_to_optimum"] == 1.5
+    assert math.isnan(df.loc["ila", "ratio_to_optimum"])  # no T* in torque+speed in this store
+    assert list(frame.columns[:13]) == ["job_key", "robot", "task", "method", "constraint_set", "status",
+                                                   "duration_s", "duration_feasible_s", "t_star_s",
+                                                   "ratio_to_optimum", "max_deviation_cm", "compute_time_s",
+                                                   "message"]
+
+
+def test_ratios_use_the_optimum_of_the_same_task_and_set():
+    df = pd.DataFrame({"job_key": list("abcde"), "robot": "r", "task": ["t1", "t1", "t2", "t2", "t1"],
+                       "method": ["opt", "m", "opt", "m", "m2"], "constraint_set": "torque",
+                       "compared_in": ["torque", "torque", "torque", "torque", "torque+speed"],
+                       "status": "ok", "duration_s": [1.0, 2.0, 4.0, 5.0, 3.0],
+                       "duration_feasible_s": [1.0, 2.0, 4.0, 5.0, 3.0], "optimum": [1, 0, 1, 0, 0],
+                       "max_deviation_cm": 0.0, "compute_time_s": 0.0, "message": ""})
+    r = with_ratios(df).set_index("job_key")["ratio_to_optimum"]
+    assert r["b"] == 2.0 and r["d"] == 1.25 and math.isnan(r["e"])
+
+
+def test_generated_tasks_of_a_suite_are_reproducible(smoke):
+    a, b = generated_tasks(smoke), generated_tasks(smoke)
+    assert [t.task for t in a] == [t.task for t in b] and len(a) == 3
