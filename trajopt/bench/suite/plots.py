@@ -8,6 +8,12 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt  # headless machines fall back to Agg by themselves
 import numpy as np
+from matplotlib.ticker import FormatStrFormatter
+
+
+def _plain_log_ticks(axis) -> None:
+    axis.set_major_formatter(FormatStrFormatter("%.3g"))
+    axis.set_minor_formatter(FormatStrFormatter("%.3g"))
 
 
 def _ok(df):
@@ -28,6 +34,7 @@ def plot_ratio_vs_deviation(df, title: str = ""):
     ax.set_xlabel("max hand deviation from the straight segments [cm]")
     ax.set_ylabel("T / T* (feasible duration over the free-path optimum)")
     ax.set_yscale("log")
+    _plain_log_ticks(ax.yaxis)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="best")
     ax.set_title(title or "time ratio against deviation")
@@ -45,6 +52,7 @@ def plot_ratio_ecdf(df, title: str = ""):
         ax.step(x, y, where="post", label=f"{_label(method, cs)}, n = {len(x)}")
     ax.axvline(1.0, color="k", lw=0.8, ls=":")
     ax.set_xscale("log")
+    _plain_log_ticks(ax.xaxis)
     ax.set_xlabel("T / T*")
     ax.set_ylabel("fraction of tasks")
     ax.grid(alpha=0.3, which="both")

@@ -96,7 +96,9 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
     lines += ["", "T/T* is `ratio_to_optimum`: the feasible duration (after the smallest uniform time scaling that "
               "keeps every limit of the comparison set within the validator's 1 % tolerance) over T*, the "
               "free-path CasADi optimum of the same task and set (its own feasible duration). A method's "
-              "refusals (statuses other than ok) have no ratio and are listed per status.", "",
+              "refusals (statuses other than ok) have no ratio and are listed per status; an ok trajectory that "
+              "leaves a joint position limit has no feasible duration either (`n_ratio` < `ok`). "
+              "`validator_pass_rate` is the share of ok trajectories passing the validator as they are.", "",
               "## Headline: T/T* per robot and method", "", markdown_table(headline_table(df)), "",
               "## Per robot and method", "", markdown_table(summary_table(df)), ""]
     if figures:
