@@ -195,3 +195,16 @@ def test_ratios_use_the_optimum_of_the_same_task_and_set():
 def test_generated_tasks_of_a_suite_are_reproducible(smoke):
     a, b = generated_tasks(smoke), generated_tasks(smoke)
     assert [t.task for t in a] == [t.task for t in b] and len(a) == 3
+
+
+def test_trajectories_are_stored_on_request_only(tmp_path, smoke, robot):
+    job = next(j for j in expand_jobs(smoke) if j.entry == "toppra_spline" and j.task_id == "irb6-0000")
+    plain = jobs_mod.run_job(job.to_dict())
+    kept = jobs_mod.run_job(job.to_dict(), store_trajectory=True)
+    assert "trajectory" not in plain and isinstance(kept["trajectory"], bytes)
+    with Store(tmp_path / "s.sqlite") as s:
+        s.add(job, kept)
+        traj = s.trajectory(job.key)
+    assert traj.duration_s == kept["duration_s"]  # exact: the pieces are stored as they are
+    via_q = np.array([p["q_rad"] for p in job.task["points"]])
+    np.testing.assert_allclose(traj.q(traj.via_times_s), via_q, atol=1e-9)  # the validator's via tolerance

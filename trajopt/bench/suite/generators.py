@@ -96,7 +96,8 @@ def _points(robot, qs, commands, space: str) -> tuple[ViaPoint, ...]:
         cmd = Command.MOVEA if k == 0 else commands[k - 1]
         if space == "cartesian":
             p, rpy = robot.hand_position_rpy(q)
-            pts.append(ViaPoint(position_m=tuple(map(float, p)), rpy_deg=tuple(map(float, rpy)), command=cmd,
+            pts.append(ViaPoint(position_m=(float(p[0]), float(p[1]), float(p[2])),
+                                rpy_deg=(float(rpy[0]), float(rpy[1]), float(rpy[2])), command=cmd,
                                 name=f"P{k + 1}"))
         else:
             pts.append(ViaPoint(q_rad=tuple(map(float, q)), command=cmd, name=f"P{k + 1}"))
@@ -127,9 +128,9 @@ def task_to_dict(task: Task) -> dict[str, Any]:
     pts = []
     for p in task.points:
         d: dict[str, Any] = {"name": p.name, "command": p.command.value}
-        if p.is_cartesian:
+        if p.position_m is not None and p.rpy_deg is not None:
             d["position_m"], d["rpy_deg"] = list(p.position_m), list(p.rpy_deg)
-        else:
+        elif p.q_rad is not None:
             d["q_rad"] = list(p.q_rad)
         pts.append(d)
     return {"name": task.name, "robot": task.robot, "points": pts}

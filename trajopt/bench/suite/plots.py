@@ -65,24 +65,29 @@ def plot_ratio_ecdf(df, title: str = ""):
 def plot_sweep_frontier(df, title: str = "", max_tasks: int = 8):
     """Epsilon sweep: AP's time against deviation per task, the deviation-bounded optimum on the same axes.
 
+    Each AP job is drawn at the deviation it achieved; each frontier job at its bound (that same deviation).
+
     Args:
         df: suite rows with ``method`` in {``ap_eps``, ``casadi_frontier``} (the sweep's entries), ``epsilon``.
         title: figure title.
         max_tasks: tasks drawn (the first ones by name).
     """
     fig, ax = plt.subplots(figsize=(7.5, 5))
-    ok = df[df["status"] == "ok"]
+    ok = df[df["status"] == "ok"].copy()
+    # a frontier job is drawn at its bound: the deviation its source AP job achieved
+    dev = ok.set_index("job_key")["max_deviation_cm"]
+    ok["bound_cm"] = ok["source_key"].map(dev)
     tasks = sorted(ok["task"].unique())[:max_tasks]
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, task in enumerate(tasks):
         c = colors[k % len(colors)]
         ap = ok[(ok["task"] == task) & (ok["method"] == "ap_eps")].sort_values("epsilon")
-        fr = ok[(ok["task"] == task) & (ok["method"] == "casadi_frontier")].sort_values("max_deviation_cm")
+        fr = ok[(ok["task"] == task) & (ok["method"] == "casadi_frontier")].sort_values("bound_cm")
         ax.plot(ap["max_deviation_cm"], ap["duration_feasible_s"], "o", color=c, ms=4,
                 label=f"{task}: AP (epsilon 0 to 1)")
         if len(fr):
-            ax.plot(fr["max_deviation_cm"], fr["duration_feasible_s"], "-", color=c, lw=1.2,
-                    label=f"{task}: optimum at AP's deviation")
+            ax.plot(fr["bound_cm"], fr["duration_feasible_s"], "x-", color=c, lw=1.2, ms=5,
+                    label=f"{task}: optimum, deviation bounded by AP's")
     ax.set_xlabel("max hand deviation from the straight segments [cm]")
     ax.set_ylabel("feasible motion time [s]")
     ax.grid(alpha=0.3)
