@@ -10,10 +10,10 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.i
 NOTEBOOK_TIMEOUT_S = 600
 EXPECTED_OUTPUT = {"01_chapter4": "results_chapter4/table.csv", "02_epsilon_sweep": "results_sweep/sweep.csv",
                    "03_suboptimality": "results_subopt/table.csv", "04_ap_plus": "results_ap_plus/table.csv",
-                   "any_robot": "results_any_robot/durations.csv"}
+                   "any_robot": "results_any_robot/durations.csv", "suite_analysis": "results_suite/jobs.csv"}
 
 
-def test_there_are_five_notebooks():
+def test_the_notebooks_are_the_listed_ones():
     assert [p.stem for p in NOTEBOOKS] == sorted(EXPECTED_OUTPUT)
 
 
