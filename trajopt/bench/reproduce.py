@@ -31,6 +31,7 @@ from ..core.tasks import Command, Task
 from ..core.validation import feasible_duration_s, validate
 from .registry import get_method
 from .rows import QUICK_CASADI_MAX_NODES, QUICK_CASADI_NODES, ROWS, TABLE_CASADI_MAX_NODES, TABLE_CASADI_NODES, Row
+from .sources import derived_options
 from .thesis_reference import THESIS_TABLE_4_2
 
 COLUMNS = ["row", "method", "case", "constraint_set", "compared_in", "expected_verdict", "verdict", "duration_s",
@@ -98,17 +99,7 @@ class Context:
             if not src.ok or src.trajectory is None:
                 raise InvalidInputError(f"row {row.key}: its source row {row.source_row} has no trajectory "
                                         f"({src.status.value}: {src.message})")
-            traj = src.trajectory
-            if row.source_use == "retime":
-                values["reference_trajectory"] = traj
-                values["reference_visits_via_points"] = src.visits_via_points
-            elif row.source_use == "warm_start":
-                values["warm_start"] = traj
-            elif row.source_use == "via_speeds":
-                v = traj.qd(traj.via_times_s)
-                v[[0, -1]] = 0.0  # rest (the source is at rest to round-off)
-                values["via_velocities_rad_s"] = v
-                values["warm_start"] = traj
+            values = derived_options(values, str(row.source_use), src)
         return values
 
     def rectification_point(self) -> np.ndarray:

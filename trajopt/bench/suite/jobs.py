@@ -238,24 +238,12 @@ def _measure(robot, res) -> dict[str, Any]:
 
 
 def _options_for(job: Job, src: Measured | None) -> dict[str, Any]:
-    values = dict(job.options)
-    if src is None:
-        return values
-    traj = src.result.trajectory
-    if job.use == "retime":
-        values["reference_trajectory"] = traj
-        values["reference_visits_via_points"] = src.result.visits_via_points
-    elif job.use == "warm_start":
-        values["warm_start"] = traj
-    elif job.use == "via_speeds":
-        v = traj.qd(traj.via_times_s)
-        v[[0, -1]] = 0.0  # rest (the source is at rest to round-off)
-        values["via_velocities_rad_s"] = v
-        values["warm_start"] = traj
-    elif job.use == "deviation_bound":
-        values["max_deviation_m"] = float(src.row["max_deviation_cm"]) / 100.0
-        values["warm_start"] = traj
-    return values
+    from ..sources import derived_options
+
+    if src is None or job.use is None:
+        return dict(job.options)
+    deviation = src.row.get("max_deviation_cm") if job.use == "deviation_bound" else None
+    return derived_options(dict(job.options), job.use, src.result, source_deviation_cm=deviation)
 
 
 def _run(job: Job) -> Measured:

@@ -17,7 +17,6 @@ import contextlib
 import json
 import logging
 import os
-import shutil
 import signal
 import sys
 import time
@@ -76,23 +75,16 @@ class SuiteRun:
 
 def prepare_out_dir(out_dir: str | Path, force: bool) -> tuple[Path, bool]:
     """Check the suite folder; with ``force`` remove what a suite run owns there. Returns (path, resuming)."""
-    if str(out_dir).strip() == "":
-        raise InvalidInputError("--out: give an output folder (got an empty path)")
-    out = Path(out_dir)
-    for parent in (out, *out.parents):
-        if parent.exists() and not parent.is_dir():
-            raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
+    from ...core.files import check_out_dir
+    from ...core.files import prepare_out_dir as remove_owned
+
+    out = check_out_dir(out_dir)
     has_store = (out / STORE_NAME).exists()
     if out.exists() and not has_store and not force and any(out.iterdir()):
         raise InvalidInputError(f"--out {out}: the folder exists and holds no suite store; choose an empty or new "
                                 "folder, or give --force to use it anyway")
     if force:
-        for name in OWNED:
-            p = out / name
-            if p.is_dir():
-                shutil.rmtree(p)
-            elif p.exists():
-                p.unlink()
+        remove_owned(out, OWNED)
         has_store = False
     out.mkdir(parents=True, exist_ok=True)
     return out, has_store
