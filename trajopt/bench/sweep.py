@@ -82,7 +82,8 @@ class SweepConfig:
         eps = tuple(round(float(e), 6) for e in self.epsilons)
         methods = [MethodEntry(AP_ENTRY, "ap", {"variant": self.variant}, ("torque",), {"epsilon": eps})]
         if self.frontier:
-            methods.append(MethodEntry(FRONTIER_ENTRY, "casadi", {"n_nodes_per_phase": self.casadi_nodes_per_phase},
+            methods.append(MethodEntry(FRONTIER_ENTRY, "casadi", {"n_nodes_per_phase": self.casadi_nodes_per_phase,
+                                                                  "refine": False},
                                        ("torque",), source=AP_ENTRY, use="deviation_bound"))
         if self.suite is not None:
             base = SuiteConfig.from_toml(self.suite)
