@@ -30,7 +30,7 @@ import numpy as np
 
 from trajopt.core.errors import InfeasibleError, InvalidInputError
 from trajopt.core.result import ConstraintSet
-from trajopt.core.trajectory import Trajectory
+from trajopt.core.trajectory import Trajectory, compose_path_profile
 
 from .path import JointPath
 
@@ -234,18 +234,6 @@ def profile_duration_s(grid: np.ndarray, x: np.ndarray) -> float:
     return float(np.sum(2.0 * np.diff(grid) / (sd[:-1] + sd[1:])))
 
 
-def _compose(pieces: np.ndarray, sigma: np.ndarray) -> np.ndarray:
-    """Coefficients (N, n, 2M + 1) in tau of q(sigma(tau)) for path pieces (N, n, M + 1) and quadratics (N, 3)."""
-    N, _, M1 = pieces.shape
-    powers = np.zeros((N, M1, 2 * M1 - 1))  # powers[k, m] = coefficients of sigma_k(tau)^m
-    powers[:, 0, 0] = 1.0
-    for m in range(1, M1):
-        prev = powers[:, m - 1]
-        for j in range(3):
-            powers[:, m, j:] += prev[:, :2 * M1 - 1 - j] * sigma[:, j:j + 1]
-    return np.einsum("knm,kml->knl", pieces, powers)
-
-
 def reconstruct(path: JointPath, grid: np.ndarray, x: np.ndarray) -> Trajectory:
     """The trajectory q(t) = q(s(t)) of a squared-path-speed profile x on the grid (exact composition).
 
@@ -254,28 +242,7 @@ def reconstruct(path: JointPath, grid: np.ndarray, x: np.ndarray) -> Trajectory:
         grid: s values, shape (N + 1,), containing every path knot and via parameter.
         x: s_dot^2 at the grid points, shape (N + 1,), x_0 = x_N = 0 (rest), non-negative.
     """
-    grid = np.asarray(grid, dtype=float)
-    x = np.clip(np.asarray(x, dtype=float), 0.0, None)
-    if x.shape != grid.shape or not np.all(np.isfinite(x)):
-        raise InvalidInputError(f"{path.name}: need a finite squared path speed per grid point, got {x.shape} for "
-                                f"{grid.shape}")
-    sd = np.sqrt(x)
-    ds = np.diff(grid)
-    sums = sd[:-1] + sd[1:]
-    if np.any(sums <= 0):
-        i = int(np.argmax(sums <= 0))
-        raise InfeasibleError(f"{path.name}: the path speed is zero on [{grid[i]:.4f}, {grid[i + 1]:.4f}]: the "
-                              "limits leave no motion there")
-    h = 2.0 * ds / sums
-    u = (x[1:] - x[:-1]) / (2.0 * ds)
-    k = path.piece_index(grid[:-1])
-    sigma = np.column_stack([grid[:-1] - path.breakpoints[k], sd[:-1], 0.5 * u])
-    coeffs = _compose(path.coefficients[k], sigma)
-    t = np.concatenate([[0.0], np.cumsum(h)])
-    via_idx = np.searchsorted(grid, path.via_parameters)
-    if not np.allclose(grid[np.clip(via_idx, 0, len(grid) - 1)], path.via_parameters, rtol=0, atol=1e-14):
-        raise InvalidInputError(f"{path.name}: the grid must contain every via parameter")
-    return Trajectory(t, coeffs, t[via_idx], continuity_order=1)
+    return compose_path_profile(path.breakpoints, path.coefficients, grid, x, path.via_parameters, name=path.name)
 
 
 

@@ -213,3 +213,62 @@ def double_integrator_piece(q0, v0, a, h: float | None = None) -> np.ndarray:
     """Local coefficients (n, 3) of constant acceleration a from (q0, v0)."""
     q0, v0, a = (np.asarray(x, dtype=float) for x in (q0, v0, a))
     return np.stack([q0, v0, 0.5 * a], axis=-1)
+
+
+def _compose_quadratic(pieces: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """Coefficients (N, n, 2M + 1) in tau of q(sigma(tau)) for path pieces (N, n, M + 1) and quadratics (N, 3)."""
+    N, _, M1 = pieces.shape
+    powers = np.zeros((N, M1, 2 * M1 - 1))  # powers[k, m] = coefficients of sigma_k(tau)^m
+    powers[:, 0, 0] = 1.0
+    for m in range(1, M1):
+        prev = powers[:, m - 1]
+        for j in range(3):
+            powers[:, m, j:] += prev[:, :2 * M1 - 1 - j] * sigma[:, j:j + 1]
+    return np.einsum("knm,kml->knl", pieces, powers)
+
+
+def compose_path_profile(breakpoints: np.ndarray, coefficients: np.ndarray, grid: np.ndarray, x: np.ndarray,
+                         via_parameters: np.ndarray, *, name: str = "path") -> Trajectory:
+    """The trajectory q(t) = q(s(t)) of a path q(s) and a squared path speed x = s_dot^2 on a grid (exact).
+
+    Between grid points s_dot^2 is linear in s (constant s_ddot), so s(t) is a quadratic in time on each grid
+    interval and q(s(t)) a polynomial: the composition is exact (TOPP-RA's and the convex TOPP's reconstruction).
+
+    Args:
+        breakpoints: the path's knots in s, (K + 1,).
+        coefficients: the path's local coefficients, (K, n, M + 1), in s - breakpoints[k].
+        grid: s values, (N + 1,), containing every knot the pieces need and every via parameter.
+        x: s_dot^2 at the grid points, (N + 1,), non-negative (zero at rest).
+        via_parameters: the path parameters of the via points (their times become the via times).
+        name: the path's name, for messages.
+
+    Raises:
+        InvalidInputError: shapes, non-finite values, a via parameter missing from the grid.
+        InfeasibleError: the path speed is zero over a grid interval (the limits leave no motion there).
+    """
+    from .errors import InfeasibleError
+
+    grid = np.asarray(grid, dtype=float)
+    x = np.clip(np.asarray(x, dtype=float), 0.0, None)
+    if x.shape != grid.shape or not np.all(np.isfinite(x)):
+        raise InvalidInputError(f"{name}: need a finite squared path speed per grid point, got {x.shape} for "
+                                f"{grid.shape}")
+    sd = np.sqrt(x)
+    ds = np.diff(grid)
+    sums = sd[:-1] + sd[1:]
+    if np.any(sums <= 0):
+        i = int(np.argmax(sums <= 0))
+        raise InfeasibleError(f"{name}: the path speed is zero on [{grid[i]:.4f}, {grid[i + 1]:.4f}]: the limits "
+                              "leave no motion there")
+    h = 2.0 * ds / sums
+    u = (x[1:] - x[:-1]) / (2.0 * ds)
+    bp = np.asarray(breakpoints, dtype=float)
+    k = np.clip(np.searchsorted(bp, grid[:-1], side="right") - 1, 0, len(bp) - 2)
+    sigma = np.column_stack([grid[:-1] - bp[k], sd[:-1], 0.5 * u])
+    coeffs = _compose_quadratic(np.asarray(coefficients, dtype=float)[k], sigma)
+    t = np.concatenate([[0.0], np.cumsum(h)])
+    via = np.asarray(via_parameters, dtype=float)
+    via_idx = np.clip(np.searchsorted(grid, via - 1e-12), 0, len(grid) - 1)
+    if not np.allclose(grid[via_idx], via, rtol=0, atol=1e-9):
+        raise InvalidInputError(f"{name}: the grid must contain every via parameter")
+    return Trajectory(t, coeffs, t[via_idx], continuity_order=1)

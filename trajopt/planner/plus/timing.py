@@ -31,7 +31,7 @@ from toppra.interpolator import AbstractGeometricPath
 
 from ...core.errors import InfeasibleError, SolverError
 from ...core.result import ConstraintSet
-from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
+from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory, compose_path_profile
 
 TOPPRA_SOLVER_WRAPPER = "seidel"  # toppra's exact two-variable LP solver
 REST_X_BOUND = 1e-12  # upper bound of s_dot^2 at a knot where the path is at rest (q' = 0)
@@ -101,39 +101,9 @@ def time_grid(path: Trajectory, n_grid: int) -> np.ndarray:
     return np.concatenate(parts + [knots[-1:]])
 
 
-def _compose(coeffs: np.ndarray, sigma: np.ndarray) -> np.ndarray:
-    """Coefficients (N, n, 2 deg + 1) of P(sigma(tau)), P (N, n, deg + 1) in sigma, sigma (N, 3) a quadratic."""
-    N, n, d1 = coeffs.shape
-    deg = d1 - 1
-    out = np.zeros((N, n, 2 * deg + 1))
-    power = np.zeros((N, 2 * deg + 1))
-    power[:, 0] = 1.0
-    for m in range(d1):
-        out += coeffs[:, :, m][:, :, None] * power[:, None, :]
-        nxt = np.zeros_like(power)  # power * sigma
-        for c in range(3):
-            nxt[:, c:] += sigma[:, c][:, None] * power[:, : power.shape[1] - c]
-        power = nxt
-    return out
-
-
 def reconstruct(path: Trajectory, grid: np.ndarray, x: np.ndarray) -> Trajectory:
     """The trajectory q(s(t)) of a squared path speed x on the grid (exact composition, see the module)."""
-    sd = np.sqrt(np.clip(x, 0.0, None))
-    ds = np.diff(grid)
-    sums = sd[:-1] + sd[1:]
-    if np.any(sums <= 0):
-        i = int(np.argmax(sums <= 0))
-        raise InfeasibleError(f"ap_plus: the path speed is zero on s in [{grid[i]:.4f}, {grid[i + 1]:.4f}] s: the "
-                              "limits leave no motion there")
-    h = 2.0 * ds / sums
-    u = (x[1:] - x[:-1]) / (2.0 * ds)
-    k = np.clip(np.searchsorted(path.breakpoints_s, grid[:-1], side="right") - 1, 0, len(path.breakpoints_s) - 2)
-    sigma = np.column_stack([grid[:-1] - path.breakpoints_s[k], sd[:-1], 0.5 * u])
-    coeffs = _compose(path.coefficients[k], sigma)
-    t = np.concatenate([[0.0], np.cumsum(h)])
-    via_idx = np.searchsorted(grid, path.via_times_s - 1e-12)
-    return Trajectory(t, coeffs, t[via_idx], continuity_order=1)
+    return compose_path_profile(path.breakpoints_s, path.coefficients, grid, x, path.via_times_s, name="ap_plus")
 
 
 @dataclass(frozen=True)
