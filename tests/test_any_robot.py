@@ -38,7 +38,8 @@ AP_OPTIONS = {"initial_acceleration_rad_s2": AP_ACCELERATION_RAD_S2,
               "keep_position_limits": True}  # the listing itself does not check them
 CASADI_NODES = 12  # nodes per phase: coarse, for runtime (one solve, no N -> 2N refinement)
 CASADI_CHECKS = 8  # torque check points per interval (both ends): keeps the cubic's torques within 1 % between them
-TASKS = {"ur5-3": ("ur5", 3, 11), "ur5-6": ("ur5", 6, 12), "panda-3": ("panda", 3, 14), "panda-5": ("panda", 5, 13)}
+# two seeded tasks (3 and 5 points) keep the suite short; the ur5 and panda suites cover hundreds more
+TASKS = {"ur5-3": ("ur5", 3, 11), "panda-5": ("panda", 5, 13)}
 METHODS = {  # row -> (registry name, options, exact)
     "ap_listing": ("ap", {"variant": "listing", **AP_OPTIONS}, False),
     "ap_text": ("ap", {"variant": "text", **AP_OPTIONS}, False),

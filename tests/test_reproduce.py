@@ -86,8 +86,10 @@ def test_feasible_duration_and_ratios(table):
             assert r.ratio_to_optimum == pytest.approx(r.duration_feasible_s / best, rel=1e-12)
             assert r.ratio_to_optimum >= 1.0 - abs(r.t_star_s - r.t_star_2n_s) / best, r.row
     torque = df[df.compared_in == "torque"]
-    assert torque["t_star_s"].nunique() == 1 and torque.loc["casadi_free", "t_star_s"] == torque.loc[
+    # the T* row reports its finest (2N) solution; the N one is its coarser refinement step
+    assert torque["t_star_s"].nunique() == 1 and torque.loc["casadi_free", "t_star_2n_s"] == torque.loc[
         "casadi_free", "duration_s"]
+    assert torque.loc["casadi_free", "t_star_s"] > torque.loc["casadi_free", "t_star_2n_s"]
 
 
 def test_reproduce_exits_non_zero_on_an_unexpected_verdict(tmp_path, monkeypatch, capsys):

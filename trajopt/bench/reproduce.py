@@ -30,7 +30,15 @@ from ..core.result import ConstraintSet, Result
 from ..core.tasks import Command, Task
 from ..core.validation import feasible_duration_s, validate
 from .registry import get_method
-from .rows import QUICK_CASADI_MAX_NODES, QUICK_CASADI_NODES, ROWS, TABLE_CASADI_MAX_NODES, TABLE_CASADI_NODES, Row
+from .rows import (
+    QUICK_CASADI_CHECKS,
+    QUICK_CASADI_MAX_NODES,
+    QUICK_CASADI_NODES,
+    ROWS,
+    TABLE_CASADI_MAX_NODES,
+    TABLE_CASADI_NODES,
+    Row,
+)
 from .sources import derived_options
 from .thesis_reference import THESIS_TABLE_4_2
 
@@ -90,6 +98,8 @@ class Context:
             values.setdefault("n_nodes_per_phase", self.casadi_nodes)
             # T* rows refine N -> 2N until the gap is below 0.2 % (capped); the restricted optima solve once
             values.setdefault("refine", row.optimum)
+            if self.quick:  # coarse intervals: more torque checks keep the cubic within 1 % between them
+                values.setdefault("checks_per_interval", QUICK_CASADI_CHECKS)
             if row.optimum:
                 values.setdefault("max_nodes_per_phase", self.casadi_max_nodes)
         if row.source_use == "rectification_point":

@@ -19,6 +19,7 @@ from ..core.result import ConstraintSet
 TORQUE, TORQUE_SPEED = ConstraintSet.TORQUE.value, ConstraintSet.TORQUE_SPEED.value
 QUICK_CASADI_NODES = 10  # nodes per phase in the quick configuration (tests, notebooks)
 QUICK_CASADI_MAX_NODES = 20  # the quick T* rows: N = 10 and 20
+QUICK_CASADI_CHECKS = 8  # torque checks per interval at the quick N (at 4, AP B's via speeds left 1.023 x between)
 TABLE_CASADI_NODES = 20  # nodes per phase of the full table's CasADi rows (the T* rows' first solve)
 TABLE_CASADI_MAX_NODES = 80  # the full table's T* rows refine 20 -> 40 -> 80 until the gap is below 0.2 %
 TOPP_GRID = 400  # TOPP grid intervals (150 lets ILA B's re-timed speeds exceed their limits by 3 % between nodes)

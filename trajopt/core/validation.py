@@ -242,6 +242,10 @@ def feasible_duration_s(trajectory: Trajectory, robot, *, constraint_set: Constr
         return float("nan")
     if _limits_hold(trajectory, robot, cs, step_s, tolerances):
         return trajectory.duration_s
+    _, q, _, _ = trajectory.sample(step_s)
+    gravity = np.max(np.abs(robot.gravity_torque_batch(q)), axis=0) / robot.limits.tau_max_nm
+    if np.any(gravity > tolerances.torque_ratio):  # slowing down leaves tau -> G(q): no scaling helps
+        return float("nan")
     lo, hi = 1.0, 1.0
     while True:
         hi *= 1.25
