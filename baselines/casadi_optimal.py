@@ -44,6 +44,7 @@ import casadi as ca
 import numpy as np
 
 from trajopt.core.errors import InvalidInputError, SolverError
+from trajopt.core.joint_points import check_joint_points
 from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.trajectory import Trajectory
 
@@ -454,19 +455,14 @@ def _segment_distance_sq(p, a, b):
 
 
 def _check_points(robot, joint_points) -> np.ndarray:
-    pts = np.asarray(joint_points, dtype=float)
-    if pts.ndim != 2 or pts.shape[0] < 2 or pts.shape[1] != robot.nq:
-        raise InvalidInputError(f"joint_points must have shape (n_points >= 2, {robot.nq}), got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise InvalidInputError("joint_points must be finite")
+    """The via points [rad]: the shared check (shape, finite, no repeated point), then the position limits."""
+    pts = check_joint_points(robot, joint_points, who="casadi", check_limits=False)
     lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
     bad = np.argwhere((pts < lo) | (pts > hi))
     if bad.size:
         k, i = bad[0]
         raise InvalidInputError(f"via point {k + 1}: joint {i + 1} = {pts[k, i]:.4f} rad is outside "
                                 f"[{lo[i]:.4f}, {hi[i]:.4f}] rad")
-    if np.any(np.all(np.abs(np.diff(pts, axis=0)) < 1e-9, axis=1)):
-        raise InvalidInputError("two consecutive via points are identical (a zero-length segment)")
     return pts
 
 
