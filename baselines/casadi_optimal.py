@@ -54,6 +54,12 @@ DEFAULT_NODES_PER_PHASE = 10  # first N of the refinement (the 10 -> 20 gap is t
 DEFAULT_GAP_TARGET = 2e-3  # relative N-to-2N gap at which refinement stops
 DEFAULT_MAX_NODES_PER_PHASE = 80  # refinement cap: the finest N solved
 DEFAULT_TORQUE_MARGIN = 0.005  # limits tightened 0.5 %: the cubic bulges up to 1.4 % between check points
+# re-solves with tightened torque limits when the dense check fails, before the uniform scaling; measured on 4 UR5
+# suite tasks at N = 10: scaling alone 1.716 / 1.334 / 1.386 / 1.065 s, one re-solve then scaling 1.781 / 1.351 /
+# (failed) / 1.108 s at 2-3x the time, so none by default
+DEFAULT_VERIFY_ROUNDS = 0
+VERIFY_TARGET_RATIO = 0.998  # a re-solve aims the dense peak torque / limit of each offending motor here
+MAX_VERIFY_MARGIN = 0.5  # largest tightening of a torque limit by the verification
 DEFAULT_CHECKS_PER_INTERVAL = 4  # torque / deviation check points per interval (start included; 3 leaves 2.2 % bulges)
 GUESS_SPEED_FACTOR = 1.875  # peak / mean speed of a quintic rest-to-rest profile: guess T = factor |dq| / qd_max
 MIN_PHASE_S, MAX_PHASE_S = 1e-3, 60.0  # [s] bounds of every phase duration
@@ -97,7 +103,14 @@ class CasadiDiagnostics:
         warm_start: what the first solve started from.
         knot_jump: largest gap of (q, q_dot, q_ddot) between consecutive pieces (solver round-off).
         peak_speed_over_qd_max: peak node speed / qd_max (``torque`` set only; NaN otherwise).
-        checks_per_interval, torque_margin, regularization, max_deviation_m: the transcription's settings.
+        checks_per_interval, torque_margin, regularization, max_deviation_m: the transcription's settings
+            (``torque_margin``: the largest of the per-motor margins of the reported solve).
+        torque_margins: per-motor margins [fraction of the limit] of the reported solve.
+        verify_rounds: re-solves with tightened margins after the dense check (0: the first solution passed).
+        dense_peak_torque_ratio: peak |motor torque| / limit of the reported trajectory at the validator's
+            sampling.
+        time_scale: factor by which the solution was slowed uniformly to pass the validator after the re-solves
+            (1: it passed as solved).
         decision_vector: the solver's final (scaled) decision vector.
         node_states: physical (X (nx, K + 1), U (nu, K)) of the solution, for refinement and warm starts.
     """
@@ -123,6 +136,10 @@ class CasadiDiagnostics:
     max_deviation_m: float | None = None
     decision_vector: np.ndarray | None = None
     node_states: tuple | None = None
+    torque_margins: list = field(default_factory=list)
+    verify_rounds: int = 0
+    dense_peak_torque_ratio: float = float("nan")
+    time_scale: float = 1.0
 
 
 class TimeOptimalProblem:
@@ -200,6 +217,7 @@ class TimeOptimalProblem:
         xs, us, xn = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("x_next", self.nx)
         S = ca.SX.sym("scale", self.nx + self.nu)
         e0, e1 = ca.SX.sym("e0", 3), ca.SX.sym("e1", 3)
+        tau_scale = ca.SX.sym("tau_inv", n)  # 1 / (limit x (1 - margin)) per motor: an NLP parameter
         x, u = xs * S[:self.nx], us * S[self.nx:]
         q, v, a, h = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n]
         j, dh = u[:n], u[n]
@@ -208,7 +226,6 @@ class TimeOptimalProblem:
         a1 = a + h * j
         gap = xn - ca.vertcat(q1, v1, a1, h + dh) / S[:self.nx]
         lim = self.robot.limits
-        tau_scale = ca.DM(1.0 / (np.asarray(lim.tau_max_nm) * (1.0 - self.torque_margin)))
         path = [q + h * v / 3, q + 2 * h * v / 3 + h ** 2 * a / 6]
         if self.constraint_set is ConstraintSet.TORQUE_SPEED:
             path.append((v + h * a / 2) / ca.DM(np.asarray(lim.qd_max_rad_s)))
@@ -220,7 +237,7 @@ class TimeOptimalProblem:
                 path.append(_segment_distance_sq(self._sym.hand_position(qs), e0, e1) / self.max_deviation_m ** 2)
         opts: dict[str, Any] = {"jit": True, "compiler": "shell", "jit_options": {"flags": JIT_FLAGS, "verbose": False}}
         opts = opts if self.jit else {}
-        return ca.Function("stage", [xs, us, xn, S, e0, e1], [ca.vertcat(gap, *path)], opts)
+        return ca.Function("stage", [xs, us, xn, S, e0, e1, tau_scale], [ca.vertcat(gap, *path)], opts)
 
     def _stage_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lim = self.robot.limits
@@ -242,6 +259,7 @@ class TimeOptimalProblem:
         n, K, nx, nu = self.n, self.K, self.nx, self.nu
         w = ca.MX.sym("w", K * (nx + nu) + nx)
         S = ca.MX.sym("scale", nx + nu)
+        TI = ca.MX.sym("tau_inv", n)
         body = ca.reshape(w[:K * (nx + nu)], nx + nu, K)
         X = ca.horzcat(body[:nx, :], w[K * (nx + nu):])
         U = body[nx:, :]
@@ -249,11 +267,10 @@ class TimeOptimalProblem:
                 else np.zeros((3, self.P + 1)))
         E0, E1 = np.repeat(ends[:, :-1], self.N, axis=1), np.repeat(ends[:, 1:], self.N, axis=1)
         stage = self._stage_function()
-        G = stage.map(K)(X[:, :-1], U, X[:, 1:], ca.repmat(S, 1, K), E0, E1)
+        G = stage.map(K)(X[:, :-1], U, X[:, 1:], ca.repmat(S, 1, K), E0, E1, ca.repmat(TI, 1, K))
         xK = X[:, -1] * S[:nx]
         tau_K = self._sym.inverse_dynamics(xK[:n], xK[n:2 * n], xK[2 * n:3 * n])
-        tau_scale = 1.0 / (np.asarray(self.robot.limits.tau_max_nm) * (1.0 - self.torque_margin))
-        g = ca.vertcat(ca.vec(G), tau_K * ca.DM(tau_scale))
+        g = ca.vertcat(ca.vec(G), tau_K * TI)
         lo, hi = self._stage_bounds()
         self._lbg = np.concatenate([np.tile(lo, K), -np.ones(n)])
         self._ubg = np.concatenate([np.tile(hi, K), np.ones(n)])
@@ -263,7 +280,7 @@ class TimeOptimalProblem:
         if self.regularization > 0:
             jerk_step = ca.repmat(Xh[3 * n, :], n, 1) * Uh[:n, :] / ca.repmat(S[2 * n:3 * n], 1, K)
             f = f + self.regularization / K * ca.sumsqr(jerk_step)
-        nlp = {"x": w, "p": S, "f": f, "g": g}
+        nlp = {"x": w, "p": ca.vertcat(S, TI), "f": f, "g": g}
         if self.solver_name == "ipopt":
             opts = {"ipopt": self.solver_options, "print_time": False, "expand": self.expand}
         else:
@@ -366,8 +383,17 @@ class TimeOptimalProblem:
         return S
 
     # ------------------------------------------------------------------ solve
-    def solve(self, warm_start: Trajectory | tuple | None = None) -> Result:
-        """Solve from the default guess, a Trajectory, or physical (X, U); raise SolverError on failure."""
+    def solve(self, warm_start: Trajectory | tuple | None = None, torque_margins=None) -> Result:
+        """Solve from the default guess, a Trajectory, or physical (X, U); raise SolverError on failure.
+
+        ``torque_margins``: per-motor fractions (n,) by which the torque limits are tightened in this solve
+        (default: ``torque_margin`` for every motor); a parameter of the NLP, so no rebuild.
+        """
+        margins = np.broadcast_to(np.asarray(self.torque_margin if torque_margins is None else torque_margins,
+                                             dtype=float), (self.n,)).copy()
+        if not np.all((margins >= 0.0) & (margins < 1.0)):
+            raise InvalidInputError(f"torque margins must be in [0, 1), got {margins.tolist()}")
+        tau_inv = 1.0 / (np.asarray(self.robot.limits.tau_max_nm, dtype=float) * (1.0 - margins))
         if warm_start is None:
             (X0, U0), source = self.default_guess(), "quintic guess"
         elif isinstance(warm_start, Trajectory):
@@ -383,7 +409,7 @@ class TimeOptimalProblem:
         S = self.scale_of(X0, U0)
         lbx, ubx, x0 = self.pack(Xl, Ul, S), self.pack(Xu, Uu, S), self.pack(X0, U0, S)
         t0 = time.perf_counter()
-        sol = self._solver(x0=x0, p=S, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg)
+        sol = self._solver(x0=x0, p=np.concatenate([S, tau_inv]), lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg)
         solve_time = time.perf_counter() - t0
         stats = self._solver.stats()
         status = str(stats.get("return_status", "unknown"))
@@ -410,17 +436,27 @@ class TimeOptimalProblem:
             converged=False, refinement=[(self.N, traj.duration_s, iters, solve_time)],
             phase_durations_s=T.tolist(), objective=float(sol["f"]),
             regularization_term=float(sol["f"]) - float(np.sum(T)), warm_start=source, knot_jump=jump,
-            peak_speed_over_qd_max=peak, checks_per_interval=self.n_checks, torque_margin=self.torque_margin,
-            regularization=self.regularization, max_deviation_m=self.max_deviation_m, decision_vector=w)
+            peak_speed_over_qd_max=peak, checks_per_interval=self.n_checks, torque_margin=float(np.max(margins)),
+            regularization=self.regularization, max_deviation_m=self.max_deviation_m, decision_vector=w,
+            torque_margins=margins.tolist())
         diag.node_states = (X, U)
         return Result("casadi", traj, self.constraint_set, Status.OK, self.build_time_s, solve_time,
                       visits_via_points=True, diagnostics=diag)
 
     def trajectory_of(self, X: np.ndarray, U: np.ndarray) -> tuple[Trajectory, float]:
-        """The piecewise cubic of node states and jerks, and its largest gap between consecutive pieces."""
+        """The piecewise cubic of the node states, and the largest gap of the integrated jerks at a node.
+
+        Each interval's cubic is the Hermite cubic of its end nodes' (q, q_dot): positions and speeds are then
+        exact at every node (via points, rest, C1 continuity to round-off), and it differs from the cubic of
+        the node's own jerk by the solver's constraint violation (the returned gap, checked against
+        ``KNOT_JUMP_TOLERANCE``), which shows up only as acceleration jumps of that size at the nodes.
+        """
         n = self.n
         q, v, a, h, j = X[:n, :-1], X[n:2 * n, :-1], X[2 * n:3 * n, :-1], X[3 * n, :-1], U[:n]
-        coeffs = np.stack([q, v, a / 2, j / 6], axis=-1).transpose(1, 0, 2)  # (K, n, 4)
+        q1, v1 = X[:n, 1:], X[n:2 * n, 1:]
+        c2 = (3.0 * (q1 - q) - h * (2.0 * v + v1)) / h ** 2
+        c3 = (2.0 * (q - q1) + h * (v + v1)) / h ** 3
+        coeffs = np.stack([q, v, c2, c3], axis=-1).transpose(1, 0, 2)  # (K, n, 4)
         ends = np.vstack([q + h * v + h ** 2 / 2 * a + h ** 3 / 6 * j, v + h * a + h ** 2 / 2 * j, a + h * j])
         jump = float(np.max(np.abs(ends - X[:3 * n, 1:])))
         breakpoints = np.concatenate([[0.0], np.cumsum(h)])
@@ -470,7 +506,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
                 n_nodes_per_phase: int = DEFAULT_NODES_PER_PHASE, max_deviation_m: float | None = None,
                 stop_at_via: bool = False, warm_start: Trajectory | None = None, refine: bool = False,
                 gap_target: float = DEFAULT_GAP_TARGET, max_nodes_per_phase: int = DEFAULT_MAX_NODES_PER_PHASE,
-                warm_refinement: bool = True, **options) -> Result:
+                warm_refinement: bool = True, verify_rounds: int = DEFAULT_VERIFY_ROUNDS, **options) -> Result:
     """Fastest trajectory through ``joint_points`` [rad] under the limits, refined to a converged N.
 
     Args:
@@ -487,6 +523,12 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         gap_target: relative gap (T_N - T_2N) / T_2N at which refinement stops.
         max_nodes_per_phase: largest N solved.
         warm_refinement: start the refined IPOPT solves with a small barrier parameter (``WARM_IPOPT``).
+        verify_rounds: the reported trajectory is checked by the shared validator (dense sampling, the common
+            1 % tolerance) in its constraint set; where a motor's torque bulges past its limit between the check
+            points, that motor's limit is tightened in the transcription by the excess (aiming the dense peak at
+            ``VERIFY_TARGET_RATIO``) and the problem is solved again from the solution, up to this many times;
+            if it still fails, it is slowed uniformly until it passes (``time_scale`` in the diagnostics). The
+            result always passes the validator.
         **options: ``checks_per_interval``, ``torque_margin``, ``regularization``, ``speed_cap_factor``,
             ``solver`` (``ipopt`` / ``fatrop``), ``hessian`` (``exact`` / ``limited-memory``),
             ``solver_options`` / ``ipopt_options`` (override the defaults), ``via_velocities_rad_s`` (joint
@@ -522,6 +564,61 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         problem, previous = fine, res
         if d.converged:
             break
+    res, solve, history = _verified(problem, res, int(verify_rounds), solve, history)
     res.diagnostics.refinement, res.diagnostics.warm_start = history, warm
     res.build_time_s, res.solve_time_s = build, solve
     return res
+
+
+def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: float,
+              history: list) -> tuple[Result, float, list]:
+    """The shared validator's check of ``res``: re-solves with tightened torque limits, then a uniform time scaling.
+
+    Up to ``rounds`` re-solves, each tightening the limit of every motor whose dense peak exceeds
+    ``VERIFY_TARGET_RATIO`` by that excess; if the trajectory still fails its torque or speed checks, it is slowed
+    uniformly by the smallest factor that makes it pass (Hollerbach's scaling, the feasible duration of
+    :func:`~trajopt.core.validation.feasible_duration_s`), recorded as ``time_scale`` in the diagnostics.
+    Returns (result, accumulated solve time [s], refinement history); raises SolverError for a failure that no
+    scaling mends (a via point, a position limit, gravity above a limit).
+    """
+    from trajopt.core.validation import feasible_duration_s, validate
+
+    if rounds < 0:
+        raise InvalidInputError(f"verify_rounds must be >= 0, got {rounds!r}")
+    margins = np.full(problem.n, float(problem.torque_margin))
+    first = res.diagnostics
+    for r in range(rounds + 1):
+        assert res.trajectory is not None  # a solve that returns has a trajectory
+        rep = validate(res.trajectory, problem.robot, problem.points, constraint_set=problem.constraint_set)
+        d = res.diagnostics
+        d.verify_rounds, d.dense_peak_torque_ratio = r, float(np.max(rep.peak_torque_ratio))
+        d.t_star_n_s, d.gap, d.converged = first.t_star_n_s, first.gap, first.converged
+        if rep.passed or not rep.limits_failed or r == rounds:
+            break
+        peak = rep.peak_torque_ratio
+        margins = np.where(peak > VERIFY_TARGET_RATIO, 1.0 - (1.0 - margins) * VERIFY_TARGET_RATIO / peak, margins)
+        margins = np.minimum(margins, MAX_VERIFY_MARGIN)
+        res = problem.solve(d.node_states, torque_margins=margins)
+        solve_s += res.solve_time_s
+        history = history + res.diagnostics.refinement
+    what = f"casadi time-optimal ({problem.constraint_set.value}, N = {problem.N})"
+    if rep.passed:
+        return res, solve_s, history
+    assert res.trajectory is not None
+    duration = feasible_duration_s(res.trajectory, problem.robot, constraint_set=problem.constraint_set,
+                                   report=rep) if rep.limits_failed else float("nan")
+    if not np.isfinite(duration):
+        raise SolverError(f"{what}: the trajectory fails the validator ({'; '.join(rep.failures)}) and no uniform "
+                          "time scaling mends it; raise checks_per_interval or n_nodes_per_phase",
+                          res.diagnostics.solver_status)
+    d = res.diagnostics
+    d.time_scale = duration / res.trajectory.duration_s
+    res.trajectory = res.trajectory.time_scaled(d.time_scale)
+    rep = validate(res.trajectory, problem.robot, problem.points, constraint_set=problem.constraint_set)
+    if not rep.passed:  # feasible_duration_s rounds up, so this cannot happen unless the validator changed
+        raise SolverError(f"{what}: the time-scaled trajectory fails the validator: {'; '.join(rep.failures)}",
+                          d.solver_status)
+    d.dense_peak_torque_ratio = float(np.max(rep.peak_torque_ratio))
+    d.t_star_2n_s = res.trajectory.duration_s
+    d.phase_durations_s = [x * d.time_scale for x in d.phase_durations_s]
+    return res, solve_s, history

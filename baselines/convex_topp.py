@@ -45,7 +45,10 @@ from .topp_common import (
 
 CONIC_SOLVER = "CLARABEL"
 CONIC_SOLVER_OPTIONS: dict = {}
-ACCEPTED_STATUSES = (cp.OPTIMAL,)
+# optimal_inaccurate too: with cvxpy 1.9.4 and Clarabel 0.11.1 the solver stops there on AP case B's path of the
+# thesis task (1.355419 s against TOPP-RA's 1.355439 s); the trajectory is checked by the shared validator at the
+# method boundary (MethodSpec.holds_limits), so an inaccurate answer that breaks a limit is reported, not used
+ACCEPTED_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 
 
 def build_problem(robot, path: JointPath, grid: np.ndarray, *, constraint_set: ConstraintSet, n_sub: int,

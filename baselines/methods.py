@@ -23,6 +23,7 @@ from .casadi_optimal import (
     DEFAULT_MAX_NODES_PER_PHASE,
     DEFAULT_NODES_PER_PHASE,
     DEFAULT_TORQUE_MARGIN,
+    DEFAULT_VERIFY_ROUNDS,
     plan_casadi,
 )
 from .ila import THESIS_T_ACC_S, midpoint_q, plan_ila
@@ -87,7 +88,7 @@ def solve_ila(robot, task, options: IlaOptions) -> Result:
 
 
 ILA = MethodSpec("ila", "Paul's linear joint interpolation with quartic blends (annex E); no torque limits",
-                 IlaOptions, (ConstraintSet.SPEED_ACCELERATION,), solve_ila)
+                 IlaOptions, (ConstraintSet.SPEED_ACCELERATION,), solve_ila, holds_limits=False)
 
 
 # ----------------------------------------------------------------------------------------------------- TOPP
@@ -158,6 +159,11 @@ class CasadiOptions:
         hessian: ``exact`` (default) or ``limited-memory`` (L-BFGS).
         checks_per_interval: torque / deviation check points per interval.
         torque_margin: fraction by which the torque limits are tightened in the transcription.
+        verify_rounds: the result is checked by the shared validator (1 ms sampling, 1 % tolerance); a motor whose
+            torque bulges past its limit between the check points has its limit tightened by the excess and the
+            problem is solved again from the solution, up to this many times; if it still fails, the solution is
+            slowed uniformly until it passes (the factor is ``time_scale`` in the diagnostics). An ``ok`` result
+            always passes the validator (0: no re-solve, only the scaling).
         max_deviation_m: bound on the hand's distance from the straight lines between via points [m]; None: free.
         stop_at_via_points: zero joint speed at every via point.
         via_velocities_rad_s: joint speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends.
@@ -176,6 +182,7 @@ class CasadiOptions:
     hessian: str = "exact"
     checks_per_interval: int = DEFAULT_CHECKS_PER_INTERVAL
     torque_margin: float = DEFAULT_TORQUE_MARGIN
+    verify_rounds: int = DEFAULT_VERIFY_ROUNDS
     max_deviation_m: float | None = None
     stop_at_via_points: bool = False
     via_velocities_rad_s: Any = None
@@ -199,7 +206,8 @@ def solve_casadi(robot, task, options: CasadiOptions) -> Result:
                       max_nodes_per_phase=options.max_nodes_per_phase, solver=options.solver,
                       hessian=options.hessian, checks_per_interval=options.checks_per_interval,
                       torque_margin=options.torque_margin, max_deviation_m=options.max_deviation_m,
-                      stop_at_via=options.stop_at_via_points, warm_start=warm, **extra)
+                      stop_at_via=options.stop_at_via_points, warm_start=warm,
+                      verify_rounds=options.verify_rounds, **extra)
     res.via_points_q, res.options = q, options
     return res
 

@@ -6,10 +6,10 @@ CasADi), after the uniform time scaling to the torque limits for the methods tha
 (AP at its own 5 % convergence tolerance, ILA which has no torque limits). T* from CasADi (free path) must be
 below every other method's duration on the same task. Coarse settings keep the runtime modest.
 
-The thesis planner may end ``not_converged`` instead: its step-6 loop stops when no bound changes by more than
-5 %, and on a 7-joint arm the bounds can cycle (seen on a 6-point Panda task, variant text: segments 1 and 3
-alternate between about 0.26/0.28 s and 0.68/1.25 s for hundreds of passes). That is the method's own verdict, with a
-message naming the phase; every other method must return ``ok``.
+The thesis planner's step-6 loop stops when no bound changes by more than 5 %; on a 7-joint arm the bounds can
+cycle (seen on a 6-point Panda task, variant text: segments 1 and 3 alternating between about 0.26/0.28 s and
+0.68/1.25 s for hundreds of passes) until, past ``monotone_after_passes``, a bound may only fall; every method,
+the planner included, must return ``ok`` here.
 """
 
 import ast
@@ -95,9 +95,6 @@ def test_every_method_returns_a_valid_trajectory(task_id):
     robot, task, via_q, out = results(task_id)
     assert 3 <= len(via_q) <= 6 and via_q.shape[1] == robot.nq
     for row, (res, traj) in out.items():
-        if row.startswith("ap_") and res.status.value == "not_converged":
-            assert res.message.startswith("phase ") and "did not converge" in res.message, res.message
-            continue
         assert res.ok, f"{task_id} {row}: {res.status.value}: {res.message}"
         rep = validate(traj, robot, via_q, constraint_set="torque", step_s=SAMPLE_STEP_S, tolerances=STRICT)
         assert rep.passed, f"{task_id} {row}: {rep.failures}"
@@ -183,3 +180,22 @@ def test_no_method_imports_the_irb6_module_or_its_constants():
                 elif isinstance(node, ast.Constant) and node.value == "irb6":
                     offenders.append(f"{path.name}: the robot name 'irb6'")
     assert not offenders, offenders
+
+
+def test_step6_limit_cycle_ends_when_bounds_may_only_fall():
+    """A 4-point Panda task (seed 1), variant listing: the listing's loop cycles for its 100 passes
+    (not_converged); past ``monotone_after_passes`` (50) the bounds form a decreasing sequence and the loop ends,
+    at the same 5 % criterion, with a trajectory that passes the validator after the uniform scaling."""
+    robot = panda()
+    task = random_joint_task(np.random.default_rng(1), robot, 4)
+    via_q = task.joint_points(robot)
+    options = {"variant": "listing", **AP_OPTIONS}
+    listing = solve("ap", robot, task, {**options, "monotone_after_passes": None})
+    assert listing.status.value == "not_converged", listing.message
+    assert listing.message.startswith("phase 1") and "did not converge in 100 passes" in listing.message
+    res = solve("ap", robot, task, options)
+    assert res.ok, res.message
+    assert res.diagnostics.iterations_phase1 > 50  # it ended in the monotone passes
+    scaled, _ = uniform_torque_rescale(robot, res.trajectory, 1.0)
+    rep = validate(scaled, robot, via_q, constraint_set="torque", step_s=SAMPLE_STEP_S, tolerances=STRICT)
+    assert rep.passed, rep.failures

@@ -178,3 +178,27 @@ def test_imposed_via_speeds_are_met_and_never_faster_than_free(robot):
     assert validate(traj, robot, pts, tolerances=Tolerances(torque_ratio=1.01)).passed
     with pytest.raises(InvalidInputError, match="shape"):
         plan_casadi(robot, pts, via_velocities_rad_s=np.zeros((3, 6)))
+
+
+def test_coarse_solution_is_verified_by_the_shared_validator(robot, points):
+    """At 6 nodes per phase and 2 check points per interval the torques bulge past the limits between the
+    checks; the method's dense check slows the solution uniformly (k^2 identity: only what the validator needs)
+    or re-solves with the offending motors' limits tightened; either way the returned trajectory passes."""
+    coarse = dict(constraint_set="torque", n_nodes_per_phase=6, checks_per_interval=2)
+    with pytest.raises(InvalidInputError, match="verify_rounds"):
+        plan_casadi(robot, points, verify_rounds=-1, **coarse)
+    problem = TimeOptimalProblem(robot, points, **coarse)
+    unchecked = problem.solve()
+    rep = validate(unchecked.trajectory, robot, points, constraint_set="torque")
+    assert not rep.passed and rep.limits_failed  # the transcription alone fails at 1 ms sampling
+    scaled = plan_casadi(robot, points, **coarse)  # default: no re-solve, the uniform scaling
+    d = scaled.diagnostics
+    assert d.verify_rounds == 0 and d.time_scale > 1.0
+    np.testing.assert_allclose(scaled.duration_s, unchecked.duration_s * d.time_scale, rtol=1e-12)
+    assert validate(scaled.trajectory, robot, points, constraint_set="torque").passed
+    # the scaling is the smallest that passes: 1e-4 less and a motor is past its 1 % again
+    faster = unchecked.trajectory.time_scaled(d.time_scale * (1 - 1e-4))
+    assert not validate(faster, robot, points, constraint_set="torque").passed
+    resolved = plan_casadi(robot, points, verify_rounds=2, **coarse)
+    assert resolved.diagnostics.verify_rounds >= 1 and max(resolved.diagnostics.torque_margins) > 0.005
+    assert validate(resolved.trajectory, robot, points, constraint_set="torque").passed

@@ -20,6 +20,9 @@ DATA = json.loads((Path(__file__).parent / "data" / "oracle_campaign" / "campaig
 TIME_REL = 2e-3
 SEGMENT_ABS_S = 5e-3  # [s] segment durations, same cause
 PHASE1_CAP = 100  # PlannerOptions.max_iterations_phase1: the program has no cap
+# the default planner lets the bounds only fall after 50 passes; on the two sample tasks where the program settles
+# after a limit cycle of some 800 passes, that ends at 1.7871 / 1.9579 s against the program's 1.7827 / 1.9547 s
+MONOTONE_TIME_REL = 5e-3
 CASES = [(t["id"], v) for t in DATA["tasks"] for v in ("listing", "text")]
 
 
@@ -45,7 +48,8 @@ def test_sample_covers_both_outcomes():
 def test_planner_matches_program(robot, task_id, variant):
     t = next(t for t in DATA["tasks"] if t["id"] == task_id)
     o = t["oracle"][variant]
-    res = solve("ap", robot, project_task(t), PlannerOptions(variant=variant))
+    # the listing's loop as the program runs it (no monotone passes): the referee's own behaviour
+    res = solve("ap", robot, project_task(t), PlannerOptions(variant=variant, monotone_after_passes=None))
     if o["outcome"] == "planned" and o["iterations"] > PHASE1_CAP:
         # the program settles after a limit cycle of some 800 passes; the planner stops at its cap and says so
         assert not res.ok and "did not converge in 100 passes" in res.message
@@ -66,3 +70,16 @@ def test_planner_matches_program(robot, task_id, variant):
     if abs(res.duration_s / o["ttotal_s"] - 1.0) < 1e-5:  # the same pass count unless the stopping rule flipped
         assert d.iterations_phase1 + d.iterations_phase2 == o["iterations"]
     assert [j + 1 in d.rectified_segments for j in range(len(o["lpoint"]))] == o["lpoint"]
+
+
+def test_monotone_passes_end_the_program_s_limit_cycles_near_where_it_settles(robot):
+    """Where the program needs some 800 passes (a limit cycle it leaves by chance), the default planner, whose
+    bounds may only fall after 50 passes, plans the same task within 0.5 % of the program's motion time."""
+    long = [t for t in DATA["tasks"] if t["oracle"]["listing"]["outcome"] == "planned"
+            and t["oracle"]["listing"]["iterations"] > PHASE1_CAP]
+    assert len(long) >= 2
+    for t in long:
+        res = solve("ap", robot, project_task(t), PlannerOptions(variant="listing"))
+        assert res.ok, res.message
+        assert res.diagnostics.iterations_phase1 > 50
+        assert res.duration_s == pytest.approx(t["oracle"]["listing"]["ttotal_s"], rel=MONOTONE_TIME_REL)

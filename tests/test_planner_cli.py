@@ -55,3 +55,28 @@ def test_plan_command_bad_method(tmp_path, capsys):
     task.write_text(TASK)
     assert main(["plan", str(task), "--method", "nope", "--out", str(tmp_path / "o")]) == 2
     assert "unknown method" in capsys.readouterr().err
+
+
+AP_PLUS_B_3CM_S = 1.331  # ap_plus, thesis task case B, 3 cm bound (the table's row ap_plus_b_3cm)
+
+
+def test_plan_ap_plus_with_a_deviation_bound(tmp_path):
+    task = tmp_path / "task.toml"
+    task.write_text(TASK.replace('"MOVEA"', '"MOVEL"'))
+    out = tmp_path / "out"
+    assert main(["plan", str(task), "--method", "ap_plus", "--max-deviation-cm", "3", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["options"]["max_deviation_m"] == pytest.approx(0.03, abs=1e-15)
+    assert s["validation"]["passed"] and s["max_deviation_cm"] <= 3.0
+    assert s["duration_s"] == pytest.approx(AP_PLUS_B_3CM_S, rel=1e-3)
+
+
+@pytest.mark.parametrize("method,value,expect", [("ap_plus", "-1", "must be a finite distance > 0"),
+                                                 ("ap_plus", "nan", "must be a finite distance > 0"),
+                                                 ("ila", "3", "max_deviation_m")])
+def test_plan_max_deviation_flag_refuses_bad_values(tmp_path, capsys, method, value, expect):
+    task = tmp_path / "task.toml"
+    task.write_text(TASK)
+    assert main(["plan", str(task), "--method", method, "--max-deviation-cm", value, "--out",
+                 str(tmp_path / "o")]) == 2
+    assert expect in capsys.readouterr().err

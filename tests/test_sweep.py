@@ -59,3 +59,33 @@ def test_frontier_is_the_optimum_at_ap_deviation(tmp_path):
     assert fr.bound_cm == ap.max_deviation_cm and fr.epsilon == 0.1
     assert fr.max_deviation_cm <= ap.max_deviation_cm * (1 + DEVIATION_BETWEEN_NODES_REL)
     assert fr.duration_feasible_s < ap.duration_feasible_s
+
+
+def test_sweep_of_a_task_file_on_a_urdf_arm(tmp_path):
+    """``--task`` / ``--robot``: the UR5 task file swept over epsilon; each row is the planner's own plan of it."""
+    from trajopt.bench.registry import solve
+    from trajopt.core.tasks import load_task
+
+    task_file = ROOT / "experiments" / "tasks" / "ur5_four_points.toml"
+    cfg = SweepConfig(epsilons=(0.0, 0.3, 1.0), frontier=False, workers=1, task=str(task_file), robot="ur5",
+                      initial_acceleration_rad_s2=5.0)
+    df = run_epsilon_sweep(cfg, tmp_path / "sweep.csv", progress=lambda *a, **k: None)
+    assert len(df) == 3 and set(df.task) == {"ur5_four_points"}
+    task = load_task(task_file)
+    robot = task.build_robot()
+    for eps in (0.0, 0.3):
+        row = df[df.epsilon == eps].iloc[0]
+        direct = solve("ap", robot, task, {"epsilon": eps, "initial_acceleration_rad_s2": 5.0})
+        assert row.status == "ok" and direct.ok, row.error
+        np.testing.assert_allclose(row.duration_s, direct.duration_s, rtol=1e-12)
+    far = df[df.epsilon == 1.0].iloc[0]  # the rectification point of segment 1 leaves the UR5's reach
+    assert far.status == "error" and "rectification point of segment 1" in far.error
+
+
+def test_sweep_refuses_a_robot_without_a_task():
+    import pytest
+
+    from trajopt.core.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="--robot needs --task"):
+        SweepConfig(epsilons=(0.1,), robot="ur5")

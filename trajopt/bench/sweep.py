@@ -26,7 +26,7 @@ SWEEP_COLUMNS = ["task", "kind", "variant", "epsilon", "bound_cm", "status", "er
                  "compute_time_s", "job_key"]
 AP_ENTRY, FRONTIER_ENTRY = "ap_eps", "casadi_frontier"
 SWEEP_KEYS = {"epsilon_min", "epsilon_max", "n_epsilon", "epsilons", "variant", "frontier", "casadi_nodes_per_phase",
-              "suite", "workers"}
+              "suite", "workers", "task", "robot", "initial_acceleration_rad_s2"}
 
 
 @dataclass(frozen=True)
@@ -40,6 +40,11 @@ class SweepConfig:
         casadi_nodes_per_phase: transcription nodes per segment for the frontier.
         suite: a suite file whose generators give the tasks (None: the thesis task, case B).
         workers: local Dask worker processes (None: one per core).
+        task: a task file (TOML) to sweep instead of the thesis task, with its own commands (epsilon shapes its
+            MOVEL segments); None: the thesis task.
+        robot: robot name (``irb6``, ``ur5``, ``panda``) replacing the task file's; None: the task's own.
+        initial_acceleration_rad_s2: the planner's initial acceleration bounds [rad/s^2] (required for a robot
+            without acceleration limits, such as the URDF arms); None: the robot's limits.
     """
 
     epsilons: tuple[float, ...]
@@ -48,6 +53,18 @@ class SweepConfig:
     casadi_nodes_per_phase: int = 20
     suite: str | None = None
     workers: int | None = None
+    task: str | None = None
+    robot: str | None = None
+    initial_acceleration_rad_s2: float | None = None
+
+    def __post_init__(self):
+        if self.task is not None and self.suite is not None:
+            raise InvalidInputError("sweep: give a task file or a suite, not both")
+        if self.robot is not None and self.task is None and self.suite is None:
+            raise InvalidInputError("sweep: --robot needs --task (the thesis task is the IRB-6's)")
+        a = self.initial_acceleration_rad_s2
+        if a is not None and not (math.isfinite(a) and a > 0):
+            raise InvalidInputError(f"sweep: initial_acceleration_rad_s2 must be a finite value > 0, got {a!r}")
 
     @classmethod
     def from_toml(cls, path: str | Path) -> SweepConfig:
@@ -68,11 +85,15 @@ class SweepConfig:
         else:
             eps = tuple(np.round(np.linspace(d.get("epsilon_min", 0.0), d.get("epsilon_max", 1.0),
                                              int(d.get("n_epsilon", 21))), 6).tolist())
-        suite = d.get("suite")
+        suite, task = d.get("suite"), d.get("task")
         if suite is not None:
             suite = str((path.parent / suite).resolve())
+        if task is not None:
+            task = str((path.parent / task).resolve())
+        accel = d.get("initial_acceleration_rad_s2")
         return cls(eps, str(d.get("variant", "listing")), bool(d.get("frontier", True)),
-                   int(d.get("casadi_nodes_per_phase", 20)), suite, d.get("workers"))
+                   int(d.get("casadi_nodes_per_phase", 20)), suite, d.get("workers"), task, d.get("robot"),
+                   None if accel is None else float(accel))
 
     def suite_config(self):
         """The sweep as a suite (see the module docstring)."""
@@ -80,7 +101,10 @@ class SweepConfig:
         from .suite.config import MethodEntry, SuiteConfig
 
         eps = tuple(round(float(e), 6) for e in self.epsilons)
-        methods = [MethodEntry(AP_ENTRY, "ap", {"variant": self.variant}, ("torque",), {"epsilon": eps})]
+        ap_options: dict = {"variant": self.variant}
+        if self.initial_acceleration_rad_s2 is not None:
+            ap_options["initial_acceleration_rad_s2"] = self.initial_acceleration_rad_s2
+        methods = [MethodEntry(AP_ENTRY, "ap", ap_options, ("torque",), {"epsilon": eps})]
         if self.frontier:
             methods.append(MethodEntry(FRONTIER_ENTRY, "casadi", {"n_nodes_per_phase": self.casadi_nodes_per_phase,
                                                                   "refine": False},
@@ -89,9 +113,18 @@ class SweepConfig:
             base = SuiteConfig.from_toml(self.suite)
             return SuiteConfig(f"epsilon-sweep-{base.name}", base.generators, tuple(methods), ("torque",),
                                base.settings)
-        task = thesis_task("MOVEL")
-        from ..core.tasks import Task
+        from ..core.tasks import Task, load_task
 
+        if self.task is not None:
+            task = load_task(self.task)
+            if task.urdf is not None:
+                raise InvalidInputError(f"sweep: {self.task} names a URDF file; the sweep runs the named robots "
+                                        "(irb6, ur5, panda): give --robot")
+            robot = self.robot or task.robot
+            task = Task(task.points, name=Path(self.task).stem, robot=robot)
+            task.joint_points(task.build_robot())  # every point reachable and within the limits, before the run
+            return SuiteConfig(f"epsilon-sweep-{task.name}", (), tuple(methods), ("torque",), tasks=(task,))
+        task = thesis_task("MOVEL")
         task = Task(task.points, name="thesis", robot=task.robot)
         return SuiteConfig("epsilon-sweep-thesis", (), tuple(methods), ("torque",), tasks=(task,))
 

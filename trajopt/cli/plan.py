@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +42,11 @@ def _option_values(args) -> dict[str, Any]:
             values[name] = v
     if args.keep_speed_limits:
         values["constraint_set"] = "torque+speed"
+    d = getattr(args, "max_deviation_cm", None)
+    if d is not None:
+        if not (math.isfinite(d) and d > 0.0):
+            raise InvalidInputError(f"--max-deviation-cm must be a finite distance > 0 [cm], got {d:g}")
+        values["max_deviation_m"] = d / 100.0
     return values
 
 
@@ -83,7 +89,7 @@ def _cmd_plan(args) -> int:
     summary: dict[str, Any] = {"task": str(args.task), "method": result.method, "options": _jsonable(options),
                                "constraint_set": result.constraint_set.value, "status": result.status.value,
                                "message": result.message}
-    if not result.ok:
+    if not result.ok and result.status is not Status.VALIDATION_FAILED:  # that one keeps its trajectory: exit 3
         atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
         if result.status is Status.INFEASIBLE:  # the limits admit no motion: a problem of the input
             raise InvalidInputError(f"{task.name}: {result.method}: {result.message}")
@@ -140,4 +146,7 @@ def register(subparsers) -> None:
                    help="same as --constraint-set torque+speed")
     p.add_argument("--keep-position-limits", action="store_true",
                    help="ap: stop at via points whose speed makes a joint overshoot its position limits")
+    p.add_argument("--max-deviation-cm", dest="max_deviation_cm", type=float, metavar="D",
+                   help="ap_plus, casadi: bound on the hand's distance from the straight lines between the via "
+                        "points [cm] (option max_deviation_m = D / 100)")
     p.set_defaults(func=_cmd_plan)

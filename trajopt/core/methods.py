@@ -31,6 +31,20 @@ from .result import ConstraintSet, Result, Status
 SolveFn = Callable[[Any, Any, Any], Result]
 
 
+def _check_claim(robot, result: Result) -> None:
+    """The shared validator on an ``ok`` result of a method that holds its limits; a failure changes the status."""
+    from .validation import validate
+
+    assert result.trajectory is not None and result.via_points_q is not None  # run() checks both
+    rep = validate(result.trajectory, robot, result.via_points_q, constraint_set=result.constraint_set,
+                   require_via=result.visits_via_points)
+    result.validation = rep
+    if not rep.passed:
+        result.status = Status.VALIDATION_FAILED
+        result.message = (f"{result.method} returned a trajectory that fails the validator "
+                          f"({result.constraint_set.value}, 1 % tolerance): {'; '.join(rep.failures)}")[:1000]
+
+
 @dataclass(frozen=True)
 class MethodSpec:
     """A planning method as the registry knows it.
@@ -41,6 +55,11 @@ class MethodSpec:
         options_type: a frozen dataclass of options; every field has a default and a docstring entry with units.
         constraint_sets: the constraint sets the method can enforce (its options' ``constraint_set`` values).
         solve: ``solve(robot, task, options) -> Result``; raises only for invalid input.
+        holds_limits: True when the method keeps every limit of its set exactly (TOPP-RA, convex TOPP, CasADi,
+            ap_plus): an ``ok`` result is then checked by the shared validator at the method boundary, and one
+            that fails becomes ``validation_failed``. False for the methods that keep them only approximately
+            and are compared after the table's uniform time scaling (the thesis planner at its 5 % convergence
+            tolerance, ILA which keeps joint speeds only).
     """
 
     name: str
@@ -48,6 +67,7 @@ class MethodSpec:
     options_type: type
     constraint_sets: tuple[ConstraintSet, ...]
     solve: SolveFn
+    holds_limits: bool = True
 
     def run(self, robot, task, options: Any = None) -> Result:
         """Solve ``task`` with these options; a method failure is a Result with its status, never an exception.
@@ -85,6 +105,8 @@ class MethodSpec:
             result.via_points_q = via_q
         if result.options is None:
             result.options = options
+        if self.holds_limits and result.ok and result.trajectory is not None:
+            _check_claim(robot, result)
         return result
 
     def default_options(self) -> Any:

@@ -49,6 +49,7 @@ class Status(StrEnum):
     SOLVER_FAILED = "solver_failed"  # an external solver (IPOPT, TOPP-RA, a conic solver) failed
     INVALID_INPUT = "invalid_input"  # the task or the options are wrong (raised, see trajopt.core.errors)
     INTERRUPTED = "interrupted"  # stopped by SIGINT / SIGTERM
+    VALIDATION_FAILED = "validation_failed"  # the method claimed its limits but its trajectory fails the validator
 
 
 @dataclass
@@ -57,7 +58,8 @@ class Result:
 
     Attributes:
         method: registry name of the method (``"ap"``, ``"ila"``, ``"toppra"``, ``"convex_topp"``, ``"casadi"``).
-        trajectory: the joint trajectory (None unless ``status`` is ok).
+        trajectory: the joint trajectory (None unless ``status`` is ok, or ``validation_failed``, where the
+            failing trajectory is kept for inspection).
         constraint_set: the limits the method enforces.
         status: how the method ended.
         build_time_s: time spent building the problem [s].
@@ -69,6 +71,8 @@ class Result:
         message: why the method did not succeed (empty when ok).
         via_points_q: the joint points [rad] (n_points, nq) the trajectory refers to (the task's).
         options: the options the method ran with.
+        validation: the shared validator's report in ``constraint_set``, when the method boundary checked it
+            (methods that hold their limits, see ``MethodSpec.holds_limits``); None otherwise.
     """
 
     method: str
@@ -82,6 +86,7 @@ class Result:
     message: str = ""
     via_points_q: np.ndarray | None = None
     options: Any = None
+    validation: Any = None
 
     def __post_init__(self):
         self.status = Status(self.status)

@@ -119,6 +119,11 @@ def _coordinate_segment(model, robot, shape, options, j, fixed, state, itera) ->
         rk = 0.0
 
 
+def _monotone(options: PlannerOptions, itera: int) -> bool:
+    """True when step 6 may only lower the bounds in pass ``itera`` (``monotone_after_passes``)."""
+    return options.monotone_after_passes is not None and itera > options.monotone_after_passes
+
+
 def _phase1(model, robot, shape, options, state, fixed=None) -> int:
     """MOVELA's first loop; returns its pass count."""
     cap = options.max_iterations_phase1
@@ -130,7 +135,7 @@ def _phase1(model, robot, shape, options, state, fixed=None) -> int:
             _coordinate_segment(model, robot, shape, options, j, fixed, state, itera)
             conv, info = step6_time_scaling(model, robot, j, state.segment_duration_s[j], tolerance=options.tolerance,
                                             jerk=options.jerk, speed_cap=speed_cap,
-                                            scale_last=options.scale_last_blend)
+                                            scale_last=options.scale_last_blend, monotone=_monotone(options, itera))
             state.scaling.append(info)
             fin = fin and conv
         if fin:
@@ -170,7 +175,7 @@ def _phase2(model, robot, shape, options, state, fixed=None) -> int:
             step5_add_rectification_point(model, j, limiting, state.segment_duration_s[j], q_rect[j], tdl_all[j])
             conv, info = step6_time_scaling(model, robot, j, state.segment_duration_s[j], tolerance=options.tolerance,
                                             jerk=options.jerk, speed_cap=speed_cap,
-                                            scale_last=options.scale_last_blend)
+                                            scale_last=options.scale_last_blend, monotone=_monotone(options, itera))
             state.scaling[j] = info
             fin = fin and conv
         change = np.max(np.abs(state.segment_duration_s / before - 1.0))

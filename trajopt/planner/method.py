@@ -13,4 +13,5 @@ AP = MethodSpec(
     options_type=PlannerOptions,
     constraint_sets=(ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED),
     solve=plan_ap,
+    holds_limits=False,  # step 6 converges to 5 %, and per joint: the table compares it after a uniform scaling
 )

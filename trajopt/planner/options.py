@@ -53,6 +53,15 @@ class PlannerOptions:
             its six-joint arm).
         max_iterations_phase1: cap on the passes of the first loop of MOVELA (steps 2-4 and 6).
         max_iterations_phase2: cap on the passes of the rectification loop (steps 3, 5, 6).
+        monotone_after_passes: after this many passes of a loop, step 6 may only lower a bound (never raise it),
+            so that the bounds form a decreasing sequence and the loop ends (default 50; None: the listing,
+            which iterates until no bound changes, with no cap). On the thesis task every loop ends before
+            (phase 1 in 8-9 passes, phase 2 in 30-45) and nothing changes; on other arms the fixed-point
+            iteration of steps 2-6 can fall into a limit cycle (measured on the UR5 suite: one segment's time
+            cycling 0.80 -> 1.13 -> 0.80 s with a period of 6 passes, 24 of 100 tasks). A bound can only fall
+            while some sample needs it (k < 1 - tolerance), so the result keeps the loop's own 5 % criterion;
+            where the thesis's program leaves such a cycle by chance after some 800 passes, this ends within
+            0.25 % of its motion time (tests/test_planner_campaign.py).
     """
 
     variant: str = "listing"
@@ -71,6 +80,7 @@ class PlannerOptions:
     decoupling_count: int | None = None
     max_iterations_phase1: int = 100
     max_iterations_phase2: int = 200
+    monotone_after_passes: int | None = 50
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
@@ -98,7 +108,7 @@ class PlannerOptions:
             if not all(math.isfinite(x) and x > 0.0 for x in d):
                 raise InvalidInputError(f"fixed_durations_s must be finite and > 0, got {self.fixed_durations_s!r}")
             object.__setattr__(self, "fixed_durations_s", d)
-        for name in ("max_iterations_phase1", "max_iterations_phase2", "decoupling_count"):
+        for name in ("max_iterations_phase1", "max_iterations_phase2", "decoupling_count", "monotone_after_passes"):
             if getattr(self, name) is not None and int(getattr(self, name)) < 1:
                 raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)!r}")
 

@@ -108,12 +108,13 @@ def split_dynamics(robot, q, qd, qdd):
 
 
 def _update_bounds(model: SegmentModel, j: int, flags: list, tolerance: float, jerk: float,
-                   speed_cap) -> bool:
+                   speed_cap, monotone: bool = False) -> bool:
     """Scale the bounds of the finalised sub-segments; True when one changed by more than the tolerance.
 
     ``flags[i]`` lists (k, k^2) for joint i: a plateau (k = 1, 4) gets VMAX = |distance| k / (2 T), a blend
     AMAX = 0.75 |speed change| k / T, limited by the jerk bound and at least 0.1 rad/s^2; sub-segments moving
-    less than 1e-3 rad (or changing speed less than 1e-3 rad/s) keep their bounds.
+    less than 1e-3 rad (or changing speed less than 1e-3 rad/s) keep their bounds. ``monotone``: a bound may
+    only fall (see ``PlannerOptions.monotone_after_passes``).
     """
     A = model.A[:, j, :].tolist()
     C = model.C[:, j, :].tolist()
@@ -133,6 +134,8 @@ def _update_bounds(model: SegmentModel, j: int, flags: list, tolerance: float, j
                 new = abs(dist * scale / (2.0 * t))
                 if speed_cap is not None:
                     new = min(new, float(speed_cap[i]))
+                if monotone:
+                    new = min(new, old)
                 vmax[i, k] = new
             else:
                 dist = (c_next[i] if k == N_SUB - 1 else C[i][k + 1]) - C[i][k]
@@ -141,6 +144,8 @@ def _update_bounds(model: SegmentModel, j: int, flags: list, tolerance: float, j
                 old = float(amax[i, k])
                 new = abs(0.75 * dist * scale / t)
                 new = max(min(new, math.sqrt(3.0 * abs(dist * jerk) / 8.0)), MIN_ACCELERATION_RAD_S2)
+                if monotone:
+                    new = min(new, old)
                 amax[i, k] = new
             if abs(old - new) / old > tolerance:
                 changed = True
@@ -162,7 +167,7 @@ def _propagate(model: SegmentModel, i: int, j: int, k_last: int) -> None:
 
 
 def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *, tolerance: float, jerk: float,
-                       speed_cap=None, scale_last: bool = False) -> tuple[bool, dict]:
+                       speed_cap=None, scale_last: bool = False, monotone: bool = False) -> tuple[bool, dict]:
     """STEP7 on segment j: new VMAX / AMAX from the dynamics; returns (converged, details).
 
     Args:
@@ -175,6 +180,7 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
         speed_cap: per-joint speed limits [rad/s] the plateau speeds may not exceed, or None (the listing).
         scale_last: also scale the bound of a sub-segment whose only sample is the last one (the listing
             does not: it gives that blend the bound of the previous one, see PlannerOptions.scale_last_blend).
+        monotone: a bound may only fall in this pass (PlannerOptions.monotone_after_passes).
 
     Returns:
         (True if no bound changed by more than ``tolerance``, {"min_scale": smallest k over the samples,
@@ -212,7 +218,7 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
         flags_all.append(flags)
         for k_flag, c2 in flags:
             scale[i, int(k_flag)] = math.sqrt(min(c2, UNBOUNDED_SCALE))
-    converged = not _update_bounds(model, j, flags_all, tolerance, jerk, speed_cap)
+    converged = not _update_bounds(model, j, flags_all, tolerance, jerk, speed_cap, monotone)
     for i, flags in enumerate(flags_all):
         _propagate(model, i, j, int(flags[-1][0]))
     return converged, {"min_scale": float(np.sqrt(np.min(k2))), "n_samples": N, "scale": scale}
