@@ -581,7 +581,7 @@ def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: fl
     Returns (result, accumulated solve time [s], refinement history); raises SolverError for a failure that no
     scaling mends (a via point, a position limit, gravity above a limit).
     """
-    from trajopt.core.validation import feasible_duration_s, validate
+    from trajopt.core.validation import slowed_to_pass, validate
 
     if rounds < 0:
         raise InvalidInputError(f"verify_rounds must be >= 0, got {rounds!r}")
@@ -605,19 +605,14 @@ def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: fl
     if rep.passed:
         return res, solve_s, history
     assert res.trajectory is not None
-    duration = feasible_duration_s(res.trajectory, problem.robot, constraint_set=problem.constraint_set,
-                                   report=rep) if rep.limits_failed else float("nan")
-    if not np.isfinite(duration):
+    scaled, factor, rep = slowed_to_pass(res.trajectory, problem.robot, problem.points,
+                                         constraint_set=problem.constraint_set)
+    if not rep.passed:
         raise SolverError(f"{what}: the trajectory fails the validator ({'; '.join(rep.failures)}) and no uniform "
                           "time scaling mends it; raise checks_per_interval or n_nodes_per_phase",
                           res.diagnostics.solver_status)
     d = res.diagnostics
-    d.time_scale = duration / res.trajectory.duration_s
-    res.trajectory = res.trajectory.time_scaled(d.time_scale)
-    rep = validate(res.trajectory, problem.robot, problem.points, constraint_set=problem.constraint_set)
-    if not rep.passed:  # feasible_duration_s rounds up, so this cannot happen unless the validator changed
-        raise SolverError(f"{what}: the time-scaled trajectory fails the validator: {'; '.join(rep.failures)}",
-                          d.solver_status)
+    d.time_scale, res.trajectory = factor, scaled
     d.dense_peak_torque_ratio = float(np.max(rep.peak_torque_ratio))
     d.t_star_2n_s = res.trajectory.duration_s
     d.phase_durations_s = [x * d.time_scale for x in d.phase_durations_s]

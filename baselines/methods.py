@@ -7,6 +7,7 @@ trajectory, an added point, imposed via speeds) are set by derived table rows, n
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,6 +17,7 @@ from trajopt.core.errors import InvalidInputError
 from trajopt.core.methods import MethodSpec
 from trajopt.core.result import ConstraintSet, Result
 from trajopt.core.trajectory import Trajectory
+from trajopt.core.validation import slowed_to_pass
 
 from .casadi_optimal import (
     DEFAULT_CHECKS_PER_INTERVAL,
@@ -132,6 +134,13 @@ def _topp(solver: str):
             res = retime_trajectory(robot, options.reference_trajectory,
                                     visits_via_points=options.reference_visits_via_points, **common)
         res.via_points_q, res.options = q, options
+        if res.ok and res.trajectory is not None:
+            # the limits hold at the grid's check points; between them the torque can bulge (measured on the
+            # IRB-6 suite, AP's paths at 400 points: up to 1.025 x a limit): slowed just enough to pass
+            res.trajectory, factor, _ = slowed_to_pass(res.trajectory, robot, q, constraint_set=res.constraint_set,
+                                                       require_via=res.visits_via_points)
+            if math.isfinite(factor):
+                res.diagnostics.time_scale = factor
         return res
 
     return solve

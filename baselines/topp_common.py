@@ -63,6 +63,8 @@ class ToppDiagnostics:
         one_sided_knots: grid points where the path's derivatives jump (rows use the left-hand values there).
         grid_request: the grid size asked for (the grid adds the path's knots and via parameters).
         source_duration_s: duration of the re-timed trajectory [s] (re-timing only).
+        time_scale: factor by which the registered method slowed the parameterisation uniformly so that it
+            passes the shared validator between the grid's check points (1: it passed as solved).
     """
 
     solver: str
@@ -83,6 +85,7 @@ class ToppDiagnostics:
     one_sided_knots: int = 0
     grid_request: int | None = None
     source_duration_s: float | None = None
+    time_scale: float = 1.0
 
 
 @dataclass

@@ -136,14 +136,25 @@ def _random_task(robot, rng):
     return Task(tuple(pts), name="random")
 
 
+MAX_DRAWS = 20  # random tasks drawn per seed until one that AP plans (the claim is about those)
+
+
+def _plannable_task(robot, seed: int) -> Task:
+    """The first of the seed's random tasks that the thesis planner plans (ap_plus's claim covers only those)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(MAX_DRAWS):
+        task = _random_task(robot, rng)
+        try:
+            plan_ap(robot, task, PlannerOptions(**AP_ROBUST))
+            return task
+        except TrajoptError:
+            continue
+    raise AssertionError(f"seed {seed}: AP planned none of {MAX_DRAWS} random tasks")
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_random_tasks_pass_without_scaling(robot, seed):
-    rng = np.random.default_rng(seed)
-    task = _random_task(robot, rng)
-    try:
-        plan_ap(robot, task, PlannerOptions(**AP_ROBUST))
-    except TrajoptError as exc:  # only the tasks AP can plan
-        pytest.skip(f"AP cannot plan this task: {exc}")
+    task = _plannable_task(robot, seed)
     res = plan_ap_plus(robot, task, ApPlusOptions(max_deviation_m=0.05, **QUICK))
     rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
     assert rep.passed, rep.failures
@@ -161,3 +172,22 @@ def test_registry_and_options(robot, planned):
         ApPlusOptions(constraint_set="speed+acceleration")
     with pytest.raises(InvalidInputError, match="no option"):
         solve("ap_plus", robot, planned["task"], {"max_deviation_cm": 3})
+
+
+def test_suite_tasks_whose_peaks_fell_between_samples_stay_within_the_limits():
+    """IRB-6 suite tasks where the search's sampled position check missed a wrist peak (joint 6 past its limit by
+    0.008-0.16 deg, caught by the validator at the method boundary): the chosen path is now checked exactly."""
+    from pathlib import Path
+
+    from trajopt.bench.suite.config import SuiteConfig
+    from trajopt.bench.suite.jobs import generated_tasks
+
+    suite = SuiteConfig.from_toml(Path(__file__).resolve().parents[1] / "experiments" / "suites" / "irb6.toml")
+    tasks = {t.task_id: t.task for t in generated_tasks(suite) if t.task_id in ("irb6-joint-0001", "irb6-joint-0006")}
+    assert len(tasks) == 2
+    robot = irb6()
+    for task_id, task in tasks.items():
+        res = solve("ap_plus", robot, task, {})
+        assert res.ok, f"{task_id}: {res.message}"
+        lo, hi = res.trajectory.position_range()
+        assert np.all(lo >= robot.limits.q_lower_rad - 1e-9) and np.all(hi <= robot.limits.q_upper_rad + 1e-9)

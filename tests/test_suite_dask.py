@@ -195,3 +195,19 @@ def test_cli_errors_are_one_line(tmp_path):
     assert p.returncode == 2 and "no suite store" in p.stderr and p.stderr.count("\n") == 1
     p = _suite(["--out", str(tmp_path / "x"), "--scheduler", f"tcp://127.0.0.1:{_free_port()}"])
     assert p.returncode == 2 and "cannot connect" in p.stderr and p.stderr.count("\n") == 1
+
+
+def test_ok_rows_of_exact_methods_pass_the_validator(reference):
+    """The status contract on the smoke suite: an ok row of a method that holds its limits (TOPP-RA, CasADi,
+    even at 6 nodes per phase) passes the shared validator as it is; the report counts the breaches (none)."""
+    from trajopt.bench.registry import METHODS
+    from trajopt.bench.suite.report import summary_table
+    from trajopt.bench.suite.store import load_jobs
+
+    df = load_jobs(reference)
+    exact = df[df["method_name"].map(lambda n: METHODS[n].holds_limits) & (df["status"] == "ok")]
+    assert {"casadi", "toppra"} <= set(exact["method_name"]) and len(exact) >= 12
+    assert (exact["verdict"] == "pass").all(), exact[exact["verdict"] != "pass"][["method", "failures"]]
+    summary = summary_table(df).set_index("method")
+    for method in ("casadi_free", "casadi_dev_ap", "toppra_spline", "toppra_ap"):
+        assert (summary.loc[[method], "ok_failing_contract"] == 0).all()

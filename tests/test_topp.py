@@ -270,3 +270,30 @@ def test_reconstruct_rejects_a_profile_that_never_moves(spline):
     grid = spline.grid(10)
     with pytest.raises(InfeasibleError, match="path speed is zero"):
         reconstruct(spline, grid, np.zeros_like(grid))
+
+
+def test_retimed_path_is_slowed_just_enough_to_pass_between_grid_points():
+    """TOPP-RA and convex TOPP on AP's path of an IRB-6 suite task: at 400 grid points motor 1 bulges to 1.02 x its
+    limit between the check points; the method slows the result uniformly by the smallest factor that passes."""
+    from pathlib import Path
+
+    from trajopt.bench.registry import solve
+    from trajopt.bench.sources import derived_options
+    from trajopt.bench.suite.config import SuiteConfig
+    from trajopt.bench.suite.jobs import generated_tasks
+    from trajopt.core.robots import irb6
+    from trajopt.core.validation import validate
+
+    suite = SuiteConfig.from_toml(Path(__file__).resolve().parents[1] / "experiments" / "suites" / "irb6.toml")
+    task = next(t.task for t in generated_tasks(suite) if t.task_id == "irb6-joint-0002")
+    robot = irb6()
+    ap = solve("ap", robot, task, {"variant": "listing"})
+    assert ap.ok, ap.message
+    for method in ("toppra", "convex_topp"):
+        res = solve(method, robot, task, derived_options({"n_grid": 400}, "retime", ap))
+        assert res.ok, res.message
+        k = res.diagnostics.time_scale
+        assert 1.0 < k < 1.03
+        assert validate(res.trajectory, robot, task.joint_points(robot), constraint_set="torque").passed
+        faster = res.trajectory.time_scaled(1.0 - 1e-4)  # a little faster than the returned one
+        assert not validate(faster, robot, task.joint_points(robot), constraint_set="torque").passed

@@ -78,3 +78,24 @@ def test_time_scaling_divides_speeds_and_accelerations(rng):
     np.testing.assert_allclose(slow.via_times_s, k * traj.via_times_s, rtol=1e-15)
     with pytest.raises(InvalidInputError, match="factor"):
         traj.time_scaled(0.0)
+
+
+def test_position_range_is_exact_between_samples():
+    """Per piece, the ends and the derivative's real roots: the range contains every dense sample and is reached."""
+    from trajopt.core.trajectory import Trajectory
+
+    rng = np.random.default_rng(3)
+    for degree in (1, 3, 5):
+        K, n = 7, 4
+        h = rng.uniform(0.05, 0.4, K)
+        traj = Trajectory(np.concatenate([[0.0], np.cumsum(h)]), rng.normal(size=(K, n, degree + 1)),
+                          np.array([0.0, h.sum()]), continuity_order=0)
+        lo, hi = traj.position_range()
+        # every piece sampled densely in its own local time, both ends included (the pieces need not join)
+        q = np.concatenate([np.stack([np.polynomial.polynomial.polyval(np.linspace(0.0, h[k], 20_001),
+                                                                      traj.coefficients[k, i]) for i in range(n)],
+                                     axis=1) for k in range(K)])
+        assert np.all(q.min(axis=0) >= lo - 1e-12) and np.all(q.max(axis=0) <= hi + 1e-12)
+        # the samples come within the sampling error of the exact extrema (step <= 2e-5 s, |q''| < 1e3 rad/s^2)
+        np.testing.assert_allclose(q.min(axis=0), lo, atol=1e-7)
+        np.testing.assert_allclose(q.max(axis=0), hi, atol=1e-7)

@@ -118,6 +118,30 @@ class Trajectory:
         """Motion time [s]."""
         return float(self.breakpoints_s[-1] - self.breakpoints_s[0])
 
+    def position_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """Exact (smallest, largest) value of every joint over the whole trajectory [rad], each (n,).
+
+        Per piece and joint, the polynomial at both ends of the piece and at the real roots of its derivative
+        inside it (no sampling, so nothing between samples is missed).
+        """
+        c, h = self.coefficients, np.diff(self.breakpoints_s)
+        lo, hi = np.minimum(c[0, :, 0], np.inf), np.maximum(c[0, :, 0], -np.inf)
+        powers = np.arange(c.shape[2])
+        for k in range(c.shape[0]):
+            for i in range(c.shape[1]):
+                coef = c[k, i]
+                ts = [0.0, float(h[k])]
+                if c.shape[2] > 2:
+                    d = (coef[1:] * powers[1:])[::-1]  # derivative, highest power first
+                    nz = np.flatnonzero(np.abs(d) > 0.0)
+                    if nz.size and nz[0] < len(d) - 1:
+                        r = np.roots(d[nz[0]:])
+                        r = r.real[(np.abs(r.imag) <= 1e-12 * max(1.0, float(h[k]))) & (r.real > 0.0) & (r.real < h[k])]
+                        ts.extend(r.tolist())
+                v = np.polynomial.polynomial.polyval(np.asarray(ts), coef)
+                lo[i], hi[i] = min(lo[i], float(v.min())), max(hi[i], float(v.max()))
+        return lo, hi
+
     def evaluate(self, t, derivative: int = 0, side: str = "right") -> np.ndarray:
         """Q (derivative 0), q_dot (1) or q_ddot (2) at times t [s]; shape (len(t), n). t is clamped to the ends.
 

@@ -265,3 +265,28 @@ def feasible_duration_s(trajectory: Trajectory, robot, *, constraint_set: Constr
 
 __all__ = ["DEFAULT_TOLERANCES", "LIMIT_TOLERANCE", "Tolerances", "ValidationReport",
            "feasible_duration_s", "segment_deviation_m", "validate"]
+
+
+def slowed_to_pass(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
+                   constraint_set: ConstraintSet | str, require_via: bool = True,
+                   step_s: float = DEFAULT_SAMPLE_STEP_S,
+                   tolerances: Tolerances = DEFAULT_TOLERANCES) -> tuple[Trajectory, float, ValidationReport]:
+    """A method's own check of its result: the trajectory, slowed uniformly just enough to pass the validator.
+
+    Used by the methods whose discretisation keeps the limits at its nodes or grid points only (CasADi, the
+    path parameterisations): where a torque or speed bulges past its limit in between, the result is slowed by
+    the smallest factor that passes (:func:`feasible_duration_s`); a trajectory that passes is returned as it
+    is. Returns (trajectory, factor >= 1, or NaN when no scaling mends it, report of the returned trajectory).
+    """
+    rep = validate(trajectory, robot, via_points_q, constraint_set=constraint_set, require_via=require_via,
+                   step_s=step_s, tolerances=tolerances)
+    if rep.passed or not rep.limits_failed:
+        return trajectory, 1.0 if rep.passed else float("nan"), rep
+    duration = feasible_duration_s(trajectory, robot, constraint_set=constraint_set, step_s=step_s,
+                                   tolerances=tolerances, report=rep)
+    if not np.isfinite(duration):
+        return trajectory, float("nan"), rep
+    factor = duration / trajectory.duration_s
+    scaled = trajectory.time_scaled(factor)
+    return scaled, factor, validate(scaled, robot, via_points_q, constraint_set=constraint_set,
+                                    require_via=require_via, step_s=step_s, tolerances=tolerances)

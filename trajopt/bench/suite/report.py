@@ -28,9 +28,17 @@ def summary_table(df):
     """One row per robot, comparison set and method: counts, success rate, T/T*, deviation, peaks, compute time."""
     import pandas as pd
 
+    from ..registry import METHODS
+
     rows = []
     for (robot, cs, method), g in df.groupby(["robot", "compared_in", "method"], sort=True):
         ok = g[g["status"] == "ok"]
+        names = set(g["method_name"].dropna()) if "method_name" in g else set()
+        exact = bool(names) and all(METHODS[n].holds_limits for n in names if n in METHODS)
+        # the statuses-agree-with-the-validator contract: an ok row of a method that holds its limits must pass as
+        # it is; one of a method compared after the uniform scaling (AP, ILA) must have a feasible scaling
+        breaches = int((ok["verdict"] != "pass").sum()) if exact else \
+            int((~np.isfinite(ok["duration_feasible_s"].astype(float))).sum())
         refused = g[g["status"] != "ok"]["status"].value_counts()
         ratio = ok["ratio_to_optimum"]
         rows.append({
@@ -38,6 +46,7 @@ def summary_table(df):
             "success_rate": len(ok) / len(g) if len(g) else math.nan,
             "refusals": ", ".join(f"{k} {v}" for k, v in refused.items()) or "-",
             "validator_pass_rate": float((ok["verdict"] == "pass").mean()) if len(ok) else math.nan,
+            "ok_failing_contract": breaches,
             "n_ratio": int(np.isfinite(ratio.astype(float)).sum()),
             "ratio_median": _q(ratio, 50), "ratio_p90": _q(ratio, 90), "ratio_max": _q(ratio, 100),
             "deviation_median_cm": _q(ok["max_deviation_cm"], 50),
@@ -98,7 +107,11 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
               "free-path CasADi optimum of the same task and set (its own feasible duration). A method's "
               "refusals (statuses other than ok) have no ratio and are listed per status; an ok trajectory that "
               "leaves a joint position limit has no feasible duration either (`n_ratio` < `ok`). "
-              "`validator_pass_rate` is the share of ok trajectories passing the validator as they are.", "",
+              "`validator_pass_rate` is the share of ok trajectories passing the validator as they are. "
+              "`ok_failing_contract` counts the ok rows that break the status contract: for the methods that hold "
+              "their limits (TOPP-RA, convex TOPP, CasADi, ap_plus), ok rows failing the validator as they are; for "
+              "the methods compared after the uniform scaling (AP, ILA), ok rows that no scaling makes pass (a "
+              "joint position limit left).", "",
               "## Headline: T/T* per robot and method", "", markdown_table(headline_table(df)), "",
               "## Per robot and method", "", markdown_table(summary_table(df)), ""]
     if figures:

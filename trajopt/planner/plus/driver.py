@@ -100,8 +100,18 @@ def _check_rest_gravity(robot, q_pts: np.ndarray) -> None:
                                   f"its limit {tau_max[i]:g} N m; raise the torque limit or move the point")
 
 
+def _exact_position_excess_rad(robot, path: Trajectory) -> float:
+    """Largest excursion [rad] of a joint beyond its position limits, exact (:meth:`Trajectory.position_range`)."""
+    lo, hi = path.position_range()
+    lim = robot.limits
+    return float(max(np.max(hi - lim.q_upper_rad), np.max(lim.q_lower_rad - lo), 0.0))
+
+
 def _position_excess_rad(robot, path: Trajectory) -> float:
-    """Largest excursion [rad] of a joint beyond its position limits on dense nominal samples of the path."""
+    """Largest excursion [rad] of a joint beyond its position limits on nominal samples of the path.
+
+    The search's penalty: cheap, and it can miss a peak between samples, so the chosen path is checked exactly.
+    """
     b = path.breakpoints_s
     s = np.unique(np.concatenate([np.linspace(b[k], b[k + 1], POSITION_SAMPLES_PER_TRANSITION + 1)
                                   for k in range(len(b) - 1)]))
@@ -154,11 +164,11 @@ class _Planner:
             heuristic = value
         factor = 1.0
         path = self.path_of(knots, K, h)
-        if _position_excess_rad(self.robot, path) > POSITION_TOLERANCE_RAD:
+        if _exact_position_excess_rad(self.robot, path) > POSITION_TOLERANCE_RAD:
             for factor in SPEED_FALLBACK_FACTORS:
                 path = self.path_of(knots, K * factor, h) if factor > 0 else build_path(
                     knots, np.zeros_like(K), np.zeros_like(knots.q), h)
-                if _position_excess_rad(self.robot, path) <= POSITION_TOLERANCE_RAD:
+                if _exact_position_excess_rad(self.robot, path) <= POSITION_TOLERANCE_RAD:
                     break
             else:
                 raise JointLimitError("ap_plus: the path leaves the joint position limits even at rest at every "
