@@ -603,6 +603,7 @@ def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: fl
         history = history + res.diagnostics.refinement
     what = f"casadi time-optimal ({problem.constraint_set.value}, N = {problem.N})"
     if rep.passed:
+        res.validation = rep  # the method boundary reuses it
         return res, solve_s, history
     assert res.trajectory is not None
     scaled, factor, rep = slowed_to_pass(res.trajectory, problem.robot, problem.points,
@@ -612,7 +613,7 @@ def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: fl
                           "time scaling mends it; raise checks_per_interval or n_nodes_per_phase",
                           res.diagnostics.solver_status)
     d = res.diagnostics
-    d.time_scale, res.trajectory = factor, scaled
+    d.time_scale, res.trajectory, res.validation = factor, scaled, rep
     d.dense_peak_torque_ratio = float(np.max(rep.peak_torque_ratio))
     d.t_star_2n_s = res.trajectory.duration_s
     d.phase_durations_s = [x * d.time_scale for x in d.phase_durations_s]

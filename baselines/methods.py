@@ -137,8 +137,8 @@ def _topp(solver: str):
         if res.ok and res.trajectory is not None:
             # the limits hold at the grid's check points; between them the torque can bulge (measured on the
             # IRB-6 suite, AP's paths at 400 points: up to 1.025 x a limit): slowed just enough to pass
-            res.trajectory, factor, _ = slowed_to_pass(res.trajectory, robot, q, constraint_set=res.constraint_set,
-                                                       require_via=res.visits_via_points)
+            res.trajectory, factor, res.validation = slowed_to_pass(
+                res.trajectory, robot, q, constraint_set=res.constraint_set, require_via=res.visits_via_points)
             if math.isfinite(factor):
                 res.diagnostics.time_scale = factor
         return res

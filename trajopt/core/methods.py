@@ -36,8 +36,10 @@ def _check_claim(robot, result: Result) -> None:
     from .validation import validate
 
     assert result.trajectory is not None and result.via_points_q is not None  # run() checks both
-    rep = validate(result.trajectory, robot, result.via_points_q, constraint_set=result.constraint_set,
-                   require_via=result.visits_via_points)
+    rep = result.validation  # the method's own check of this trajectory (CasADi, TOPP), when it made one
+    if rep is None or rep.constraint_set is not result.constraint_set or rep.duration_s != result.duration_s:
+        rep = validate(result.trajectory, robot, result.via_points_q, constraint_set=result.constraint_set,
+                       require_via=result.visits_via_points)
     result.validation = rep
     if not rep.passed:
         result.status = Status.VALIDATION_FAILED
