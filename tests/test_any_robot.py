@@ -199,3 +199,35 @@ def test_step6_limit_cycle_ends_when_bounds_may_only_fall():
     scaled, _ = uniform_torque_rescale(robot, res.trajectory, 1.0)
     rep = validate(scaled, robot, via_q, constraint_set="torque", step_s=SAMPLE_STEP_S, tolerances=STRICT)
     assert rep.passed, rep.failures
+
+
+# suite task panda-cart-0003 (experiments/suites/panda.toml, generator seed 82), its first four poses, rounded
+PANDA_POSES = (((-0.494222, -0.291144, 0.541708), (-102.5514, -2.4506, -108.85)),
+               ((0.118396, -0.350516, 0.881268), (90.0209, 22.7994, -15.704)),
+               ((0.693019, -0.025001, 0.463046), (171.4922, -27.0952, 30.6227)),
+               ((-0.533635, 0.749281, 0.472804), (-71.159, 83.8548, 65.4874)))
+SAME_IK_TOLERANCE_RAD = 1e-9  # [rad] two runs of the same numerical IK from the same seeds (round-off of rpy)
+
+
+def test_planner_takes_the_tasks_ik_solution_on_a_redundant_arm():
+    """A 7-joint arm reaches a pose with many configurations. The planner's via points (its listing's IK of
+    each pose) must be the task's own (the IK nearest the previous point), else a path parameterisation of the
+    planner's path misses the task's via points by radians with the hand on the pose (seen: 0.49 rad at point
+    3 of this task, so TOPP-RA and convex TOPP on AP's path returned validation_failed)."""
+    from trajopt.planner.shape import listing_joint_points
+
+    robot = panda()
+    task = Task(tuple(ViaPoint(position_m=p, rpy_deg=r, command="MOVEA") for p, r in PANDA_POSES), name="pc3")
+    via_q = task.joint_points(robot)
+    # the IK without the previous point as its first seed lands elsewhere: the case the test is about
+    alone = robot.inverse_kinematics(PANDA_POSES[2][0], PANDA_POSES[2][1], point_name="P3")
+    assert np.max(np.abs(alone - via_q[2])) > 0.1
+    np.testing.assert_allclose(listing_joint_points(robot, task), via_q, rtol=0, atol=SAME_IK_TOLERANCE_RAD)
+    ap = solve("ap", robot, task, {"variant": "listing", **AP_OPTIONS})
+    assert ap.ok, ap.message
+    np.testing.assert_allclose(ap.via_points_q, via_q, rtol=0, atol=SAME_IK_TOLERANCE_RAD)
+    retimed = solve("toppra", robot, task, {"n_grid": 200, "reference_trajectory": ap.trajectory,
+                                            "reference_visits_via_points": ap.visits_via_points})
+    assert retimed.ok, retimed.message
+    rep = validate(retimed.trajectory, robot, via_q, constraint_set="torque", step_s=SAMPLE_STEP_S, tolerances=STRICT)
+    assert rep.passed, rep.failures

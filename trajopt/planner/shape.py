@@ -211,8 +211,9 @@ def listing_joint_points(robot, task) -> np.ndarray:
         label = p.name or f"point {k + 1}"
         if p.is_cartesian:
             pose = np.r_[p.position_m, listing_angles(np.radians(p.rpy_deg))]
-            qs.append(np.asarray(robot.listing_inverse_kinematics(pose, point_name=f"via point {k + 1} ({label})"),
-                                 dtype=float))
+            # nearest the previous point, as Task.joint_points: on a redundant arm the same solution of the pose
+            qs.append(np.asarray(robot.listing_inverse_kinematics(pose, point_name=f"via point {k + 1} ({label})",
+                                                                  q_ref=qs[-1] if qs else None), dtype=float))
         else:
             if q_task is None:
                 q_task = task.joint_points(robot)
@@ -351,9 +352,10 @@ def step1_shape_constraints(robot, task, joint_points=None, *, epsilon: float = 
         b = task.points[j + 1].name or f"point {j + 2}"
         label = f"rectification point of segment {j + 1} ({a} -> {b}, eq. 3.17, epsilon = {epsilon:g})"
         try:
-            q = np.asarray(robot.listing_inverse_kinematics(plg[j], point_name=label), dtype=float)
+            q_mid = 0.5 * (joint_points[j] + joint_points[j + 1])  # a redundant arm's IK starts there
+            q = np.asarray(robot.listing_inverse_kinematics(plg[j], point_name=label, q_ref=q_mid), dtype=float)
             if not faithful:  # the whole turn nearest the segment's mid-point, inside the limits where possible
-                q = nearest_turn(q, 0.5 * (joint_points[j] + joint_points[j + 1]))
+                q = nearest_turn(q, q_mid)
                 q = whole_turns_into_limits(robot, q[None])[0]
             rect_q[j] = q
             errors.append(None)

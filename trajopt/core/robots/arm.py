@@ -236,17 +236,19 @@ class Arm:
             q_ref = check_vector(f"{point_name}: q_ref", q_ref, self.nq)
         return self.ik_solver.solve(self, p, rpy, point_name=point_name, q_ref=q_ref)
 
-    def listing_inverse_kinematics(self, pose_rad, *, point_name: str = "pose") -> np.ndarray:
+    def listing_inverse_kinematics(self, pose_rad, *, point_name: str = "pose", q_ref=None) -> np.ndarray:
         """The thesis program's own IK of a pose (x, y, z [m], roll, pitch, yaw [rad]) [rad].
 
         The planner's faithful variants use it; an arm without a listing of its own (a URDF arm) returns its IK
-        solver's solution of the pose.
+        solver's solution of the pose nearest q_ref [rad] (the listing's solver ignores q_ref).
 
         Raises:
             JointLimitError, UnreachablePoseError: as the arm's IK solver.
         """
         pose = check_vector(f"{point_name}: pose", pose_rad, 6)
-        return self.ik_solver.listing_solve(self, pose, point_name=point_name)
+        if q_ref is not None:
+            q_ref = check_vector(f"{point_name}: q_ref", q_ref, self.nq)
+        return self.ik_solver.listing_solve(self, pose, point_name=point_name, q_ref=q_ref)
 
     def hand_jacobian(self, q) -> np.ndarray:
         """6 x nq Jacobian: q_dot -> (linear [m/s], angular [rad/s]) hand velocity in the base frame."""

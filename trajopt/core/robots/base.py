@@ -132,11 +132,11 @@ class SerialRobot(Protocol):
         """Joint vector [rad] inside the joint limits reaching the pose; raises a TrajoptError otherwise."""
         ...
 
-    def listing_inverse_kinematics(self, pose_rad, *, point_name: str = "pose") -> np.ndarray:
+    def listing_inverse_kinematics(self, pose_rad, *, point_name: str = "pose", q_ref=None) -> np.ndarray:
         """The thesis program's own inverse kinematics of a pose (x, y, z [m], roll, pitch, yaw [rad]) [rad].
 
         Used by the planner's faithful variants (the branch and angle representation the listing takes); an arm
-        without a listing of its own returns :meth:`inverse_kinematics`'s solution.
+        without a listing of its own returns :meth:`inverse_kinematics`'s solution nearest q_ref [rad].
         """
         ...
 

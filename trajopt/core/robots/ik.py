@@ -38,8 +38,12 @@ class IkSolver(Protocol):
         """Joint vector inside the robot's limits reaching the hand pose; raises a TrajoptError otherwise."""
         ...
 
-    def listing_solve(self, robot, pose_rad: np.ndarray, *, point_name: str) -> np.ndarray:
-        """The thesis program's own IK of a pose (x, y, z [m], roll, pitch, yaw [rad]), or :meth:`solve`'s."""
+    def listing_solve(self, robot, pose_rad: np.ndarray, *, point_name: str, q_ref=None) -> np.ndarray:
+        """The thesis program's own IK of a pose (x, y, z [m], roll, pitch, yaw [rad]), or :meth:`solve`'s.
+
+        q_ref [rad] is the configuration the solution should lie nearest (the previous via point); a solver
+        with a listing of its own ignores it (the listing takes its one branch).
+        """
         ...
 
 
@@ -101,10 +105,14 @@ class NumericalIK:
                                    f"seeds (closest residual {best[0]:.3g}); the pose is probably out of reach of "
                                    f"{robot.name}: move the point")
 
-    def listing_solve(self, robot, pose_rad: np.ndarray, *, point_name: str) -> np.ndarray:
-        """An arm without a listing of its own: :meth:`solve` of the pose (x, y, z [m], roll, pitch, yaw [rad])."""
+    def listing_solve(self, robot, pose_rad: np.ndarray, *, point_name: str, q_ref=None) -> np.ndarray:
+        """An arm without a listing of its own: :meth:`solve` of the pose (x, y, z [m], roll, pitch, yaw [rad]).
+
+        With the same q_ref [rad] it is the same solution as :meth:`solve`'s (the same seeds in the same order),
+        so the planner's via points are :meth:`Task.joint_points`' on a redundant arm too.
+        """
         pose = np.asarray(pose_rad, dtype=float)
-        return self.solve(robot, pose[:3], np.degrees(pose[3:]), point_name=point_name, q_ref=None)
+        return self.solve(robot, pose[:3], np.degrees(pose[3:]), point_name=point_name, q_ref=q_ref)
 
     def _converged(self, err: np.ndarray) -> bool:
         return bool(np.linalg.norm(err[:3]) <= self.position_tolerance_m

@@ -229,7 +229,7 @@ class Irb6ClosedFormIK:
         return inverse_kinematics_irb6(self.geometry, np.asarray(position_m, float), R6, robot.limits,
                                        point_name=point_name, q_ref=q_ref, fk=robot.forward_kinematics)
 
-    def listing_solve(self, robot, pose_rad: np.ndarray, *, point_name: str) -> np.ndarray:
+    def listing_solve(self, robot, pose_rad: np.ndarray, *, point_name: str, q_ref=None) -> np.ndarray:
         """Appendix E's own inverse kinematics (INVKIN): its one branch, angles as the listing represents them.
 
         The planner's faithful variants use it (a pose has up to eight solutions; the listing takes one and
@@ -240,6 +240,7 @@ class Irb6ClosedFormIK:
             robot: the IRB-6 (unused: the listing's limits are the BLOCK DATA's).
             pose_rad: hand pose (x, y, z [m], roll, pitch, yaw [rad]), R = Rz(yaw) Ry(pitch) Rx(roll).
             point_name: name of the point, used in error messages.
+            q_ref: unused (the listing takes its one branch, whatever the previous point).
 
         Raises:
             JointLimitError: the listing's solution violates a joint limit (the listing stops there).
