@@ -206,7 +206,7 @@ def listing_joint_points(robot, task) -> np.ndarray:
         InvalidInputError: two consecutive points are the same configuration.
     """
     q_task = None
-    qs = []
+    qs: list[np.ndarray] = []
     for k, p in enumerate(task.points):
         label = p.name or f"point {k + 1}"
         if p.is_cartesian:
