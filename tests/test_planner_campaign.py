@@ -62,7 +62,7 @@ def test_planner_matches_program(robot, task_id, variant):
         else:  # the program loops: the planner stops at its iteration cap or at the loop, naming it
             assert "phase 1" in res.message or "pass" in res.message
         return
-    assert res.ok, res.message
+    assert res.planned, res.message  # ok, or validation_failed where the listing's plan leaves a position limit
     d = res.diagnostics
     assert res.duration_s == pytest.approx(o["ttotal_s"], rel=TIME_REL)
     assert d.limiting_joints == o["lent"]
@@ -80,6 +80,6 @@ def test_monotone_passes_end_the_program_s_limit_cycles_near_where_it_settles(ro
     assert len(long) >= 2
     for t in long:
         res = solve("ap", robot, project_task(t), PlannerOptions(variant="listing"))
-        assert res.ok, res.message
+        assert res.planned, res.message
         assert res.diagnostics.iterations_phase1 > 50
         assert res.duration_s == pytest.approx(t["oracle"]["listing"]["ttotal_s"], rel=MONOTONE_TIME_REL)

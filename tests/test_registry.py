@@ -72,3 +72,19 @@ def test_a_method_failure_is_a_status_not_an_exception():
     assert res.status is Status.INFEASIBLE and res.trajectory is None and "motor 2" in res.message
     res = solve("toppra", robot, thesis_task())
     assert res.status is Status.INFEASIBLE and res.trajectory is None and res.message
+
+
+def test_planner_status_follows_what_no_time_scaling_changes():
+    """The thesis planner is compared after a uniform time scaling, so its ok results are held to what no
+    scaling changes. Thesis task, case A: the listing ends with motor 3 at 1.032 x its limit (scalable: ok);
+    eq. 3.13 (variant text) takes joint 3 2.55 deg past its 295 deg limit (the oracle's eqfix: 297.55 deg), which
+    no scaling removes: validation_failed, with the trajectory kept and still the planner's answer (planned)."""
+    robot, task = irb6(), thesis_task("MOVEA")
+    listing = solve("ap", robot, task, {"variant": "listing"})
+    assert listing.status is Status.OK and listing.validation is not None
+    assert [f.split(" ")[:2] for f in listing.validation.failures] == [["motor", "3"]]  # the torque excess only
+    text = solve("ap", robot, task, {"variant": "text"})
+    assert text.status is Status.VALIDATION_FAILED and text.planned and text.trajectory is not None
+    assert "no uniform time scaling makes valid" in text.message
+    assert "joint 3 leaves its position limits by 2.55 deg" in text.message, text.message
+    assert "motor" not in text.message  # the scalable torque excess is the table's to scale, not a refusal

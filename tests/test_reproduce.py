@@ -32,7 +32,10 @@ def test_every_row_has_its_expected_verdict(table):
     assert list(df["row"]) == list(ROWS)
     assert mismatches(df) == []
     assert set(df[df.expected_verdict == "fail"]["row"]) == {"ap_a", "ap_b", "ap_text_a", "ap_text_b"}
-    assert (df["status"] == "ok").all()
+    # eq. 3.13's case A takes joint 3 past its position limit, which no time scaling mends: the method boundary
+    # says validation_failed (trajectory kept, verdict fail); AP's torque excesses are the table's to scale: ok
+    assert df.loc["ap_text_a", "status"] == "validation_failed"
+    assert (df.drop(index="ap_text_a")["status"] == "ok").all()
 
 
 def test_columns_and_files(table):

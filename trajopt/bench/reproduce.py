@@ -159,7 +159,7 @@ def evaluate_row(ctx: Context, row: Row) -> dict:
                              "status": res.status.value, "source_row": row.source_row,
                              "compute_time_s": res.compute_time_s, **_thesis_columns(row.key, ctx.thesis),
                              "_result": res}
-    if not res.ok or res.trajectory is None:
+    if not res.planned or res.trajectory is None:  # validation_failed keeps its trajectory: the validator's verdict
         return entry | {"verdict": "error", "failures": f"{res.status.value}: {res.message}"}
     via_q = res.via_points_q if res.via_points_q is not None else ctx.joint_points
     rep = validate(res.trajectory, ctx.robot, via_q, constraint_set=compared, require_via=res.visits_via_points)
@@ -367,7 +367,7 @@ def _figures(ctx: Context, entries: list[dict], fig_dir: Path) -> None:
 
     for e in entries:
         res = e["_result"]
-        if res is None or not res.ok:
+        if res is None or not res.planned:
             continue
         via_q = res.via_points_q if res.via_points_q is not None else ctx.joint_points
         title = f"{e['row']}: {e['method']} case {e['case']} ({e['constraint_set']}), T = {e['duration_s']:.3f} s"

@@ -19,6 +19,17 @@ SAME_POINT_TOLERANCE_RAD = 1e-6
 LIMIT_SLACK_RAD = 1e-12  # [rad] round-off allowed beyond a position limit (an IK solution on the limit)
 
 
+def outside_limits(robot, q: np.ndarray) -> np.ndarray:
+    """Mask of the entries of q [rad] ((nq,) or (n_points, nq)) beyond the robot's position limits (round-off aside)."""
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    return (q < lo - LIMIT_SLACK_RAD) | (q > hi + LIMIT_SLACK_RAD)
+
+
+def same_point(q_a: np.ndarray, q_b: np.ndarray) -> bool:
+    """True when two configurations [rad] are the same via point (every joint within SAME_POINT_TOLERANCE_RAD)."""
+    return bool(np.all(np.abs(np.asarray(q_b) - np.asarray(q_a)) < SAME_POINT_TOLERANCE_RAD))
+
+
 def check_joint_points(robot, joint_points, *, who: str = "via points", check_limits: bool = True,
                        min_points: int = 2) -> np.ndarray:
     """Return the via points [rad] as a float array (n_points, nq) after checking them.
@@ -49,14 +60,14 @@ def check_joint_points(robot, joint_points, *, who: str = "via points", check_li
         raise InvalidInputError(f"{who}: point {k + 1}, joint {i + 1} is {fmt_number(q[k, i])}; give finite values")
     if check_limits:
         lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
-        out = np.argwhere((q < lo - LIMIT_SLACK_RAD) | (q > hi + LIMIT_SLACK_RAD))
+        out = np.argwhere(outside_limits(robot, q))
         if out.size:
             k, i = out[0]
             raise JointLimitError(f"{who}: point {k + 1}: joint {i + 1} = {math.degrees(q[k, i]):.2f} deg is outside "
                                   f"[{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
-    same = np.flatnonzero(np.all(np.abs(np.diff(q, axis=0)) < SAME_POINT_TOLERANCE_RAD, axis=1))
-    if same.size:
-        k = int(same[0])
+    same = [k for k in range(len(q) - 1) if same_point(q[k], q[k + 1])]
+    if same:
+        k = same[0]
         raise InvalidInputError(f"{who}: point {k + 2} is identical to point {k + 1} (segment {k + 1} has zero "
                                 "length); remove one of them")
     return q

@@ -31,9 +31,14 @@ from .result import ConstraintSet, Result, Status
 SolveFn = Callable[[Any, Any, Any], Result]
 
 
-def _check_claim(robot, result: Result) -> None:
-    """The shared validator on an ``ok`` result of a method that holds its limits; a failure changes the status."""
-    from .validation import validate
+def _check_claim(robot, result: Result, holds_limits: bool) -> None:
+    """The shared validator on an ``ok`` result; a failure of what the method claims changes the status.
+
+    A method that holds its limits claims every check of its set. One compared after the uniform time scaling
+    (AP, ILA) claims what no such scaling changes: via points, position limits, continuity, rest at both ends;
+    its torque and speed excesses are the table's to scale away.
+    """
+    from .validation import is_scalable_failure, validate
 
     assert result.trajectory is not None and result.via_points_q is not None  # run() checks both
     rep = result.validation  # the method's own check of this trajectory (CasADi, TOPP), when it made one
@@ -41,10 +46,13 @@ def _check_claim(robot, result: Result) -> None:
         rep = validate(result.trajectory, robot, result.via_points_q, constraint_set=result.constraint_set,
                        require_via=result.visits_via_points)
     result.validation = rep
-    if not rep.passed:
+    failed = rep.failures if holds_limits else [f for f in rep.failures if not is_scalable_failure(f)]
+    if failed:
+        what = "fails the validator" if holds_limits else "no uniform time scaling makes valid"
         result.status = Status.VALIDATION_FAILED
-        result.message = (f"{result.method} returned a trajectory that fails the validator "
-                          f"({result.constraint_set.value}, 1 % tolerance): {'; '.join(rep.failures)}")[:1000]
+        result.message = (f"{result.method} returned a trajectory that {what} "
+                          f"({result.constraint_set.comparison_set.value}, 1 % tolerance): "
+                          f"{'; '.join(failed)}")[:1000]
 
 
 @dataclass(frozen=True)
@@ -61,7 +69,9 @@ class MethodSpec:
             ap_plus): an ``ok`` result is then checked by the shared validator at the method boundary, and one
             that fails becomes ``validation_failed``. False for the methods that keep them only approximately
             and are compared after the table's uniform time scaling (the thesis planner at its 5 % convergence
-            tolerance, ILA which keeps joint speeds only).
+            tolerance, ILA which keeps joint speeds only): their ``ok`` results are held to what no scaling
+            changes (via points, position limits), and one that leaves a position limit (the listing checks
+            them at its via and rectification points only) becomes ``validation_failed`` too.
     """
 
     name: str
@@ -107,8 +117,8 @@ class MethodSpec:
             result.via_points_q = via_q
         if result.options is None:
             result.options = options
-        if self.holds_limits and result.ok and result.trajectory is not None:
-            _check_claim(robot, result)
+        if result.ok and result.trajectory is not None:
+            _check_claim(robot, result, self.holds_limits)
         return result
 
     def default_options(self) -> Any:

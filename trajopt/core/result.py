@@ -98,6 +98,16 @@ class Result:
         return self.status is Status.OK
 
     @property
+    def planned(self) -> bool:
+        """True when the method produced a trajectory: ok, or ``validation_failed`` (kept for inspection).
+
+        The thesis planner's faithful listing plans some tasks with a wrist past its position limits (it checks
+        them at its via and rectification points only): its verdict is ``validation_failed``, and what it
+        planned is still the listing's answer, compared with the thesis's program.
+        """
+        return self.trajectory is not None and self.status in (Status.OK, Status.VALIDATION_FAILED)
+
+    @property
     def duration_s(self) -> float:
         """Motion time [s] (NaN without a trajectory)."""
         return self.trajectory.duration_s if self.trajectory is not None else float("nan")

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InvalidInputError, check_vector
-from .joint_points import SAME_POINT_TOLERANCE_RAD
+from .joint_points import SAME_POINT_TOLERANCE_RAD, outside_limits, same_point
 
 
 class Command(StrEnum):
@@ -138,14 +138,14 @@ class Task:
                                                 f"has {robot.nq} joints ({', '.join(robot.joint_names)})")
                     q = check_vector(f"{label}: {p.q_key}", values, robot.nq)
                     lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
-                    bad = np.flatnonzero((q < lo - 1e-12) | (q > hi + 1e-12))
+                    bad = np.flatnonzero(outside_limits(robot, q))
                     if bad.size:
                         from .errors import JointLimitError
 
                         i = int(bad[0])
                         raise JointLimitError(f"{label}: {robot.joint_names[i]} = {math.degrees(q[i]):.2f} deg is "
                                               f"outside [{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
-                if q_prev is not None and np.all(np.abs(q - q_prev) < SAME_POINT_TOLERANCE_RAD):
+                if q_prev is not None and same_point(q_prev, q):
                     raise InvalidInputError(f"{label} is identical to the previous point (every joint within "
                                             f"{SAME_POINT_TOLERANCE_RAD:g} rad: segment {k} has no length); remove one")
                 qs.append(q)

@@ -47,6 +47,11 @@ class Tolerances:
 DEFAULT_TOLERANCES = Tolerances()
 
 
+def is_scalable_failure(failure: str) -> bool:
+    """True for a validator failure a uniform time scaling removes (a motor torque or joint speed excess)."""
+    return failure.startswith(("motor ", "joint ")) and ("torque" in failure or "speed" in failure)
+
+
 @dataclass
 class ValidationReport:
     """What the validator found; ``passed`` is the verdict, ``failures`` says why not."""
@@ -71,7 +76,7 @@ class ValidationReport:
     @property
     def limits_failed(self) -> bool:
         """True when a torque or speed check of the set failed (the ones a uniform time scaling can fix)."""
-        return any(f.startswith(("motor ", "joint ")) and ("torque" in f or "speed" in f) for f in self.failures)
+        return any(is_scalable_failure(f) for f in self.failures)
 
     @property
     def passed(self) -> bool:
@@ -232,7 +237,7 @@ def feasible_duration_s(trajectory: Trajectory, robot, *, constraint_set: Constr
         constraint_set: the set whose limits must hold (``speed+acceleration`` is checked as ``torque+speed``).
         step_s: sampling step [s].
         tolerances: the validator's tolerances.
-        report: the validator's report of ``trajectory`` in this set, if already computed.
+        report: the validator's report of ``trajectory`` (same step and tolerances), if already computed.
     """
     cs = ConstraintSet(constraint_set).comparison_set
     if report is None:
@@ -240,7 +245,11 @@ def feasible_duration_s(trajectory: Trajectory, robot, *, constraint_set: Constr
                           require_via=False, require_rest=False, step_s=step_s, tolerances=tolerances)
     if np.any(report.position_violation_rad > tolerances.position_rad):
         return float("nan")
-    if _limits_hold(trajectory, robot, cs, step_s, tolerances):
+    # k = 1: the report's peaks are those of this trajectory on this sampling (no second dynamics pass)
+    holds = bool(np.all(report.peak_torque_ratio <= tolerances.torque_ratio))
+    if cs.checks_speed:
+        holds = holds and bool(np.all(report.peak_speed_ratio <= tolerances.speed_ratio))
+    if holds:
         return trajectory.duration_s
     _, q, _, _ = trajectory.sample(step_s)
     gravity = np.max(np.abs(robot.gravity_torque_batch(q)), axis=0) / robot.limits.tau_max_nm

@@ -23,7 +23,6 @@ import numpy as np
 from ..core.errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError
 from ..core.result import Result, Status
 from ..core.tasks import Command
-from ..core.trajectory import Trajectory
 from .coordination import step4_coordinate
 from .diagnostics import ApDiagnostics
 from .limiting import step3_limiting_profile
@@ -281,10 +280,9 @@ def uniform_torque_rescale(robot, traj, ratio: float):
     k = math.sqrt(float(np.min(admissible_scale(g, rest, tau_max, t, "whole motion"))))
     if k >= 1.0:
         return traj, 1.0
-    powers = k ** np.arange(traj.coefficients.shape[2])
-    scaled = Trajectory(traj.breakpoints_s / k, traj.coefficients * powers, traj.via_times_s / k,
-                        traj.continuity_order)
-    return scaled, k
+    # the thesis's closed-form factor (annex B.3), not the validator's bisection (core.validation.slowed_to_pass):
+    # this is the planner's own option, reproduced as written
+    return traj.time_scaled(1.0 / k), k
 
 
 def first_point_into_limits(robot, model: SegmentModel) -> np.ndarray:

@@ -37,7 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.errors import InvalidInputError, JointLimitError, TrajoptError, UnreachablePoseError
-from ..core.tasks import SAME_POINT_TOLERANCE_RAD, Command
+from ..core.joint_points import same_point
+from ..core.tasks import Command
 
 UNIT_NORM_TOLERANCE = 1e-5  # UNITE's EPS: a vector shorter than this is set to zero (no direction)
 SINGULAR_PIVOT_TOLERANCE = 1e-4  # MATINV's EPS: |pivot| below this marks the Jacobian singular (e_w = 0)
@@ -218,7 +219,7 @@ def listing_joint_points(robot, task) -> np.ndarray:
             if q_task is None:
                 q_task = task.joint_points(robot)
             qs.append(q_task[k])
-        if k > 0 and np.all(np.abs(qs[k] - qs[k - 1]) < SAME_POINT_TOLERANCE_RAD):
+        if k > 0 and same_point(qs[k - 1], qs[k]):
             raise InvalidInputError(f"{label} is identical to the previous point (segment {k} has zero length); "
                                     "remove one of them")
     return np.array(qs)

@@ -225,7 +225,7 @@ def _measure(robot, res) -> dict[str, Any]:
 
     row: dict[str, Any] = {"status": res.status.value, "message": res.message,
                            "compute_time_s": res.compute_time_s, "compared_in": res.constraint_set.comparison_set.value}
-    if not res.ok or res.trajectory is None:
+    if not res.planned or res.trajectory is None:  # validation_failed: measured too (its trajectory is kept)
         return row
     cs = res.constraint_set.comparison_set
     rep = res.validation  # the method boundary's check, when it was made in this set
