@@ -56,6 +56,15 @@ def test_deviation_bound_holds_on_the_trajectory(robot, planned):
     assert planned["default"].diagnostics.max_deviation_m > BOUND_M
 
 
+def test_deviation_bound_it_cannot_meet_is_a_status_not_an_ok(robot):
+    """With no rectification point allowed, segment 1 of case B keeps the hand 13 cm from its line: the bound
+    is a promise, so the result is not_converged naming the segment and the bound (it was an ok over the bound)."""
+    res = solve("ap_plus", robot, thesis_task("MOVEL"), {"max_deviation_m": BOUND_M, "max_rectification_points": 0})
+    assert res.status.value == "not_converged" and res.trajectory is None
+    assert res.message.startswith("ap_plus: segment 1 (P1 -> P2) keeps the hand 12.9"), res.message
+    assert "over the 3 cm bound" in res.message and "max_rectification_points" in res.message
+
+
 def test_via_speeds_keep_step_1_directions(planned):
     d = planned["3cm"].diagnostics
     path = d.path

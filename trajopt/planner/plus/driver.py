@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...core.errors import InfeasibleError, JointLimitError
+from ...core.errors import ConvergenceError, InfeasibleError, JointLimitError
 from ...core.result import ConstraintSet, Result, Status
 from ...core.tasks import Command
 from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
@@ -198,6 +198,7 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
 
     Raises:
         InvalidInputError, JointLimitError, UnreachablePoseError, InfeasibleError, SolverError.
+        ConvergenceError: with ``max_deviation_m``, a MOVEL segment still over the bound after the last round.
     """
     options = options or ApPlusOptions()
     t0 = time.perf_counter()
@@ -240,6 +241,17 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
         if not added:
             break
         final_rounds += 1
+    if bound is not None:  # the bound is a promise: a segment still over it after the last round is a refusal
+        over = [j for j, d in enumerate(dev) if planner.movel[j] and d[0] > bound]
+        if over:
+            j = over[0]
+            names = [p.name or f"point {k + 1}" for k, p in enumerate(task.points)]
+            raise ConvergenceError(
+                f"ap_plus: segment {j + 1} ({names[j]} -> {names[j + 1]}) keeps the hand {100 * dev[j][0]:.2f} cm "
+                f"from its line, over the {100 * bound:g} cm bound, after {rounds} rounds "
+                f"({knots.rectification_count()[j]} rectification points; at most {options.max_rectification_points} "
+                f"per segment, {MAX_FINAL_ROUNDS} rounds on the timed trajectory); raise max_deviation_m or "
+                "max_rectification_points")
     t2 = time.perf_counter()
     diagnostics = ApPlusDiagnostics(
         improvements={"dynamic_via_speeds": options.dynamic_via_speeds,
