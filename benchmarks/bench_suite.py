@@ -2,7 +2,8 @@
 
     python benchmarks/bench_suite.py [--tasks 8]
 
-The suite is the smoke suite's generator with two CPU-bound methods (CasADi free path at 10 nodes per phase,
+The suite is the smoke suite's generator with two CPU-bound methods (CasADi free path at 10 nodes per phase, one solve
+(no refinement), as in the robot suites,
 TOPP-RA on a spline); each worker count runs it from scratch (``force``) into a temporary folder. The wall
 time includes starting the cluster and each worker's executor (a few seconds), so the ratio approaches the
 worker count as the suite grows.
@@ -24,7 +25,7 @@ if __name__ == "__main__":  # Dask's worker processes re-import this file
     parser.add_argument("--tasks", type=int, default=24)
     args = parser.parse_args()
     smoke = SuiteConfig.from_toml(ROOT / "experiments" / "suites" / "smoke.toml")
-    methods = (MethodEntry("casadi_free", "casadi", {"n_nodes_per_phase": 10}, optimum=True),
+    methods = (MethodEntry("casadi_free", "casadi", {"n_nodes_per_phase": 10, "refine": False}, optimum=True),
                MethodEntry("toppra_spline", "toppra", {"n_grid": 200}))
     cfg = replace(smoke, name="bench", methods=methods,
                   generators=(replace(smoke.generators[0], n_tasks=args.tasks),))
