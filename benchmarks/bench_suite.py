@@ -2,9 +2,9 @@
 
     python benchmarks/bench_suite.py [--tasks 8]
 
-The suite is the smoke suite's generator with two CPU-bound methods (CasADi free path at 10 nodes per phase, one solve
-(no refinement), as in the robot suites,
-TOPP-RA on a spline); each worker count runs it from scratch (``force``) into a temporary folder. The wall
+The suite is the smoke suite's generator with two CPU-bound methods (CasADi free path at 10 nodes per phase in
+one solve, no refinement, as in the robot suites; TOPP-RA on a spline); each worker count runs it from scratch
+(``force``) into a temporary folder. The wall
 time includes starting the cluster and each worker's executor (a few seconds), so the ratio approaches the
 worker count as the suite grows.
 """

@@ -30,10 +30,10 @@ def check(folder: Path) -> tuple[bool, str]:
     """(contract kept, Markdown report) for one suite folder."""
     df = load_jobs(folder)
     n_expected = json.loads((folder / "suite.json").read_text(encoding="utf-8")).get("n_jobs")
-    table = summary_table(df)
-    counts = df.groupby(["robot", "compared_in", "method"])["status"]
-    table["uncaught"] = counts.apply(lambda s: int((s == "crashed").sum())).to_numpy()
-    table["timeout"] = counts.apply(lambda s: int((s == "timeout").sum())).to_numpy()
+    keys = ["robot", "compared_in", "method"]
+    counts = (df.assign(uncaught=df["status"] == "crashed", timeout=df["status"] == "timeout")
+              .groupby(keys)[["uncaught", "timeout"]].sum().astype(int).reset_index())
+    table = summary_table(df).merge(counts, on=keys, how="left", validate="one_to_one")
     cols = ["robot", "compared_in", "method", "jobs", "ok", "refusals", "uncaught", "timeout", "ok_failing_contract",
             "validator_pass_rate", "compute_median_s", "compute_p90_s"]
     bad = int(table[["uncaught", "timeout", "ok_failing_contract"]].to_numpy().sum())
