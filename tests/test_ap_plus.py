@@ -1,5 +1,7 @@
 """ap_plus: feasibility without scaling, the deviation bound, the exact timing, and each improvement's switch."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -200,3 +202,17 @@ def test_suite_tasks_whose_peaks_fell_between_samples_stay_within_the_limits():
         assert res.ok, f"{task_id}: {res.message}"
         lo, hi = res.trajectory.position_range()
         assert np.all(lo >= robot.limits.q_lower_rad - 1e-9) and np.all(hi <= robot.limits.q_upper_rad + 1e-9)
+
+
+def test_a_path_with_a_near_stop_is_infeasible_not_a_memory_blow_up():
+    """Reliability campaign task irb6-cart-0020 (experiments/reliability/irb6.toml), 5 cm bound: the timed path
+    took 17,777 s (a near-stop), and the 1 ms check sampling of it ran out of memory (a crashed job). The timing
+    now refuses it before sampling, with the duration in the message."""
+    from trajopt.bench.suite import SuiteConfig
+    from trajopt.bench.suite.jobs import generated_tasks
+
+    cfg = SuiteConfig.from_toml(Path(__file__).resolve().parents[1] / "experiments" / "reliability" / "irb6.toml")
+    task = next(g.task for g in generated_tasks(cfg) if g.task_id == "irb6-cart-0020")
+    res = solve("ap_plus", irb6(), task, {"max_deviation_m": 0.05})
+    assert res.status.value == "infeasible" and res.trajectory is None
+    assert "the time-optimal timing of the path takes 1.778e+04 s (more than 600 s)" in res.message, res.message

@@ -38,6 +38,9 @@ REST_X_BOUND = 1e-12  # upper bound of s_dot^2 at a knot where the path is at re
 REST_SPEED_TOLERANCE = 1e-12  # |q'| below this at a knot marks the path at rest there
 MAX_REFINEMENTS = 3  # finer grids tried when the dense check finds a limit over the tolerance
 POWER_DEGREE = 5  # degree of the path pieces in s
+# [s] a timed path longer than this has a near-stop (the limits admit almost no path speed somewhere: seen on a
+# 5 cm-bounded IRB-6 task, 17,777 s, whose 1 ms check sampling then needed 8.7 GiB): refused before sampling
+MAX_TIMED_DURATION_S = 600.0
 
 
 class _PathView(AbstractGeometricPath):
@@ -175,7 +178,7 @@ def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_gr
 
     Raises:
         InfeasibleError, SolverError: from :func:`topp_profile`; InfeasibleError also when the refinements do not
-            bring the peak ratios within ``target_ratio``.
+            bring the peak ratios within ``target_ratio``, or when the timing takes over MAX_TIMED_DURATION_S.
     """
     cs = ConstraintSet(constraint_set)
     for refinement in range(MAX_REFINEMENTS + 1):
@@ -183,6 +186,10 @@ def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_gr
         margin = torque_margin * (1 + refinement)
         x = topp_profile(robot, path, grid, cs, margin)
         traj = reconstruct(path, grid, x)
+        if not traj.duration_s <= MAX_TIMED_DURATION_S:
+            raise InfeasibleError(f"ap_plus: the time-optimal timing of the path takes {traj.duration_s:.4g} s (more "
+                                  f"than {MAX_TIMED_DURATION_S:g} s): somewhere on it the limits admit almost no "
+                                  "speed; move the via points or loosen the deviation bound")
         torque, speed = peak_ratios(robot, traj)
         peak = max(float(torque.max()), float(speed.max()) if cs.checks_speed else 0.0)
         if peak <= target_ratio:
