@@ -43,7 +43,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from trajopt.core.errors import InvalidInputError, SolverError
+from trajopt.core import budget
+from trajopt.core.errors import ConvergenceError, InvalidInputError, SolverError, fmt_number
 from trajopt.core.joint_points import check_joint_points
 from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.trajectory import Trajectory
@@ -72,6 +73,7 @@ JIT_FLAGS = ["-O1"]  # C compiler flags of the just-in-time compiled stage funct
 HESSIANS = ("exact", "limited-memory")
 # IPOPT's "acceptable" exit is taken as success (its status is in the diagnostics); the constraint tolerance
 # stays tight. mu_strategy adaptive and the variable scaling are what make the cubic transcription converge fast.
+WALL_TIME_STATUS = "Maximum_WallTime_Exceeded"  # IPOPT's max_wall_time was reached (not_converged)
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Success")
 DEFAULT_IPOPT = {"tol": 1e-8, "constr_viol_tol": 1e-9, "acceptable_tol": 1e-6, "acceptable_constr_viol_tol": 1e-8,
                  "acceptable_dual_inf_tol": 1e-4, "acceptable_compl_inf_tol": 1e-6, "max_iter": 3000,
@@ -189,6 +191,9 @@ class TimeOptimalProblem:
         self.solver_options = {**base, **(ipopt_options or {}), **(solver_options or {})}
         if hessian == "limited-memory":
             self.solver_options["hessian_approximation"] = "limited-memory"
+        self.wall_time_budget_s = budget.remaining_s() if solver == "ipopt" else None
+        if self.wall_time_budget_s is not None and "max_wall_time" not in self.solver_options:
+            self.solver_options["max_wall_time"] = self.wall_time_budget_s  # a suite job's budget (core.budget)
         self._sym = symbolic if symbolic is not None else SymbolicRobot(robot)
         if max_deviation_m is not None and self._sym.hand_position is None:
             raise InvalidInputError(f"{robot.name}: max_deviation_m needs a hand frame (hand_frame_id)")
@@ -416,6 +421,11 @@ class TimeOptimalProblem:
         iters = int(stats.get("iter_count", -1))
         what = (f"casadi time-optimal ({self.constraint_set.value}, N = {self.N}, stop_at_via = {self.stop_at_via}, "
                 f"max_deviation_m = {self.max_deviation_m}, {self.solver_name})")
+        if status == WALL_TIME_STATUS:
+            raise ConvergenceError(f"{what}: IPOPT stopped at its wall-time limit of "
+                                   f"{fmt_number(self.solver_options.get('max_wall_time'))} s (the job's budget, "
+                                   f"settings.timeout_s) after {iters} iterations; give the job more time or fewer "
+                                   "nodes per phase")
         if status not in SUCCESS_STATUSES and not stats.get("success", False):
             raise SolverError(f"{what}: the NLP solver failed after {iters} iterations from the {source}; check "
                               "that the limits admit a motion through the via points (e.g. torque limits above "
@@ -536,6 +546,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
 
     Raises:
         InvalidInputError: bad arguments. SolverError: the NLP solver did not succeed (its status is attached).
+        ConvergenceError: IPOPT reached the wall-time budget of a suite job (:mod:`trajopt.core.budget`).
     """
     if not (np.isfinite(gap_target) and gap_target > 0):
         raise InvalidInputError(f"gap_target must be > 0, got {gap_target!r}")

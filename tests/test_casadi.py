@@ -4,7 +4,7 @@ import pytest
 
 from baselines.casadi_optimal import TimeOptimalProblem, plan_casadi
 from baselines.casadi_rnea import SymbolicRobot, rnea_tree_expr
-from trajopt.core.errors import InvalidInputError, SolverError
+from trajopt.core.errors import ConvergenceError, InvalidInputError, SolverError
 from trajopt.core.robots import irb6
 from trajopt.core.tasks import thesis_task
 from trajopt.core.validation import Tolerances, validate
@@ -147,6 +147,21 @@ def test_solver_failure_raises_with_status(points):
     assert err.value.status == "Infeasible_Problem_Detected"
     with pytest.raises(SolverError, match="Maximum_Iterations_Exceeded"):
         plan_casadi(irb6(), points, n_nodes_per_phase=4, ipopt_options={"max_iter": 3})
+
+
+def test_a_spent_wall_time_budget_stops_ipopt_with_its_own_status(robot, points):
+    # a suite job's budget (trajopt.core.budget) becomes IPOPT's max_wall_time: the solve ends as a status
+    from trajopt.bench.registry import get_method
+    from trajopt.core.budget import MIN_SOLVER_TIME_S, wall_time_budget
+
+    with wall_time_budget(1e-6), pytest.raises(ConvergenceError, match="wall-time limit of 1 s"):
+        plan_casadi(robot, points, n_nodes_per_phase=40)  # needs far more than MIN_SOLVER_TIME_S = 1 s
+    assert MIN_SOLVER_TIME_S == 1.0
+    method = get_method("casadi")
+    with wall_time_budget(1e-6):
+        res = method.run(robot, thesis_task(), method.make_options({"n_nodes_per_phase": 40}))
+    assert res.status == "not_converged" and "budget" in res.message and res.trajectory is None
+    assert TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2).wall_time_budget_s is None  # no budget
 
 
 def test_fast_warm_start_is_slowed_to_the_speed_limits(robot, points):

@@ -96,3 +96,41 @@ def test_no_time_scaling_makes_gravity_or_a_position_limit_feasible(robot):
     beyond = q1.copy()
     beyond[2] = robot.limits.q_upper_rad[2] + 0.05
     assert np.isnan(feasible_duration_s(_rest_to_rest(q0, beyond, 3.0), robot, constraint_set="torque"))
+
+
+def test_chunked_dense_check_equals_the_one_pass_check(robot, monkeypatch):
+    # the validator takes its samples in chunks (bounded memory for long trajectories); the chunk size changes
+    # nothing: same peaks, the same peak times, the same deviation, to the last bit
+    import trajopt.core.trajectory as trajectory_mod
+
+    q0 = np.radians([0.0, 97.5, 234.7, 72.75, -90.0, 90.0])
+    q1, q2 = q0 + np.radians([40.0, -20.0, 25.0, 60.0, 30.0, 20.0]), q0 + np.radians([-30, 10, 10, -40, 20, 0])
+    z = np.zeros(6)
+    pieces = np.array([quintic_hermite_piece(q0, z, z, q1, z, z, 0.4), quintic_hermite_piece(q1, z, z, q2, z, z, 0.5)])
+    traj = Trajectory.from_pieces([0.4, 0.5], pieces, [0.0, 0.4, 0.9])
+    via = np.array([q0, q1, q2])
+    whole = validate(traj, robot, via, constraint_set="torque+speed")
+    monkeypatch.setattr(trajectory_mod, "SAMPLE_CHUNK", 97)
+    assert len(list(traj.sample_chunks())) == -(-whole.n_samples // 97)
+    chunked = validate(traj, robot, via, constraint_set="torque+speed")
+    assert chunked.summary() == whole.summary() and chunked.failures == whole.failures
+    assert any("torque" in f and "t = " in f for f in whole.failures)  # a failing, timed peak was compared
+    assert np.all(whole.deviation_cm > 1.0)  # and a real deviation on both segments
+    assert feasible_duration_s(traj, robot, constraint_set="torque") > traj.duration_s
+
+
+def test_a_trajectory_too_long_to_sample_is_refused_with_its_duration(robot, monkeypatch):
+    import pytest
+
+    import trajopt.core.trajectory as trajectory_mod
+    from trajopt.core.errors import InvalidInputError
+
+    q0 = np.radians([0.0, 97.5, 234.7, 72.75, -90.0, 90.0])
+    traj = _rest_to_rest(q0, q0 + 0.1, 3.0)  # 3001 samples at 1 ms
+    monkeypatch.setattr(trajectory_mod, "MAX_SAMPLES", 3000)
+    with pytest.raises(InvalidInputError, match="3 s every 0.001 s takes 3001 samples, more than 3000 at once"):
+        traj.sample()
+    assert validate(traj, robot, np.array([q0, q0 + 0.1])).n_samples == 3001  # the validator takes chunks
+    monkeypatch.setattr(trajectory_mod, "MAX_DENSE_SAMPLES", 3000)
+    with pytest.raises(InvalidInputError, match="near-stop"):
+        validate(traj, robot, np.array([q0, q0 + 0.1]))

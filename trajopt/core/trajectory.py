@@ -11,10 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidInputError
+from .errors import InvalidInputError, fmt_number
 
 DEFAULT_SAMPLE_STEP_S = 1e-3  # [s] CSV export and dense validation step
 KNOT_MERGE_TOLERANCE_S = 1e-12  # [s] sample times closer than this to a knot are replaced by the knot
+MAX_SAMPLES = 2_000_000  # samples :meth:`Trajectory.sample` returns at once (2000 s at 1 ms, about 0.3 GB for 6 joints)
+SAMPLE_CHUNK = 200_000  # samples per piece of :meth:`Trajectory.sample_chunks` (the validator's working set)
+MAX_DENSE_SAMPLES = 20_000_000  # sample times at most (5.6 h at 1 ms, 160 MB of times): beyond, refused
 
 
 def locate_pieces(breakpoints: np.ndarray, x, side: str = "right") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -163,24 +166,47 @@ class Trajectory:
         return self.evaluate(t, 2)
 
     def sample_times(self, step_s: float = DEFAULT_SAMPLE_STEP_S) -> np.ndarray:
-        """Times [s] every step_s, with every knot and via-point time included exactly."""
+        """Times [s] every step_s, with every knot and via-point time included exactly.
+
+        Raises:
+            InvalidInputError: step_s not > 0, or more than ``MAX_DENSE_SAMPLES`` times (a near-stop lasting
+                days at 1 ms): the message names the duration and the step.
+        """
         if not step_s > 0:
             raise InvalidInputError(f"sample step must be > 0 s, got {step_s}")
         t0, t1 = self.breakpoints_s[0], self.breakpoints_s[-1]
         n = int(np.floor((t1 - t0) / step_s + 1e-9))
+        if n + 1 > MAX_DENSE_SAMPLES:
+            raise InvalidInputError(f"sampling {fmt_number(t1 - t0)} s every {fmt_number(step_s)} s takes "
+                                    f"{fmt_number(n + 1)} samples, more than {fmt_number(MAX_DENSE_SAMPLES)}; "
+                                    "a trajectory this long is a near-stop: give a larger step")
         grid = t0 + step_s * np.arange(n + 1)
-        special = np.concatenate([self.breakpoints_s, self.via_times_s])
-        t = np.union1d(grid, special)
-        keep = np.ones(len(t), dtype=bool)
-        for s in special:  # drop grid points within round-off of a knot
-            near = (np.abs(t - s) < KNOT_MERGE_TOLERANCE_S) & (t != s)
-            keep &= ~near
-        return t[keep]
+        special = np.unique(np.concatenate([self.breakpoints_s, self.via_times_s]))
+        # drop grid points within round-off of a knot (nearest special time on either side), then add the knots
+        i = np.clip(np.searchsorted(special, grid), 1, len(special) - 1)  # >= 2 knots: breakpoints increase
+        nearest = np.minimum(np.abs(grid - special[i - 1]), np.abs(grid - special[i]))
+        return np.union1d(grid[nearest >= KNOT_MERGE_TOLERANCE_S], special)
 
     def sample(self, step_s: float = DEFAULT_SAMPLE_STEP_S):
-        """(t, q, q_dot, q_ddot) sampled at :meth:`sample_times`."""
+        """(t, q, q_dot, q_ddot) sampled at :meth:`sample_times` (at most ``MAX_SAMPLES`` at once).
+
+        Raises:
+            InvalidInputError: more than ``MAX_SAMPLES`` samples; :meth:`sample_chunks` takes them in pieces.
+        """
         t = self.sample_times(step_s)
+        if len(t) > MAX_SAMPLES:
+            raise InvalidInputError(f"sampling {fmt_number(self.duration_s)} s every {fmt_number(step_s)} s takes "
+                                    f"{fmt_number(len(t))} samples, more than {fmt_number(MAX_SAMPLES)} at once: "
+                                    "give a larger step or use sample_chunks")
         return t, self.q(t), self.qd(t), self.qdd(t)
+
+    def sample_chunks(self, step_s: float = DEFAULT_SAMPLE_STEP_S, chunk: int | None = None):
+        """(t, q, q_dot, q_ddot) of :meth:`sample_times` in consecutive pieces of at most ``chunk`` samples."""
+        t = self.sample_times(step_s)
+        chunk = SAMPLE_CHUNK if chunk is None else int(chunk)
+        for i in range(0, len(t), chunk):
+            tc = t[i:i + chunk]
+            yield tc, self.q(tc), self.qd(tc), self.qdd(tc)
 
     def to_csv(self, path: str | Path, step_s: float = DEFAULT_SAMPLE_STEP_S) -> Path:
         """Write ``t,q1..qn,v1..vn,a1..an`` (SI units: s, rad, rad/s, rad/s^2), 1 ms steps by default."""

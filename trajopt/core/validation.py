@@ -172,51 +172,79 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
             k = int(np.argmax(via_err))
             failures.append(f"via point {k + 1} missed by {via_err[k]:.3g} rad ({cart_err[k] * 100:.3g} cm)")
 
-    t, q, qd, qdd = trajectory.sample(step_s)
-    speed_ratio, torque_ratio, tau = _peak_ratios(robot, q, qd, qdd)
-    accel_ratio = (np.max(np.abs(qdd), axis=0) / lim.qdd_max_rad_s2) if lim.qdd_max_rad_s2 is not None else None
-    pos_viol = np.maximum(np.max(q - lim.q_upper_rad, axis=0), np.max(lim.q_lower_rad - q, axis=0)).clip(0.0)
+    via_xyz = robot.hand_positions(via_points_q)
+    peaks = _DensePeaks(trajectory, robot, step_s, via_xyz if len(vt) == len(via_points_q) else None)
+    speed_ratio, torque_ratio = peaks.speed / lim.qd_max_rad_s, peaks.torque / lim.tau_max_nm
+    accel_ratio = (peaks.accel / lim.qdd_max_rad_s2) if lim.qdd_max_rad_s2 is not None else None
+    pos_viol = np.maximum(peaks.above_upper, peaks.below_lower).clip(0.0)
     if np.any(torque_ratio > tol.torque_ratio):
         i = int(np.argmax(torque_ratio))
         failures.append(f"motor {i + 1} torque reaches {torque_ratio[i]:.3f} x its limit "
-                        f"{lim.tau_max_nm[i]:g} N m (t = {t[np.argmax(np.abs(tau[:, i]))]:.3f} s)")
+                        f"{lim.tau_max_nm[i]:g} N m (t = {peaks.torque_time_s[i]:.3f} s)")
     if constraint_set is ConstraintSet.TORQUE_SPEED and np.any(speed_ratio > tol.speed_ratio):
         i = int(np.argmax(speed_ratio))
         failures.append(f"joint {i + 1} speed reaches {speed_ratio[i]:.3f} x its limit {lim.qd_max_rad_s[i]:g} rad/s")
     if np.any(pos_viol > tol.position_rad):
         i = int(np.argmax(pos_viol))
         failures.append(f"joint {i + 1} leaves its position limits by {np.degrees(pos_viol[i]):.3g} deg")
-    rest = float(max(np.max(np.abs(qd[0])), np.max(np.abs(qd[-1]))))
+    rest = float(max(np.max(np.abs(peaks.qd_first)), np.max(np.abs(peaks.qd_last))))
     if require_rest and rest > tol.rest_rad_s:
         failures.append(f"not at rest at start/end (|q_dot| = {rest:.3g} rad/s)")
-
-    hand = robot.hand_positions(q)
-    via_xyz = robot.hand_positions(via_points_q)
-    dev = np.zeros(max(len(via_points_q) - 1, 0))
-    if len(vt) == len(via_points_q):
-        for j in range(len(dev)):
-            sel = (t >= vt[j]) & (t <= vt[j + 1])
-            if np.any(sel):
-                dev[j] = 100.0 * float(np.max(segment_deviation_m(hand[sel], via_xyz[j], via_xyz[j + 1])))
+    dev = 100.0 * peaks.deviation_m if len(vt) == len(via_points_q) else np.zeros(max(len(via_points_q) - 1, 0))
     return ValidationReport(trajectory.duration_s, max_jumps, via_err, cart_err, speed_ratio, torque_ratio,
-                            pos_viol, dev, rest, len(t), failures, tol.via_joint_rad, via_speed, tol.rest_rad_s,
-                            accel_ratio, constraint_set)
+                            pos_viol, dev, rest, peaks.n_samples, failures, tol.via_joint_rad, via_speed,
+                            tol.rest_rad_s, accel_ratio, constraint_set)
 
 
-def _peak_ratios(robot, q, qd, qdd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Peak joint speed ratios (nq,), peak motor torque ratios (nq,), and the torques (N, nq) [N m]."""
-    lim = robot.limits
-    tau = robot.inverse_dynamics_batch(q, qd, qdd)
-    return np.max(np.abs(qd), axis=0) / lim.qd_max_rad_s, np.max(np.abs(tau), axis=0) / lim.tau_max_nm, tau
+class _DensePeaks:
+    """Peaks of a trajectory on its dense sampling, taken in chunks (bounded memory for long trajectories).
+
+    Attributes (per joint unless said): speed [rad/s], accel [rad/s^2], torque [N m] peaks of |value|;
+    torque_time_s: when each torque peak occurs [s]; above_upper / below_lower: largest q - q_upper and
+    q_lower - q [rad]; qd_first / qd_last: joint speeds at the first and last sample; deviation_m: per segment,
+    the largest hand distance [m] from the straight line between its via points (when ``via_xyz`` is given);
+    n_samples: samples taken.
+    """
+
+    def __init__(self, trajectory: Trajectory, robot, step_s: float, via_xyz: np.ndarray | None = None):
+        lim, n = robot.limits, trajectory.n_joints
+        self.speed, self.accel, self.torque = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.torque_time_s = np.zeros(n)
+        self.above_upper, self.below_lower = np.full(n, -np.inf), np.full(n, -np.inf)
+        self.qd_first = self.qd_last = np.zeros(n)
+        vt = trajectory.via_times_s
+        self.deviation_m = np.zeros(max(len(vt) - 1, 0))
+        self.n_samples = 0
+        for t, q, qd, qdd in trajectory.sample_chunks(step_s):
+            if self.n_samples == 0:
+                self.qd_first = qd[0].copy()
+            self.qd_last = qd[-1].copy()
+            self.n_samples += len(t)
+            tau = np.abs(robot.inverse_dynamics_batch(q, qd, qdd))
+            k = np.argmax(tau, axis=0)
+            peak = tau[k, np.arange(n)]
+            better = peak > self.torque
+            self.torque_time_s = np.where(better, t[k], self.torque_time_s)
+            self.torque = np.maximum(self.torque, peak)
+            self.speed = np.maximum(self.speed, np.max(np.abs(qd), axis=0))
+            self.accel = np.maximum(self.accel, np.max(np.abs(qdd), axis=0))
+            self.above_upper = np.maximum(self.above_upper, np.max(q - lim.q_upper_rad, axis=0))
+            self.below_lower = np.maximum(self.below_lower, np.max(lim.q_lower_rad - q, axis=0))
+            if via_xyz is not None and len(self.deviation_m):
+                hand = robot.hand_positions(q)
+                for j in range(len(self.deviation_m)):
+                    sel = (t >= vt[j]) & (t <= vt[j + 1])
+                    if np.any(sel):
+                        d = float(np.max(segment_deviation_m(hand[sel], via_xyz[j], via_xyz[j + 1])))
+                        self.deviation_m[j] = max(self.deviation_m[j], d)
 
 
 def _limits_hold(trajectory: Trajectory, robot, constraint_set: ConstraintSet, step_s: float,
                  tolerances: Tolerances) -> bool:
-    _, q, qd, qdd = trajectory.sample(step_s)
-    speed, torque, _ = _peak_ratios(robot, q, qd, qdd)
-    ok = bool(np.all(torque <= tolerances.torque_ratio))
+    peaks = _DensePeaks(trajectory, robot, step_s)
+    ok = bool(np.all(peaks.torque / robot.limits.tau_max_nm <= tolerances.torque_ratio))
     if constraint_set.checks_speed:
-        ok = ok and bool(np.all(speed <= tolerances.speed_ratio))
+        ok = ok and bool(np.all(peaks.speed / robot.limits.qd_max_rad_s <= tolerances.speed_ratio))
     return ok
 
 
@@ -251,8 +279,8 @@ def feasible_duration_s(trajectory: Trajectory, robot, *, constraint_set: Constr
         holds = holds and bool(np.all(report.peak_speed_ratio <= tolerances.speed_ratio))
     if holds:
         return trajectory.duration_s
-    _, q, _, _ = trajectory.sample(step_s)
-    gravity = np.max(np.abs(robot.gravity_torque_batch(q)), axis=0) / robot.limits.tau_max_nm
+    gravity = np.max([np.max(np.abs(robot.gravity_torque_batch(q)), axis=0)
+                      for _, q, _, _ in trajectory.sample_chunks(step_s)], axis=0) / robot.limits.tau_max_nm
     if np.any(gravity > tolerances.torque_ratio):  # slowing down leaves tau -> G(q): no scaling helps
         return float("nan")
     lo, hi = 1.0, 1.0

@@ -5,6 +5,8 @@ take its Dask worker down. So the function Dask runs (:func:`run_guarded`) hands
 (``python -m trajopt.bench.suite.executor``, started once per worker process and reused), waits for its row
 at most ``timeout_s``, and:
 
+- gives the job's solvers ``SOLVER_BUDGET_FRACTION`` of the timeout (:mod:`trajopt.core.budget`): IPOPT stops at
+  it and the method reports ``not_converged``;
 - past the timeout, kills the child and returns a ``timeout`` row (the next job starts a new child);
 - when the child dies (a segfault, the address-space limit ``memory_limit_mb`` set with ``RLIMIT_AS``, a kill),
   returns a ``crashed`` row with its exit signal or code and the last line of its stderr.
@@ -28,6 +30,9 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 _LOCK = threading.Lock()
+# solvers that can stop themselves (IPOPT) get this share of the job's timeout (trajopt.core.budget); the rest is
+# for what follows the solve (the dense validation, the row), so a slow solve ends as its own status, not a kill
+SOLVER_BUDGET_FRACTION = 0.9
 _CHILD: dict[str, Any] = {}
 
 
@@ -52,15 +57,18 @@ def child_main(argv: list[str]) -> int:
         limit = mem_mb * 1024 * 1024
         with contextlib.suppress(ValueError, OSError):
             resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    from ...core.budget import wall_time_budget
     from .jobs import run_job
 
     inbox, outbox = Connection(r_fd, writable=False), Connection(w_fd, readable=False)
     while True:
         try:
-            job, store_trajectory = inbox.recv()
+            job, store_trajectory, budget_s = inbox.recv()
         except (EOFError, OSError):
             return 0
-        outbox.send(run_job(job, store_trajectory))
+        with wall_time_budget(budget_s):
+            row = run_job(job, store_trajectory)
+        outbox.send(row)
 
 
 class _Child:
@@ -129,7 +137,7 @@ def run_guarded(job: dict[str, Any], timeout_s: float, memory_limit_mb: int,
         c = _child(memory_limit_mb)
         compared = _compared_in(job)
         try:
-            c.out.send((job, store_trajectory))
+            c.out.send((job, store_trajectory, SOLVER_BUDGET_FRACTION * timeout_s if timeout_s > 0 else None))
             ready = c.inp.poll(timeout_s if timeout_s > 0 else None)
             if ready:
                 return c.inp.recv()
