@@ -36,9 +36,10 @@ solution (the smaller T*) with both values in :class:`CasadiDiagnostics`.
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -49,6 +50,7 @@ from trajopt.core.joint_points import check_joint_points
 from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.trajectory import Trajectory
 
+from . import casadi_codegen
 from .casadi_rnea import SymbolicRobot
 
 DEFAULT_NODES_PER_PHASE = 10  # first N of the refinement (the 10 -> 20 gap is the first one measured)
@@ -69,7 +71,9 @@ DEFAULT_REGULARIZATION = 1e-6  # [s] weight of sum |h j / a_scale|^2 / K (vanish
 KNOT_JUMP_TOLERANCE = 1e-6  # [rad, rad/s, rad/s^2] largest acceptable gap between consecutive pieces at a node
 SCALE_FLOOR = 1e-3  # smallest variable scale, relative to the largest of its kind
 SOLVERS = ("ipopt", "fatrop")
-JIT_FLAGS = ["-O1"]  # C compiler flags of the just-in-time compiled stage function and its derivatives
+# the stage function and its derivatives as compiled C (casadi_codegen; about 8x faster solves, same iterates), when
+# a C compiler is found; "vm": CasADi's virtual machine
+DEFAULT_STAGE_CODE = "auto"
 HESSIANS = ("exact", "limited-memory")
 # IPOPT's "acceptable" exit is taken as success (its status is in the diagnostics); the constraint tolerance
 # stays tight. mu_strategy adaptive and the variable scaling are what make the cubic transcription converge fast.
@@ -115,6 +119,7 @@ class CasadiDiagnostics:
             (1: it passed as solved).
         decision_vector: the solver's final (scaled) decision vector.
         node_states: physical (X (nx, K + 1), U (nu, K)) of the solution, for refinement and warm starts.
+        stage_code: how the stage function ran: ``compiled`` (:mod:`baselines.casadi_codegen`) or ``vm``.
     """
 
     solver: str
@@ -142,6 +147,7 @@ class CasadiDiagnostics:
     verify_rounds: int = 0
     dense_peak_torque_ratio: float = float("nan")
     time_scale: float = 1.0
+    stage_code: str = "vm"
 
 
 class TimeOptimalProblem:
@@ -154,7 +160,7 @@ class TimeOptimalProblem:
                  regularization: float = DEFAULT_REGULARIZATION, solver: str = "ipopt", hessian: str = "exact",
                  solver_options: dict | None = None, ipopt_options: dict | None = None,
                  via_velocities_rad_s=None, symbolic: SymbolicRobot | None = None, expand: bool = False,
-                 jit: bool = False):
+                 stage_code: str = DEFAULT_STAGE_CODE):
         t0 = time.perf_counter()
         self.robot = robot
         self.points = _check_points(robot, joint_points)
@@ -186,7 +192,8 @@ class TimeOptimalProblem:
         self.n_checks = int(checks_per_interval)
         self.max_deviation_m, self.stop_at_via, self.torque_margin = max_deviation_m, bool(stop_at_via), torque_margin
         self.solver_name, self.hessian = solver, hessian
-        self.expand, self.jit = bool(expand), bool(jit)
+        casadi_codegen.resolve_stage_code(stage_code)  # checks the option
+        self.expand, self.stage_code_option = bool(expand), stage_code
         base = DEFAULT_IPOPT if solver == "ipopt" else DEFAULT_FATROP
         self.solver_options = {**base, **(ipopt_options or {}), **(solver_options or {})}
         if hessian == "limited-memory":
@@ -217,32 +224,43 @@ class TimeOptimalProblem:
         return np.concatenate([body.T.ravel(), X[:, -1] / scale[:self.nx]])
 
     def _stage_function(self) -> ca.Function:
-        """SX function of one interval: (x, u, x_next, scale, segment ends) -> [scaled gap; path constraints]."""
+        """SX function of one interval in physical units: (x, u, segment ends e0, e1) -> [x_next; path values].
+
+        x_next is the exact integration of the cubic; the path values are, in the order of the bounds, the two
+        inner Bernstein coefficients of q [rad], under ``torque+speed`` the inner one of q_dot [rad/s], then per
+        check point the motor torques [N m] and, with a deviation bound, the squared hand distance from the
+        segment [m^2]. The variable scaling and every limit are applied outside (:meth:`_stage_row_scale`), so
+        the function depends only on the robot's dynamics and the transcription's structure: one compiled
+        library (:mod:`.casadi_codegen`) serves every task, limit and bound.
+        """
         n = self.n
-        xs, us, xn = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("x_next", self.nx)
-        S = ca.SX.sym("scale", self.nx + self.nu)
+        x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
         e0, e1 = ca.SX.sym("e0", 3), ca.SX.sym("e1", 3)
-        tau_scale = ca.SX.sym("tau_inv", n)  # 1 / (limit x (1 - margin)) per motor: an NLP parameter
-        x, u = xs * S[:self.nx], us * S[self.nx:]
         q, v, a, h = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n]
         j, dh = u[:n], u[n]
-        q1 = q + h * v + h ** 2 / 2 * a + h ** 3 / 6 * j
-        v1 = v + h * a + h ** 2 / 2 * j
-        a1 = a + h * j
-        gap = xn - ca.vertcat(q1, v1, a1, h + dh) / S[:self.nx]
-        lim = self.robot.limits
+        nxt = ca.vertcat(q + h * v + h ** 2 / 2 * a + h ** 3 / 6 * j, v + h * a + h ** 2 / 2 * j, a + h * j, h + dh)
         path = [q + h * v / 3, q + 2 * h * v / 3 + h ** 2 * a / 6]
         if self.constraint_set is ConstraintSet.TORQUE_SPEED:
-            path.append((v + h * a / 2) / ca.DM(np.asarray(lim.qd_max_rad_s)))
+            path.append(v + h * a / 2)
         for f in np.arange(self.n_checks) / self.n_checks:
             s = f * h
             qs, vs, as_ = q + s * v + s * s / 2 * a + s ** 3 / 6 * j, v + s * a + s * s / 2 * j, a + s * j
-            path.append(self._sym.inverse_dynamics(qs, vs, as_) * tau_scale)
+            path.append(self._sym.inverse_dynamics(qs, vs, as_))
             if self.max_deviation_m is not None:
-                path.append(_segment_distance_sq(self._sym.hand_position(qs), e0, e1) / self.max_deviation_m ** 2)
-        opts: dict[str, Any] = {"jit": True, "compiler": "shell", "jit_options": {"flags": JIT_FLAGS, "verbose": False}}
-        opts = opts if self.jit else {}
-        return ca.Function("stage", [xs, us, xn, S, e0, e1, tau_scale], [ca.vertcat(gap, *path)], opts)
+                path.append(_segment_distance_sq(self._sym.hand_position(qs), e0, e1))
+        name = f"stage_{_safe_name(self.robot.name)}_{self.n_checks}"
+        return ca.Function(name, [x, u, e0, e1], [ca.vertcat(nxt, *path)])
+
+    def _stage_row_scale(self, tau_inv: ca.MX) -> ca.MX:
+        """Per path row of the stage function, the factor that scales it to its bound of ``_stage_bounds``."""
+        rows = [ca.MX.ones(2 * self.n)]
+        if self.constraint_set is ConstraintSet.TORQUE_SPEED:
+            rows.append(ca.MX(ca.DM(1.0 / np.asarray(self.robot.limits.qd_max_rad_s, dtype=float))))
+        for _ in range(self.n_checks):
+            rows.append(tau_inv)
+            if self.max_deviation_m is not None:
+                rows.append(ca.MX(1.0 / self.max_deviation_m ** 2))
+        return ca.vertcat(*rows)
 
     def _stage_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lim = self.robot.limits
@@ -266,33 +284,49 @@ class TimeOptimalProblem:
         S = ca.MX.sym("scale", nx + nu)
         TI = ca.MX.sym("tau_inv", n)
         body = ca.reshape(w[:K * (nx + nu)], nx + nu, K)
-        X = ca.horzcat(body[:nx, :], w[K * (nx + nu):])
-        U = body[nx:, :]
+        Xs = ca.horzcat(body[:nx, :], w[K * (nx + nu):])  # scaled states (the decision variables)
+        X = Xs * ca.repmat(S[:nx], 1, K + 1)
+        U = body[nx:, :] * ca.repmat(S[nx:], 1, K)
         ends = (self.robot.hand_positions(self.points).T if self.max_deviation_m is not None
                 else np.zeros((3, self.P + 1)))
         E0, E1 = np.repeat(ends[:, :-1], self.N, axis=1), np.repeat(ends[:, 1:], self.N, axis=1)
         stage = self._stage_function()
-        G = stage.map(K)(X[:, :-1], U, X[:, 1:], ca.repmat(S, 1, K), E0, E1, ca.repmat(TI, 1, K))
-        xK = X[:, -1] * S[:nx]
+        self.stage_code = self._resolved_stage_code()
+        self.stage_library: Path | None = None
+        self.stage_compiled_now = False  # True when this build compiled the library (not taken from the cache)
+        if self.stage_code == "compiled":
+            stage, self.stage_library, self.stage_compiled_now = casadi_codegen.compiled(stage)
+        G = stage.map(K)(X[:, :-1], U, E0, E1)
+        gap = Xs[:, 1:] - G[:nx, :] / ca.repmat(S[:nx], 1, K)
+        path = G[nx:, :] * ca.repmat(self._stage_row_scale(TI), 1, K)
+        xK = X[:, -1]
         tau_K = self._sym.inverse_dynamics(xK[:n], xK[n:2 * n], xK[2 * n:3 * n])
-        g = ca.vertcat(ca.vec(G), tau_K * TI)
+        g = ca.vertcat(ca.vec(ca.vertcat(gap, path)), tau_K * TI)
         lo, hi = self._stage_bounds()
         self._lbg = np.concatenate([np.tile(lo, K), -np.ones(n)])
         self._ubg = np.concatenate([np.tile(hi, K), np.ones(n)])
-        Uh = U * ca.repmat(S[nx:], 1, K)
-        Xh = X[:, :-1] * ca.repmat(S[:nx], 1, K)
+        Xh = X[:, :-1]
         f = ca.sum2(Xh[3 * n, :])
         if self.regularization > 0:
-            jerk_step = ca.repmat(Xh[3 * n, :], n, 1) * Uh[:n, :] / ca.repmat(S[2 * n:3 * n], 1, K)
+            jerk_step = ca.repmat(Xh[3 * n, :], n, 1) * U[:n, :] / ca.repmat(S[2 * n:3 * n], 1, K)
             f = f + self.regularization / K * ca.sumsqr(jerk_step)
         nlp = {"x": w, "p": ca.vertcat(S, TI), "f": f, "g": g}
+        expand = self.expand and self.stage_code == "vm"
         if self.solver_name == "ipopt":
-            opts = {"ipopt": self.solver_options, "print_time": False, "expand": self.expand}
+            opts = {"ipopt": self.solver_options, "print_time": False, "expand": expand}
         else:
-            opts = {"fatrop": self.solver_options, "print_time": False, "expand": self.expand,
+            opts = {"fatrop": self.solver_options, "print_time": False, "expand": expand,
                     "structure_detection": "auto", "equality": list(self._lbg == self._ubg)}
         self._solver = ca.nlpsol("time_optimal", self.solver_name, nlp, opts)
         self._x_bounds, self._u_bounds = self._variable_bounds()
+
+    def _resolved_stage_code(self) -> str:
+        """``compiled`` or ``vm`` from the ``stage_code`` option (:func:`.casadi_codegen.resolve_stage_code`)."""
+        if self.expand:  # expansion to SX needs the stage as SX
+            if self.stage_code_option == "compiled":
+                raise InvalidInputError("expand = True needs stage_code = 'vm' (a compiled stage is not SX)")
+            return "vm"
+        return casadi_codegen.resolve_stage_code(self.stage_code_option)
 
     def _variable_bounds(self) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
         """Physical bounds ((X_lo, X_hi), (U_lo, U_hi))."""
@@ -448,7 +482,7 @@ class TimeOptimalProblem:
             regularization_term=float(sol["f"]) - float(np.sum(T)), warm_start=source, knot_jump=jump,
             peak_speed_over_qd_max=peak, checks_per_interval=self.n_checks, torque_margin=float(np.max(margins)),
             regularization=self.regularization, max_deviation_m=self.max_deviation_m, decision_vector=w,
-            torque_margins=margins.tolist())
+            torque_margins=margins.tolist(), stage_code=self.stage_code)
         diag.node_states = (X, U)
         return Result("casadi", traj, self.constraint_set, Status.OK, self.build_time_s, solve_time,
                       visits_via_points=True, diagnostics=diag)
@@ -487,6 +521,11 @@ def _check_via_velocities(via_velocities_rad_s, points: np.ndarray, stop_at_via:
     if stop_at_via:
         raise InvalidInputError("give either stop_at_via or via_velocities_rad_s, not both")
     return v
+
+
+def _safe_name(name: str) -> str:
+    """A C identifier fragment from a robot name."""
+    return re.sub(r"[^A-Za-z0-9_]", "_", name) or "robot"
 
 
 def _segment_distance_sq(p, a, b):
@@ -542,7 +581,9 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         **options: ``checks_per_interval``, ``torque_margin``, ``regularization``, ``speed_cap_factor``,
             ``solver`` (``ipopt`` / ``fatrop``), ``hessian`` (``exact`` / ``limited-memory``),
             ``solver_options`` / ``ipopt_options`` (override the defaults), ``via_velocities_rad_s`` (joint
-            speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends).
+            speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends), ``stage_code``
+            (``auto`` / ``compiled`` / ``vm``: the stage function and its derivatives as compiled C, cached, or
+            on CasADi's virtual machine; same iterates, :mod:`baselines.casadi_codegen`).
 
     Raises:
         InvalidInputError: bad arguments. SolverError: the NLP solver did not succeed (its status is attached).

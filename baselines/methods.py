@@ -19,6 +19,7 @@ from trajopt.core.result import ConstraintSet, Result
 from trajopt.core.trajectory import Trajectory
 from trajopt.core.validation import slowed_to_pass
 
+from .casadi_codegen import STAGE_CODES
 from .casadi_optimal import (
     DEFAULT_CHECKS_PER_INTERVAL,
     DEFAULT_GAP_TARGET,
@@ -180,6 +181,8 @@ class CasadiOptions:
         initial_guess: without ``warm_start``: ``quintic`` (default: rest-to-rest quintics per segment) or
             ``toppra`` (the TOPP-RA re-timing of the limit-aware spline, feasible by construction; measured on the
             thesis task at N = 10: same T*, 107 IPOPT iterations against 24, see benchmarks/README.md).
+        stage_code: ``auto`` (compiled C when a C compiler is found), ``compiled`` or ``vm`` (CasADi's virtual
+            machine); the same NLP and iterates, about 8x faster solves compiled (``baselines/casadi_codegen.py``).
     """
 
     constraint_set: ConstraintSet = ConstraintSet.TORQUE
@@ -197,10 +200,14 @@ class CasadiOptions:
     via_velocities_rad_s: Any = None
     warm_start: Trajectory | None = None
     initial_guess: str = "quintic"
+    stage_code: str = "auto"
 
     def __post_init__(self):
         if self.initial_guess not in ("toppra", "quintic"):
             raise InvalidInputError(f"casadi: initial_guess must be 'toppra' or 'quintic', got {self.initial_guess!r}")
+        if self.stage_code not in STAGE_CODES:
+            raise InvalidInputError(f"casadi: stage_code must be one of {', '.join(STAGE_CODES)}, got "
+                                    f"{self.stage_code!r}")
 
 
 def solve_casadi(robot, task, options: CasadiOptions) -> Result:
@@ -216,7 +223,7 @@ def solve_casadi(robot, task, options: CasadiOptions) -> Result:
                       hessian=options.hessian, checks_per_interval=options.checks_per_interval,
                       torque_margin=options.torque_margin, max_deviation_m=options.max_deviation_m,
                       stop_at_via=options.stop_at_via_points, warm_start=warm,
-                      verify_rounds=options.verify_rounds, **extra)
+                      verify_rounds=options.verify_rounds, stage_code=options.stage_code, **extra)
     res.via_points_q, res.options = q, options
     return res
 

@@ -1,5 +1,12 @@
+import os
+
 import numpy as np
 import pytest
+
+# CasADi's stage functions run on its virtual machine in the tests (and their subprocesses): compiling them costs
+# about a minute per robot and transcription on a clean machine; tests/test_casadi.py checks the compiled path
+# (the default where a C compiler is found) against this one.
+os.environ.setdefault("TRAJOPT_CASADI_STAGE_CODE", "vm")
 
 from trajopt.core.robots import irb6
 

@@ -164,6 +164,45 @@ def test_a_spent_wall_time_budget_stops_ipopt_with_its_own_status(robot, points)
     assert TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2).wall_time_budget_s is None  # no budget
 
 
+COMPILED_SAME_T_REL = 1e-12  # compiled and virtual-machine stage functions: one NLP, the same iterates
+
+
+def test_compiled_stage_is_the_same_nlp_and_is_cached(robot, points, tmp_path, monkeypatch):
+    # the stage function and its derivatives as C (baselines.casadi_codegen): the same optimum and iterations as
+    # CasADi's virtual machine; compiled once, then taken from the cache (the key: what the function computes)
+    from baselines import casadi_codegen
+
+    if casadi_codegen.c_compiler() is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("TRAJOPT_CACHE_DIR", str(tmp_path))
+    vm = TimeOptimalProblem(robot, points, n_nodes_per_phase=N_TEST, stage_code="vm")
+    first = TimeOptimalProblem(robot, points, n_nodes_per_phase=N_TEST, stage_code="compiled")
+    assert vm.stage_code == "vm" and first.stage_code == "compiled" and first.stage_compiled_now
+    assert first.stage_library is not None and first.stage_library.parent == tmp_path / "casadi"
+    a, b = vm.solve(), first.solve()
+    assert b.diagnostics.stage_code == "compiled"
+    assert b.diagnostics.iterations == a.diagnostics.iterations
+    assert b.duration_s == pytest.approx(a.duration_s, rel=COMPILED_SAME_T_REL)
+    # another N and other torque limits: the same stage function, so the same library, not compiled again
+    weak = irb6()
+    weak.limits = weak.limits.with_torque(0.9 * np.asarray(robot.limits.tau_max_nm))
+    again = TimeOptimalProblem(weak, points, n_nodes_per_phase=N_TEST + 2, stage_code="compiled")
+    assert not again.stage_compiled_now and again.stage_library == first.stage_library
+    assert again.solve().duration_s > b.duration_s  # lower limits, slower: the limits are the NLP's, not baked in
+    monkeypatch.setenv("TRAJOPT_CASADI_STAGE_CODE", "compiled")  # what "auto" means comes from the environment
+    assert TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2).stage_code == "compiled"
+    monkeypatch.setenv("TRAJOPT_CASADI_STAGE_CODE", "fast")
+    with pytest.raises(InvalidInputError, match="TRAJOPT_CASADI_STAGE_CODE must be 'compiled' or 'vm'"):
+        TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2)
+    with pytest.raises(InvalidInputError, match="stage_code must be one of"):
+        TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2, stage_code="jit")
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    monkeypatch.setenv("PATH", str(tmp_path))  # no compiler anywhere: a clear error, not a crash
+    monkeypatch.setenv("TRAJOPT_CACHE_DIR", str(tmp_path / "empty"))
+    with pytest.raises(SolverError, match="no C compiler found"):
+        TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2, stage_code="compiled")
+
+
 def test_fast_warm_start_is_slowed_to_the_speed_limits(robot, points):
     fast = plan_casadi(robot, points, constraint_set="torque", n_nodes_per_phase=4)
     vmax = robot.limits.qd_max_rad_s

@@ -37,6 +37,8 @@ TOPPRA_SOLVER_WRAPPER = "seidel"  # toppra's exact two-variable LP solver
 REST_X_BOUND = 1e-12  # upper bound of s_dot^2 at a knot where the path is at rest (q' = 0)
 REST_SPEED_TOLERANCE = 1e-12  # |q'| below this at a knot marks the path at rest there
 MAX_REFINEMENTS = 3  # finer grids tried when the dense check finds a limit over the tolerance
+MARGIN_TARGET_RATIO = 0.998  # a refinement aims the dense peak of a joint over its limit here (its margin follows)
+MAX_MARGIN = 0.5  # largest tightening of a limit by the refinements
 POWER_DEGREE = 5  # degree of the path pieces in s
 # [s] a timed path longer than this has a near-stop (the limits admit almost no path speed somewhere: seen on a
 # 5 cm-bounded IRB-6 task, 17,777 s, whose 1 ms check sampling then needed 8.7 GiB): refused before sampling
@@ -122,8 +124,10 @@ class TimingInfo:
 
 
 def topp_profile(robot, path: Trajectory, grid: np.ndarray, constraint_set: ConstraintSet,
-                 torque_margin: float) -> np.ndarray:
+                 torque_margin: float | np.ndarray) -> np.ndarray:
     """s_dot^2 at the grid points of the time-optimal rest-to-rest timing of ``path`` (TOPP-RA).
+
+    ``torque_margin``: fraction by which the torque and speed limits are tightened, one for all or one per joint.
 
     Raises:
         InfeasibleError: the limits admit no motion along the path.
@@ -173,27 +177,35 @@ def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_gr
     """The time-optimal timing of ``path`` whose dense-sampled peak ratios are at most ``target_ratio``.
 
     Solves on a grid of about ``n_grid`` intervals; if the dense check (the validator's sampling) finds a torque
-    (or, under ``torque+speed``, speed) ratio above ``target_ratio``, solves again on a grid twice as fine with the
-    margin raised by ``torque_margin``, up to MAX_REFINEMENTS times.
+    (or, under ``torque+speed``, speed) ratio above ``target_ratio``, solves again on a grid twice as fine, with
+    the margin of every joint over the target raised by its measured excess (aiming its peak at
+    ``MARGIN_TARGET_RATIO``) and the others' by ``torque_margin``, up to MAX_REFINEMENTS times. Near a point where
+    the path speed falls to zero the excess between grid points shrinks only linearly with the grid (seen on
+    UR5 paths with a 5 cm bound: 2.2, 1.43, 1.12, 1.036 x a wrist limit on 400 to 3200 intervals with the uniform
+    margin alone), so the margin follows the measurement.
 
     Raises:
         InfeasibleError, SolverError: from :func:`topp_profile`; InfeasibleError also when the refinements do not
             bring the peak ratios within ``target_ratio``, or when the timing takes over MAX_TIMED_DURATION_S.
     """
     cs = ConstraintSet(constraint_set)
+    margins = np.full(robot.nq, float(torque_margin))
     for refinement in range(MAX_REFINEMENTS + 1):
         grid = time_grid(path, n_grid * 2 ** refinement)
-        margin = torque_margin * (1 + refinement)
-        x = topp_profile(robot, path, grid, cs, margin)
+        x = topp_profile(robot, path, grid, cs, margins)
         traj = reconstruct(path, grid, x)
         if not traj.duration_s <= MAX_TIMED_DURATION_S:
             raise InfeasibleError(f"ap_plus: the time-optimal timing of the path takes {traj.duration_s:.4g} s (more "
                                   f"than {MAX_TIMED_DURATION_S:g} s): somewhere on it the limits admit almost no "
                                   "speed; move the via points or loosen the deviation bound")
         torque, speed = peak_ratios(robot, traj)
-        peak = max(float(torque.max()), float(speed.max()) if cs.checks_speed else 0.0)
+        joint_peak = np.maximum(torque, speed) if cs.checks_speed else torque
+        peak = float(joint_peak.max())
         if peak <= target_ratio:
-            return traj, TimingInfo(len(grid) - 1, margin, refinement, float(torque.max()),
+            return traj, TimingInfo(len(grid) - 1, float(margins.max()), refinement, float(torque.max()),
                                     float(speed.max()), traj.duration_s)
+        over = joint_peak > target_ratio
+        margins = np.where(over, 1.0 - (1.0 - margins) * MARGIN_TARGET_RATIO / joint_peak, margins + torque_margin)
+        margins = np.minimum(margins, MAX_MARGIN)
     raise InfeasibleError(f"ap_plus: the time-optimal timing exceeds the limits between grid points (peak ratio "
                           f"{peak:.4f} > {target_ratio:g}) after {MAX_REFINEMENTS} refinements; raise n_grid")

@@ -1,0 +1,148 @@
+"""Compiled CasADi stage functions: C code for a function and the derivatives IPOPT asks of it, cached on disk.
+
+The time-optimal transcription (:mod:`baselines.casadi_optimal`) maps one SX *stage* function over all its
+intervals. CasADi's virtual machine evaluates that function's exact-Hessian terms slowly (60-70 % of an IPOPT
+solve); compiled, they run about 10x faster (``benchmarks/README.md``). :func:`compiled` generates C code for
+the function and the three derivative functions an exact-Hessian solve through a ``map`` needs (``jac_f``,
+``adj1_f``, ``jac_adj1_f``: CasADi's names, which it looks up in an external library), compiles it once with the
+system's C compiler and loads it with ``casadi.external``.
+
+The library's name holds a SHA-256 of the serialised function, the CasADi version and the compiler flags, so a
+library is reused exactly when it computes the same thing (the robot's inertias and the limits baked into the
+function are part of it) and never when anything changed. The stage function does not depend on the number of
+nodes or on the via points (those are the map's size and the NLP's bounds), so one library serves every task of
+a robot, constraint set and transcription. Libraries are written to a temporary name and renamed into place, under
+a file lock, so concurrent processes (suite workers, parallel tests) compile a library once and never load a
+half-written one.
+
+``stage_code = "auto"`` (the default of :class:`~baselines.casadi_optimal.TimeOptimalProblem`) compiles when a C
+compiler is found; ``$TRAJOPT_CASADI_STAGE_CODE`` (``compiled`` / ``vm``) overrides that for a process and its
+children (the test suite runs on the virtual machine, and checks the compiled path against it).
+
+Cache folder: ``$TRAJOPT_CACHE_DIR/casadi`` if set, else ``$XDG_CACHE_HOME/trajopt/casadi`` (default
+``~/.cache/trajopt/casadi``).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+from trajopt.core.errors import InvalidInputError, SolverError
+
+COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")  # -O1: the Hessian runs 1.8x faster than at -O0, for 3x the compile
+COMPILE_TIMEOUT_S = 1800.0  # [s] a compilation that takes longer is a failure (about 1 min is usual)
+CACHE_ENV = "TRAJOPT_CACHE_DIR"
+STAGE_CODES = ("auto", "compiled", "vm")  # auto: compiled when a C compiler is found, else CasADi's virtual machine
+STAGE_CODE_ENV = "TRAJOPT_CASADI_STAGE_CODE"  # "compiled" or "vm": what "auto" means in this process (and children)
+
+
+def c_compiler() -> str | None:
+    """Path of the C compiler (``$CC``, else ``cc``, else ``gcc``), or None when there is none."""
+    for name in (os.environ.get("CC"), "cc", "gcc"):
+        if name and (path := shutil.which(name)):
+            return path
+    return None
+
+
+def resolve_stage_code(option: str) -> str:
+    """``compiled`` or ``vm`` for a ``stage_code`` option.
+
+    ``auto`` takes ``$TRAJOPT_CASADI_STAGE_CODE`` if set, else ``compiled`` when a C compiler is found.
+
+    Raises:
+        InvalidInputError: an unknown option or environment value.
+    """
+    if option not in STAGE_CODES:
+        raise InvalidInputError(f"stage_code must be one of {list(STAGE_CODES)}, got {option!r}")
+    if option != "auto":
+        return option
+    env = os.environ.get(STAGE_CODE_ENV, "").strip()
+    if env:
+        if env not in ("compiled", "vm"):
+            raise InvalidInputError(f"${STAGE_CODE_ENV} must be 'compiled' or 'vm', got {env!r}")
+        return env
+    return "compiled" if c_compiler() is not None else "vm"
+
+
+def cache_dir() -> Path:
+    """The folder of the compiled libraries (see the module docstring)."""
+    root = os.environ.get(CACHE_ENV)
+    if root:
+        return Path(root) / "casadi"
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "trajopt" / "casadi"
+
+
+def derivative_functions(f: ca.Function) -> list[ca.Function]:
+    """``f`` and the derivatives an exact-Hessian NLP solve through ``f.map`` calls: jac_f, adj1_f, jac_adj1_f."""
+    adj = f.reverse(1)
+    return [f, f.jacobian(), adj, adj.jacobian()]
+
+
+def library_key(f: ca.Function) -> str:
+    """SHA-256 (hex) of what the library computes: the serialised function, CasADi's version, the flags."""
+    h = hashlib.sha256()
+    h.update(f.serialize().encode())
+    h.update(str(getattr(ca, "__version__", "")).encode())
+    h.update(" ".join(COMPILER_FLAGS).encode())
+    return h.hexdigest()
+
+
+def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function, Path, bool]:
+    """``f`` as an external function of a compiled library (built on first use, then taken from the cache).
+
+    Returns (function, library path, True if it was compiled by this call).
+
+    Raises:
+        SolverError: no C compiler, or the compilation failed (the compiler's last line is in the message);
+            ``stage_code = "vm"`` avoids compiling.
+    """
+    folder = cache_dir() if folder is None else Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    name = f.name()
+    so = folder / f"{name}_{library_key(f)[:20]}.so"
+    built = False
+    if not so.exists():
+        cc = c_compiler()
+        if cc is None:
+            raise SolverError("casadi: no C compiler found ($CC, cc, gcc) to compile the stage function; install "
+                              "one or use stage_code = 'vm'")
+        with open(folder / ".lock", "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # one compilation per library, whoever asks first
+            try:
+                if not so.exists():
+                    _compile(f, cc, so)
+                    built = True
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+    return ca.external(name, str(so)), so, built
+
+
+def _compile(f: ca.Function, cc: str, so: Path) -> None:
+    """Generate the C code of f and its derivatives in a temporary folder, compile, rename the library into place."""
+    with tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-") as tmp:
+        source = f"{f.name()}.c"
+        gen = ca.CodeGenerator(source, {"with_header": False})
+        for g in derivative_functions(f):
+            gen.add(g)
+        gen.generate(tmp + os.sep)
+        out = Path(tmp) / so.name
+        try:
+            proc = subprocess.run([cc, *COMPILER_FLAGS, source, "-o", str(out), "-lm"], cwd=tmp,
+                                  capture_output=True, text=True, timeout=COMPILE_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            raise SolverError(f"casadi: compiling the stage function took over {COMPILE_TIMEOUT_S:g} s; use "
+                              "stage_code = 'vm'") from None
+        if proc.returncode != 0 or not out.exists():
+            tail = (proc.stderr.strip().splitlines() or ["no output"])[-1][:300]
+            raise SolverError(f"casadi: {Path(cc).name} failed to compile the stage function ({tail}); use "
+                              "stage_code = 'vm'")
+        os.replace(out, so)
