@@ -118,6 +118,8 @@ def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function
         with open(folder / ".lock", "a") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)  # one compilation per library, whoever asks first
             try:
+                for stale in folder.glob(".build-*"):  # left by a process killed while compiling (we hold the lock)
+                    shutil.rmtree(stale, ignore_errors=True)
                 if not so.exists():
                     _compile(f, cc, so)
                     built = True

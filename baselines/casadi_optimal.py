@@ -198,9 +198,6 @@ class TimeOptimalProblem:
         self.solver_options = {**base, **(ipopt_options or {}), **(solver_options or {})}
         if hessian == "limited-memory":
             self.solver_options["hessian_approximation"] = "limited-memory"
-        self.wall_time_budget_s = budget.remaining_s() if solver == "ipopt" else None
-        if self.wall_time_budget_s is not None and "max_wall_time" not in self.solver_options:
-            self.solver_options["max_wall_time"] = self.wall_time_budget_s  # a suite job's budget (core.budget)
         self._sym = symbolic if symbolic is not None else SymbolicRobot(robot)
         if max_deviation_m is not None and self._sym.hand_position is None:
             raise InvalidInputError(f"{robot.name}: max_deviation_m needs a hand frame (hand_frame_id)")
@@ -312,6 +309,10 @@ class TimeOptimalProblem:
             f = f + self.regularization / K * ca.sumsqr(jerk_step)
         nlp = {"x": w, "p": ca.vertcat(S, TI), "f": f, "g": g}
         expand = self.expand and self.stage_code == "vm"
+        # a suite job's budget (core.budget), read after the stage's compilation: IPOPT stops at what is left
+        self.wall_time_budget_s = budget.remaining_s() if self.solver_name == "ipopt" else None
+        if self.wall_time_budget_s is not None and "max_wall_time" not in self.solver_options:
+            self.solver_options["max_wall_time"] = self.wall_time_budget_s
         if self.solver_name == "ipopt":
             opts = {"ipopt": self.solver_options, "print_time": False, "expand": expand}
         else:
