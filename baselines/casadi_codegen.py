@@ -97,7 +97,7 @@ def library_key(f: ca.Function) -> str:
 
 
 def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function, Path, bool]:
-    """``f`` as an external function of a compiled library (built on first use, then taken from the cache).
+    """``f`` (an SX function) as an external function of a compiled library (built once, then from the cache).
 
     Returns (function, library path, True if it was compiled by this call).
 
@@ -107,8 +107,10 @@ def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function
     """
     folder = cache_dir() if folder is None else Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    name = f.name()
-    so = folder / f"{name}_{library_key(f)[:20]}.so"
+    # the library's symbols carry the key too: two libraries loaded in one process never share a name
+    name = f"{f.name()}_{library_key(f)[:20]}"
+    f = ca.Function(name, f.sx_in(), f.call(f.sx_in()))
+    so = folder / f"{name}.so"
     built = False
     if not so.exists():
         cc = c_compiler()
