@@ -40,6 +40,7 @@ from trajopt.core.errors import InvalidInputError, SolverError
 COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")  # -O1: the Hessian runs 1.8x faster than at -O0, for 3x the compile
 COMPILE_TIMEOUT_S = 1800.0  # [s] a compilation that takes longer is a failure (about 1 min is usual)
 CACHE_ENV = "TRAJOPT_CACHE_DIR"
+LIBRARY_FORMAT = "2"  # in every library key; raised when the generated layout changes (2: symbols keyed)
 STAGE_CODES = ("auto", "compiled", "vm")  # auto: compiled when a C compiler is found, else CasADi's virtual machine
 STAGE_CODE_ENV = "TRAJOPT_CASADI_STAGE_CODE"  # "compiled" or "vm": what "auto" means in this process (and children)
 
@@ -88,11 +89,12 @@ def derivative_functions(f: ca.Function) -> list[ca.Function]:
 
 
 def library_key(f: ca.Function) -> str:
-    """SHA-256 (hex) of what the library computes: the serialised function, CasADi's version, the flags."""
+    """SHA-256 (hex) of what the library computes: the serialised function, CasADi's version, the flags, the format."""
     h = hashlib.sha256()
     h.update(f.serialize().encode())
     h.update(str(getattr(ca, "__version__", "")).encode())
     h.update(" ".join(COMPILER_FLAGS).encode())
+    h.update(LIBRARY_FORMAT.encode())
     return h.hexdigest()
 
 
@@ -127,7 +129,11 @@ def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function
                     built = True
             finally:
                 fcntl.flock(lock, fcntl.LOCK_UN)
-    return ca.external(name, str(so)), so, built
+    try:
+        return ca.external(name, str(so)), so, built
+    except RuntimeError as exc:
+        raise SolverError(f"casadi: the compiled stage library {so} does not load ({str(exc).strip()[:200]}); delete "
+                          "it to compile it again, or use stage_code = 'vm'") from None
 
 
 def _compile(f: ca.Function, cc: str, so: Path) -> None:
