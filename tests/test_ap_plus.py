@@ -216,3 +216,35 @@ def test_a_path_with_a_near_stop_is_infeasible_not_a_memory_blow_up():
     res = solve("ap_plus", irb6(), task, {"max_deviation_m": 0.05})
     assert res.status.value == "infeasible" and res.trajectory is None
     assert "the time-optimal timing of the path takes 1.778e+04 s (more than 600 s)" in res.message, res.message
+
+
+def test_a_refinement_tightens_each_joint_by_its_measured_excess(robot, planned, monkeypatch):
+    # the final timing's refinement: a joint whose dense peak is over the target gets its limits tightened by
+    # that excess (aimed at MARGIN_TARGET_RATIO), the others by one more torque_margin; the grid doubles
+    import trajopt.planner.plus.timing as timing
+
+    path = planned["3cm"].diagnostics.path
+    seen, real = [], timing.peak_ratios
+    monkeypatch.setattr(timing, "topp_profile", lambda r, p, g, cs, m: seen.append((len(g), np.copy(m))) or
+                        topp_profile(r, p, g, cs, m))
+    fake = np.array([np.nan, 1.08, np.nan, np.nan, np.nan, 1.25])  # the first check: motors 2 and 6 over
+
+    def peaks(r, t):
+        torque, speed = real(r, t)
+        return (np.where(np.isnan(fake), torque, fake) if len(seen) == 1 else torque), speed
+
+    monkeypatch.setattr(timing, "peak_ratios", peaks)
+    traj, info = timing.time_optimal(robot, path, ConstraintSet.TORQUE, n_grid=100, torque_margin=0.005,
+                                     target_ratio=1.0)
+    (n0, m0), (n1, m1) = seen[0], seen[1]
+    assert n1 - 1 >= 2 * (n0 - 1) - len(path.breakpoints_s) and info.refinements == 1
+    np.testing.assert_allclose(m0, 0.005, rtol=0, atol=0)
+    np.testing.assert_allclose(m1[[1, 5]], 1.0 - 0.995 * timing.MARGIN_TARGET_RATIO / fake[[1, 5]], rtol=1e-12)
+    assert m1[5] > m1[1] > 0.07  # the larger excess, the larger margin
+    grid0 = time_grid(path, 100)  # the others: by their own excess on the first grid, or one more torque_margin
+    first = real(robot, reconstruct(path, grid0, topp_profile(robot, path, grid0, ConstraintSet.TORQUE, m0)))[0]
+    rest = [0, 2, 3, 4]
+    expect = np.where(first[rest] > 1.0, 1.0 - 0.995 * timing.MARGIN_TARGET_RATIO / first[rest], 0.010)
+    np.testing.assert_allclose(m1[rest], expect, rtol=1e-12)
+    assert np.any(first[rest] > 1.0) and np.any(first[rest] <= 1.0)  # both rules were exercised
+    assert info.torque_margin == pytest.approx(m1.max(), rel=1e-12)
