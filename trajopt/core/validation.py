@@ -239,12 +239,19 @@ class _DensePeaks:
                         self.deviation_m[j] = max(self.deviation_m[j], d)
 
 
+def dense_peak_ratios(trajectory: Trajectory, robot,
+                      step_s: float = DEFAULT_SAMPLE_STEP_S) -> tuple[np.ndarray, np.ndarray]:
+    """Peak |motor torque| / limit and peak |joint speed| / limit (nq,) each, on the validator's dense sampling."""
+    peaks = _DensePeaks(trajectory, robot, step_s)
+    return peaks.torque / robot.limits.tau_max_nm, peaks.speed / robot.limits.qd_max_rad_s
+
+
 def _limits_hold(trajectory: Trajectory, robot, constraint_set: ConstraintSet, step_s: float,
                  tolerances: Tolerances) -> bool:
-    peaks = _DensePeaks(trajectory, robot, step_s)
-    ok = bool(np.all(peaks.torque / robot.limits.tau_max_nm <= tolerances.torque_ratio))
+    torque, speed = dense_peak_ratios(trajectory, robot, step_s)
+    ok = bool(np.all(torque <= tolerances.torque_ratio))
     if constraint_set.checks_speed:
-        ok = ok and bool(np.all(peaks.speed / robot.limits.qd_max_rad_s <= tolerances.speed_ratio))
+        ok = ok and bool(np.all(speed <= tolerances.speed_ratio))
     return ok
 
 
@@ -300,7 +307,7 @@ def feasible_duration_s(trajectory: Trajectory, robot, *, constraint_set: Constr
     return trajectory.duration_s * hi
 
 
-__all__ = ["DEFAULT_TOLERANCES", "LIMIT_TOLERANCE", "Tolerances", "ValidationReport",
+__all__ = ["DEFAULT_TOLERANCES", "LIMIT_TOLERANCE", "Tolerances", "ValidationReport", "dense_peak_ratios",
            "feasible_duration_s", "segment_deviation_m", "validate"]
 
 

@@ -32,6 +32,7 @@ from toppra.interpolator import AbstractGeometricPath
 from ...core.errors import InfeasibleError, SolverError
 from ...core.result import ConstraintSet
 from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory, compose_path_profile
+from ...core.validation import dense_peak_ratios
 
 TOPPRA_SOLVER_WRAPPER = "seidel"  # toppra's exact two-variable LP solver
 REST_X_BOUND = 1e-12  # upper bound of s_dot^2 at a knot where the path is at rest (q' = 0)
@@ -165,11 +166,7 @@ def profile_duration_s(grid: np.ndarray, x: np.ndarray) -> float:
 
 def peak_ratios(robot, traj: Trajectory, step_s: float = DEFAULT_SAMPLE_STEP_S) -> tuple[np.ndarray, np.ndarray]:
     """Peak motor torque and joint speed ratios (nq,) each, on the validator's dense sampling."""
-    _, q, qd, qdd = traj.sample(step_s)
-    tau = robot.inverse_dynamics_batch(q, qd, qdd)
-    lim = robot.limits
-    return (np.max(np.abs(tau), axis=0) / np.asarray(lim.tau_max_nm),
-            np.max(np.abs(qd), axis=0) / np.asarray(lim.qd_max_rad_s))
+    return dense_peak_ratios(traj, robot, step_s)
 
 
 def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_grid: int, torque_margin: float,
