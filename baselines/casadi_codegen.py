@@ -12,12 +12,13 @@ library is reused exactly when it computes the same thing (the robot's inertias 
 function are part of it) and never when anything changed. The stage function does not depend on the number of
 nodes or on the via points (those are the map's size and the NLP's bounds), so one library serves every task of
 a robot, constraint set and transcription. Libraries are written to a temporary name and renamed into place, under
-a file lock, so concurrent processes (suite workers, parallel tests) compile a library once and never load a
-half-written one.
+a file lock of its own, so concurrent processes (suite workers, parallel tests) compile a library once, never load a
+half-written one, and compile different libraries at the same time.
 
 ``stage_code = "auto"`` (the default of :class:`~baselines.casadi_optimal.TimeOptimalProblem`) compiles when a C
 compiler is found; ``$TRAJOPT_CASADI_STAGE_CODE`` (``compiled`` / ``vm``) overrides that for a process and its
-children (the test suite runs on the virtual machine, and checks the compiled path against it).
+children; ``$TRAJOPT_CASADI_OPT_LEVEL`` sets the compiler's optimisation level (the test suite compiles at -O0 into a
+cache of its own, and checks the compiled path against the virtual machine).
 
 Cache folder: ``$TRAJOPT_CACHE_DIR/casadi`` if set, else ``$XDG_CACHE_HOME/trajopt/casadi`` (default
 ``~/.cache/trajopt/casadi``).
@@ -37,7 +38,10 @@ import casadi as ca
 
 from trajopt.core.errors import InvalidInputError, SolverError
 
-COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")  # -O1: the Hessian runs 1.8x faster than at -O0, for 3x the compile
+DEFAULT_OPT_LEVEL = "1"  # -O1: the Hessian runs 1.8x faster than at -O0, for 3x to 5x the compile
+OPT_LEVELS = ("0", "1", "2", "3")
+LINK_FLAGS = ("-shared", "-fPIC")
+OPT_LEVEL_ENV = "TRAJOPT_CASADI_OPT_LEVEL"  # the compiler's -O level for new libraries (the tests take 0)
 COMPILE_TIMEOUT_S = 1800.0  # [s] a compilation that takes longer is a failure (about 1 min is usual)
 CACHE_ENV = "TRAJOPT_CACHE_DIR"
 LIBRARY_FORMAT = "2"  # in every library key; raised when the generated layout changes (2: symbols keyed)
@@ -73,6 +77,21 @@ def resolve_stage_code(option: str) -> str:
     return "compiled" if c_compiler() is not None else "vm"
 
 
+def compiler_flags() -> tuple[str, ...]:
+    """The compiler's flags: ``-O`` at ``$TRAJOPT_CASADI_OPT_LEVEL`` (default 1), shared and position-independent.
+
+    Measured on the IRB-6's stage (4 torque checks per interval): -O0 compiles in 10 s and solves the thesis task at
+    N = 10 in 0.50 s; -O1 takes 40-60 s and 0.38 s; the virtual machine 2.8 s. The level is part of a library's key.
+
+    Raises:
+        InvalidInputError: a level other than 0-3.
+    """
+    level = os.environ.get(OPT_LEVEL_ENV, "").strip() or DEFAULT_OPT_LEVEL
+    if level not in OPT_LEVELS:
+        raise InvalidInputError(f"${OPT_LEVEL_ENV} must be one of {list(OPT_LEVELS)}, got {level!r}")
+    return (f"-O{level}", *LINK_FLAGS)
+
+
 def cache_dir() -> Path:
     """The folder of the compiled libraries (see the module docstring)."""
     root = os.environ.get(CACHE_ENV)
@@ -93,7 +112,7 @@ def library_key(f: ca.Function) -> str:
     h = hashlib.sha256()
     h.update(f.serialize().encode())
     h.update(str(getattr(ca, "__version__", "")).encode())
-    h.update(" ".join(COMPILER_FLAGS).encode())
+    h.update(" ".join(compiler_flags()).encode())
     h.update(LIBRARY_FORMAT.encode())
     return h.hexdigest()
 
@@ -119,10 +138,11 @@ def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function
         if cc is None:
             raise SolverError("casadi: no C compiler found ($CC, cc, gcc) to compile the stage function; install "
                               "one or use stage_code = 'vm'")
-        with open(folder / ".lock", "a") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)  # one compilation per library, whoever asks first
+        # one lock per library: one compilation of it, whoever asks first, while other libraries compile beside it
+        with open(folder / f".{name}.lock", "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
             try:
-                for stale in folder.glob(".build-*"):  # left by a process killed while compiling (we hold the lock)
+                for stale in folder.glob(f".build-{name}-*"):  # left by a process killed while compiling this one
                     shutil.rmtree(stale, ignore_errors=True)
                 if not so.exists():
                     _compile(f, cc, so)
@@ -138,7 +158,7 @@ def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function
 
 def _compile(f: ca.Function, cc: str, so: Path) -> None:
     """Generate the C code of f and its derivatives in a temporary folder, compile, rename the library into place."""
-    with tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-") as tmp:
+    with tempfile.TemporaryDirectory(dir=so.parent, prefix=f".build-{f.name()}-") as tmp:
         source = f"{f.name()}.c"
         gen = ca.CodeGenerator(source, {"with_header": False})
         for g in derivative_functions(f):
@@ -146,7 +166,7 @@ def _compile(f: ca.Function, cc: str, so: Path) -> None:
         gen.generate(tmp + os.sep)
         out = Path(tmp) / so.name
         try:
-            proc = subprocess.run([cc, *COMPILER_FLAGS, source, "-o", str(out), "-lm"], cwd=tmp,
+            proc = subprocess.run([cc, *compiler_flags(), source, "-o", str(out), "-lm"], cwd=tmp,
                                   capture_output=True, text=True, timeout=COMPILE_TIMEOUT_S)
         except subprocess.TimeoutExpired:
             raise SolverError(f"casadi: compiling the stage function took over {COMPILE_TIMEOUT_S:g} s; use "

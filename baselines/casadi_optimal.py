@@ -77,12 +77,16 @@ DEFAULT_STAGE_CODE = "auto"
 HESSIANS = ("exact", "limited-memory")
 # IPOPT's "acceptable" exit is taken as success (its status is in the diagnostics); the constraint tolerance
 # stays tight. mu_strategy adaptive and the variable scaling are what make the cubic transcription converge fast.
+# mumps_pivot_order 6 (QAMD) instead of MUMPS's automatic choice: the same iterates, and the N = 80 thesis solve in
+# 12.1 s instead of 16.5 s (98 iterations; AMD 12.1 s, PORD 14.5 s, AMF 16.8 s; benchmarks/README.md).
 WALL_TIME_STATUS = "Maximum_WallTime_Exceeded"  # IPOPT's max_wall_time was reached (not_converged)
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Success")
 DEFAULT_IPOPT = {"tol": 1e-8, "constr_viol_tol": 1e-9, "acceptable_tol": 1e-6, "acceptable_constr_viol_tol": 1e-8,
                  "acceptable_dual_inf_tol": 1e-4, "acceptable_compl_inf_tol": 1e-6, "max_iter": 3000,
-                 "print_level": 0, "sb": "yes", "linear_solver": "mumps", "mu_strategy": "adaptive"}
-# refined solves start from an exactly split, feasible solution: a small barrier parameter keeps IPOPT near it
+                 "print_level": 0, "sb": "yes", "linear_solver": "mumps", "mu_strategy": "adaptive",
+                 "mumps_pivot_order": 6}
+# refined solves start from an exactly split, feasible solution: small bound pushes keep IPOPT near it (N = 80
+# thesis solve: 98 iterations, 116 without these options; mu_init 1e-3 to 1e-6 gave the same 98 under adaptive mu)
 WARM_IPOPT = {"mu_init": 1e-4, "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
               "warm_start_slack_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6}
 DEFAULT_FATROP = {"tol": 1e-8, "constr_viol_tol": 1e-9, "max_iter": 3000,

@@ -1,12 +1,15 @@
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-# CasADi's stage functions run on its virtual machine in the tests (and their subprocesses): compiling them costs
-# about a minute per robot and transcription on a clean machine; tests/test_casadi.py checks the compiled path
-# (the default where a C compiler is found) against this one.
-os.environ.setdefault("TRAJOPT_CASADI_STAGE_CODE", "vm")
+# CasADi's stage functions are compiled as they are for users (where a C compiler is found), but at -O0 (10-25 s per
+# robot and transcription instead of about a minute) into the test run's own cache, shared by the xdist workers and
+# the tests' subprocesses, kept between local runs (a clean clone compiles once); tests/test_casadi.py checks the
+# compiled path against CasADi's virtual machine.
+os.environ.setdefault("TRAJOPT_CASADI_OPT_LEVEL", "0")
+os.environ.setdefault("TRAJOPT_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "trajopt"))
 
 from trajopt.core.robots import irb6
 
@@ -26,3 +29,28 @@ def random_state(rng, robot):
     lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
     q = lo + (hi - lo) * rng.uniform(0.05, 0.95, size=6)
     return q, rng.uniform(-3.0, 3.0, 6), rng.uniform(-10.0, 10.0, 6)
+
+
+# The longest files first (``--no-loadscope-reorder`` keeps this order; xdist would order by number of tests), so
+# that no long file starts last on a worker while the other idles. Measured 2026-12-18 on 2 workers, compiled
+# stage: reproduce's quick table 200 s, the any-robot check 215 s, test_casadi 120 s, test_suite_dask 100 s, each
+# notebook 14-20 s; every other file under 15 s.
+LONGEST_FIRST = ("test_reproduce", "test_any_robot", "test_casadi", "test_suite_dask", "test_notebooks")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(items):
+    """One xdist group per test file (``--dist loadgroup``) and one per notebook, the longest first.
+
+    A file's module fixtures are computed once on one worker (as with ``--dist loadfile``), while the notebooks,
+    which are one file, spread over the workers."""
+    def rank(item) -> int:
+        stem = Path(str(item.fspath)).stem
+        return LONGEST_FIRST.index(stem) if stem in LONGEST_FIRST else len(LONGEST_FIRST)
+
+    items.sort(key=rank)  # stable: the order inside a file is kept
+    for item in items:
+        path = Path(str(item.fspath))
+        name = f"{path.stem}[{item.callspec.id}]" if path.stem == "test_notebooks" and hasattr(item, "callspec") \
+            else path.stem
+        item.add_marker(pytest.mark.xdist_group(name))

@@ -38,6 +38,9 @@ AP_OPTIONS = {"initial_acceleration_rad_s2": AP_ACCELERATION_RAD_S2,
               "keep_position_limits": True}  # the listing itself does not check them
 CASADI_NODES = 12  # nodes per phase: coarse, for runtime (one solve, no N -> 2N refinement)
 CASADI_CHECKS = 8  # torque check points per interval (both ends): keeps the cubic's torques within 1 % between them
+# one solve per transcription here: on CasADi's virtual machine (panda-5 78 s for every method), since compiling the
+# Panda's two 8-check stage libraries costs more than it saves (40 s and 52 s at -O0; the file took 160 s compiled)
+CASADI_STAGE_CODE = "vm"
 # two seeded tasks (3 and 5 points) keep the suite short; the ur5 and panda suites cover hundreds more
 TASKS = {"ur5-3": ("ur5", 3, 11), "panda-5": ("panda", 5, 13)}
 METHODS = {  # row -> (registry name, options, exact)
@@ -47,9 +50,10 @@ METHODS = {  # row -> (registry name, options, exact)
     "toppra": ("toppra", {"n_grid": 200}, True),
     "convex_topp": ("convex_topp", {"n_grid": 200}, True),
     "casadi_free": ("casadi", {"n_nodes_per_phase": CASADI_NODES, "checks_per_interval": CASADI_CHECKS,
-                               "refine": False}, True),
+                               "refine": False, "stage_code": CASADI_STAGE_CODE}, True),
     "casadi_deviation": ("casadi", {"n_nodes_per_phase": CASADI_NODES, "checks_per_interval": CASADI_CHECKS,
-                                    "max_deviation_m": DEVIATION_BOUND_M, "refine": False}, True),
+                                    "max_deviation_m": DEVIATION_BOUND_M, "refine": False,
+                                    "stage_code": CASADI_STAGE_CODE}, True),
 }
 ROBOTS = {"ur5": ur5, "panda": panda}
 _CACHE: dict = {}

@@ -175,8 +175,12 @@ def test_compiled_stage_is_the_same_nlp_and_is_cached(robot, points, tmp_path, m
     if casadi_codegen.c_compiler() is None:
         pytest.skip("no C compiler")
     monkeypatch.setenv("TRAJOPT_CACHE_DIR", str(tmp_path))
-    vm = TimeOptimalProblem(robot, points, n_nodes_per_phase=N_TEST, stage_code="vm")
-    first = TimeOptimalProblem(robot, points, n_nodes_per_phase=N_TEST, stage_code="compiled")
+    # MUMPS's automatic ordering (7): identical iterates from identical function values. Under the default QAMD
+    # ordering (6) the last-bit differences of compiled against interpreted arithmetic change the iteration count
+    # by one (27 / 26 at N = 10, T* 3e-9 apart, inside IPOPT's tolerance), which would hide what is tested here.
+    same = {"solver_options": {"mumps_pivot_order": 7}}
+    vm = TimeOptimalProblem(robot, points, n_nodes_per_phase=N_TEST, stage_code="vm", **same)
+    first = TimeOptimalProblem(robot, points, n_nodes_per_phase=N_TEST, stage_code="compiled", **same)
     assert vm.stage_code == "vm" and first.stage_code == "compiled" and first.stage_compiled_now
     assert first.stage_library is not None and first.stage_library.parent == tmp_path / "casadi"
     a, b = vm.solve(), first.solve()
@@ -196,6 +200,16 @@ def test_compiled_stage_is_the_same_nlp_and_is_cached(robot, points, tmp_path, m
         TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2)
     with pytest.raises(InvalidInputError, match="stage_code must be one of"):
         TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2, stage_code="jit")
+    # the optimisation level is part of the key: a library compiled at -O0 is never taken for an -O1 one
+    keys = {}
+    for level in ("0", "1"):
+        monkeypatch.setenv("TRAJOPT_CASADI_OPT_LEVEL", level)
+        keys[level] = casadi_codegen.library_key(first._stage_function())
+    assert keys["0"] != keys["1"]
+    monkeypatch.setenv("TRAJOPT_CASADI_OPT_LEVEL", "fast")
+    with pytest.raises(InvalidInputError, match="TRAJOPT_CASADI_OPT_LEVEL must be one of"):
+        casadi_codegen.compiler_flags()
+    monkeypatch.delenv("TRAJOPT_CASADI_OPT_LEVEL")
     monkeypatch.setenv("CC", "/nonexistent/cc")
     monkeypatch.setenv("PATH", str(tmp_path))  # no compiler anywhere: a clear error, not a crash
     monkeypatch.setenv("TRAJOPT_CACHE_DIR", str(tmp_path / "empty"))

@@ -13,6 +13,11 @@ EXPECTED_OUTPUT = {"01_chapter4": "results_chapter4/table.csv", "02_epsilon_swee
                    "any_robot": "results_any_robot/durations.csv", "suite_analysis": "results_suite/jobs.csv"}
 
 
+# any_robot solves one CasADi problem per transcription of the UR5: on CasADi's virtual machine (9.6 s for the notebook)
+# rather than compiled at -O0 first (23 s); the others share the IRB-6 libraries of the other tests
+VM_STAGE_NOTEBOOKS = ("any_robot",)
+
+
 def test_the_notebooks_are_the_listed_ones():
     assert [p.stem for p in NOTEBOOKS] == sorted(EXPECTED_OUTPUT)
 
@@ -20,6 +25,8 @@ def test_the_notebooks_are_the_listed_ones():
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_executes(path, tmp_path, monkeypatch):
     monkeypatch.setenv("TRAJOPT_NOTEBOOK_QUICK", "1")
+    if path.stem in VM_STAGE_NOTEBOOKS:  # the kernel inherits the environment
+        monkeypatch.setenv("TRAJOPT_CASADI_STAGE_CODE", "vm")
     nb = nbformat.read(path, as_version=4)
     for cell in nb.cells:  # notebooks import, call and plot: no algorithm defined in a cell
         if cell.cell_type == "code":

@@ -46,14 +46,16 @@ def _stop(proc, sig) -> tuple[int, float, str]:
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_reproduce_stops_during_a_casadi_row(tmp_path, sig, code):
+    # with figures: ila_a's are drawn by the background figure thread while casadi_free solves
     out = tmp_path / "out"
-    proc = _start(["reproduce", "--out", str(out), "--rows", "ila_a,casadi_free", "--no-figures"], tmp_path)
+    proc = _start(["reproduce", "--out", str(out), "--rows", "ila_a,casadi_free"], tmp_path)
     _wait_for(proc, "casadi_free")
     rc, elapsed, err = _stop(proc, sig)
     assert rc == code and elapsed < STOP_WITHIN_S, (rc, elapsed, err)
     assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("trajopt: interrupted")
     assert "kept 1 of 2 rows" in err
     assert not (out / "table.csv").exists() and (out / "table.partial.csv").exists()
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp") or ".tmp." in p.name]
 
 
 def test_plan_stops_during_casadi(tmp_path):

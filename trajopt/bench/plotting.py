@@ -14,6 +14,17 @@ from ..core.errors import InvalidInputError
 from ..core.trajectory import Trajectory
 
 VIEWS = (("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2))
+# Fixed margins (figure fractions) of the path and per-joint figures. ``tight_layout`` computed the same layout from
+# every tick label's extent and took 40 % of a figure's time: 0.94 s against 0.57 s per pair of path and torque
+# figures (``trajopt reproduce`` draws 28 pairs).
+HAND_PATH_MARGINS = {"left": 0.06, "right": 0.99, "bottom": 0.13, "top": 0.88, "wspace": 0.3}
+
+
+def joint_grid_margins(n: int) -> dict[str, float]:
+    """Margins of :func:`joint_grid`'s figure for n joints (rows of 3 axes up to 6 joints, of 4 beyond)."""
+    nrows = -(-n // (3 if n <= 6 else 4))
+    return {"left": 0.06, "right": 0.99, "bottom": 0.2 / nrows + 0.02, "top": 1.0 - 0.24 / nrows - 0.02,
+            "wspace": 0.25, "hspace": 0.35}
 
 
 def plot_hand_path(robot, trajectory: Trajectory, via_points_q, title: str = "", ax=None, step_s: float = 5e-3):
@@ -21,7 +32,8 @@ def plot_hand_path(robot, trajectory: Trajectory, via_points_q, title: str = "",
     t = trajectory.sample_times(step_s)
     hand = robot.hand_positions(trajectory.q(t))
     via = robot.hand_positions(np.asarray(via_points_q))
-    if ax is None:
+    own_axes = ax is None
+    if own_axes:
         fig, ax = plt.subplots(1, 3, figsize=(13, 4.2))
     else:
         fig = ax[0].figure
@@ -37,7 +49,8 @@ def plot_hand_path(robot, trajectory: Trajectory, via_points_q, title: str = "",
         a.grid(alpha=0.3)
     ax[0].legend(loc="best", fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
+    if own_axes:
+        fig.subplots_adjust(**HAND_PATH_MARGINS)
     return fig
 
 
@@ -77,7 +90,7 @@ def plot_motor_torques(robot, trajectory: Trajectory, title: str = "", step_s: f
     for a in axes[-min(3 if robot.nq <= 6 else 4, robot.nq):]:
         a.set_xlabel("t [s]")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.subplots_adjust(**joint_grid_margins(robot.nq))
     return fig
 
 
@@ -115,7 +128,7 @@ def plot_methods_joints(robot, trajectories, quantity: str = "torque", title: st
         a.grid(alpha=0.3)
     axes[0].legend(loc="best", fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.subplots_adjust(**joint_grid_margins(robot.nq))
     return fig
 
 

@@ -47,6 +47,7 @@ COLUMNS = ["row", "method", "case", "constraint_set", "compared_in", "expected_v
            "peak_speed_ratio", "peak_acceleration_ratio", "visits_points", "stops_at_points", "max_deviation_cm",
            "compute_time_s", "status", "source_row", "failures", "expected_reason", "thesis_compute_s",
            "thesis_deviation_cm", "thesis_time_s"]
+FIGURE_FINISH_TIMEOUT_S = 2.0  # [s] an interrupted run waits this long for the figure being drawn (about 0.3 s)
 OWNED_OUTPUTS = ("table.csv", "table.md", "table.partial.csv", "table.partial.md", "run.json", "trajectories",
                  "figures", "errors")
 
@@ -267,6 +268,8 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
         ctx.rows = specs
     entries: list[dict] = []
     t_start = time.perf_counter()
+    drawer = _FigureWriter(ctx, out / "figures") if figures else None
+    completed = False
     try:
         for n, key in enumerate(keys, 1):
             t0 = time.perf_counter()
@@ -277,8 +280,11 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
                 progress(f" {entry['failures'][:100]}")
                 continue
             entry["_result"].trajectory.to_csv(out / "trajectories" / f"{key}.csv")
+            if drawer is not None:
+                drawer.submit(entry)
             progress(f" {entry['duration_s']:.4f} s, {entry['verdict']} ({time.perf_counter() - t0:.1f} s)")
         _add_ratios(ctx, entries, progress)
+        completed = True
     except KeyboardInterrupt:
         done = [e["row"] for e in entries]
         partial = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
@@ -293,13 +299,16 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
 
         interrupts.keep(f"kept {len(done)} of {len(keys)} rows in {out / 'table.partial.csv'} (no table.csv)")
         raise
+    finally:
+        if drawer is not None and not completed:  # interrupted or failed: no thread left waiting
+            drawer.cancel()
     df = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
     meta = {"python": sys.version.split()[0], "platform": platform.platform(), "cpu": platform.processor(),
             "robot": ctx.robot.name, "task": ctx.base_task.name, "quick": quick,
             "casadi_nodes_per_phase": ctx.casadi_nodes, "total_time_s": time.perf_counter() - t_start,
             "mismatches": mismatches(df), "versions": _versions()}
-    if figures:
-        _figures(ctx, entries, out / "figures")
+    if drawer is not None:
+        drawer.close()
     atomic_write_text(out / "table.md", to_markdown(df, ctx))
     atomic_write_text(out / "run.json", json.dumps(meta, indent=2))
     from ..core.files import atomic_path
@@ -362,14 +371,57 @@ def to_markdown(df, ctx: Context | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _figures(ctx: Context, entries: list[dict], fig_dir: Path) -> None:
-    from .plotting import plot_hand_path, plot_motor_torques, save
+class _FigureWriter:
+    """Draws each row's two figures in one background thread while the next rows are computed.
 
-    for e in entries:
-        res = e["_result"]
-        if res is None or not res.planned:
-            continue
-        via_q = res.via_points_q if res.via_points_q is not None else ctx.joint_points
-        title = f"{e['row']}: {e['method']} case {e['case']} ({e['constraint_set']}), T = {e['duration_s']:.3f} s"
-        save(plot_hand_path(ctx.robot, res.trajectory, via_q, title), fig_dir / f"path_{e['row']}.png")
-        save(plot_motor_torques(ctx.robot, res.trajectory, title), fig_dir / f"torques_{e['row']}.png")
+    CasADi and the dynamics release the GIL while they compute, so the figures (about 0.55 s per row) are drawn
+    during the CasADi rows instead of after them. pyplot is used by this thread only while it runs; every file is
+    written atomically (:func:`~trajopt.bench.plotting.save`). :meth:`close` waits for the queue and raises the
+    first drawing error; :meth:`cancel` (on an interrupt) drops what is queued.
+    """
+
+    def __init__(self, ctx: Context, fig_dir: Path):
+        import queue
+        import threading
+
+        self._ctx, self._dir = ctx, fig_dir
+        self._queue: queue.Queue = queue.Queue()
+        self._error: BaseException | None = None
+        self._cancelled = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="reproduce-figures", daemon=True)
+        self._thread.start()
+
+    def submit(self, entry: dict) -> None:
+        res = entry["_result"]
+        if res is not None and res.planned:
+            self._queue.put(entry)
+
+    def _run(self) -> None:
+        from .plotting import plot_hand_path, plot_motor_torques, save
+
+        while (e := self._queue.get()) is not None:
+            if self._cancelled.is_set() or self._error is not None:
+                continue
+            try:
+                res = e["_result"]
+                via_q = res.via_points_q if res.via_points_q is not None else self._ctx.joint_points
+                title = (f"{e['row']}: {e['method']} case {e['case']} ({e['constraint_set']}), "
+                         f"T = {e['duration_s']:.3f} s")
+                save(plot_hand_path(self._ctx.robot, res.trajectory, via_q, title), self._dir / f"path_{e['row']}.png")
+                save(plot_motor_torques(self._ctx.robot, res.trajectory, title),
+                     self._dir / f"torques_{e['row']}.png")
+            except BaseException as exc:  # raised in the main thread by close()
+                self._error = exc
+
+    def close(self) -> None:
+        """Wait until every queued figure is written; raise the first error."""
+        self._queue.put(None)
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+
+    def cancel(self) -> None:
+        """Drop the queued figures and let the one being drawn finish (no temporary file left behind)."""
+        self._cancelled.set()
+        self._queue.put(None)
+        self._thread.join(timeout=FIGURE_FINISH_TIMEOUT_S)

@@ -15,6 +15,17 @@ from pathlib import Path
 from .errors import InvalidInputError
 
 
+def _process_umask() -> int:
+    """The process's umask, read once: os.umask can only be read by setting it, which is not thread-safe (another
+    thread writing a file in between would get mode 0666)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _process_umask()
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success rename it to ``path``, on error remove it."""
@@ -22,9 +33,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
     os.close(fd)
-    umask = os.umask(0)  # mkstemp makes the file private (0600); give it the mode a plain open() would
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
+    os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes the file private (0600); give it the mode a plain open() would
     try:
         yield Path(tmp)
         os.replace(tmp, path)

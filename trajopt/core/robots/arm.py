@@ -12,6 +12,7 @@ of model/data copies, hand positions by numpy forward kinematics (:mod:`.joints`
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 import pinocchio as pin
@@ -89,8 +90,10 @@ class Arm:
         self.ik_solver: IkSolver = NumericalIK() if ik_solver is None else ik_solver
         self.description = description or f"{name} ({self.nq} joints)"
         self.batch_threads = DEFAULT_BATCH_THREADS
-        self._pool: pin.ModelPool | None = None
-        self._pool_size = 0
+        # the batched calls' pin.ModelPool (its Data), one per thread: the model is shared read-only, the Data are
+        # not, so a thread drawing figures (reproduce) never writes into the Data another thread reads. A guard:
+        # pin 4.1's rneaInParallel keeps the GIL (one shared pool gave bit-identical torques from two threads)
+        self._pools = threading.local()
 
     # ------------------------------------------------------------------ coordinates
     @property
@@ -172,10 +175,12 @@ class Arm:
         if Qt.shape[0] == 0:
             return np.zeros((0, self.model.nv))
         threads = max(1, int(self.batch_threads))
-        if self._pool is None or self._pool_size != threads:
-            self._pool, self._pool_size = pin.ModelPool(self.model, threads), threads
+        pool = getattr(self._pools, "pool", None)
+        if pool is None or self._pools.size != threads:
+            pool = self._pools.pool = pin.ModelPool(self.model, threads)
+            self._pools.size = threads
         # (N, nt) row-major is (nt, N) column-major: the layout Pinocchio expects, no copy.
-        tau = pin.rneaInParallel(threads, self._pool, Qt.T, Vt.T, At.T)
+        tau = pin.rneaInParallel(threads, pool, Qt.T, Vt.T, At.T)
         return np.asarray(tau).reshape(self.model.nv, Qt.shape[0]).T  # a single sample comes back as a vector
 
     def inverse_dynamics_batch(self, Q, V, A) -> np.ndarray:
