@@ -4,8 +4,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-# CasADi's stage functions are compiled as they are for users (where a C compiler is found), but at -O0 (10-25 s per
-# robot and transcription instead of about a minute) into the test run's own cache, shared by the xdist workers and
+# CasADi's stage functions are compiled as they are for users (where a C compiler is found), but at -O0 (10-50 s per
+# robot and transcription instead of 1-3 min) into the test run's own cache, shared by the xdist workers and
 # the tests' subprocesses, kept between local runs (a clean clone compiles once); tests/test_casadi.py checks the
 # compiled path against CasADi's virtual machine.
 os.environ.setdefault("TRAJOPT_CASADI_OPT_LEVEL", "0")
@@ -32,9 +32,9 @@ def random_state(rng, robot):
 
 
 # The longest files first (``--no-loadscope-reorder`` keeps this order; xdist would order by number of tests), so
-# that no long file starts last on a worker while the other idles. Measured 2026-12-18 on 2 workers, compiled
-# stage: reproduce's quick table 200 s, the any-robot check 215 s, test_casadi 120 s, test_suite_dask 100 s, each
-# notebook 14-20 s; every other file under 15 s.
+# that no long file starts last on a worker while the other idles. Measured 2026-12-18 on 2 workers from a clean
+# cache: reproduce's quick table 124 s (its libraries compiled in it), the any-robot check 91 s, test_casadi about
+# 80 s, test_suite_dask about 75 s, each notebook 9-19 s; every other file under 15 s.
 LONGEST_FIRST = ("test_reproduce", "test_any_robot", "test_casadi", "test_suite_dask", "test_notebooks")
 
 

@@ -374,10 +374,12 @@ def to_markdown(df, ctx: Context | None = None) -> str:
 class _FigureWriter:
     """Draws each row's two figures in one background thread while the next rows are computed.
 
-    CasADi and the dynamics release the GIL while they compute, so the figures (about 0.55 s per row) are drawn
-    during the CasADi rows instead of after them. pyplot is used by this thread only while it runs; every file is
-    written atomically (:func:`~trajopt.bench.plotting.save`). :meth:`close` waits for the queue and raises the
-    first drawing error; :meth:`cancel` (on an interrupt) drops what is queued.
+    CasADi releases the GIL while it solves, so the figures (about 0.55 s per row) are drawn during the CasADi rows
+    instead of after them. The thread touches only what is thread-safe: pyplot (used by this thread only while it
+    runs), the vectorised hand positions and the batched dynamics (one Pinocchio pool per thread); the via points
+    are resolved in the caller's thread (they may need the IK, which uses the robot's shared ``pin.Data``). Every
+    file is written atomically (:func:`~trajopt.bench.plotting.save`). :meth:`close` waits for the queue and raises
+    the first drawing error; :meth:`cancel` (on an interrupt) drops what is queued.
     """
 
     def __init__(self, ctx: Context, fig_dir: Path):
@@ -392,19 +394,21 @@ class _FigureWriter:
         self._thread.start()
 
     def submit(self, entry: dict) -> None:
+        """Queue a row's figures (nothing for a row without a trajectory)."""
         res = entry["_result"]
         if res is not None and res.planned:
-            self._queue.put(entry)
+            via_q = res.via_points_q if res.via_points_q is not None else self._ctx.joint_points
+            self._queue.put((entry, via_q))
 
     def _run(self) -> None:
         from .plotting import plot_hand_path, plot_motor_torques, save
 
-        while (e := self._queue.get()) is not None:
+        while (item := self._queue.get()) is not None:
             if self._cancelled.is_set() or self._error is not None:
                 continue
+            e, via_q = item
             try:
                 res = e["_result"]
-                via_q = res.via_points_q if res.via_points_q is not None else self._ctx.joint_points
                 title = (f"{e['row']}: {e['method']} case {e['case']} ({e['constraint_set']}), "
                          f"T = {e['duration_s']:.3f} s")
                 save(plot_hand_path(self._ctx.robot, res.trajectory, via_q, title), self._dir / f"path_{e['row']}.png")

@@ -16,8 +16,11 @@ from .errors import InvalidInputError
 
 
 def _process_umask() -> int:
-    """The process's umask, read once: os.umask can only be read by setting it, which is not thread-safe (another
-    thread writing a file in between would get mode 0666)."""
+    """The process's umask, read once at import.
+
+    os.umask can only be read by setting it, which is not thread-safe: another thread creating a file in between
+    would get mode 0666 (reproduce writes figures from a second thread).
+    """
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
