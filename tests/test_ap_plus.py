@@ -213,9 +213,45 @@ def test_a_path_with_a_near_stop_is_infeasible_not_a_memory_blow_up():
 
     cfg = SuiteConfig.from_toml(Path(__file__).resolve().parents[1] / "experiments" / "reliability" / "irb6.toml")
     task = next(g.task for g in generated_tasks(cfg) if g.task_id == "irb6-cart-0020")
-    res = solve("ap_plus", irb6(), task, {"max_deviation_m": 0.05})
+    # with the rectification points' orientation interpolated along the line, as when it was found
+    res = solve("ap_plus", irb6(), task, {"max_deviation_m": 0.05, "free_orientation": False})
     assert res.status.value == "infeasible" and res.trajectory is None
     assert "the time-optimal timing of the path takes 1.778e+04 s (more than 600 s)" in res.message, res.message
+    # with the orientation free (the default) the same task plans within the bound
+    res = solve("ap_plus", irb6(), task, {"max_deviation_m": 0.05})
+    assert res.ok and res.validation is not None and res.validation.passed, res.message
+    movel = [p.command.value == "MOVEL" for p in task.points[1:]]
+    assert any(movel) and all(d <= 0.05 for d, m in zip(res.diagnostics.deviation_m, movel, strict=True) if m)
+
+
+POSITION_IK_TOLERANCE_M = 1e-9  # [m] as trajopt.planner.plus.deviation's stopping test
+
+
+@pytest.mark.parametrize("arm", ["irb6", "ur5", "panda"])
+def test_position_ik_reaches_the_point_within_the_limits_near_its_start(arm, rng):
+    from trajopt.core import robots
+    from trajopt.planner.plus.deviation import POSITION_IK_LIMIT_MARGIN, position_ik
+
+    robot = getattr(robots, arm)()
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    margin = POSITION_IK_LIMIT_MARGIN * (hi - lo)
+    reached, ratios = 0, []
+    for _ in range(40):
+        q_true = lo + (hi - lo) * rng.uniform(0.1, 0.9, robot.nq)
+        target = robot.forward_kinematics(q_true)[:3, 3]
+        assert np.array_equal(position_ik(robot, target, q_true), q_true)  # already there: not moved
+        start = np.clip(q_true + rng.normal(0.0, 0.1, robot.nq), lo + margin, hi - margin)
+        q = position_ik(robot, target, start)
+        if q is None:
+            continue
+        reached += 1
+        assert np.linalg.norm(robot.forward_kinematics(q)[:3, 3] - target) <= POSITION_IK_TOLERANCE_M
+        assert np.all(q >= lo + margin - 1e-12) and np.all(q <= hi - margin + 1e-12)
+        ratios.append(np.linalg.norm(q - start) / np.linalg.norm(q_true - start))
+    assert reached >= 36, reached
+    # minimum-norm steps: typically a solution nearer the start than the known one (not always: up to 3.9x near a
+    # singular start; medians 0.67-0.74 over 200 draws per arm)
+    assert np.median(ratios) <= 1.0, np.median(ratios)
 
 
 def test_a_refinement_tightens_each_joint_by_its_measured_excess(robot, planned, monkeypatch):

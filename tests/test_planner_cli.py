@@ -57,7 +57,9 @@ def test_plan_command_bad_method(tmp_path, capsys):
     assert "unknown method" in capsys.readouterr().err
 
 
-AP_PLUS_B_3CM_S = 1.331  # ap_plus, thesis task case B, 3 cm bound (the table's row ap_plus_b_3cm)
+# ap_plus, thesis task case B, 3 cm bound (the table's row ap_plus_b_3cm; 1.331 s before the rectification points
+# left the orientation free)
+AP_PLUS_B_3CM_S = 1.3222
 
 
 def test_plan_ap_plus_with_a_deviation_bound(tmp_path):

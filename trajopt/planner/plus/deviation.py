@@ -7,7 +7,8 @@ segment, eq. 3.17's, when the hand at mid-segment is farther from the line than 
 points until the deviation is within a bound: each at the segment's worst sample, placed on the line at that
 sample's projection and moved a fraction of the bound back towards the hand (the tube is used, not only its
 axis), with the inverse kinematics nearest the path there and the joint unit velocity of the line's direction
-(eq. 3.15 on the segment's position and orientation directions).
+(eq. 3.15 on the segment's position and orientation directions), or, by default, with the orientation free (the
+bound is on the position; :func:`bound_rectification`).
 """
 
 from __future__ import annotations
@@ -82,12 +83,63 @@ def thesis_rectification(robot, shape: ShapeConstraints, knots: Knots, path: Tra
     return knots, sorted(rectified)
 
 
+POSITION_IK_TOLERANCE_M = 1e-9  # [m] hand position error at which the position-only IK stops
+POSITION_IK_MAX_ITERATIONS = 60
+DISTINCT_KNOT_RAD = 1e-3  # [rad] a new knot closer than this to a neighbour (every joint) is not inserted
+POSITION_IK_LIMIT_MARGIN = 0.01  # fraction of a joint's range kept free at both ends: a knot at a limit overshoots
+POSITION_IK_DAMPING = 1e-6  # damping of the least-squares steps (squared, in m^2 units of J J^T)
+
+
+def position_ik(robot, position_m: np.ndarray, q_ref: np.ndarray) -> np.ndarray | None:
+    """A joint vector within the limits putting the hand at ``position_m`` [m], near ``q_ref`` [rad]; None if none.
+
+    The orientation is free: damped least-squares steps of minimum joint norm from ``q_ref`` on the position part
+    of the hand Jacobian, so a redundant arm (6 joints, 3 equations) stays near the joint-space path it starts
+    from instead of following an interpolated orientation through a wrist singularity.
+    """
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    margin = POSITION_IK_LIMIT_MARGIN * (hi - lo)
+    lo, hi = lo + margin, hi - margin
+    q = np.clip(np.asarray(q_ref, dtype=float), lo, hi)
+    for _ in range(POSITION_IK_MAX_ITERATIONS):
+        err = np.asarray(position_m, dtype=float) - robot.forward_kinematics(q)[:3, 3]
+        if float(np.linalg.norm(err)) <= POSITION_IK_TOLERANCE_M:
+            return q
+        J = np.asarray(robot.hand_jacobian(q), dtype=float)[:3]
+        step = J.T @ np.linalg.solve(J @ J.T + POSITION_IK_DAMPING * np.eye(3), err)
+        q = np.clip(q + step, lo, hi)
+    return None
+
+
+def _free_orientation_direction(robot, q: np.ndarray, line_unit: np.ndarray, chord_rad: np.ndarray) -> np.ndarray:
+    """Joint unit velocity at q moving the hand along the line (minimum norm) plus the joint chord's null-space part."""
+    J = np.asarray(robot.hand_jacobian(q), dtype=float)[:3]
+    Jp = np.linalg.pinv(J)
+    along = Jp @ line_unit
+    null = chord_rad - Jp @ (J @ chord_rad)
+    scale = float(np.linalg.norm(J @ chord_rad)) or 1.0  # the hand speed the chord gives, as the line's
+    return _unit(along * scale + null)
+
+
 def bound_rectification(robot, shape: ShapeConstraints, knots: Knots, path: Trajectory, bound_m: float,
-                        offset: float, cap: int, deviations=None) -> tuple[Knots, list[int]]:
+                        offset: float, cap: int, deviations=None, free_orientation: bool = True
+                        ) -> tuple[Knots, list[int]]:
     """Improvement 3: one point in every MOVEL segment whose deviation exceeds ``bound_m``.
 
+    The point's hand position is on the line at the worst sample's projection, moved ``offset`` of the bound
+    towards the hand. With ``free_orientation`` (the default) its orientation is free: the joint vector is the
+    position-only IK nearest the joint-space line between the neighbouring knots (:func:`position_ik`), its
+    direction the joint velocity moving the hand along the line plus the segment's joint chord in the Jacobian's
+    null space. Otherwise, or when that fails or lands on a neighbouring knot, the point takes the line's
+    interpolated orientation (the thesis's MOVEL: position and orientation along the line) with the IK nearest
+    the path there, and is tried on the line itself, then at the segment's middle. Measured (5 cm bound, the
+    reliability campaign's tasks, one run): UR5, the first 50, 25 plan against 13 with the interpolated
+    orientation; Panda, the first 40, 32 against 14. On a UR5 segment the interpolated orientation took the wrist
+    to 15 deg from its singularity (q5 = -165 deg, joint steps of 56 deg per 5 % of the line), and each point
+    added there made the deviation worse (39 -> 124 cm).
+
     Returns the knots and the segments (0-based) that got a point (empty: every segment within the bound, or at
-    its cap). A point whose inverse kinematics fails is tried on the line itself, then at the segment's middle.
+    its cap).
     """
     from ...core.errors import JointLimitError, UnreachablePoseError
 
@@ -99,6 +151,22 @@ def bound_rectification(robot, shape: ShapeConstraints, knots: Knots, path: Traj
         if shape.commands[j] is not Command.MOVEL or d <= bound_m or counts[j] >= cap:
             continue
         line = shape.poses[j] + lam * (shape.poses[j + 1] - shape.poses[j])
+        k = _knot_before(knots, path, s)
+        b = path.breakpoints_s
+        f = float(np.clip((s - b[k]) / max(b[k + 1] - b[k], 1e-300), 0.0, 1.0))
+        q_lin = (1.0 - f) * knots.q[k] + f * knots.q[k + 1]  # the joint-space line between the neighbouring knots
+        target = line[:3] + offset * bound_m * _unit(hand - line[:3])
+        q = position_ik(robot, target, q_lin) if free_orientation else None
+        if q is not None and min(np.max(np.abs(q - knots.q[k])), np.max(np.abs(q - knots.q[k + 1]))) \
+                < DISTINCT_KNOT_RAD:  # on a neighbouring knot: it would make a transition of zero length
+            q = None
+        if q is not None:
+            chord = shape.joint_points[j + 1] - shape.joint_points[j]
+            e = _free_orientation_direction(robot, q, _unit(shape.poses[j + 1, :3] - shape.poses[j, :3]), chord)
+            pose = np.r_[robot.forward_kinematics(q)[:3, 3], line[3:]]
+            knots = knots.insert(k, q, e, pose, "line")
+            added.append(j)
+            continue
         q_ref = path.q([s])[0]
         for pose in (np.r_[line[:3] + offset * bound_m * _unit(hand - line[:3]), line[3:]], line,
                      0.5 * (shape.poses[j] + shape.poses[j + 1])):

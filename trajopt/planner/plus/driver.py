@@ -162,19 +162,26 @@ class _Planner:
         else:
             K, value = K0, objective(K0)
             heuristic = value
-        factor = 1.0
-        path = self.path_of(knots, K, h)
-        if _exact_position_excess_rad(self.robot, path) > POSITION_TOLERANCE_RAD:
-            for factor in SPEED_FALLBACK_FACTORS:
-                path = self.path_of(knots, K * factor, h) if factor > 0 else build_path(
-                    knots, np.zeros_like(K), np.zeros_like(knots.q), h)
-                if _exact_position_excess_rad(self.robot, path) <= POSITION_TOLERANCE_RAD:
-                    break
-            else:
-                raise JointLimitError("ap_plus: the path leaves the joint position limits even at rest at every "
-                                      "knot; move the via points or plan the segments with MOVEA")
-            K = K * factor
+        K, path, factor = self.within_position_limits(knots, K, h)
         return {"K": K, "K0": K0, "h": h, "path": path, "value": value, "heuristic": heuristic, "factor": factor}
+
+    def within_position_limits(self, knots: Knots, K: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, Trajectory,
+                                                                                            float]:
+        """(magnitudes, path, factor) keeping the joint position limits exactly.
+
+        K is scaled by the first SPEED_FALLBACK_FACTORS entry whose path keeps them (1: K as given; 0: rest at
+        every knot, zero accelerations).
+        """
+        path = self.path_of(knots, K, h)
+        if _exact_position_excess_rad(self.robot, path) <= POSITION_TOLERANCE_RAD:
+            return K, path, 1.0
+        for factor in SPEED_FALLBACK_FACTORS:
+            path = self.path_of(knots, K * factor, h) if factor > 0 else build_path(
+                knots, np.zeros_like(K), np.zeros_like(knots.q), h)
+            if _exact_position_excess_rad(self.robot, path) <= POSITION_TOLERANCE_RAD:
+                return K * factor, path, factor
+        raise JointLimitError("ap_plus: the path leaves the joint position limits even at rest at every knot; move "
+                              "the via points or plan the segments with MOVEA")
 
 
 def _knots_of(shape: ShapeConstraints) -> Knots:
@@ -221,7 +228,8 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
             h = nominal_durations_s(knots, planner.speed)
             path = planner.path_of(knots, heuristic_speeds(knots, h, shape.delta, planner.speed), h)
             knots, added = bound_rectification(robot, shape, knots, path, bound, options.rectification_offset,
-                                               options.max_rectification_points)
+                                               options.max_rectification_points,
+                                               free_orientation=options.free_orientation)
             if not added:
                 break
     final_rounds = 0
@@ -229,15 +237,16 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
         rounds += 1
         plan = planner.speeds(knots)
         if bound is not None and planner.over_bound_m(plan["path"]) > 0.0:  # the search crossed the bound
-            K0, h = plan["K0"], plan["h"]
-            plan |= {"K": K0, "path": planner.path_of(knots, K0, h), "value": plan["heuristic"]}
+            K, path, factor = planner.within_position_limits(knots, plan["K0"], plan["h"])  # step 2's speeds
+            plan |= {"K": K, "path": path, "value": plan["heuristic"], "factor": factor}
         traj, timing = time_optimal(robot, plan["path"], planner.cs, n_grid=options.n_grid,
                                     torque_margin=options.torque_margin, target_ratio=1.0)
         dev = segment_deviations(robot, traj, shape.poses[:, :3], traj.sample_times(DEFAULT_SAMPLE_STEP_S))
         if bound is None or final_rounds >= MAX_FINAL_ROUNDS:
             break
         knots, added = bound_rectification(robot, shape, knots, traj, bound, options.rectification_offset,
-                                           options.max_rectification_points, deviations=dev)
+                                           options.max_rectification_points, deviations=dev,
+                                           free_orientation=options.free_orientation)
         if not added:
             break
         final_rounds += 1

@@ -39,6 +39,9 @@ class ApPlusOptions:
         rectification_offset: fraction of ``max_deviation_m`` by which an added rectification point is moved off
             the line towards the hand's worst position, in [0, 1) (0: on the line).
         max_rectification_points: cap on the rectification points added to one segment by improvement 3.
+        free_orientation: improvement 3's points leave the hand's orientation free (position-only IK nearest the
+            joint-space line between the neighbouring knots); False: the orientation interpolated along the line
+            too, as the thesis's MOVEL and eq. 3.17's point.
     """
 
     dynamic_via_speeds: bool = True
@@ -53,6 +56,7 @@ class ApPlusOptions:
     torque_margin: float = 0.005
     rectification_offset: float = 0.5
     max_rectification_points: int = 8
+    free_orientation: bool = True
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
