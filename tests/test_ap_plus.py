@@ -284,3 +284,25 @@ def test_a_refinement_tightens_each_joint_by_its_measured_excess(robot, planned,
     np.testing.assert_allclose(m1[rest], expect, rtol=1e-12)
     assert np.any(first[rest] > 1.0) and np.any(first[rest] <= 1.0)  # both rules were exercised
     assert info.torque_margin == pytest.approx(m1.max(), rel=1e-12)
+
+
+def test_knot_times_on_the_timed_trajectory_are_where_it_passes_the_knots(planned):
+    # the final rounds of improvement 3 insert points on the timed trajectory, whose breakpoints are the timing's
+    # grid (805 here), not the knots (10): each knot is found where the trajectory passes it
+    from trajopt.planner.plus.deviation import KNOT_MATCH_RAD, _knot_before, knot_times_s
+    from trajopt.planner.plus.path import Knots
+
+    res = planned["3cm"]
+    path, traj = res.diagnostics.path, res.trajectory
+    q = path.q(path.breakpoints_s)
+    n = len(q)
+    is_via = np.isin(path.breakpoints_s, path.via_times_s)
+    knots = Knots(q, np.zeros_like(q), np.zeros(n - 1, dtype=int), is_via, np.zeros((n, 6)))
+    assert len(traj.breakpoints_s) > 10 * n
+    t = knot_times_s(knots, traj)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(traj.duration_s, abs=1e-12) and np.all(np.diff(t) > 0)
+    assert np.max(np.abs(traj.q(t) - q)) <= KNOT_MATCH_RAD
+    np.testing.assert_allclose(t[is_via], traj.via_times_s, atol=1e-12)
+    mids = 0.5 * (t[:-1] + t[1:])
+    assert [_knot_before(knots, traj, s) for s in mids] == list(range(n - 1))
+    np.testing.assert_array_equal(knot_times_s(knots, path), path.breakpoints_s)  # the nominal path: its own

@@ -57,8 +57,34 @@ def segment_deviations(robot, path: Trajectory, via_xyz: np.ndarray, samples: np
     return out
 
 
-def _knot_before(knots: Knots, path: Trajectory, s: float) -> int:
-    return int(np.clip(np.searchsorted(path.breakpoints_s, s, side="right") - 1, 0, knots.n_knots - 2))
+KNOT_MATCH_RAD = 1e-7  # [rad] a breakpoint of a timed trajectory is a knot when every joint is this close to it
+
+
+def knot_times_s(knots: Knots, path: Trajectory) -> np.ndarray:
+    """The time of every knot on ``path`` [s], shape (K + 1,).
+
+    On the nominal-time path the knots are its breakpoints. The timed trajectory has a breakpoint at every grid
+    point of its timing, the knots among them (:func:`~trajopt.planner.plus.timing.time_grid`): each knot is the
+    first breakpoint after the previous knot's where the path is at the knot's joint vector.
+    """
+    b = path.breakpoints_s
+    if len(b) == knots.n_knots:
+        return b.copy()
+    Q = path.q(b)
+    out = np.empty(knots.n_knots)
+    i = 0
+    for k in range(knots.n_knots):
+        far = np.max(np.abs(Q[i:] - knots.q[k]), axis=1)
+        hits = np.flatnonzero(far <= KNOT_MATCH_RAD)
+        i += int(hits[0]) if hits.size else int(np.argmin(far))
+        out[k] = b[i]
+    return out
+
+
+def _knot_before(knots: Knots, path: Trajectory, s: float, times: np.ndarray | None = None) -> int:
+    """The knot that starts the transition holding time s of ``path``."""
+    t = knot_times_s(knots, path) if times is None else times
+    return int(np.clip(np.searchsorted(t, s, side="right") - 1, 0, knots.n_knots - 2))
 
 
 def thesis_rectification(robot, shape: ShapeConstraints, knots: Knots, path: Trajectory) -> tuple[Knots, list[int]]:
@@ -151,8 +177,8 @@ def bound_rectification(robot, shape: ShapeConstraints, knots: Knots, path: Traj
         if shape.commands[j] is not Command.MOVEL or d <= bound_m or counts[j] >= cap:
             continue
         line = shape.poses[j] + lam * (shape.poses[j + 1] - shape.poses[j])
-        k = _knot_before(knots, path, s)
-        b = path.breakpoints_s
+        b = knot_times_s(knots, path)
+        k = _knot_before(knots, path, s, b)
         f = float(np.clip((s - b[k]) / max(b[k + 1] - b[k], 1e-300), 0.0, 1.0))
         q_lin = (1.0 - f) * knots.q[k] + f * knots.q[k + 1]  # the joint-space line between the neighbouring knots
         target = line[:3] + offset * bound_m * _unit(hand - line[:3])
@@ -176,7 +202,7 @@ def bound_rectification(robot, shape: ShapeConstraints, knots: Knots, path: Traj
             except (JointLimitError, UnreachablePoseError):
                 continue
             e, _ = joint_unit_velocity(robot, q, line_direction(shape, j))
-            knots = knots.insert(_knot_before(knots, path, s), q, e, pose, "line")
+            knots = knots.insert(k, q, e, pose, "line")
             added.append(j)
             break
     return knots, sorted(added)
