@@ -159,10 +159,11 @@ def bound_rectification(robot, shape: ShapeConstraints, knots: Knots, path: Traj
     null space. Otherwise, or when that fails or lands on a neighbouring knot, the point takes the line's
     interpolated orientation (the thesis's MOVEL: position and orientation along the line) with the IK nearest
     the path there, and is tried on the line itself, then at the segment's middle. Measured (5 cm bound, the
-    reliability campaign's tasks, one run): UR5, the first 50, 25 plan against 13 with the interpolated
-    orientation; Panda, the first 40, 32 against 14. On a UR5 segment the interpolated orientation took the wrist
-    to 15 deg from its singularity (q5 = -165 deg, joint steps of 56 deg per 5 % of the line), and each point
-    added there made the deviation worse (39 -> 124 cm).
+    reliability campaign's tasks, one run, same code otherwise): UR5, the first 50, 25 plan against 13 with the
+    interpolated orientation; Panda, the first 40, 37 against 14 (the whole campaign:
+    ``experiments/reliability/README.md``). On a UR5 segment the interpolated orientation took the wrist to 15 deg
+    from its singularity (q5 = -165 deg, joint steps of 56 deg per 5 % of the line), and each point added there
+    made the deviation worse (39 -> 124 cm).
 
     Returns the knots and the segments (0-based) that got a point (empty: every segment within the bound, or at
     its cap).
@@ -189,7 +190,8 @@ def bound_rectification(robot, shape: ShapeConstraints, knots: Knots, path: Traj
         if q is not None:
             chord = shape.joint_points[j + 1] - shape.joint_points[j]
             e = _free_orientation_direction(robot, q, _unit(shape.poses[j + 1, :3] - shape.poses[j, :3]), chord)
-            pose = np.r_[robot.forward_kinematics(q)[:3, 3], line[3:]]
+            xyz, rpy_deg = robot.hand_position_rpy(q)  # the pose the point has (its orientation is not the line's)
+            pose = np.r_[xyz, np.radians(rpy_deg)]
             knots = knots.insert(k, q, e, pose, "line")
             added.append(j)
             continue
