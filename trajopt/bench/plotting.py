@@ -20,12 +20,6 @@ VIEWS = (("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2))
 HAND_PATH_MARGINS = {"left": 0.06, "right": 0.99, "bottom": 0.13, "top": 0.88, "wspace": 0.3}
 
 
-def joint_grid_margins(n: int) -> dict[str, float]:
-    """Margins of :func:`joint_grid`'s figure for n joints (rows of 3 axes up to 6 joints, of 4 beyond)."""
-    nrows = -(-n // (3 if n <= 6 else 4))
-    return {"left": 0.06, "right": 0.99, "bottom": 0.2 / nrows + 0.02, "top": 1.0 - 0.24 / nrows - 0.02,
-            "wspace": 0.25, "hspace": 0.35}
-
 
 def plot_hand_path(robot, trajectory: Trajectory, via_points_q, title: str = "", ax=None, step_s: float = 5e-3):
     """Three projections of the hand's Cartesian path [m] with the via points and the straight segments."""
@@ -57,6 +51,8 @@ def plot_hand_path(robot, trajectory: Trajectory, via_points_q, title: str = "",
 def joint_grid(n: int, *, sharex: bool = True, height_per_row_in: float = 3.0):
     """A figure with one axis per joint: 3 columns up to 6 joints (the IRB-6's 2 x 3), 4 beyond; spare axes hidden.
 
+    Its margins are fixed (room for a suptitle, axis titles and labels), not computed by ``tight_layout``.
+
     Returns:
         (figure, list of the n axes).
     """
@@ -69,6 +65,8 @@ def joint_grid(n: int, *, sharex: bool = True, height_per_row_in: float = 3.0):
         a.set_visible(False)
     for a in flat[max(0, n - ncols):n]:
         a.xaxis.set_tick_params(labelbottom=True)
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.2 / nrows + 0.02, top=1.0 - 0.24 / nrows - 0.02, wspace=0.25,
+                        hspace=0.35)
     return fig, flat[:n]
 
 
@@ -90,7 +88,6 @@ def plot_motor_torques(robot, trajectory: Trajectory, title: str = "", step_s: f
     for a in axes[-min(3 if robot.nq <= 6 else 4, robot.nq):]:
         a.set_xlabel("t [s]")
     fig.suptitle(title)
-    fig.subplots_adjust(**joint_grid_margins(robot.nq))
     return fig
 
 
@@ -128,7 +125,6 @@ def plot_methods_joints(robot, trajectories, quantity: str = "torque", title: st
         a.grid(alpha=0.3)
     axes[0].legend(loc="best", fontsize=8)
     fig.suptitle(title)
-    fig.subplots_adjust(**joint_grid_margins(robot.nq))
     return fig
 
 

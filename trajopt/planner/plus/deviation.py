@@ -172,13 +172,15 @@ def bound_rectification(robot, shape: ShapeConstraints, knots: Knots, path: Traj
 
     dev = segment_deviations(robot, path, shape.poses[:, :3]) if deviations is None else deviations
     counts = knots.rectification_count()
+    # the knots' times on the path, once: the segments are visited last first, so a point inserted for one leaves
+    # the indices (and times) of the knots before it unchanged
+    b = knot_times_s(knots, path)
     added = []
     for j in reversed(range(len(dev))):
         d, s, hand, lam = dev[j]
         if shape.commands[j] is not Command.MOVEL or d <= bound_m or counts[j] >= cap:
             continue
         line = shape.poses[j] + lam * (shape.poses[j + 1] - shape.poses[j])
-        b = knot_times_s(knots, path)
         k = _knot_before(knots, path, s, b)
         f = float(np.clip((s - b[k]) / max(b[k + 1] - b[k], 1e-300), 0.0, 1.0))
         q_lin = (1.0 - f) * knots.q[k] + f * knots.q[k + 1]  # the joint-space line between the neighbouring knots
