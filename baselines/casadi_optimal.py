@@ -19,7 +19,7 @@ Limits, all imposed so that the reconstructed cubic meets them where they are im
   q_k + h v_k / 3, q_{k+1} - h v_{k+1} / 3, q_{k+1}; bounding all four keeps q in its limits everywhere;
 - joint speeds (``torque+speed``): q_dot is quadratic; its Bernstein coefficients v_k, v_k + h a_k / 2, v_{k+1}
   are bounded, so the speed limit holds everywhere;
-- motor torques (closed chain, symbolic RNEA of :mod:`baselines.casadi_rnea`): at ``checks_per_interval`` equally
+- motor torques (closed chain, symbolic RNEA of :mod:`trajopt.core.robots.symbolic`): at ``checks_per_interval`` equally
   spaced points of every interval (4 by default), its start included, and at the final node; q, q_dot, q_ddot are
   continuous, so the torque is too; between check points the torque bulges (up to 2.2 % with 3 checks, 0.9 % with
   4 at N = 20 under the 3 cm deviation bound), which ``torque_margin`` (0.5 % by default) absorbs;
@@ -45,13 +45,12 @@ import casadi as ca
 import numpy as np
 
 from trajopt.core import budget
+from trajopt.core import codegen as casadi_codegen
 from trajopt.core.errors import ConvergenceError, InvalidInputError, SolverError, fmt_number
 from trajopt.core.joint_points import check_joint_points
 from trajopt.core.result import ConstraintSet, Result, Status
+from trajopt.core.robots.symbolic import SymbolicRobot
 from trajopt.core.trajectory import Trajectory
-
-from . import casadi_codegen
-from .casadi_rnea import SymbolicRobot
 
 DEFAULT_NODES_PER_PHASE = 10  # first N of the refinement (the 10 -> 20 gap is the first one measured)
 DEFAULT_GAP_TARGET = 2e-3  # relative N-to-2N gap at which refinement stops
@@ -123,7 +122,7 @@ class CasadiDiagnostics:
             (1: it passed as solved).
         decision_vector: the solver's final (scaled) decision vector.
         node_states: physical (X (nx, K + 1), U (nu, K)) of the solution, for refinement and warm starts.
-        stage_code: how the stage function ran: ``compiled`` (:mod:`baselines.casadi_codegen`) or ``vm``.
+        stage_code: how the stage function ran: ``compiled`` (:mod:`trajopt.core.codegen`) or ``vm``.
     """
 
     solver: str
@@ -232,7 +231,7 @@ class TimeOptimalProblem:
         check point the motor torques [N m] and, with a deviation bound, the squared hand distance from the
         segment [m^2]. The variable scaling and every limit are applied outside (:meth:`_stage_row_scale`), so
         the function depends only on the robot's dynamics and the transcription's structure: one compiled
-        library (:mod:`.casadi_codegen`) serves every task, limit and bound.
+        library (:mod:`trajopt.core.codegen`) serves every task, limit and bound.
         """
         n = self.n
         x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
@@ -326,7 +325,7 @@ class TimeOptimalProblem:
         self._x_bounds, self._u_bounds = self._variable_bounds()
 
     def _resolved_stage_code(self) -> str:
-        """``compiled`` or ``vm`` from the ``stage_code`` option (:func:`.casadi_codegen.resolve_stage_code`)."""
+        """``compiled`` or ``vm`` from the ``stage_code`` option (:func:`trajopt.core.codegen.resolve_stage_code`)."""
         if self.expand:  # expansion to SX needs the stage as SX
             if self.stage_code_option == "compiled":
                 raise InvalidInputError("expand = True needs stage_code = 'vm' (a compiled stage is not SX)")
@@ -588,7 +587,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
             ``solver_options`` / ``ipopt_options`` (override the defaults), ``via_velocities_rad_s`` (joint
             speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends), ``stage_code``
             (``auto`` / ``compiled`` / ``vm``: the stage function and its derivatives as compiled C, cached, or
-            on CasADi's virtual machine; same iterates, :mod:`baselines.casadi_codegen`).
+            on CasADi's virtual machine; same iterates, :mod:`trajopt.core.codegen`).
 
     Raises:
         InvalidInputError: bad arguments. SolverError: the NLP solver did not succeed (its status is attached).

@@ -13,13 +13,13 @@ from typing import Any
 
 import numpy as np
 
+from trajopt.core.codegen import STAGE_CODES
 from trajopt.core.errors import InvalidInputError
 from trajopt.core.methods import MethodSpec
 from trajopt.core.result import ConstraintSet, Result
 from trajopt.core.trajectory import Trajectory
 from trajopt.core.validation import slowed_to_pass
 
-from .casadi_codegen import STAGE_CODES
 from .casadi_optimal import (
     DEFAULT_CHECKS_PER_INTERVAL,
     DEFAULT_GAP_TARGET,
@@ -182,7 +182,7 @@ class CasadiOptions:
             ``toppra`` (the TOPP-RA re-timing of the limit-aware spline, feasible by construction; measured on the
             thesis task at N = 10: same T*, 107 IPOPT iterations against 24, see benchmarks/README.md).
         stage_code: ``auto`` (compiled C when a C compiler is found), ``compiled`` or ``vm`` (CasADi's virtual
-            machine); the same NLP and iterates, about 8x faster solves compiled (``baselines/casadi_codegen.py``).
+            machine); the same NLP and iterates, about 8x faster solves compiled (``trajopt/core/codegen.py``).
     """
 
     constraint_set: ConstraintSet = ConstraintSet.TORQUE

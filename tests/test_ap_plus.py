@@ -34,6 +34,10 @@ def planned(robot):
     task = thesis_task()
     return {"task": task, "default": plan_ap_plus(robot, task),
             "3cm": plan_ap_plus(robot, task, ApPlusOptions(max_deviation_m=BOUND_M)),
+            # step 6's programme with step 1's directions kept; and without step 6 (the search's path)
+            "3cm_kept": plan_ap_plus(robot, task, ApPlusOptions(max_deviation_m=BOUND_M, free_directions=False)),
+            "3cm_search": plan_ap_plus(robot, task, ApPlusOptions(max_deviation_m=BOUND_M, knot_programme=False)),
+            "search": plan_ap_plus(robot, task, ApPlusOptions(knot_programme=False)),
             "ap": plan_ap(robot, task, PlannerOptions())}
 
 
@@ -59,16 +63,35 @@ def test_deviation_bound_holds_on_the_trajectory(robot, planned):
 
 
 def test_deviation_bound_it_cannot_meet_is_a_status_not_an_ok(robot):
-    """With no rectification point allowed, segment 1 of case B keeps the hand 13 cm from its line: the bound
-    is a promise, so the result is not_converged naming the segment and the bound (it was an ok over the bound)."""
-    res = solve("ap_plus", robot, thesis_task("MOVEL"), {"max_deviation_m": BOUND_M, "max_rectification_points": 0})
+    """With no rectification point allowed and no step 6, segment 1 of case B keeps the hand 13 cm from its line:
+    the bound is a promise, so the result is not_converged naming the segment and the bound (it was an ok over the
+    bound)."""
+    res = solve("ap_plus", robot, thesis_task("MOVEL"), {"max_deviation_m": BOUND_M, "max_rectification_points": 0,
+                                                         "knot_programme": False})
     assert res.status.value == "not_converged" and res.trajectory is None
     assert res.message.startswith("ap_plus: segment 1 (P1 -> P2) keeps the hand 12.9"), res.message
     assert "over the 3 cm bound" in res.message and "max_rectification_points" in res.message
 
 
-def test_via_speeds_keep_step_1_directions(planned):
-    d = planned["3cm"].diagnostics
+def test_the_programme_brings_a_segment_over_the_bound_within_it(robot):
+    """The same task with step 6: its deviation rows bend the via-point speeds until every MOVEL segment keeps the
+    bound on the trajectory's 1 ms samples, with no rectification point."""
+    task = thesis_task("MOVEL")
+    res = plan_ap_plus(robot, task, ApPlusOptions(max_deviation_m=BOUND_M, max_rectification_points=0))
+    d = res.diagnostics
+    assert d.programme["kept"] and d.rectification_points == [0, 0, 0]
+    assert max(d.deviation_m) <= BOUND_M
+    rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
+    assert rep.passed, rep.failures
+    assert rep.max_deviation_cm <= 100 * BOUND_M
+
+
+@pytest.mark.parametrize("key", ["3cm_kept", "3cm_search"])
+def test_via_speeds_keep_step_1_directions(planned, key):
+    d = planned[key].diagnostics
+    assert (d.programme is not None) == (key == "3cm_kept")
+    if d.programme is not None:
+        assert d.programme["kept"]
     path = d.path
     ew = d.shape.joint_unit_velocity
     v = path.qd(path.via_times_s)
@@ -92,7 +115,7 @@ def test_boundary_accelerations_switch(robot, planned):
     off = plan_ap_plus(robot, task, ApPlusOptions(boundary_accelerations=False, dynamic_via_speeds=False))
     p_off = off.diagnostics.path
     assert np.abs(p_off.qdd(p_off.breakpoints_s)).max() < 1e-9  # E = F = 0 at every knot
-    on = planned["default"].diagnostics.path
+    on = planned["search"].diagnostics.path
     a = on.qdd(on.breakpoints_s[1:-1])
     assert np.abs(a).max() > 1.0
     # improvement 2's accelerations are the mean of the adjoining cubics' end accelerations
@@ -100,6 +123,11 @@ def test_boundary_accelerations_switch(robot, planned):
     q, v, h = on.q(b), on.qd(b), np.diff(b)
     start, end = cubic_end_accelerations(q, v, h)
     assert np.allclose(a, 0.5 * (end[:-1] + start[1:]), atol=1e-8)
+    # step 6 without improvement 2 keeps E = F = 0 too (its accelerations are not variables)
+    prog = plan_ap_plus(robot, task, ApPlusOptions(boundary_accelerations=False))
+    assert prog.diagnostics.programme["kept"]
+    p = prog.diagnostics.path
+    assert np.abs(p.qdd(p.breakpoints_s)).max() < 1e-9
 
 
 def test_dynamic_speeds_switch_and_gain(robot, planned):
@@ -114,8 +142,8 @@ def test_dynamic_speeds_switch_and_gain(robot, planned):
 
 
 def test_knots_through_build_path(planned):
-    # the path meets every knot with the magnitudes and directions the diagnostics give
-    d = planned["3cm"].diagnostics
+    # the search's path meets every knot with the magnitudes and directions the diagnostics give
+    d = planned["3cm_search"].diagnostics
     path = d.path
     K = np.array(d.speed_magnitudes_rad_s)
     assert len(K) == len(d.knot_kinds) == len(path.breakpoints_s)
@@ -256,7 +284,7 @@ def test_position_ik_reaches_the_point_within_the_limits_near_its_start(arm, rng
 
 def test_a_refinement_tightens_each_joint_by_its_measured_excess(robot, planned, monkeypatch):
     # the final timing's refinement: a joint whose dense peak is over the target gets its limits tightened by
-    # that excess (aimed at MARGIN_TARGET_RATIO), the others by one more torque_margin; the grid doubles
+    # that excess (aimed at MARGIN_TARGET_RATIO), the others keep theirs; the grid doubles
     import trajopt.planner.plus.timing as timing
 
     path = planned["3cm"].diagnostics.path
@@ -277,10 +305,10 @@ def test_a_refinement_tightens_each_joint_by_its_measured_excess(robot, planned,
     np.testing.assert_allclose(m0, 0.005, rtol=0, atol=0)
     np.testing.assert_allclose(m1[[1, 5]], 1.0 - 0.995 * timing.MARGIN_TARGET_RATIO / fake[[1, 5]], rtol=1e-12)
     assert m1[5] > m1[1] > 0.07  # the larger excess, the larger margin
-    grid0 = time_grid(path, 100)  # the others: by their own excess on the first grid, or one more torque_margin
+    grid0 = time_grid(path, 100)  # the others: by their own excess on the first grid, or as they were
     first = real(robot, reconstruct(path, grid0, topp_profile(robot, path, grid0, ConstraintSet.TORQUE, m0)))[0]
     rest = [0, 2, 3, 4]
-    expect = np.where(first[rest] > 1.0, 1.0 - 0.995 * timing.MARGIN_TARGET_RATIO / first[rest], 0.010)
+    expect = np.where(first[rest] > 1.0, 1.0 - 0.995 * timing.MARGIN_TARGET_RATIO / first[rest], 0.005)
     np.testing.assert_allclose(m1[rest], expect, rtol=1e-12)
     assert np.any(first[rest] > 1.0) and np.any(first[rest] <= 1.0)  # both rules were exercised
     assert info.torque_margin == pytest.approx(m1.max(), rel=1e-12)

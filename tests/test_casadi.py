@@ -3,9 +3,9 @@ import pinocchio as pin
 import pytest
 
 from baselines.casadi_optimal import TimeOptimalProblem, plan_casadi
-from baselines.casadi_rnea import SymbolicRobot, rnea_tree_expr
 from trajopt.core.errors import ConvergenceError, InvalidInputError, SolverError
 from trajopt.core.robots import irb6
+from trajopt.core.robots.symbolic import SymbolicRobot, rnea_tree_expr
 from trajopt.core.tasks import thesis_task
 from trajopt.core.validation import Tolerances, validate
 
@@ -168,9 +168,9 @@ COMPILED_SAME_T_REL = 1e-12  # compiled and virtual-machine stage functions: one
 
 
 def test_compiled_stage_is_the_same_nlp_and_is_cached(robot, points, tmp_path, monkeypatch):
-    # the stage function and its derivatives as C (baselines.casadi_codegen): the same optimum and iterations as
+    # the stage function and its derivatives as C (trajopt.core.codegen): the same optimum and iterations as
     # CasADi's virtual machine; compiled once, then taken from the cache (the key: what the function computes)
-    from baselines import casadi_codegen
+    from trajopt.core import codegen as casadi_codegen
 
     if casadi_codegen.c_compiler() is None:
         pytest.skip("no C compiler")

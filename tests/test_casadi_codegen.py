@@ -1,4 +1,4 @@
-"""The compiled-library cache of :mod:`baselines.casadi_codegen` on tiny functions (compiled in well under a second)."""
+"""The compiled-library cache of :mod:`trajopt.core.codegen` on tiny functions (compiled in well under a second)."""
 
 import threading
 
@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from baselines import casadi_codegen
+from trajopt.core import codegen as casadi_codegen
 
 pytestmark = pytest.mark.skipif(casadi_codegen.c_compiler() is None, reason="no C compiler")
 

@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from baselines.casadi_rnea import SymbolicRobot, rnea_tree_expr
 from trajopt.core.errors import InvalidInputError, JointLimitError, TrajoptError, UnreachablePoseError
 from trajopt.core.robots import Arm, JointLimits, SerialRobot, from_urdf, make_robot, panda, ur5
 from trajopt.core.robots.rotations import rotation_angle_rad
+from trajopt.core.robots.symbolic import SymbolicRobot, rnea_tree_expr
 from trajopt.core.robots.urdf import PANDA_URDF, UR5_URDF, example_robot_data_urdf
 from trajopt.core.trajectory import Trajectory
 from trajopt.core.validation import validate

@@ -64,6 +64,37 @@ def headline_table(df):
     return s[["robot", "compared_in", "method", "n_ratio", "ratio_median", "ratio_p90", "success_rate"]]
 
 
+def same_deviation_table(df):
+    """Per robot and ``deviation_bound`` entry: the source's feasible duration over the optimum within its deviation.
+
+    Each job of an entry whose source use is ``deviation_bound`` (CasADi with the hand kept within the source's
+    measured deviation) is paired with its own source job (``source_key``); a pair counts when both are ok with a
+    feasible duration. ``ratio`` = T_source / T_bounded-optimum on the feasible durations, per task.
+    """
+    import pandas as pd
+
+    cols = ["robot", "source", "bounded_optimum", "pairs", "ratio_median", "ratio_p90", "ratio_max",
+            "deviation_median_cm"]
+    if "source_use" not in df or not (df["source_use"] == "deviation_bound").any():
+        return pd.DataFrame(columns=cols)
+    by_key = df.set_index("job_key")
+    rows = []
+    bounded = df[df["source_use"] == "deviation_bound"]
+    for (robot, entry), g in bounded.groupby(["robot", "method"], sort=True):
+        src = by_key.reindex(g["source_key"])
+        ok = (g["status"].to_numpy() == "ok") & (src["status"].to_numpy() == "ok")
+        t_src = src["duration_feasible_s"].to_numpy(dtype=float)
+        t_opt = g["duration_feasible_s"].to_numpy(dtype=float)
+        ok &= np.isfinite(t_src) & np.isfinite(t_opt)
+        ratio = t_src[ok] / t_opt[ok]
+        names = src["method"].dropna().unique()
+        rows.append({"robot": robot, "source": ", ".join(sorted(names)) or "-", "bounded_optimum": entry,
+                     "pairs": int(ok.sum()), "ratio_median": _q(ratio, 50), "ratio_p90": _q(ratio, 90),
+                     "ratio_max": _q(ratio, 100),
+                     "deviation_median_cm": _q(src["max_deviation_cm"].to_numpy(dtype=float)[ok], 50)})
+    return pd.DataFrame(rows, columns=cols)
+
+
 def _fmt(v) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
@@ -116,6 +147,13 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
               "joint position limit left).", "",
               "## Headline: T/T* per robot and method", "", markdown_table(headline_table(df)), "",
               "## Per robot and method", "", markdown_table(summary_table(df)), ""]
+    paired = same_deviation_table(df)
+    if len(paired):
+        lines += ["## Against the optimum at the same deviation", "",
+                  "Each job of an entry bounded at its source's deviation (CasADi with the hand within the source's "
+                  "measured deviation from the lines, warm-started from it) against that source job on the same "
+                  "task: `ratio` = the source's feasible duration over the bounded optimum's, over the tasks where "
+                  "both are ok.", "", markdown_table(paired), ""]
     if figures:
         from ..plotting import save
         from .plots import plot_ratio_ecdf, plot_ratio_vs_deviation

@@ -11,6 +11,10 @@
 5. The exact timing (:mod:`.timing`): TOPP-RA on the path, checked on the validator's dense sampling, no
    uniform scaling afterwards. The deviation is measured on the final trajectory every millisecond; a segment
    over the bound there gets one more point and steps 3-5 run again.
+6. Improvement 1 with the dynamics in the loop (:mod:`.knot_states`, ``knot_programme``): on the final knots, a
+   nonlinear programme chooses the knots' speeds (and directions), accelerations and the transition durations
+   from the timed path of step 5; its path is timed exactly as in step 5 and replaces step 5's when it is faster,
+   keeps the joint limits exactly and, with a bound, keeps the hand within it on the 1 ms samples.
 """
 
 from __future__ import annotations
@@ -20,13 +24,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...core.errors import ConvergenceError, InfeasibleError, JointLimitError
+from ...core.errors import ConvergenceError, InfeasibleError, JointLimitError, TrajoptError
 from ...core.result import ConstraintSet, Result, Status
 from ...core.tasks import Command
 from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
 from ..shape import ShapeConstraints, step1_shape_constraints
 from .accelerations import knot_accelerations
-from .deviation import bound_rectification, segment_deviations, thesis_rectification
+from .deviation import bound_rectification, knot_times_s, segment_deviations, thesis_rectification
+from .knot_states import KnotStateProgramme, states_on
 from .options import ApPlusOptions
 from .path import Knots, build_path, nominal_durations_s
 from .timing import TimingInfo, profile_duration_s, time_grid, time_optimal, topp_profile
@@ -37,6 +42,7 @@ POSITION_SAMPLES_PER_TRANSITION = 20  # nominal-time samples per transition for 
 POSITION_TOLERANCE_RAD = 1e-9  # [rad] excursion beyond a joint limit that counts as leaving it
 SPEED_FALLBACK_FACTORS = (0.5, 0.25, 0.0)  # magnitudes tried, times the chosen ones, when a joint leaves its limits
 MAX_FINAL_ROUNDS = 3  # extra rounds when the trajectory's own deviation (1 ms samples) is over the bound
+PROGRAMME_ATTEMPTS = 2  # step 6 solves again with twice the samples when its path leaves a joint position limit
 
 
 @dataclass
@@ -58,6 +64,9 @@ class ApPlusDiagnostics:
         via_times_s: via times of the trajectory [s].
         segment_durations_s: durations of the segments [s].
         timing: the final timing's :class:`~trajopt.planner.plus.timing.TimingInfo`.
+        programme: what step 6 did (None when it did not run): IPOPT's status and iterations, the sampled
+            duration, the exactly timed duration of its path, step 5's duration, whether it was kept and why not,
+            its compute time [s].
         shape: the step-1 :class:`~trajopt.planner.shape.ShapeConstraints`.
         path: the path in its nominal time (a Trajectory in s).
         build_time_s: step 1 [s]; solve_time_s: the rest [s].
@@ -77,6 +86,7 @@ class ApPlusDiagnostics:
     via_times_s: list[float]
     segment_durations_s: list[float]
     timing: TimingInfo
+    programme: dict | None
     shape: ShapeConstraints = field(repr=False)
     path: Trajectory = field(repr=False)
     build_time_s: float = 0.0
@@ -184,6 +194,60 @@ class _Planner:
                               "the via points or plan the segments with MOVEA")
 
 
+    def programme(self, knots: Knots, traj: Trajectory, dev: list) -> tuple[dict, tuple | None]:
+        """Step 6 from step 5's timed trajectory: (what it did, (trajectory, timing, deviations, path) or None).
+
+        The programme's path replaces step 5's only if its exact timing is faster, it keeps the joint position
+        limits exactly and, with a bound, every MOVEL segment within it on 1 ms samples (or step 5's was over it).
+        A programme or a timing that fails leaves step 5's result.
+        """
+        o, bound = self.options, self.options.max_deviation_m
+        t0 = time.perf_counter()
+        info: dict = {"kept": False, "duration_before_s": traj.duration_s}
+
+        def over(d):
+            return bound is not None and any(self.movel[j] and d[j][0] > bound for j in range(len(d)))
+
+        try:
+            start = states_on(knots, traj, knot_times_s(knots, traj))
+            samples = o.programme_samples
+            for attempt in range(PROGRAMME_ATTEMPTS):
+                prog = KnotStateProgramme(
+                    self.robot, knots, self.cs, torque_margin=o.torque_margin, free_directions=o.free_directions,
+                    accelerations=o.boundary_accelerations,
+                    free_positions=o.free_rectification_points and bound is not None,
+                    bound_m=None if bound is None else bound * o.programme_bound_fraction,
+                    via_xyz=self.shape.poses[:, :3], movel=self.movel, samples_per_transition=samples)
+                sol = prog.solve(start, {"max_iter": int(o.programme_max_iterations)})
+                info |= {"status": sol.status, "iterations": sol.iterations, "sampled_duration_s": sol.duration_s,
+                         "samples_per_transition": samples, "attempts": attempt + 1}
+                path = sol.states.path(knots)
+                excess = _exact_position_excess_rad(self.robot, path)
+                if excess <= POSITION_TOLERANCE_RAD:
+                    break
+                samples *= 2  # the quintics bulged past a limit between the samples: sample them twice as densely
+            else:
+                info["reason"] = f"its path leaves a joint position limit by {np.degrees(excess):.3g} deg"
+                return info | {"solve_time_s": time.perf_counter() - t0}, None
+            new, timing = time_optimal(self.robot, path, self.cs, n_grid=o.n_grid, torque_margin=o.torque_margin,
+                                       target_ratio=1.0)
+        except TrajoptError as exc:
+            info["reason"] = f"{type(exc).__name__}: {exc}"[:300]
+            return info | {"solve_time_s": time.perf_counter() - t0}, None
+        new_dev = segment_deviations(self.robot, new, self.shape.poses[:, :3],
+                                     new.sample_times(DEFAULT_SAMPLE_STEP_S))
+        info["duration_s"] = new.duration_s
+        info["solve_time_s"] = time.perf_counter() - t0
+        if over(new_dev) and not over(dev):
+            info["reason"] = "its trajectory leaves the deviation bound"
+            return info, None
+        if not (new.duration_s < traj.duration_s or (over(dev) and not over(new_dev))):
+            info["reason"] = "not faster"
+            return info, None
+        info["kept"] = True
+        return info, (new, timing, new_dev, path)
+
+
 def _knots_of(shape: ShapeConstraints) -> Knots:
     n = len(shape.joint_points)
     return Knots(shape.joint_points.copy(), shape.joint_unit_velocity.copy(), np.arange(n - 1),
@@ -250,6 +314,12 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
         if not added:
             break
         final_rounds += 1
+    programme = None
+    if options.knot_programme and options.dynamic_via_speeds:
+        programme, better = planner.programme(knots, traj, dev)
+        if better is not None:
+            traj, timing, dev, path = better
+            plan = plan | {"path": path}
     if bound is not None:  # the bound is a promise: a segment still over it after the last round is a refusal
         over = [j for j, d in enumerate(dev) if planner.movel[j] and d[0] > bound]
         if over:
@@ -271,7 +341,8 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
         heuristic_duration_s=float(plan["heuristic"]), search_duration_s=float(plan["value"]),
         search_evaluations=planner.evaluations, rounds=rounds, position_fallback=float(plan["factor"]),
         deviation_m=[d[0] for d in dev], via_times_s=traj.via_times_s.tolist(),
-        segment_durations_s=np.diff(traj.via_times_s).tolist(), timing=timing, shape=shape, path=plan["path"],
+        segment_durations_s=np.diff(traj.via_times_s).tolist(), timing=timing, programme=programme, shape=shape,
+        path=plan["path"],
         build_time_s=t1 - t0, solve_time_s=t2 - t1)
     return Result(METHOD_NAME, traj, planner.cs, Status.OK, t1 - t0, t2 - t1, visits_via_points=True,
                   diagnostics=diagnostics)

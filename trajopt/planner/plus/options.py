@@ -42,6 +42,19 @@ class ApPlusOptions:
         free_orientation: improvement 3's points leave the hand's orientation free (position-only IK nearest the
             joint-space line between the neighbouring knots); False: the orientation interpolated along the line
             too, as the thesis's MOVEL and eq. 3.17's point.
+        knot_programme: improvement 1 with the dynamics in the loop (:mod:`.knot_states`): after the search, the
+            knots' speeds, accelerations and the transition durations are chosen by a nonlinear programme (IPOPT,
+            exact derivatives of the robot's inverse dynamics) minimising the motion time, its path then timed
+            exactly; kept when faster and within every bound. Needs ``dynamic_via_speeds``.
+        free_directions: the programme chooses the knots' speed vectors (magnitude and direction, the conclusion's
+            "optionally, direction"); False: the magnitudes along step 1's directions only (the shape constraint).
+        free_rectification_points: with ``max_deviation_m``, the programme also moves the rectification points
+            (their joint vectors), the hand kept within the bound of the lines; the via points never move.
+        programme_samples: constraint samples per transition of the programme (the knots besides).
+        programme_max_iterations: IPOPT's iteration cap in the programme (its last iterate's path is still timed
+            exactly and kept only if faster).
+        programme_bound_fraction: the deviation bound the programme keeps at its samples, as a fraction of
+            ``max_deviation_m`` (the hand between samples may go further; the trajectory is measured at 1 ms).
     """
 
     dynamic_via_speeds: bool = True
@@ -57,6 +70,12 @@ class ApPlusOptions:
     rectification_offset: float = 0.5
     max_rectification_points: int = 8
     free_orientation: bool = True
+    knot_programme: bool = True
+    free_directions: bool = True
+    free_rectification_points: bool = False
+    programme_samples: int = 12
+    programme_max_iterations: int = 150
+    programme_bound_fraction: float = 0.95
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
@@ -71,10 +90,13 @@ class ApPlusOptions:
             raise InvalidInputError("ap_plus keeps the torque limits: constraint_set must be 'torque' or "
                                     "'torque+speed'")
         for name, low in (("n_grid", 10), ("n_grid_search", 10), ("max_evaluations", 0),
-                          ("max_rectification_points", 0)):
+                          ("max_rectification_points", 0), ("programme_samples", 1), ("programme_max_iterations", 1)):
             if int(getattr(self, name)) < low:
                 raise InvalidInputError(f"{name} must be >= {low}, got {getattr(self, name)!r}")
         if not (0.0 <= self.torque_margin < 0.5):
             raise InvalidInputError(f"torque_margin must be in [0, 0.5), got {self.torque_margin!r}")
+        if not (0.0 < self.programme_bound_fraction <= 1.0):
+            raise InvalidInputError(f"programme_bound_fraction must be in (0, 1], got "
+                                    f"{self.programme_bound_fraction!r}")
         if not (0.0 <= self.rectification_offset < 1.0):
             raise InvalidInputError(f"rectification_offset must be in [0, 1), got {self.rectification_offset!r}")

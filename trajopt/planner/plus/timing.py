@@ -176,7 +176,8 @@ def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_gr
     Solves on a grid of about ``n_grid`` intervals; if the dense check (the validator's sampling) finds a torque
     (or, under ``torque+speed``, speed) ratio above ``target_ratio``, solves again on a grid twice as fine, with
     the margin of every joint over the target raised by its measured excess (aiming its peak at
-    ``MARGIN_TARGET_RATIO``) and the others' by ``torque_margin``, up to MAX_REFINEMENTS times. Near a point where
+    ``MARGIN_TARGET_RATIO``) and the others' kept (raising them too left every motor 1.3 % short of its limit on
+    the thesis task's 3 cm path of step 6), up to MAX_REFINEMENTS times. Near a point where
     the path speed falls to zero the excess between grid points shrinks only linearly with the grid (seen on
     UR5 paths with a 5 cm bound: 2.2, 1.43, 1.12, 1.036 x a wrist limit on 400 to 3200 intervals with the uniform
     margin alone), so the margin follows the measurement.
@@ -202,7 +203,7 @@ def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_gr
             return traj, TimingInfo(len(grid) - 1, float(margins.max()), refinement, float(torque.max()),
                                     float(speed.max()), traj.duration_s)
         over = joint_peak > target_ratio
-        margins = np.where(over, 1.0 - (1.0 - margins) * MARGIN_TARGET_RATIO / joint_peak, margins + torque_margin)
+        margins = np.where(over, 1.0 - (1.0 - margins) * MARGIN_TARGET_RATIO / joint_peak, margins)
         margins = np.minimum(margins, MAX_MARGIN)
     raise InfeasibleError(f"ap_plus: the time-optimal timing exceeds the limits between grid points (peak ratio "
                           f"{peak:.4f} > {target_ratio:g}) after {MAX_REFINEMENTS} refinements; raise n_grid")

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from trajopt.core.errors import InvalidInputError, SolverError
+from .errors import InvalidInputError, SolverError
 
 DEFAULT_OPT_LEVEL = "1"  # -O1: the Hessian runs 1.8x faster than at -O0, for 3x to 5x the compile
 OPT_LEVELS = ("0", "1", "2", "3")

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from trajopt.core.errors import InvalidInputError
-from trajopt.core.robots.joints import PRISMATIC, joint_axes
+from ..errors import InvalidInputError
+from .joints import PRISMATIC, joint_axes
 
 
 def _axis_rotation(axis: np.ndarray, angle):

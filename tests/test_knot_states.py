@@ -1,0 +1,123 @@
+"""Step 6 of ap_plus, the knot-state programme: its Hermite basis, its symbolic dynamics against Pinocchio, its
+constraints at a solution, and which knots it may move."""
+
+import numpy as np
+import pytest
+
+from trajopt.core.result import ConstraintSet
+from trajopt.core.robots import irb6
+from trajopt.core.tasks import thesis_task
+from trajopt.core.trajectory import quintic_hermite_piece
+from trajopt.planner.plus import ApPlusOptions, plan_ap_plus
+from trajopt.planner.plus.deviation import knot_times_s
+from trajopt.planner.plus.knot_states import KnotStateProgramme, KnotStates, hermite_basis, sample_function, states_on
+from trajopt.planner.plus.path import Knots
+
+BASIS_TOL = 1e-12  # the basis against the piece's monomial coefficients (round-off)
+DYNAMICS_TOL_NM = 1e-9  # [N m] symbolic RNEA against pinocchio.rnea (round-off)
+SOLUTION_TOL = 1e-6  # IPOPT's constraint violation at a converged solution (its tol is 1e-6)
+BOUND_M = 0.03
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return irb6()
+
+
+@pytest.fixture(scope="module")
+def searched(robot):
+    """The thesis task, case B, 3 cm: step 5's result and its knots (step 6 off), the start of the programme."""
+    task = thesis_task()
+    res = plan_ap_plus(robot, task, ApPlusOptions(max_deviation_m=BOUND_M, knot_programme=False))
+    d = res.diagnostics
+    path = d.path
+    q = path.q(path.breakpoints_s)
+    n = len(q)
+    kinds = d.knot_kinds
+    is_via = np.array([k == "via" for k in kinds])
+    segment = np.cumsum(is_via)[:-1] - 1
+    direction = path.qd(path.breakpoints_s)
+    norms = np.linalg.norm(direction, axis=1)
+    direction = np.where(norms[:, None] > 0, direction / np.where(norms > 0, norms, 1.0)[:, None], 0.0)
+    knots = Knots(q, direction, segment, is_via, np.zeros((n, 6)), kinds)
+    return res, knots, d
+
+
+def test_hermite_basis_is_the_quintic_piece():
+    rng = np.random.default_rng(3)
+    theta = np.linspace(0.0, 1.0, 9)
+    H, dH, ddH = hermite_basis(theta)
+    for _ in range(5):
+        q0, v0, a0, q1, v1, a1 = rng.normal(size=(6, 3))
+        T = float(rng.uniform(0.1, 2.0))
+        c = quintic_hermite_piece(q0, v0, a0, q1, v1, a1, T)  # (3, 6) monomials in t
+        t = theta * T
+        pw = np.stack([t ** k for k in range(6)])
+        q = c @ pw
+        qd = (c[:, 1:] * np.arange(1, 6)) @ pw[:5]
+        qdd = (c[:, 2:] * (np.arange(2, 6) * np.arange(1, 5))) @ pw[:4]
+        for B, ref, f in ((H, q, (1, T, T * T)), (dH, qd * T, (1, T, T * T)), (ddH, qdd * T * T, (1, T, T * T))):
+            mine = (np.outer(q0, B[0]) + np.outer(v0, B[1]) * f[1] + np.outer(a0, B[2]) * f[2]
+                    + np.outer(q1, B[3]) + np.outer(v1, B[4]) * f[1] + np.outer(a1, B[5]) * f[2])
+            np.testing.assert_allclose(mine, ref, rtol=0, atol=BASIS_TOL * (1 + np.abs(ref).max()))
+
+
+def test_sample_function_is_the_robots_dynamics_and_hand(robot):
+    rng = np.random.default_rng(4)
+    f = sample_function(robot, "vm")
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    Q = lo + (hi - lo) * rng.uniform(0.1, 0.9, (6, robot.nq))
+    V, A = rng.normal(size=Q.shape), 5.0 * rng.normal(size=Q.shape)
+    out = np.asarray(f.map(len(Q))(Q.T, V.T, A.T)).T
+    np.testing.assert_allclose(out[:, :robot.nq], robot.inverse_dynamics_batch(Q, V, A), rtol=0,
+                               atol=DYNAMICS_TOL_NM)
+    np.testing.assert_allclose(out[:, robot.nq:], robot.hand_positions(Q), rtol=0, atol=1e-12)
+
+
+def test_a_converged_programme_keeps_its_rows_at_its_samples(robot, searched):
+    res, knots, d = searched
+    shape = d.shape
+    movel = np.ones(len(shape.poses) - 1, dtype=bool)
+    prog = KnotStateProgramme(robot, knots, ConstraintSet.TORQUE, torque_margin=0.005, free_directions=True,
+                              accelerations=True, bound_m=0.95 * BOUND_M, via_xyz=shape.poses[:, :3], movel=movel,
+                              code="vm")
+    start = states_on(knots, res.trajectory, knot_times_s(knots, res.trajectory))
+    sol = prog.solve(start)
+    assert sol.solved, sol.status
+    assert sol.duration_s < res.trajectory.duration_s  # the sampled time, below step 5's
+    assert prog.violation(sol.states) <= SOLUTION_TOL
+    # its samples, evaluated numerically (Pinocchio), keep the tightened torque limits and the bound
+    pos, vel, acc = prog.sample_states(sol.states)
+    tau = robot.inverse_dynamics_batch(pos, vel, acc)
+    assert np.max(np.abs(tau) / prog.tau_bound) <= 1.0 + SOLUTION_TOL
+    # rest at both ends, the knots where they were (positions are not variables here)
+    assert np.all(sol.states.v[[0, -1]] == 0.0) and np.all(sol.states.a[[0, -1]] == 0.0)
+    np.testing.assert_array_equal(sol.states.q, knots.q)
+
+
+def test_free_positions_move_the_rectification_points_only(robot, searched):
+    res, knots, d = searched
+    shape = d.shape
+    prog = KnotStateProgramme(robot, knots, ConstraintSet.TORQUE, torque_margin=0.005, free_directions=True,
+                              accelerations=True, free_positions=True, bound_m=0.95 * BOUND_M,
+                              via_xyz=shape.poses[:, :3], movel=np.ones(len(shape.poses) - 1, dtype=bool),
+                              code="vm")
+    start = states_on(knots, res.trajectory, knot_times_s(knots, res.trajectory))
+    sol = prog.solve(start, {"max_iter": 15})
+    moved = np.abs(sol.states.q - knots.q).max(axis=1)
+    assert np.all(moved[knots.is_via] == 0.0)
+    assert np.all(moved[~knots.is_via] > 0.0)
+
+
+def test_feasible_scaling_meets_the_torque_rows(robot, searched):
+    res, knots, d = searched
+    prog = KnotStateProgramme(robot, knots, ConstraintSet.TORQUE, torque_margin=0.005, free_directions=False,
+                              accelerations=True, code="vm")
+    start = states_on(knots, res.trajectory, knot_times_s(knots, res.trajectory))
+    assert prog.violation(start) > 0.01  # the timed path's knot states, as quintics, are over the limits
+    slow = prog.feasible_scaling(start)
+    assert prog.violation(slow) <= 1e-12
+    c = start.T.sum() / slow.T.sum()
+    np.testing.assert_allclose(slow.v, start.v * c, rtol=1e-12)
+    np.testing.assert_allclose(slow.a, start.a * c * c, rtol=1e-12)
+    assert isinstance(slow, KnotStates)

@@ -1,0 +1,324 @@
+"""Improvement 1 with the dynamics in the loop: the knot states by a small nonlinear programme (IPOPT).
+
+The conclusion (seed lines 1150-1153) asks for via-point speeds "chosen to minimise the global time of the
+trajectory" with the manipulator's dynamics. :mod:`.via_speeds` searches the magnitudes K along step 1's
+directions with the path's time-optimal timing as a black box. This module states the choice as a nonlinear
+programme on the path's own structure and solves it with exact derivatives:
+
+- the path is the one of :mod:`.path`: one quintic transition (eq. 3.1 with non-zero E, F) between consecutive
+  knots (the via points and the rectification points), written here in real time: knot k has a speed ``v_k``
+  [rad/s] and an acceleration ``a_k`` [rad/s^2] (rest at both ends), transition k a duration ``T_k`` [s];
+- the variables: ``T_k``; ``a_k`` (improvement 2; zero when it is off); the magnitude ``K_k`` along step 1's
+  direction ``e_k`` (``v_k = K_k e_k``, the thesis's shape constraint) or, with ``free_directions``, the whole
+  vector ``v_k`` (the conclusion's "magnitude and, optionally, direction"); with ``free_positions``, the joint
+  vectors of the rectification points (the via points stay where the task puts them);
+- the objective: the motion time ``sum T_k``;
+- the constraints, at ``samples_per_transition`` points of every transition and at every knot: the motor
+  torques (the robot's inverse dynamics through the closed chain, :class:`~trajopt.core.robots.symbolic.
+  SymbolicRobot`) within the limits tightened by the margin, the joint positions within their limits, the joint
+  speeds under ``torque+speed``, and, with a deviation bound, the hand within the (tightened) bound of its MOVEL
+  segment's straight line;
+- IPOPT with the exact Hessian (CasADi's algorithmic differentiation), started from the path of the speed
+  search slowed uniformly until its samples keep the torque limits.
+
+The constraints hold at the samples only: the caller times the resulting path exactly (TOPP-RA, :mod:`.timing`),
+measures its deviation on dense sampling, and keeps it only if it is faster than the path it started from.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ...core import budget, codegen
+from ...core.result import ConstraintSet
+from ...core.robots.symbolic import SymbolicRobot
+from ...core.trajectory import Trajectory, quintic_hermite_piece
+from .path import Knots
+
+DEFAULT_SAMPLES_PER_TRANSITION = 6  # interior constraint samples per transition (the knots are samples too)
+MIN_TRANSITION_S = 1e-3  # [s] lower bound of a transition's duration
+ACCELERATION_SCALE_FLOOR = 1.0  # [rad/s^2] smallest scale of the acceleration variables
+SPEED_SCALE_FLOOR = 0.1  # [rad/s] smallest scale of the speed variables
+IPOPT_OPTIONS = {"print_level": 0, "sb": "yes", "max_iter": 300, "tol": 1e-6, "acceptable_tol": 1e-4,
+                 "mu_strategy": "adaptive", "mumps_pivot_order": 6}
+SOLVED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+# the joint position rows keep this fraction of each joint's range from its limits: a quintic can bulge past a
+# limit between samples (seen on the thesis task without a bound), and the caller checks the path exactly
+POSITION_MARGIN_FRACTION = 0.01
+
+
+def hermite_basis(theta: np.ndarray) -> np.ndarray:
+    """The quintic Hermite basis and its first two derivatives in theta, shape (3, 6, S).
+
+    ``q(theta) = H0 q0 + T H1 v0 + T^2 H2 a0 + H3 q1 + T H4 v1 + T^2 H5 a1`` on a transition of duration T
+    (the same polynomial as :func:`~trajopt.core.trajectory.quintic_hermite_piece`).
+    """
+    t = np.asarray(theta, dtype=float)
+    p = np.stack([t ** k for k in range(6)])  # (6, S)
+    c = np.array([[1, 0, 0, -10, 15, -6],
+                  [0, 1, 0, -6, 8, -3],
+                  [0, 0, 0.5, -1.5, 1.5, -0.5],
+                  [0, 0, 0, 10, -15, 6],
+                  [0, 0, 0, -4, 7, -3],
+                  [0, 0, 0, 0.5, -1, 0.5]], dtype=float)
+    k = np.arange(6)
+    d1 = c[:, 1:] * k[1:]
+    d2 = c[:, 2:] * (k[2:] * (k[2:] - 1))
+    return np.stack([c @ p, d1 @ p[:5], d2 @ p[:4]])
+
+
+@dataclass
+class KnotStates:
+    """The states of a path's knots.
+
+    Speeds (K + 1, nq) [rad/s], accelerations (K + 1, nq) [rad/s^2], durations (K,) [s] and joint vectors
+    (K + 1, nq) [rad].
+    """
+
+    v: np.ndarray
+    a: np.ndarray
+    T: np.ndarray
+    q: np.ndarray
+
+    def path(self, knots: Knots) -> Trajectory:
+        """The C2 quintic trajectory through the knots with these states, in real time."""
+        pieces = np.stack([quintic_hermite_piece(self.q[k], self.v[k], self.a[k], self.q[k + 1], self.v[k + 1],
+                                                 self.a[k + 1], float(self.T[k])) for k in range(len(self.T))])
+        breaks = np.concatenate([[0.0], np.cumsum(self.T)])
+        return Trajectory(breaks, pieces, breaks[knots.is_via], continuity_order=2)
+
+
+@dataclass
+class KnotStateSolve:
+    """What the programme did: the states, IPOPT's status and iterations, the sampled duration (sum of T) [s]."""
+
+    states: KnotStates
+    status: str
+    iterations: int
+    duration_s: float
+
+    @property
+    def solved(self) -> bool:
+        """IPOPT converged (to its tolerance or its acceptable level)."""
+        return self.status in SOLVED_STATUSES
+
+
+@functools.lru_cache(maxsize=8)
+def sample_function(robot, code: str) -> ca.Function:
+    """(q, v, a) -> (motor torques [N m]; hand position [m]), (nq + 3,), of one sample.
+
+    SX on CasADi's virtual machine (``code = "vm"``) or compiled with its derivatives (``"compiled"``,
+    :mod:`trajopt.core.codegen`; one library per robot, whatever the task, the knots or the limits).
+    """
+    sym = SymbolicRobot(robot)
+    q, v, a = (ca.SX.sym(x, robot.nq) for x in "qva")
+    name = "knot_sample_" + "".join(c if c.isalnum() else "_" for c in robot.name)
+    f = ca.Function(name, [q, v, a], [ca.vertcat(sym.inverse_dynamics(q, v, a), sym.hand_position(q))])
+    if code == "compiled":
+        f, _, _ = codegen.compiled(f)
+    return f
+
+
+class KnotStateProgramme:
+    """The nonlinear programme on the knot states of a path (see the module docstring)."""
+
+    def __init__(self, robot, knots: Knots, constraint_set: ConstraintSet, *, torque_margin: float,
+                 free_directions: bool, accelerations: bool, free_positions: bool = False,
+                 bound_m: float | None = None, via_xyz: np.ndarray | None = None, movel: np.ndarray | None = None,
+                 samples_per_transition: int = DEFAULT_SAMPLES_PER_TRANSITION, code: str = "auto"):
+        self.robot, self.knots, self.cs = robot, knots, ConstraintSet(constraint_set)
+        self.code = codegen.resolve_stage_code(code)
+        self.free_directions, self.accelerations = bool(free_directions), bool(accelerations)
+        self.n = n = robot.nq
+        self.n_tr = knots.n_knots - 1
+        lim = robot.limits
+        self.tau_lim = np.asarray(lim.tau_max_nm, dtype=float)
+        self.tau_bound = self.tau_lim * (1.0 - float(torque_margin))
+        self.q_min, self.q_max = np.asarray(lim.q_lower_rad, float), np.asarray(lim.q_upper_rad, float)
+        margin = POSITION_MARGIN_FRACTION * (self.q_max - self.q_min)
+        self.q_lo, self.q_hi = self.q_min + margin, self.q_max - margin
+        self.qd_max = np.asarray(lim.qd_max_rad_s, dtype=float)
+        m = int(samples_per_transition)
+        theta = np.arange(m + 1) / (m + 1)  # theta = 0 (the knot) and m interior points
+        self.sample_tr = np.concatenate([np.repeat(np.arange(self.n_tr), m + 1), [self.n_tr - 1]])
+        self.sample_theta = np.concatenate([np.tile(theta, self.n_tr), [1.0]])
+        self.bound = bound_m
+        # variable layout: per interior knot the speed (1 or n), the acceleration (n or 0), with free_positions a
+        # rectification point's joint vector (n); then the durations
+        nv, na = (n if free_directions else 1), (n if accelerations else 0)
+        self.cols: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        o = 0
+        for k in knots.interior:
+            nq = n if (free_positions and not knots.is_via[k]) else 0
+            self.cols[int(k)] = (np.arange(o, o + nv), np.arange(o + nv, o + nv + na),
+                                 np.arange(o + nv + na, o + nv + na + nq))
+            o += nv + na + nq
+        self.t_offset = o
+        self.nz = o + self.n_tr
+        self._build(via_xyz, movel)
+
+    # ------------------------------------------------------------------ variables
+    def pack(self, states: KnotStates) -> np.ndarray:
+        """Variables (unscaled) of the states; the speed along e_k when the directions are kept."""
+        z = np.empty(self.nz)
+        for k, (cv, ca_, cq) in self.cols.items():
+            z[cv] = states.v[k] if self.free_directions else float(states.v[k] @ self.knots.direction[k])
+            z[ca_] = states.a[k][:len(ca_)]
+            z[cq] = states.q[k][:len(cq)]
+        z[self.t_offset:] = states.T
+        return z
+
+    def unpack(self, z: np.ndarray) -> KnotStates:
+        """The states of unscaled variables."""
+        K1 = self.knots.n_knots
+        v, a, q = np.zeros((K1, self.n)), np.zeros((K1, self.n)), self.knots.q.copy()
+        for k, (cv, ca_, cq) in self.cols.items():
+            v[k] = z[cv] if self.free_directions else z[cv[0]] * self.knots.direction[k]
+            if len(ca_):
+                a[k] = z[ca_]
+            if len(cq):
+                q[k] = z[cq]
+        return KnotStates(v, a, np.asarray(z[self.t_offset:], dtype=float).copy(), q)
+
+    def _knot_expr(self, z, k: int):
+        """(q, v, a) of knot k as CasADi expressions of the variables."""
+        n = self.n
+        cols = self.cols.get(k)
+        if cols is None:  # the rest ends
+            return ca.DM(self.knots.q[k]), ca.DM.zeros(n), ca.DM.zeros(n)
+        cv, ca_, cq = cols
+        v = z[cv.tolist()] if self.free_directions else z[int(cv[0])] * ca.DM(self.knots.direction[k])
+        a = z[ca_.tolist()] if len(ca_) else ca.DM.zeros(n)
+        q = z[cq.tolist()] if len(cq) else ca.DM(self.knots.q[k])
+        return q, v, a
+
+    # ------------------------------------------------------------------ the programme
+    def _build(self, via_xyz, movel) -> None:
+        z = ca.MX.sym("z", self.nz)
+        H, dH, ddH = hermite_basis(self.sample_theta)  # (6, S)
+        knots = [self._knot_expr(z, k) for k in range(self.knots.n_knots)]
+        cols_q, cols_v, cols_a = [], [], []
+        for k in range(self.n_tr):
+            sel = np.flatnonzero(self.sample_tr == k)
+            (q0, v0, a0), (q1, v1, a1) = knots[k], knots[k + 1]
+            T = z[self.t_offset + k]
+            row = [[ca.DM(r).T for r in b] for b in (H[:, sel], dH[:, sel], ddH[:, sel])]  # 1 x s rows of H_i
+            q_s = (ca.mtimes(q0, row[0][0]) + ca.mtimes(q1, row[0][3]) + T * (ca.mtimes(v0, row[0][1])
+                   + ca.mtimes(v1, row[0][4])) + T ** 2 * (ca.mtimes(a0, row[0][2]) + ca.mtimes(a1, row[0][5])))
+            v_s = ((ca.mtimes(q0, row[1][0]) + ca.mtimes(q1, row[1][3])) / T + ca.mtimes(v0, row[1][1])
+                   + ca.mtimes(v1, row[1][4]) + T * (ca.mtimes(a0, row[1][2]) + ca.mtimes(a1, row[1][5])))
+            a_s = ((ca.mtimes(q0, row[2][0]) + ca.mtimes(q1, row[2][3])) / T ** 2 + (ca.mtimes(v0, row[2][1])
+                   + ca.mtimes(v1, row[2][4])) / T + ca.mtimes(a0, row[2][2]) + ca.mtimes(a1, row[2][5]))
+            cols_q.append(q_s)
+            cols_v.append(v_s)
+            cols_a.append(a_s)
+        Q, V, A = ca.horzcat(*cols_q), ca.horzcat(*cols_v), ca.horzcat(*cols_a)  # (n, S)
+        S = len(self.sample_tr)
+        n = self.n
+        out = sample_function(self.robot, self.code).map(S)(Q, V, A)  # (n + 3, S)
+        tau, hand_xyz = out[:n, :], out[n:, :]
+        self._position_rows = slice(n * S, 2 * n * S)
+        g = [ca.vec(tau / ca.repmat(ca.DM(self.tau_lim), 1, S)), ca.vec(Q)]
+        lbg = [np.tile(-self.tau_bound / self.tau_lim, S), np.tile(self.q_lo, S)]
+        ubg = [np.tile(self.tau_bound / self.tau_lim, S), np.tile(self.q_hi, S)]
+        if self.cs is ConstraintSet.TORQUE_SPEED:
+            g.append(ca.vec(V / ca.repmat(ca.DM(self.qd_max), 1, S)))
+            lbg.append(-np.ones(n * S))
+            ubg.append(np.ones(n * S))
+        if self.bound is not None:
+            seg = self.knots.segment[self.sample_tr]
+            dev = np.flatnonzero(np.asarray(movel, dtype=bool)[seg])
+            if dev.size:
+                P = hand_xyz[:, dev.tolist()]  # (3, s)
+                a = np.asarray(via_xyz, float)[seg[dev]].T
+                d = np.asarray(via_xyz, float)[seg[dev] + 1].T - a
+                L2 = np.maximum(np.sum(d * d, axis=0), 1e-300)
+                lam = ca.fmin(ca.fmax(ca.sum1((P - a) * ca.DM(d)) / ca.DM(L2).T, 0.0), 1.0)
+                r = P - (ca.DM(a) + ca.repmat(lam, 3, 1) * ca.DM(d))
+                g.append(ca.sum1(r * r).T / self.bound ** 2)
+                lbg.append(np.full(dev.size, -np.inf))
+                ubg.append(np.ones(dev.size))
+        self._z = z
+        self._g = ca.vertcat(*g)
+        self._lbg, self._ubg = np.concatenate(lbg), np.concatenate(ubg)
+        self._constraints = ca.Function("knot_constraints", [z], [self._g])
+
+    def violation(self, states: KnotStates) -> float:
+        """Largest violation of the programme's constraints by the states (in their scaled units)."""
+        g = np.asarray(self._constraints(self.pack(states))).ravel()
+        return float(max(0.0, np.max(self._lbg - g), np.max(g - self._ubg)))
+
+    def feasible_scaling(self, states: KnotStates) -> KnotStates:
+        """The states slowed uniformly (v c, a c^2, T / c) by the largest c <= 1 meeting the torque and speed rows.
+
+        Along a fixed path the torque at a sample is g + c^2 w, w the torque less gravity at c = 1: c has a closed
+        form. The position and deviation rows do not depend on c.
+        """
+        pos, vel, acc = self.sample_states(states)
+        tau = self.robot.inverse_dynamics_batch(pos, vel, acc)
+        grav = self.robot.gravity_torque_batch(pos)
+        w = tau - grav
+        room = np.maximum(self.tau_bound - np.sign(w) * grav, 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c2 = float(np.min(np.where(np.abs(w) > 0, room / np.abs(w), np.inf)))
+            if self.cs is ConstraintSet.TORQUE_SPEED:
+                c2 = min(c2, float(np.min(np.where(np.abs(vel) > 0, (self.qd_max / np.abs(vel)) ** 2, np.inf))))
+        c = float(np.sqrt(np.clip(c2, 1e-6, 1.0)))
+        return KnotStates(states.v * c, states.a * c * c, states.T / c, states.q)
+
+    def sample_states(self, states: KnotStates) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, q_dot, q_ddot (S, n) of the states at the programme's samples (numerically)."""
+        path = states.path(self.knots)
+        t = path.breakpoints_s[self.sample_tr] + self.sample_theta * states.T[self.sample_tr]
+        return path.q(t), path.qd(t), path.evaluate(t, 2)
+
+    def solve(self, start: KnotStates, ipopt_options: dict | None = None) -> KnotStateSolve:
+        """IPOPT from ``start`` (slowed first by :meth:`feasible_scaling`), variables scaled by the start's."""
+        start = self.feasible_scaling(start)
+        z0 = self.pack(start)
+        # a sample of the start inside the margin band (a via point near its limit) bounds itself: the rows stay
+        # feasible at the start, and never beyond the limit itself
+        pos0 = self.sample_states(start)[0].ravel()
+        lbg, ubg = self._lbg.copy(), self._ubg.copy()
+        rows = self._position_rows
+        lbg[rows] = np.minimum(lbg[rows], np.maximum(pos0, np.tile(self.q_min, len(self.sample_tr))))
+        ubg[rows] = np.maximum(ubg[rows], np.minimum(pos0, np.tile(self.q_max, len(self.sample_tr))))
+        scale = np.ones(self.nz)
+        for cv, ca_, _ in self.cols.values():
+            scale[cv] = max(SPEED_SCALE_FLOOR, float(np.max(np.abs(z0[cv]))))
+            if len(ca_):
+                scale[ca_] = max(ACCELERATION_SCALE_FLOOR, float(np.max(np.abs(z0[ca_]))))
+        scale[self.t_offset:] = max(float(np.mean(z0[self.t_offset:])), MIN_TRANSITION_S)
+        y = ca.MX.sym("y", self.nz)
+        zy = y * ca.DM(scale)
+        g = ca.substitute([self._g], [self._z], [zy])[0]
+        f = ca.sum1(zy[self.t_offset:])
+        opts = dict(IPOPT_OPTIONS)
+        remaining = budget.remaining_s()
+        if remaining is not None:
+            opts["max_wall_time"] = remaining
+        opts.update(ipopt_options or {})
+        nlp: dict = {"x": y, "f": f, "g": g}
+        nlp_options: dict = {"ipopt": opts, "print_time": False, "error_on_fail": False}
+        solver = ca.nlpsol("knot_states", "ipopt", nlp, nlp_options)
+        lbx = np.full(self.nz, -np.inf)
+        lbx[self.t_offset:] = MIN_TRANSITION_S / scale[self.t_offset:]
+        out = solver(x0=z0 / scale, lbx=lbx, ubx=np.full(self.nz, np.inf), lbg=lbg, ubg=ubg)
+        stats = solver.stats()
+        z = np.asarray(out["x"]).ravel() * scale
+        st = self.unpack(z)
+        return KnotStateSolve(st, str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0)),
+                              float(np.sum(st.T)))
+
+
+def states_on(knots: Knots, trajectory: Trajectory, times_s: np.ndarray) -> KnotStates:
+    """The knots' speeds and accelerations on a trajectory passing them at ``times_s`` (a start)."""
+    v = trajectory.qd(times_s)
+    a = trajectory.evaluate(times_s, 2)
+    v[[0, -1]] = 0.0
+    a[[0, -1]] = 0.0
+    return KnotStates(v, a, np.diff(times_s), knots.q.copy())
