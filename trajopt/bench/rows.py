@@ -84,8 +84,12 @@ def _ap_plus(key, description, **options) -> Row:
 
 
 AP_PLUS_DEVIATION_M = 0.03  # the bound of the ap_plus_b_3cm rows (the casadi_dev3cm optimum's)
-# The ablation of ap_plus (case B): each improvement switched off in turn, and all of them (the exact timing alone).
+# The ablation of ap_plus (case B): step 6's programme off, each improvement switched off in turn, and all of them
+# (the exact timing alone).
 AP_PLUS_ABLATION: tuple[Row, ...] = (
+    _ap_plus("ap_plus_b_no_programme", "ap_plus without step 6 (the knot-state programme)", knot_programme=False),
+    _ap_plus("ap_plus_b_3cm_no_programme", "ap_plus, 3 cm, without step 6 (the knot-state programme)",
+             max_deviation_m=AP_PLUS_DEVIATION_M, knot_programme=False),
     _ap_plus("ap_plus_b_exact", "ap_plus, no improvement: step-2 speeds, E = F = 0, step 5 (exact timing only)",
              dynamic_via_speeds=False, boundary_accelerations=False),
     _ap_plus("ap_plus_b_no_speeds", "ap_plus without improvement 1 (step-2 speeds)", dynamic_via_speeds=False),
@@ -123,6 +127,8 @@ ROWS_TABLE: tuple[Row, ...] = (
         constraint_set=TORQUE_SPEED),
     _ap_plus("ap_plus_b", "ap_plus: dynamic speeds, non-zero E/F, step 5, exact timing"),
     _ap_plus("ap_plus_b_3cm", "ap_plus with the hand within 3 cm of the lines", max_deviation_m=AP_PLUS_DEVIATION_M),
+    _ap_plus("ap_plus_b_3cm_free_points", "ap_plus, 3 cm, step 6 moving the rectification points too",
+             max_deviation_m=AP_PLUS_DEVIATION_M, free_rectification_points=True),
     *AP_PLUS_ABLATION,
     _topp("toppra_ap_a", "toppra", "ap_a", TORQUE, "TOPP-RA on AP case A's path"),
     _topp("toppra_ap_b", "toppra", "ap_b", TORQUE, "TOPP-RA on AP case B's path"),

@@ -7,6 +7,8 @@ One module per improvement, each switched by an option of :class:`ApPlusOptions`
 * :mod:`.deviation`: (3) rectification points added until the deviation is within ``max_deviation_m``
   (the thesis's step 5 otherwise);
 * :mod:`.timing`: the exact final timing, TOPP-RA along the path (replaces step 6's bound scaling);
+* :mod:`.knot_states`: (1, with the dynamics in the loop) the knots' speeds, directions, accelerations and the
+  transition durations by a nonlinear programme (IPOPT), its path then timed exactly (the driver's step 6);
 * :mod:`.path`: the knots and the transitions between them (the quintic of eq. 3.1);
 * :mod:`.driver`: :func:`plan_ap_plus`. Obstacle avoidance (improvement 4) is not built.
 """
