@@ -63,27 +63,13 @@ def test_deviation_bound_holds_on_the_trajectory(robot, planned):
 
 
 def test_deviation_bound_it_cannot_meet_is_a_status_not_an_ok(robot):
-    """With no rectification point allowed and no step 6, segment 1 of case B keeps the hand 13 cm from its line:
-    the bound is a promise, so the result is not_converged naming the segment and the bound (it was an ok over the
-    bound)."""
-    res = solve("ap_plus", robot, thesis_task("MOVEL"), {"max_deviation_m": BOUND_M, "max_rectification_points": 0,
-                                                         "knot_programme": False})
+    """With no rectification point allowed, segment 1 of case B keeps the hand 13 cm from its line after step 5
+    (step 6 does not run on a result over the bound): the bound is a promise, so the result is not_converged naming
+    the segment and the bound (it was an ok over the bound)."""
+    res = solve("ap_plus", robot, thesis_task("MOVEL"), {"max_deviation_m": BOUND_M, "max_rectification_points": 0})
     assert res.status.value == "not_converged" and res.trajectory is None
     assert res.message.startswith("ap_plus: segment 1 (P1 -> P2) keeps the hand 12.9"), res.message
     assert "over the 3 cm bound" in res.message and "max_rectification_points" in res.message
-
-
-def test_the_programme_brings_a_segment_over_the_bound_within_it(robot):
-    """The same task with step 6: its deviation rows bend the via-point speeds until every MOVEL segment keeps the
-    bound on the trajectory's 1 ms samples, with no rectification point."""
-    task = thesis_task("MOVEL")
-    res = plan_ap_plus(robot, task, ApPlusOptions(max_deviation_m=BOUND_M, max_rectification_points=0))
-    d = res.diagnostics
-    assert d.programme["kept"] and d.rectification_points == [0, 0, 0]
-    assert max(d.deviation_m) <= BOUND_M
-    rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
-    assert rep.passed, rep.failures
-    assert rep.max_deviation_cm <= 100 * BOUND_M
 
 
 @pytest.mark.parametrize("key", ["3cm_kept", "3cm_search"])

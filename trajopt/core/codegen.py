@@ -1,11 +1,12 @@
-"""Compiled CasADi stage functions: C code for a function and the derivatives IPOPT asks of it, cached on disk.
+"""Compiled CasADi functions: C code for a function and the derivatives IPOPT asks of it, cached on disk.
 
 The time-optimal transcription (:mod:`baselines.casadi_optimal`) maps one SX *stage* function over all its
-intervals. CasADi's virtual machine evaluates that function's exact-Hessian terms slowly (60-70 % of an IPOPT
-solve); compiled, they run about 10x faster (``benchmarks/README.md``). :func:`compiled` generates C code for
-the function and the three derivative functions an exact-Hessian solve through a ``map`` needs (``jac_f``,
-``adj1_f``, ``jac_adj1_f``: CasADi's names, which it looks up in an external library), compiles it once with the
-system's C compiler and loads it with ``casadi.external``.
+intervals, and ``ap_plus``'s knot-state programme (:mod:`trajopt.planner.plus.knot_states`) one SX *sample*
+function over its samples. CasADi's virtual machine evaluates such a function's exact-Hessian terms slowly (60-70 %
+of an IPOPT solve); compiled, they run about 10x faster (``benchmarks/README.md``). :func:`compiled` generates C
+code for the function and the three derivative functions an exact-Hessian solve through a ``map`` needs
+(``jac_f``, ``adj1_f``, ``jac_adj1_f``: CasADi's names, which it looks up in an external library), compiles it
+once with the system's C compiler and loads it with ``casadi.external``.
 
 The library's name holds a SHA-256 of the serialised function, the CasADi version and the compiler flags, so a
 library is reused exactly when it computes the same thing (the robot's inertias and the limits baked into the

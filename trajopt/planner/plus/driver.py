@@ -42,7 +42,7 @@ POSITION_SAMPLES_PER_TRANSITION = 20  # nominal-time samples per transition for 
 POSITION_TOLERANCE_RAD = 1e-9  # [rad] excursion beyond a joint limit that counts as leaving it
 SPEED_FALLBACK_FACTORS = (0.5, 0.25, 0.0)  # magnitudes tried, times the chosen ones, when a joint leaves its limits
 MAX_FINAL_ROUNDS = 3  # extra rounds when the trajectory's own deviation (1 ms samples) is over the bound
-PROGRAMME_ATTEMPTS = 2  # step 6 solves again with twice the samples when its path leaves a joint position limit
+PROGRAMME_ATTEMPTS = 2  # step 6 solves again, with twice the samples, when its converged path leaves a position limit
 
 
 @dataclass
@@ -50,7 +50,8 @@ class ApPlusDiagnostics:
     """What ``ap_plus`` did.
 
     Attributes:
-        improvements: the switches of the run (dynamic_via_speeds, boundary_accelerations, deviation_bound).
+        improvements: the switches of the run (dynamic_via_speeds, boundary_accelerations, deviation_bound_m,
+            knot_programme: whether step 6 ran).
         knot_kinds: ``via``, ``thesis`` (eq. 3.17) or ``line`` (improvement 3) per knot, in path order.
         rectification_points: rectification points per segment.
         speed_magnitudes_rad_s: K per knot (the chosen ones).
@@ -68,7 +69,8 @@ class ApPlusDiagnostics:
             duration, the exactly timed duration of its path, step 5's duration, whether it was kept and why not,
             its compute time [s].
         shape: the step-1 :class:`~trajopt.planner.shape.ShapeConstraints`.
-        path: the path in its nominal time (a Trajectory in s).
+        path: the path the final timing parameterised: step 5's in its nominal time s, or step 6's (in the real time
+            of its programme) when that one was kept.
         build_time_s: step 1 [s]; solve_time_s: the rest [s].
     """
 
@@ -193,21 +195,16 @@ class _Planner:
         raise JointLimitError("ap_plus: the path leaves the joint position limits even at rest at every knot; move "
                               "the via points or plan the segments with MOVEA")
 
-
-    def programme(self, knots: Knots, traj: Trajectory, dev: list) -> tuple[dict, tuple | None]:
+    def programme(self, knots: Knots, traj: Trajectory) -> tuple[dict, tuple | None]:
         """Step 6 from step 5's timed trajectory: (what it did, (trajectory, timing, deviations, path) or None).
 
         The programme's path replaces step 5's only if its exact timing is faster, it keeps the joint position
-        limits exactly and, with a bound, every MOVEL segment within it on 1 ms samples (or step 5's was over it).
-        A programme or a timing that fails leaves step 5's result.
+        limits exactly and, with a bound, every MOVEL segment within it on 1 ms samples. A programme or a timing
+        that fails leaves step 5's result.
         """
         o, bound = self.options, self.options.max_deviation_m
         t0 = time.perf_counter()
         info: dict = {"kept": False, "duration_before_s": traj.duration_s}
-
-        def over(d):
-            return bound is not None and any(self.movel[j] and d[j][0] > bound for j in range(len(d)))
-
         try:
             start = states_on(knots, traj, knot_times_s(knots, traj))
             samples = o.programme_samples
@@ -218,15 +215,16 @@ class _Planner:
                     free_positions=o.free_rectification_points and bound is not None,
                     bound_m=None if bound is None else bound * o.programme_bound_fraction,
                     via_xyz=self.shape.poses[:, :3], movel=self.movel, samples_per_transition=samples)
-                sol = prog.solve(start, {"max_iter": int(o.programme_max_iterations)})
+                sol = prog.solve(start, {"max_iter": int(o.programme_max_iterations),
+                                         "max_wall_time": float(o.programme_max_time_s)})
                 info |= {"status": sol.status, "iterations": sol.iterations, "sampled_duration_s": sol.duration_s,
                          "samples_per_transition": samples, "attempts": attempt + 1}
                 path = sol.states.path(knots)
                 excess = _exact_position_excess_rad(self.robot, path)
-                if excess <= POSITION_TOLERANCE_RAD:
+                if excess <= POSITION_TOLERANCE_RAD or not sol.solved:
                     break
                 samples *= 2  # the quintics bulged past a limit between the samples: sample them twice as densely
-            else:
+            if excess > POSITION_TOLERANCE_RAD:
                 info["reason"] = f"its path leaves a joint position limit by {np.degrees(excess):.3g} deg"
                 return info | {"solve_time_s": time.perf_counter() - t0}, None
             new, timing = time_optimal(self.robot, path, self.cs, n_grid=o.n_grid, torque_margin=o.torque_margin,
@@ -238,10 +236,10 @@ class _Planner:
                                      new.sample_times(DEFAULT_SAMPLE_STEP_S))
         info["duration_s"] = new.duration_s
         info["solve_time_s"] = time.perf_counter() - t0
-        if over(new_dev) and not over(dev):
+        if bound is not None and any(self.movel[j] and d[0] > bound for j, d in enumerate(new_dev)):
             info["reason"] = "its trajectory leaves the deviation bound"
             return info, None
-        if not (new.duration_s < traj.duration_s or (over(dev) and not over(new_dev))):
+        if not new.duration_s < traj.duration_s:
             info["reason"] = "not faster"
             return info, None
         info["kept"] = True
@@ -315,8 +313,11 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
             break
         final_rounds += 1
     programme = None
-    if options.knot_programme and options.dynamic_via_speeds:
-        programme, better = planner.programme(knots, traj, dev)
+    step5_over = bound is not None and any(planner.movel[j] and d[0] > bound for j, d in enumerate(dev))
+    # step 6 is for speed: a result step 5 left over the bound is refused below (on the UR5 reliability tasks such
+    # a programme took 134 s to fail; it can bring some within, e.g. the thesis task with no rectification point)
+    if options.knot_programme and options.dynamic_via_speeds and not step5_over:
+        programme, better = planner.programme(knots, traj)
         if better is not None:
             traj, timing, dev, path = better
             plan = plan | {"path": path}
@@ -335,7 +336,7 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
     diagnostics = ApPlusDiagnostics(
         improvements={"dynamic_via_speeds": options.dynamic_via_speeds,
                       "boundary_accelerations": options.boundary_accelerations,
-                      "deviation_bound_m": bound},
+                      "deviation_bound_m": bound, "knot_programme": programme is not None},
         knot_kinds=knots.kind, rectification_points=knots.rectification_count().tolist(),
         speed_magnitudes_rad_s=plan["K"].tolist(), heuristic_magnitudes_rad_s=plan["K0"].tolist(),
         heuristic_duration_s=float(plan["heuristic"]), search_duration_s=float(plan["value"]),

@@ -297,11 +297,10 @@ class KnotStateProgramme:
         zy = y * ca.DM(scale)
         g = ca.substitute([self._g], [self._z], [zy])[0]
         f = ca.sum1(zy[self.t_offset:])
-        opts = dict(IPOPT_OPTIONS)
-        remaining = budget.remaining_s()
+        opts: dict = dict(IPOPT_OPTIONS) | dict(ipopt_options or {})
+        remaining = budget.remaining_s()  # a suite job's budget (trajopt.core.budget) caps the wall time too
         if remaining is not None:
-            opts["max_wall_time"] = remaining
-        opts.update(ipopt_options or {})
+            opts["max_wall_time"] = min(float(opts.get("max_wall_time", remaining)), remaining)
         nlp: dict = {"x": y, "f": f, "g": g}
         nlp_options: dict = {"ipopt": opts, "print_time": False, "error_on_fail": False}
         solver = ca.nlpsol("knot_states", "ipopt", nlp, nlp_options)

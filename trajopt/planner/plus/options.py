@@ -53,6 +53,8 @@ class ApPlusOptions:
         programme_samples: constraint samples per transition of the programme (the knots besides).
         programme_max_iterations: IPOPT's iteration cap in the programme (its last iterate's path is still timed
             exactly and kept only if faster).
+        programme_max_time_s: IPOPT's wall-time cap in the programme [s] (a machine-dependent stop, like the
+            iteration cap; measured programmes take 1-10 s on the suites' tasks).
         programme_bound_fraction: the deviation bound the programme keeps at its samples, as a fraction of
             ``max_deviation_m`` (the hand between samples may go further; the trajectory is measured at 1 ms).
     """
@@ -75,6 +77,7 @@ class ApPlusOptions:
     free_rectification_points: bool = False
     programme_samples: int = 12
     programme_max_iterations: int = 150
+    programme_max_time_s: float = 30.0
     programme_bound_fraction: float = 0.95
 
     def __post_init__(self):
@@ -95,6 +98,8 @@ class ApPlusOptions:
                 raise InvalidInputError(f"{name} must be >= {low}, got {getattr(self, name)!r}")
         if not (0.0 <= self.torque_margin < 0.5):
             raise InvalidInputError(f"torque_margin must be in [0, 0.5), got {self.torque_margin!r}")
+        if not (math.isfinite(self.programme_max_time_s) and self.programme_max_time_s > 0.0):
+            raise InvalidInputError(f"programme_max_time_s must be > 0 [s], got {self.programme_max_time_s!r}")
         if not (0.0 < self.programme_bound_fraction <= 1.0):
             raise InvalidInputError(f"programme_bound_fraction must be in (0, 1], got "
                                     f"{self.programme_bound_fraction!r}")
