@@ -129,6 +129,7 @@ ROWS_TABLE: tuple[Row, ...] = (
     _ap_plus("ap_plus_b_3cm", "ap_plus with the hand within 3 cm of the lines", max_deviation_m=AP_PLUS_DEVIATION_M),
     _ap_plus("ap_plus_b_3cm_free_points", "ap_plus, 3 cm, step 6 moving the rectification points too",
              max_deviation_m=AP_PLUS_DEVIATION_M, free_rectification_points=True),
+    _ap_plus("ap_plus_b_speed", "ap_plus with the speed limits kept", constraint_set=TORQUE_SPEED),
     *AP_PLUS_ABLATION,
     _topp("toppra_ap_a", "toppra", "ap_a", TORQUE, "TOPP-RA on AP case A's path"),
     _topp("toppra_ap_b", "toppra", "ap_b", TORQUE, "TOPP-RA on AP case B's path"),
