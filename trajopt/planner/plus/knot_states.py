@@ -43,7 +43,8 @@ DEFAULT_SAMPLES_PER_TRANSITION = 6  # interior constraint samples per transition
 MIN_TRANSITION_S = 1e-3  # [s] lower bound of a transition's duration
 ACCELERATION_SCALE_FLOOR = 1.0  # [rad/s^2] smallest scale of the acceleration variables
 SPEED_SCALE_FLOOR = 0.1  # [rad/s] smallest scale of the speed variables
-IPOPT_OPTIONS = {"print_level": 0, "sb": "yes", "max_iter": 300, "tol": 1e-6, "acceptable_tol": 1e-4,
+# IPOPT's settings (the iteration and wall-time caps come from the caller: ApPlusOptions' programme_max_*)
+IPOPT_OPTIONS = {"print_level": 0, "sb": "yes", "tol": 1e-6, "acceptable_tol": 1e-4,
                  "mu_strategy": "adaptive", "mumps_pivot_order": 6}
 SOLVED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 # the joint position rows keep this fraction of each joint's range from its limits: a quintic can bulge past a
