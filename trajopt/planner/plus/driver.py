@@ -195,6 +195,11 @@ class _Planner:
         raise JointLimitError("ap_plus: the path leaves the joint position limits even at rest at every knot; move "
                               "the via points or plan the segments with MOVEA")
 
+    def segments_over_bound(self, dev: list) -> list[int]:
+        """The MOVEL segments whose measured deviation (``segment_deviations``) is over the bound (none without)."""
+        bound = self.options.max_deviation_m
+        return [] if bound is None else [j for j, d in enumerate(dev) if self.movel[j] and d[0] > bound]
+
     def programme(self, knots: Knots, traj: Trajectory) -> tuple[dict, tuple | None]:
         """Step 6 from step 5's timed trajectory: (what it did, (trajectory, timing, deviations, path) or None).
 
@@ -236,7 +241,7 @@ class _Planner:
                                      new.sample_times(DEFAULT_SAMPLE_STEP_S))
         info["duration_s"] = new.duration_s
         info["solve_time_s"] = time.perf_counter() - t0
-        if bound is not None and any(self.movel[j] and d[0] > bound for j, d in enumerate(new_dev)):
+        if self.segments_over_bound(new_dev):
             info["reason"] = "its trajectory leaves the deviation bound"
             return info, None
         if not new.duration_s < traj.duration_s:
@@ -313,16 +318,15 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
             break
         final_rounds += 1
     programme = None
-    step5_over = bound is not None and any(planner.movel[j] and d[0] > bound for j, d in enumerate(dev))
     # step 6 is for speed: a result step 5 left over the bound is refused below (on the UR5 reliability tasks such
     # a programme took 134 s to fail; it can bring some within, e.g. the thesis task with no rectification point)
-    if options.knot_programme and options.dynamic_via_speeds and not step5_over:
+    if options.knot_programme and options.dynamic_via_speeds and not planner.segments_over_bound(dev):
         programme, better = planner.programme(knots, traj)
         if better is not None:
             traj, timing, dev, path = better
             plan = plan | {"path": path}
     if bound is not None:  # the bound is a promise: a segment still over it after the last round is a refusal
-        over = [j for j, d in enumerate(dev) if planner.movel[j] and d[0] > bound]
+        over = planner.segments_over_bound(dev)
         if over:
             j = over[0]
             names = [p.name or f"point {k + 1}" for k, p in enumerate(task.points)]
