@@ -10,13 +10,15 @@ from trajopt.core.tasks import thesis_task
 from trajopt.core.trajectory import quintic_hermite_piece
 from trajopt.planner.plus import ApPlusOptions, plan_ap_plus
 from trajopt.planner.plus.deviation import knot_times_s
-from trajopt.planner.plus.knot_states import KnotStateProgramme, KnotStates, hermite_basis, sample_function, states_on
+from trajopt.planner.plus.knot_states import (KnotStateProgramme, KnotStates, displacement_basis, hermite_basis,
+                                              sample_function, states_on)
 from trajopt.planner.plus.path import Knots
 
 BASIS_TOL = 1e-12  # the basis against the piece's monomial coefficients (round-off)
 DYNAMICS_TOL_NM = 1e-9  # [N m] symbolic RNEA against pinocchio.rnea (round-off)
 SOLUTION_TOL = 1e-6  # IPOPT's constraint violation at a converged solution (its tol is 1e-6)
 BOUND_M = 0.03
+ORTHOGONAL_TOL = 1e-12  # a free point's move along its direction, relative to its largest move (round-off)
 
 
 @pytest.fixture(scope="module")
@@ -104,9 +106,24 @@ def test_free_positions_move_the_rectification_points_only(robot, searched):
                               code="vm")
     start = states_on(knots, res.trajectory, knot_times_s(knots, res.trajectory))
     sol = prog.solve(start, {"max_iter": 15})
-    moved = np.abs(sol.states.q - knots.q).max(axis=1)
+    step = sol.states.q - knots.q
+    moved = np.abs(step).max(axis=1)
     assert np.all(moved[knots.is_via] == 0.0)
     assert np.all(moved[~knots.is_via] > 0.0)
+    # a point moves orthogonally to its direction (displacement_basis): it cannot slide along the path
+    along = np.einsum("kj,kj->k", step, knots.direction)[~knots.is_via]
+    assert np.abs(along).max() <= ORTHOGONAL_TOL * moved[~knots.is_via].max()
+
+
+@pytest.mark.parametrize("n", [2, 6, 7])
+def test_displacement_basis_is_the_orthonormal_complement(n):
+    rng = np.random.default_rng(n)
+    e = rng.normal(size=n)
+    B = displacement_basis(e)
+    assert B.shape == (n, n - 1)
+    np.testing.assert_allclose(B.T @ B, np.eye(n - 1), rtol=0, atol=BASIS_TOL)
+    np.testing.assert_allclose(e @ B, 0.0, rtol=0, atol=BASIS_TOL * np.linalg.norm(e))
+    np.testing.assert_array_equal(displacement_basis(np.zeros(n)), np.eye(n))  # no direction: every move
 
 
 def test_feasible_scaling_meets_the_torque_rows(robot, searched):

@@ -11,7 +11,8 @@ programme on the path's own structure and solves it with exact derivatives:
 - the variables: ``T_k``; ``a_k`` (improvement 2; zero when it is off); the magnitude ``K_k`` along step 1's
   direction ``e_k`` (``v_k = K_k e_k``, the thesis's shape constraint) or, with ``free_directions``, the whole
   vector ``v_k`` (the conclusion's "magnitude and, optionally, direction"); with ``free_positions``, the joint
-  vectors of the rectification points (the via points stay where the task puts them);
+  vectors of the rectification points, displaced orthogonally to their direction (:func:`displacement_basis`;
+  the via points stay where the task puts them);
 - the objective: the motion time ``sum T_k``;
 - the constraints, at ``samples_per_transition`` points of every transition and at every knot: the motor
   torques (the robot's inverse dynamics through the closed chain, :class:`~trajopt.core.robots.symbolic.
@@ -70,6 +71,23 @@ def hermite_basis(theta: np.ndarray) -> np.ndarray:
     d1 = c[:, 1:] * k[1:]
     d2 = c[:, 2:] * (k[2:] * (k[2:] - 1))
     return np.stack([c @ p, d1 @ p[:5], d2 @ p[:4]])
+
+
+def displacement_basis(direction: np.ndarray) -> np.ndarray:
+    """An orthonormal basis (nq, nq - 1) of the joint displacements orthogonal to a knot's direction e_k.
+
+    A rectification point moved along its own direction slides along the path: the motion time hardly changes,
+    a direction in which the programme is nearly flat. With the point's whole joint vector free, IPOPT wandered
+    and stopped at its iteration cap (150), and its last iterate followed the round-off (1.14-1.32 s on the
+    thesis task, 3 cm, over thread counts); in this basis it converges (106-142 iterations, 1.1325-1.1331 s).
+    The identity when the direction is zero.
+    """
+    e = np.asarray(direction, dtype=float)
+    norm = float(np.linalg.norm(e))
+    if norm == 0.0:
+        return np.eye(len(e))
+    u, _, _ = np.linalg.svd((e / norm)[:, None], full_matrices=True)
+    return u[:, 1:]
 
 
 @dataclass
@@ -149,12 +167,16 @@ class KnotStateProgramme:
         self.sample_theta = np.concatenate([np.tile(theta, self.n_tr), [1.0]])
         self.bound = bound_m
         # variable layout: per interior knot the speed (1 or n), the acceleration (n or 0), with free_positions a
-        # rectification point's joint vector (n); then the durations
+        # rectification point's displacement orthogonal to its direction (n - 1); then the durations
         nv, na = (n if free_directions else 1), (n if accelerations else 0)
         self.cols: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.basis: dict[int, np.ndarray] = {}
         o = 0
         for k in knots.interior:
-            nq = n if (free_positions and not knots.is_via[k]) else 0
+            nq = 0
+            if free_positions and not knots.is_via[k]:
+                self.basis[int(k)] = B = displacement_basis(knots.direction[k])
+                nq = B.shape[1]
             self.cols[int(k)] = (np.arange(o, o + nv), np.arange(o + nv, o + nv + na),
                                  np.arange(o + nv + na, o + nv + na + nq))
             o += nv + na + nq
@@ -169,7 +191,8 @@ class KnotStateProgramme:
         for k, (cv, ca_, cq) in self.cols.items():
             z[cv] = states.v[k] if self.free_directions else float(states.v[k] @ self.knots.direction[k])
             z[ca_] = states.a[k][:len(ca_)]
-            z[cq] = states.q[k][:len(cq)]
+            if len(cq):
+                z[cq] = self.basis[k].T @ (states.q[k] - self.knots.q[k])
         z[self.t_offset:] = states.T
         return z
 
@@ -182,7 +205,7 @@ class KnotStateProgramme:
             if len(ca_):
                 a[k] = z[ca_]
             if len(cq):
-                q[k] = z[cq]
+                q[k] = self.knots.q[k] + self.basis[k] @ z[cq]
         return KnotStates(v, a, np.asarray(z[self.t_offset:], dtype=float).copy(), q)
 
     def _knot_expr(self, z, k: int):
@@ -194,7 +217,7 @@ class KnotStateProgramme:
         cv, ca_, cq = cols
         v = z[cv.tolist()] if self.free_directions else z[int(cv[0])] * ca.DM(self.knots.direction[k])
         a = z[ca_.tolist()] if len(ca_) else ca.DM.zeros(n)
-        q = z[cq.tolist()] if len(cq) else ca.DM(self.knots.q[k])
+        q = ca.DM(self.knots.q[k]) + (ca.mtimes(ca.DM(self.basis[k]), z[cq.tolist()]) if len(cq) else 0)
         return q, v, a
 
     # ------------------------------------------------------------------ the programme

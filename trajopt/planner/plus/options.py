@@ -49,10 +49,12 @@ class ApPlusOptions:
         free_directions: the programme chooses the knots' speed vectors (magnitude and direction, the conclusion's
             "optionally, direction"); False: the magnitudes along step 1's directions only (the shape constraint).
         free_rectification_points: with ``max_deviation_m``, the programme also moves the rectification points
-            (their joint vectors), the hand kept within the bound of the lines; the via points never move.
+            (their joint vectors, orthogonally to their direction), the hand kept within the bound of the lines;
+            the via points never move. False: the points where improvement 3 put them. No effect without a bound.
         programme_samples: constraint samples per transition of the programme (the knots besides).
         programme_max_iterations: IPOPT's iteration cap in the programme (its last iterate's path is still timed
-            exactly and kept only if faster).
+            exactly and kept only if faster). The thesis task converges in 78 iterations (3 cm, points fixed) and
+            106-142 (points free, 1 and 2 MUMPS threads); 300 leaves room for round-off elsewhere.
         programme_max_time_s: IPOPT's wall-time cap in the programme [s] (a machine-dependent stop, like the
             iteration cap; measured programmes take 1-10 s on the suites' tasks).
         programme_bound_fraction: the deviation bound the programme keeps at its samples, as a fraction of
@@ -74,9 +76,9 @@ class ApPlusOptions:
     free_orientation: bool = True
     knot_programme: bool = True
     free_directions: bool = True
-    free_rectification_points: bool = False
+    free_rectification_points: bool = True
     programme_samples: int = 12
-    programme_max_iterations: int = 150
+    programme_max_iterations: int = 300
     programme_max_time_s: float = 30.0
     programme_bound_fraction: float = 0.95
 
