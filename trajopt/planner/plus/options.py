@@ -53,7 +53,7 @@ class ApPlusOptions:
             the via points never move. False: the points where improvement 3 put them. No effect without a bound.
         programme_samples: constraint samples per transition of the programme (the knots besides).
         programme_max_iterations: IPOPT's iteration cap in the programme (its last iterate's path is still timed
-            exactly and kept only if faster). The thesis task converges in 78 iterations (3 cm, points fixed) and
+            exactly and kept only if faster). The thesis task converges in 94 iterations (3 cm, points fixed) and
             106-142 (points free, 1 and 2 MUMPS threads); 300 leaves room for round-off elsewhere.
         programme_max_time_s: IPOPT's wall-time cap in the programme [s] (a machine-dependent stop, like the
             iteration cap; measured programmes take 1-10 s on the suites' tasks).
