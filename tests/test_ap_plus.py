@@ -13,6 +13,7 @@ from trajopt.core.tasks import Task, ViaPoint, thesis_task
 from trajopt.core.validation import validate
 from trajopt.planner import PlannerOptions, plan_ap, step1_shape_constraints
 from trajopt.planner.plus import ApPlusOptions, plan_ap_plus
+from trajopt.planner.plus.driver import MIN_SHAPE_BOUND_M
 from trajopt.planner.plus.path import cubic_end_accelerations
 from trajopt.planner.plus.timing import reconstruct, time_grid, topp_profile
 
@@ -63,6 +64,36 @@ def test_deviation_bound_holds_on_the_trajectory(robot, planned):
     assert np.allclose(res.diagnostics.deviation_m, rep.deviation_cm / 100, atol=1e-3)
     # the unbounded plan (the thesis's step 5) deviates more than the bound on this task
     assert planned["default"].diagnostics.max_deviation_m > BOUND_M
+
+
+def test_step6_moving_stage_never_widens_the_shape(planned):
+    """Without a bound, step 6's moving stage keeps every MOVEL segment within step 5's own deviation (case B: its
+    result is kept, and the faster fixed stage's is the answer)."""
+    d = planned["default"].diagnostics
+    fixed, moving = d.programme["stages"]
+    assert not fixed["moves_knots"] and moving["moves_knots"] and moving["kept"]
+    step5 = planned["search"].diagnostics.deviation_m
+    np.testing.assert_allclose(moving["bound_m"], np.maximum(step5, MIN_SHAPE_BOUND_M), rtol=0, atol=0)
+    assert all(dev <= b for dev, b in zip(moving["deviation_m"], moving["bound_m"], strict=True))
+    assert planned["default"].duration_s == min(fixed["duration_s"], moving["duration_s"])
+
+
+def test_step6_moves_a_knot_inside_every_movea_transition(robot):
+    """Case A (all MOVEA): the moving stage adds a free knot inside each of the 3 transitions and moves it; it is
+    faster than the fixed stage (1.0410 s against 1.1749 s here) and its trajectory still visits the via points."""
+    task = thesis_task("MOVEA")
+    res = plan_ap_plus(robot, task)
+    d = res.diagnostics
+    fixed, moving = d.programme["stages"]
+    assert moving["moved_knots"] == 3 and d.knot_kinds == ("via", "free") * 3 + ("via",)
+    assert d.rectification_points == [0, 0, 0]  # a free knot is not a rectification point
+    assert res.duration_s == moving["duration_s"] < fixed["duration_s"]
+    rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
+    assert rep.passed, rep.failures
+    # with both switches off, step 6 is its fixed stage alone (the ablation entry ap_plus_fixed_knots)
+    off = plan_ap_plus(robot, task, ApPlusOptions(free_midpoints=False, free_rectification_points=False))
+    assert off.diagnostics.knot_kinds == ("via",) * 4
+    assert off.duration_s == pytest.approx(fixed["duration_s"], rel=1e-12)
 
 
 def test_deviation_bound_it_cannot_meet_is_a_status_not_an_ok(robot):

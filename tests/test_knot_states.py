@@ -10,8 +10,14 @@ from trajopt.core.tasks import thesis_task
 from trajopt.core.trajectory import quintic_hermite_piece
 from trajopt.planner.plus import ApPlusOptions, plan_ap_plus
 from trajopt.planner.plus.deviation import knot_times_s
-from trajopt.planner.plus.knot_states import (KnotStateProgramme, KnotStates, displacement_basis, hermite_basis,
-                                              sample_function, states_on)
+from trajopt.planner.plus.knot_states import (
+    KnotStateProgramme,
+    KnotStates,
+    displacement_basis,
+    hermite_basis,
+    sample_function,
+    states_on,
+)
 from trajopt.planner.plus.path import Knots
 
 BASIS_TOL = 1e-12  # the basis against the piece's monomial coefficients (round-off)

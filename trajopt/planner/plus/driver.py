@@ -14,13 +14,16 @@
 6. Improvement 1 with the dynamics in the loop (:mod:`.knot_states`, ``knot_programme``): on the final knots, a
    nonlinear programme chooses the knots' speeds (and directions), accelerations and the transition durations
    from the timed path of step 5; its path is timed exactly as in step 5 and replaces step 5's when it is faster,
-   keeps the joint limits exactly and, with a bound, keeps the hand within it on the 1 ms samples.
+   keeps the joint limits exactly and, with a bound, keeps the hand within it on the 1 ms samples. A second,
+   moving stage (``free_rectification_points``, ``free_midpoints``) starts from the first one's result and also
+   moves the rectification points and a knot added inside every MOVEA transition, the MOVEL segments kept within
+   the bound or, without one, within their deviation before it.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -43,6 +46,7 @@ POSITION_TOLERANCE_RAD = 1e-9  # [rad] excursion beyond a joint limit that count
 SPEED_FALLBACK_FACTORS = (0.5, 0.25, 0.0)  # magnitudes tried, times the chosen ones, when a joint leaves its limits
 MAX_FINAL_ROUNDS = 3  # extra rounds when the trajectory's own deviation (1 ms samples) is over the bound
 PROGRAMME_ATTEMPTS = 2  # step 6 solves again, with twice the samples, when its converged path leaves a position limit
+MIN_SHAPE_BOUND_M = 1e-3  # [m] floor of a segment's bound in step 6's moving stage without max_deviation_m
 
 
 @dataclass
@@ -200,25 +204,62 @@ class _Planner:
         bound = self.options.max_deviation_m
         return [] if bound is None else [j for j, d in enumerate(dev) if self.movel[j] and d[0] > bound]
 
-    def programme(self, knots: Knots, traj: Trajectory) -> tuple[dict, tuple | None]:
-        """Step 6 from step 5's timed trajectory: (what it did, (trajectory, timing, deviations, path) or None).
+    def with_midpoints(self, knots: Knots, traj: Trajectory, times_s: np.ndarray) -> tuple[Knots, np.ndarray]:
+        """The knots with one ``"free"`` knot inside every MOVEA transition, and the knots' times on ``traj``.
 
-        The programme's path replaces step 5's only if its exact timing is faster, it keeps the joint position
-        limits exactly and, with a bound, every MOVEL segment within it on 1 ms samples. A programme or a timing
-        that fails leaves step 5's result.
+        The knot is the trajectory's breakpoint nearest the middle (in time) of the transition, its direction the
+        trajectory's there. A MOVEA segment has no line to keep, so step 6 may move it anywhere in joint space.
         """
-        o, bound = self.options, self.options.max_deviation_m
+        b = traj.breakpoints_s
+        for k in range(knots.n_knots - 2, -1, -1):
+            if self.movel[int(knots.segment[k])]:
+                continue
+            inside = b[(b > times_s[k]) & (b < times_s[k + 1])]
+            if inside.size == 0:
+                continue
+            tm = np.array([inside[np.argmin(np.abs(inside - 0.5 * (times_s[k] + times_s[k + 1])))]])
+            qd = traj.qd(tm)[0]
+            e = qd / max(float(np.linalg.norm(qd)), np.finfo(float).tiny)
+            q = traj.q(tm)[0]
+            xyz, rpy_deg = self.robot.hand_position_rpy(q)
+            knots = knots.insert(k, q, e, np.concatenate([xyz, np.radians(rpy_deg)]), "free")
+            times_s = np.insert(times_s, k + 1, tm[0])
+        return knots, times_s
+
+    def programme(self, knots: Knots, traj: Trajectory, bound_m: np.ndarray | None, movable: bool
+                  ) -> tuple[dict, tuple | None]:
+        """One stage of step 6 from step 5's trajectory.
+
+        Returns (what it did, (trajectory, timing, deviations, path, knots) or None).
+
+        Args:
+            knots: the knots ``traj`` passes.
+            traj: step 5's timed trajectory, the start.
+            bound_m: the bound [m] of each MOVEL segment's deviation (None: no deviation rows).
+            movable: the stage moves the rectification points (``free_rectification_points``) and, with
+                ``free_midpoints``, a knot added inside every MOVEA transition; False: the knots stay.
+
+        The programme's path replaces ``traj`` only if its exact timing is faster, it keeps the joint position
+        limits exactly and every MOVEL segment within ``bound_m`` on 1 ms samples. A programme or a timing that
+        fails leaves ``traj``.
+        """
+        o = self.options
         t0 = time.perf_counter()
-        info: dict = {"kept": False, "duration_before_s": traj.duration_s}
+        info: dict = {"kept": False, "moves_knots": movable, "duration_before_s": traj.duration_s}
         try:
-            start = states_on(knots, traj, knot_times_s(knots, traj))
+            times = knot_times_s(knots, traj)
+            if movable and o.free_midpoints:
+                knots, times = self.with_midpoints(knots, traj, times)
+            free = np.array([movable and ((kd == "free") or (kd != "via" and o.free_rectification_points))
+                             for kd in knots.kind])
+            info["moved_knots"] = int(free.sum())
+            start = states_on(knots, traj, times)
             samples = o.programme_samples
             for attempt in range(PROGRAMME_ATTEMPTS):
                 prog = KnotStateProgramme(
                     self.robot, knots, self.cs, torque_margin=o.torque_margin, free_directions=o.free_directions,
-                    accelerations=o.boundary_accelerations,
-                    free_positions=o.free_rectification_points and bound is not None,
-                    bound_m=None if bound is None else bound * o.programme_bound_fraction,
+                    accelerations=o.boundary_accelerations, free_positions=free,
+                    bound_m=None if bound_m is None else bound_m * o.programme_bound_fraction,
                     via_xyz=self.shape.poses[:, :3], movel=self.movel, samples_per_transition=samples)
                 sol = prog.solve(start, {"max_iter": int(o.programme_max_iterations),
                                          "max_wall_time": float(o.programme_max_time_s)})
@@ -239,16 +280,42 @@ class _Planner:
             return info | {"solve_time_s": time.perf_counter() - t0}, None
         new_dev = segment_deviations(self.robot, new, self.shape.poses[:, :3],
                                      new.sample_times(DEFAULT_SAMPLE_STEP_S))
-        info["duration_s"] = new.duration_s
-        info["solve_time_s"] = time.perf_counter() - t0
-        if self.segments_over_bound(new_dev):
+        info |= {"duration_s": new.duration_s, "solve_time_s": time.perf_counter() - t0,
+                 "deviation_m": [d[0] for d in new_dev], "bound_m": None if bound_m is None else bound_m.tolist()}
+        if bound_m is not None and any(m and d[0] > b for m, d, b in zip(self.movel, new_dev, bound_m, strict=True)):
             info["reason"] = "its trajectory leaves the deviation bound"
             return info, None
         if not new.duration_s < traj.duration_s:
             info["reason"] = "not faster"
             return info, None
         info["kept"] = True
-        return info, (new, timing, new_dev, path)
+        moved = replace(knots, q=sol.states.q.copy())
+        return info, (new, timing, new_dev, path, moved)
+
+    def step6(self, knots: Knots, traj: Trajectory, dev: list) -> tuple[dict, tuple | None]:
+        """Step 6: the fixed stage (the knots stay) and, if any knot may move, the moving stage, both from step 5.
+
+        The moving stage keeps every MOVEL segment within the bound or, without one, within step 5's deviation on
+        that segment (moving the points never widens the shape). The faster kept result wins. Both start from
+        step 5's trajectory: on the thesis task at 3 cm the moving stage reached 1.1325 s from there and 1.1513 s
+        from the fixed stage's result; on 16 UR5 and Panda suite tasks, started from the fixed stage's result it
+        was slower on 6 (by 0.6-54 %), faster on 3 and within 0.5 % on 7. Returns (the record of the stage that
+        won, or of the last one, with ``stages`` holding both; the result or None).
+        """
+        o, bound = self.options, self.options.max_deviation_m
+        n_seg = len(self.movel)
+        info, best = self.programme(knots, traj, None if bound is None else np.full(n_seg, bound), movable=False)
+        stages = [info]
+        if o.free_rectification_points or o.free_midpoints:
+            shape_bound = np.array([max(d[0], MIN_SHAPE_BOUND_M) for d in dev]) if bound is None else np.full(
+                n_seg, bound)
+            info2, other = self.programme(knots, traj, shape_bound, movable=True)
+            stages.append(info2)
+            if other is not None and (best is None or other[0].duration_s < best[0].duration_s):
+                info, best = info2, other
+            elif best is None:
+                info = info2
+        return info | {"kept": best is not None, "stages": stages}, best
 
 
 def _knots_of(shape: ShapeConstraints) -> Knots:
@@ -321,9 +388,9 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
     # step 6 is for speed: a result step 5 left over the bound is refused below (on the UR5 reliability tasks such
     # a programme took 134 s to fail; it can bring some within, e.g. the thesis task with no rectification point)
     if options.knot_programme and options.dynamic_via_speeds and not planner.segments_over_bound(dev):
-        programme, better = planner.programme(knots, traj)
+        programme, better = planner.step6(knots, traj, dev)
         if better is not None:
-            traj, timing, dev, path = better
+            traj, timing, dev, path, knots = better
             plan = plan | {"path": path}
     if bound is not None:  # the bound is a promise: a segment still over it after the last round is a refusal
         over = planner.segments_over_bound(dev)

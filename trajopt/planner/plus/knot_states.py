@@ -146,8 +146,9 @@ class KnotStateProgramme:
     """The nonlinear programme on the knot states of a path (see the module docstring)."""
 
     def __init__(self, robot, knots: Knots, constraint_set: ConstraintSet, *, torque_margin: float,
-                 free_directions: bool, accelerations: bool, free_positions: bool = False,
-                 bound_m: float | None = None, via_xyz: np.ndarray | None = None, movel: np.ndarray | None = None,
+                 free_directions: bool, accelerations: bool, free_positions: bool | np.ndarray = False,
+                 bound_m: float | np.ndarray | None = None, via_xyz: np.ndarray | None = None,
+                 movel: np.ndarray | None = None,
                  samples_per_transition: int = DEFAULT_SAMPLES_PER_TRANSITION, code: str = "auto"):
         self.robot, self.knots, self.cs = robot, knots, ConstraintSet(constraint_set)
         self.code = codegen.resolve_stage_code(code)
@@ -171,10 +172,11 @@ class KnotStateProgramme:
         nv, na = (n if free_directions else 1), (n if accelerations else 0)
         self.cols: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.basis: dict[int, np.ndarray] = {}
+        movable = np.broadcast_to(np.asarray(free_positions, dtype=bool), (knots.n_knots,))
         o = 0
         for k in knots.interior:
             nq = 0
-            if free_positions and not knots.is_via[k]:
+            if movable[k] and not knots.is_via[k]:
                 self.basis[int(k)] = B = displacement_basis(knots.direction[k])
                 nq = B.shape[1]
             self.cols[int(k)] = (np.arange(o, o + nv), np.arange(o + nv, o + nv + na),
@@ -263,7 +265,8 @@ class KnotStateProgramme:
                 L2 = np.maximum(np.sum(d * d, axis=0), 1e-300)
                 lam = ca.fmin(ca.fmax(ca.sum1((P - a) * ca.DM(d)) / ca.DM(L2).T, 0.0), 1.0)
                 r = P - (ca.DM(a) + ca.repmat(lam, 3, 1) * ca.DM(d))
-                g.append(ca.sum1(r * r).T / self.bound ** 2)
+                seg_bound = np.broadcast_to(np.asarray(self.bound, dtype=float), (len(movel),))[seg[dev]]
+                g.append(ca.sum1(r * r).T / ca.DM(seg_bound ** 2))
                 lbg.append(np.full(dev.size, -np.inf))
                 ubg.append(np.ones(dev.size))
         self._z = z

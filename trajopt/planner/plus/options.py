@@ -48,9 +48,13 @@ class ApPlusOptions:
             exactly; kept when faster and within every bound. Needs ``dynamic_via_speeds``.
         free_directions: the programme chooses the knots' speed vectors (magnitude and direction, the conclusion's
             "optionally, direction"); False: the magnitudes along step 1's directions only (the shape constraint).
-        free_rectification_points: with ``max_deviation_m``, the programme also moves the rectification points
-            (their joint vectors, orthogonally to their direction), the hand kept within the bound of the lines;
-            the via points never move. False: the points where improvement 3 put them. No effect without a bound.
+        free_rectification_points: step 6 runs a second, moving stage from the first one's result that also
+            moves the rectification points (their joint vectors, orthogonally to their direction), the hand kept
+            within ``max_deviation_m`` of the lines or, without it, within the larger of step 5's and the first
+            stage's deviation on each MOVEL segment (the shape never widens); the via points never move. False: the
+            points stay where improvement 3 or the thesis's rule put them.
+        free_midpoints: the moving stage also adds a knot inside every MOVEA transition (the timed trajectory's
+            point halfway in time) and moves it in joint space (a MOVEA segment has no line to keep).
         programme_samples: constraint samples per transition of the programme (the knots besides).
         programme_max_iterations: IPOPT's iteration cap in the programme (its last iterate's path is still timed
             exactly and kept only if faster). The thesis task converges in 94 iterations (3 cm, points fixed) and
@@ -77,6 +81,7 @@ class ApPlusOptions:
     knot_programme: bool = True
     free_directions: bool = True
     free_rectification_points: bool = True
+    free_midpoints: bool = True
     programme_samples: int = 12
     programme_max_iterations: int = 300
     programme_max_time_s: float = 30.0

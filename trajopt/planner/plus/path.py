@@ -35,8 +35,8 @@ class Knots:
         segment: the task segment (0-based) each transition k -> k + 1 belongs to, shape (K,).
         is_via: True for the task's via points, shape (K + 1,).
         pose: Cartesian pose of each knot (x, y, z [m], roll, pitch, yaw [rad]), shape (K + 1, 6).
-        kind: ``"via"``, ``"thesis"`` (eq. 3.17's rectification point) or ``"line"`` (a point on the straight line,
-            improvement 3) per knot.
+        kind: ``"via"``, ``"thesis"`` (eq. 3.17's rectification point), ``"line"`` (a point on the straight line,
+            improvement 3) or ``"free"`` (step 6's knot inside a MOVEA transition) per knot.
     """
 
     q: np.ndarray
@@ -66,11 +66,12 @@ class Knots:
                        pose=np.insert(self.pose, k, pose, axis=0), kind=self.kind[:k] + (kind,) + self.kind[k:])
 
     def rectification_count(self) -> np.ndarray:
-        """Number of rectification knots per task segment, shape (n_segments,)."""
+        """Number of rectification knots per task segment (step 6's free knots aside), shape (n_segments,)."""
         m = int(self.is_via.sum()) - 1
         counts = np.zeros(m, dtype=int)
         for k in np.flatnonzero(~self.is_via):
-            counts[int(self.segment[k])] += 1
+            if not self.kind or self.kind[k] != "free":
+                counts[int(self.segment[k])] += 1
         return counts
 
 
