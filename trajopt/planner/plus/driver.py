@@ -15,9 +15,9 @@
    nonlinear programme chooses the knots' speeds (and directions), accelerations and the transition durations
    from the timed path of step 5; its path is timed exactly as in step 5 and replaces step 5's when it is faster,
    keeps the joint limits exactly and, with a bound, keeps the hand within it on the 1 ms samples. A second,
-   moving stage (``free_rectification_points``, ``free_midpoints``) starts from the first one's result and also
-   moves the rectification points and a knot added inside every MOVEA transition, the MOVEL segments kept within
-   the bound or, without one, within their deviation before it.
+   moving stage (``free_rectification_points``, ``free_midpoints``), also from step 5's trajectory, moves the
+   rectification points and a knot added inside every MOVEA transition too, the MOVEL segments kept within the
+   bound or, without one, within their step-5 deviation; the faster of the two stages is the result.
 """
 
 from __future__ import annotations

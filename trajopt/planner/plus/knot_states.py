@@ -10,9 +10,9 @@ programme on the path's own structure and solves it with exact derivatives:
   [rad/s] and an acceleration ``a_k`` [rad/s^2] (rest at both ends), transition k a duration ``T_k`` [s];
 - the variables: ``T_k``; ``a_k`` (improvement 2; zero when it is off); the magnitude ``K_k`` along step 1's
   direction ``e_k`` (``v_k = K_k e_k``, the thesis's shape constraint) or, with ``free_directions``, the whole
-  vector ``v_k`` (the conclusion's "magnitude and, optionally, direction"); with ``free_positions``, the joint
-  vectors of the rectification points, displaced orthogonally to their direction (:func:`displacement_basis`;
-  the via points stay where the task puts them);
+  vector ``v_k`` (the conclusion's "magnitude and, optionally, direction"); with ``free_positions`` (True, or
+  a mask over the knots), the joint vectors of those non-via knots, displaced orthogonally to their direction
+  (:func:`displacement_basis`; the via points stay where the task puts them);
 - the objective: the motion time ``sum T_k``;
 - the constraints, at ``samples_per_transition`` points of every transition and at every knot: the motor
   torques (the robot's inverse dynamics through the closed chain, :class:`~trajopt.core.robots.symbolic.
