@@ -56,9 +56,10 @@ class ApPlusDiagnostics:
     Attributes:
         improvements: the switches of the run (dynamic_via_speeds, boundary_accelerations, deviation_bound_m,
             knot_programme: whether step 6 ran).
-        knot_kinds: ``via``, ``thesis`` (eq. 3.17) or ``line`` (improvement 3) per knot, in path order.
+        knot_kinds: ``via``, ``thesis`` (eq. 3.17), ``line`` (improvement 3) or ``free`` (step 6's knot inside a
+            MOVEA transition) per knot of the final path, in path order.
         rectification_points: rectification points per segment.
-        speed_magnitudes_rad_s: K per knot (the chosen ones).
+        speed_magnitudes_rad_s: K per knot (the chosen ones) of step 5's knots (the search's).
         heuristic_magnitudes_rad_s: step 2's K per knot on the same knots.
         heuristic_duration_s: the coarse timing's duration with step 2's K [s] (the search starts there).
         search_duration_s: the coarse timing's duration with the chosen K [s] (penalties included).
@@ -69,9 +70,11 @@ class ApPlusDiagnostics:
         via_times_s: via times of the trajectory [s].
         segment_durations_s: durations of the segments [s].
         timing: the final timing's :class:`~trajopt.planner.plus.timing.TimingInfo`.
-        programme: what step 6 did (None when it did not run): IPOPT's status and iterations, the sampled
-            duration, the exactly timed duration of its path, step 5's duration, whether it was kept and why not,
-            its compute time [s].
+        programme: what step 6 did (None when it did not run): the record of the stage whose result was kept (or
+            of the last one): IPOPT's status and iterations, the sampled duration, the exactly timed duration of
+            its path, step 5's duration, why it was not kept, the knots it moved, the deviations and bounds per
+            segment [m], its compute time [s]; ``kept`` (either stage's result replaced step 5's) and ``stages``
+            (each stage's record, the fixed one first).
         shape: the step-1 :class:`~trajopt.planner.shape.ShapeConstraints`.
         path: the path the final timing parameterised: step 5's in its nominal time s, or step 6's (in the real time
             of its programme) when that one was kept.

@@ -48,10 +48,10 @@ class ApPlusOptions:
             exactly; kept when faster and within every bound. Needs ``dynamic_via_speeds``.
         free_directions: the programme chooses the knots' speed vectors (magnitude and direction, the conclusion's
             "optionally, direction"); False: the magnitudes along step 1's directions only (the shape constraint).
-        free_rectification_points: step 6 runs a second, moving stage from the first one's result that also
-            moves the rectification points (their joint vectors, orthogonally to their direction), the hand kept
-            within ``max_deviation_m`` of the lines or, without it, within the larger of step 5's and the first
-            stage's deviation on each MOVEL segment (the shape never widens); the via points never move. False: the
+        free_rectification_points: step 6 runs a second, moving stage beside its fixed one (both from step 5's
+            result; the faster is kept) that also moves the rectification points (their joint vectors, orthogonally
+            to their direction), the hand kept within ``max_deviation_m`` of the lines or, without it, within step
+            5's deviation on each MOVEL segment (the shape never widens); the via points never move. False: the
             points stay where improvement 3 or the thesis's rule put them.
         free_midpoints: the moving stage also adds a knot inside every MOVEA transition (the timed trajectory's
             point halfway in time) and moves it in joint space (a MOVEA segment has no line to keep).
