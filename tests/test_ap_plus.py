@@ -307,7 +307,9 @@ def test_a_refinement_tightens_each_joint_by_its_measured_excess(robot, planned,
     # that excess (aimed at MARGIN_TARGET_RATIO), the others keep theirs; the grid doubles
     import trajopt.planner.plus.timing as timing
 
-    path = planned["3cm"].diagnostics.path
+    # step 5's path (3 cm): its own exact timing needs one refinement. Step 6's path, once this test's, needs two on
+    # some runs (its programme's iterates follow MUMPS's round-off), so the fake first check would not be the only one
+    path = planned["3cm_search"].diagnostics.path
     seen, real = [], timing.peak_ratios
     monkeypatch.setattr(timing, "topp_profile", lambda r, p, g, cs, m: seen.append((len(g), np.copy(m))) or
                         topp_profile(r, p, g, cs, m))
