@@ -58,7 +58,7 @@ def test_plan_command_bad_method(tmp_path, capsys):
 
 
 # ap_plus, thesis task case B, 3 cm bound (the table's row ap_plus_b_3cm; 1.331 s before the rectification points
-# left the orientation free, 1.3222 s before step 6's knot-state programme)
+# left the orientation free, 1.3222 s before step 6's knot-state programme, 1.2291 s before its moving stage)
 AP_PLUS_B_3CM_S = 1.1325
 
 
