@@ -96,6 +96,16 @@ def test_step6_moves_a_knot_inside_every_movea_transition(robot):
     assert off.duration_s == pytest.approx(fixed["duration_s"], rel=1e-12)
 
 
+def test_step6_moving_stage_is_skipped_when_no_knot_can_move(robot):
+    """Case A has no rectification point: without free_midpoints the moving stage has nothing to move, so it
+    builds no programme (it would be the fixed stage's) and the fixed stage's result is the answer."""
+    res = plan_ap_plus(robot, thesis_task("MOVEA"), ApPlusOptions(free_midpoints=False))
+    fixed, moving = res.diagnostics.programme["stages"]
+    assert moving["moves_knots"] and moving["moved_knots"] == 0 and "iterations" not in moving
+    assert moving["reason"].startswith("no knot can move")
+    assert fixed["kept"] and res.duration_s == fixed["duration_s"]
+
+
 def test_deviation_bound_it_cannot_meet_is_a_status_not_an_ok(robot):
     """With no rectification point allowed, segment 1 of case B keeps the hand 13 cm from its line after step 5
     (step 6 does not run on a result over the bound): the bound is a promise, so the result is not_converged naming

@@ -202,10 +202,16 @@ class _Planner:
         raise JointLimitError("ap_plus: the path leaves the joint position limits even at rest at every knot; move "
                               "the via points or plan the segments with MOVEA")
 
-    def segments_over_bound(self, dev: list) -> list[int]:
-        """The MOVEL segments whose measured deviation (``segment_deviations``) is over the bound (none without)."""
-        bound = self.options.max_deviation_m
-        return [] if bound is None else [j for j, d in enumerate(dev) if self.movel[j] and d[0] > bound]
+    def segments_over_bound(self, dev: list, bound_m: np.ndarray | None = None) -> list[int]:
+        """The MOVEL segments whose measured deviation (``segment_deviations``) is over their bound.
+
+        ``bound_m``: one bound [m] per segment; None: ``max_deviation_m`` for all (none over without it).
+        """
+        if bound_m is None:
+            if self.options.max_deviation_m is None:
+                return []
+            bound_m = np.full(len(self.movel), self.options.max_deviation_m)
+        return [j for j, d in enumerate(dev) if self.movel[j] and d[0] > bound_m[j]]
 
     def with_midpoints(self, knots: Knots, traj: Trajectory, times_s: np.ndarray) -> tuple[Knots, np.ndarray]:
         """The knots with one ``"free"`` knot inside every MOVEA transition, and the knots' times on ``traj``.
@@ -256,6 +262,9 @@ class _Planner:
             free = np.array([movable and ((kd == "free") or (kd != "via" and o.free_rectification_points))
                              for kd in knots.kind])
             info["moved_knots"] = int(free.sum())
+            if movable and not free.any():  # nothing to move: the fixed stage's programme
+                info["reason"] = "no knot can move (no rectification point, no MOVEA transition to split)"
+                return info | {"solve_time_s": time.perf_counter() - t0}, None
             start = states_on(knots, traj, times)
             samples = o.programme_samples
             for attempt in range(PROGRAMME_ATTEMPTS):
@@ -285,7 +294,7 @@ class _Planner:
                                      new.sample_times(DEFAULT_SAMPLE_STEP_S))
         info |= {"duration_s": new.duration_s, "solve_time_s": time.perf_counter() - t0,
                  "deviation_m": [d[0] for d in new_dev], "bound_m": None if bound_m is None else bound_m.tolist()}
-        if bound_m is not None and any(m and d[0] > b for m, d, b in zip(self.movel, new_dev, bound_m, strict=True)):
+        if bound_m is not None and self.segments_over_bound(new_dev, bound_m):
             info["reason"] = "its trajectory leaves the deviation bound"
             return info, None
         if not new.duration_s < traj.duration_s:
