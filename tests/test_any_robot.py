@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from baselines.casadi_optimal import DEFAULT_CHECKS_PER_INTERVAL
 from trajopt.bench.registry import solve
 from trajopt.core.robots import panda, ur5
 from trajopt.core.tasks import Task, ViaPoint
@@ -37,9 +38,12 @@ AP_ACCELERATION_RAD_S2 = 5.0  # [rad/s^2] the planner's starting acceleration bo
 AP_OPTIONS = {"initial_acceleration_rad_s2": AP_ACCELERATION_RAD_S2,
               "keep_position_limits": True}  # the listing itself does not check them
 CASADI_NODES = 12  # nodes per phase: coarse, for runtime (one solve, no N -> 2N refinement)
-CASADI_CHECKS = 8  # torque check points per interval (both ends): keeps the cubic's torques within 1 % between them
-# one solve per transcription here: on CasADi's virtual machine (panda-5 78 s for every method), since compiling the
-# Panda's two 8-check stage libraries costs more than it saves (40 s and 52 s at -O0; the file took 160 s compiled)
+# CasADi's default check points per interval (4) and its default dense check: a solution past a limit between them is
+# slowed uniformly until it passes the validator. 8 checks held the torques within 1 % without it, at 2.4x the
+# compute (panda-5 72 s against 29 s for the two CasADi rows, ur5-3 15.3 s against 8.3 s, 2026-12-18)
+CASADI_CHECKS = DEFAULT_CHECKS_PER_INTERVAL
+# one solve per transcription here: on CasADi's virtual machine, since compiling the Panda's stage libraries costs
+# more than it saves (40 s and 52 s at -O0 for the two 8-check ones; the file took 160 s compiled)
 CASADI_STAGE_CODE = "vm"
 # two seeded tasks (3 and 5 points) keep the suite short; the ur5 and panda suites cover hundreds more
 TASKS = {"ur5-3": ("ur5", 3, 11), "panda-5": ("panda", 5, 13)}

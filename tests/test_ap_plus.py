@@ -275,8 +275,9 @@ def test_a_path_with_a_near_stop_is_infeasible_not_a_memory_blow_up():
     res = solve("ap_plus", irb6(), task, {"max_deviation_m": 0.05, "free_orientation": False})
     assert res.status.value == "infeasible" and res.trajectory is None
     assert "the time-optimal timing of the path takes 1.778e+04 s (more than 600 s)" in res.message, res.message
-    # with the orientation free (the default) the same task plans within the bound
-    res = solve("ap_plus", irb6(), task, {"max_deviation_m": 0.05})
+    # with the orientation free (the default) the same task plans within the bound: steps 1-5 (step 6, which keeps the
+    # bound too, is tested on the thesis task; here its moving stage takes 10 s of the 11)
+    res = solve("ap_plus", irb6(), task, {"max_deviation_m": 0.05, "knot_programme": False})
     assert res.ok and res.validation is not None and res.validation.passed, res.message
     movel = [p.command.value == "MOVEL" for p in task.points[1:]]
     assert any(movel) and all(d <= 0.05 for d, m in zip(res.diagnostics.deviation_m, movel, strict=True) if m)
