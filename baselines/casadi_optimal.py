@@ -497,7 +497,10 @@ class TimeOptimalProblem:
         Each interval's cubic is the Hermite cubic of its end nodes' (q, q_dot): positions and speeds are then
         exact at every node (via points, rest, C1 continuity to round-off), and it differs from the cubic of
         the node's own jerk by the solver's constraint violation (the returned gap, checked against
-        ``KNOT_JUMP_TOLERANCE``), which shows up only as acceleration jumps of that size at the nodes.
+        ``KNOT_JUMP_TOLERANCE``), which shows up only as acceleration jumps at the nodes. The trajectory therefore
+        claims C1 (``continuity_order = 1``): claimed C2, the validator's 1e-5 rad/s^2 check of the acceleration
+        jumps refused a converged T* (thesis task, N = 80: a jump of 1.15e-5 rad/s^2; ``bench_ap_plus.py``,
+        2026-12-18).
         """
         n = self.n
         q, v, a, h, j = X[:n, :-1], X[n:2 * n, :-1], X[2 * n:3 * n, :-1], X[3 * n, :-1], U[:n]
@@ -508,7 +511,7 @@ class TimeOptimalProblem:
         ends = np.vstack([q + h * v + h ** 2 / 2 * a + h ** 3 / 6 * j, v + h * a + h ** 2 / 2 * j, a + h * j])
         jump = float(np.max(np.abs(ends - X[:3 * n, 1:])))
         breakpoints = np.concatenate([[0.0], np.cumsum(h)])
-        return Trajectory(breakpoints, coeffs, breakpoints[::self.N].copy(), continuity_order=2), jump
+        return Trajectory(breakpoints, coeffs, breakpoints[::self.N].copy(), continuity_order=1), jump
 
 
 def _check_via_velocities(via_velocities_rad_s, points: np.ndarray, stop_at_via: bool) -> np.ndarray | None:

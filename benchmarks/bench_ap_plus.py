@@ -49,10 +49,11 @@ def run(robot, task, name, options) -> dict:
     res = solve(name, robot, task, options)
     wall = time.perf_counter() - t0
     if not res.ok:
-        return {"T": np.nan, "pass": False, "dev": np.nan, "plan": wall, "why": res.message, "res": res}
+        return {"T": np.nan, "pass": False, "ok": False, "dev": np.nan, "plan": wall, "why": res.message,
+                "res": res}
     rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set,
                    require_via=res.visits_via_points)
-    return {"T": res.duration_s, "pass": rep.passed, "dev": rep.max_deviation_cm, "plan": wall,
+    return {"T": res.duration_s, "pass": rep.passed, "ok": True, "dev": rep.max_deviation_cm, "plan": wall,
             "why": "; ".join(rep.failures), "res": res}
 
 
@@ -131,20 +132,26 @@ def random_table(robot, bound_m: float, n: int) -> list[str]:
             durations[flags].append(r["T"])
             plans.append(r["plan"])
             if not r["pass"]:
-                failures.append(f"seed {seed - 1} {label(flags)}: {r['why']}")
+                kind = "validator failed" if r["ok"] else f"{r['res'].status.value}"
+                failures.append(f"seed {seed - 1} {label(flags)} ({kind}): {r['why']}")
         durations.setdefault("ap", []).append(ap.duration_s)
-    none = np.array(durations[(False,) * 3])
+    D = {f: np.array(v, dtype=float) for f, v in durations.items()}
+    # the medians are taken over the tasks every configuration planned (a refusal is a status, not a duration)
+    both = np.all([np.isfinite(D[f]) for f in cfg], axis=0)
+    none = D[(False,) * 3][both]
     out = [f"## {used} random IRB-6 tasks (seeds < {seed}), bound {100 * bound_m:g} cm on MOVEL segments", "",
-           "| row | median T [s] | median T / T(none) | max plan time [s] |", "|---|---|---|---|",
-           f"| ap (thesis planner, robust options) | {np.median(durations['ap']):.4f} | "
-           f"{np.median(np.array(durations['ap']) / none):.3f} | |"]
+           f"Medians over the {int(both.sum())} tasks every configuration planned; `planned` counts each row's.", "",
+           "| row | planned | median T [s] | median T / T(none) |", "|---|---|---|---|",
+           f"| ap (thesis planner, robust options) | {used} | {np.median(D['ap'][both]):.4f} | "
+           f"{np.median(D['ap'][both] / none):.3f} |"]
     for flags in cfg:
-        d = np.array(durations[flags])
-        out.append(f"| ap_plus {label(flags)} | {np.median(d):.4f} | {np.median(d / none):.3f} | |")
+        d = D[flags]
+        out.append(f"| ap_plus {label(flags)} | {int(np.isfinite(d).sum())} | {np.median(d[both]):.4f} | "
+                   f"{np.median(d[both] / none):.3f} |")
     out.append(f"\nap_plus plan time: median {np.median(plans):.3f} s, max {np.max(plans):.3f} s")
-    med = {f: float(np.median(np.array(durations[f]) / none)) for f in cfg}
+    med = {f: float(np.median(D[f][both] / none)) for f in cfg}
     out += ["", "Ablation on the medians of T / T(none):", ""] + ablation_lines(med)
-    out.append("\nvalidator failures: " + ("; ".join(failures) if failures else "none"))
+    out.append("\nnot passed (refusals and validator failures): " + ("; ".join(failures) if failures else "none"))
     return out
 
 

@@ -15,6 +15,7 @@ DENSE_TORQUE_RATIO = 1.01  # peak |tau| / tau_max allowed on 1 ms sampling (torq
 DEVIATION_SLACK_CM = 0.05  # [cm] hand deviation allowed above delta between check points
 SAME_OPTIMUM_S = 1e-5  # [s] two solves of one NLP from different guesses
 N_TEST = 10  # nodes per phase in the tests (the tables use more; see benchmarks/bench_casadi.py)
+ROUND_OFF = 1e-12  # [rad, rad/s] q and q_dot of consecutive Hermite pieces at a node
 KNOT_JUMP_RAD = 1e-7  # gap of (q, q_dot, q_ddot) between consecutive cubic pieces (IPOPT constraint tolerance)
 
 
@@ -78,9 +79,12 @@ def test_free_path_passes_dense_validation(robot, points, free_speed):
     np.testing.assert_allclose(np.sum(d.phase_durations_s), free_speed.duration_s, rtol=1e-12)
     np.testing.assert_allclose(free_speed.trajectory.via_times_s, np.concatenate(
         [[0.0], np.cumsum(d.phase_durations_s)]), atol=1e-12)
-    # the reported cubic is what was constrained: pieces meet to the solver's tolerance, C2
+    # the reported cubic is what was constrained: pieces meet to the solver's tolerance; q and q_dot exactly (the
+    # Hermite cubics of the node states), so the trajectory claims C1 and its acceleration jumps are that tolerance
     assert d.knot_jump < KNOT_JUMP_RAD
-    assert np.max(free_speed.trajectory.knot_jumps()) < KNOT_JUMP_RAD
+    jumps = free_speed.trajectory.knot_jumps()
+    assert np.max(jumps) < KNOT_JUMP_RAD and np.max(jumps[:, :2]) < ROUND_OFF
+    assert free_speed.trajectory.continuity_order == 1
 
 
 def test_restrictions_never_beat_the_free_path(robot, points, free_speed):

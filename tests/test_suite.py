@@ -38,7 +38,10 @@ def test_default_suites_read_and_expand(smoke):
         keys = {m.key for m in cfg.methods}
         assert {"ap_listing", "ap_text", "ila", "toppra_spline", "toppra_ap", "convex_topp_ap", "casadi_free",
                 "casadi_dev_ap"} <= keys
-        assert [m.key for m in cfg.methods if m.optimum] == ["casadi_free"]
+        # T* is the best of two free-path solves: from CasADi's own start, and from ap_plus's trajectory
+        assert [m.key for m in cfg.methods if m.optimum] == ["casadi_free", "casadi_free_from_ap_plus"]
+        again = next(m for m in cfg.methods if m.key == "casadi_free_from_ap_plus")
+        assert (again.source, again.use, again.method) == ("ap_plus", "warm_start", "casadi")
     jobs = expand_jobs(smoke)
     assert len(jobs) == 3 * 6 and len({j.key for j in jobs}) == len(jobs)
     derived = [j for j in jobs if j.source is not None]
