@@ -15,7 +15,7 @@ with continuity order 1 has jumps of q''); :meth:`JointPath.evaluate` takes the 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
@@ -48,6 +48,7 @@ class JointPath:
     coefficients: np.ndarray
     via_parameters: np.ndarray
     name: str = "path"
+    _stationary: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         self.breakpoints = np.asarray(self.breakpoints, dtype=float)
@@ -177,8 +178,16 @@ class JointPath:
                                   f"(q = {np.degrees(q[j, i]):.2f} deg); choose another path or via points")
 
     def stationary_parameters(self, mandatory: np.ndarray | None = None) -> np.ndarray:
-        """Knots and via parameters where q' = 0 on either side (the path's own rest points, e.g. stops)."""
-        s = np.union1d(self.breakpoints, self.via_parameters) if mandatory is None else mandatory
+        """Knots and via parameters where q' = 0 on either side (the path's own rest points, e.g. stops).
+
+        ``mandatory``: the parameters to test (default: the knots and via parameters; that answer is kept, since the
+        grid and the rest mask of a solve both ask for it).
+        """
+        if mandatory is None:
+            if self._stationary is None:
+                self._stationary = self.stationary_parameters(np.union1d(self.breakpoints, self.via_parameters))
+            return self._stationary
+        s = mandatory
         speed = np.maximum(np.linalg.norm(self.evaluate(s, 1, "left"), axis=1),
                            np.linalg.norm(self.evaluate(s, 1, "right"), axis=1))
         typical = np.max(np.linalg.norm(self.evaluate(np.linspace(0, 1, 101), 1), axis=1))
@@ -200,17 +209,16 @@ class JointPath:
         if not 0.0 < grading < 1.0:
             raise InvalidInputError(f"{self.name}: grid grading must be in (0, 1), got {grading}")
         mandatory = np.union1d(self.breakpoints, self.via_parameters)
-        span_len = np.array([self._span_length(mandatory[j], mandatory[j + 1]) for j in range(len(mandatory) - 1)])
+        span_len = self._span_lengths(mandatory)
         # share of the intervals: the mean of the span's share of joint-space length, of s, and of the turning
         # of the tangent (integral of |q''| ds), so that short, sharply curved pieces (blends) are resolved too
-        turn = np.array([self._span_length(mandatory[j], mandatory[j + 1], derivative=1)
-                         for j in range(len(mandatory) - 1)])
+        turn = self._span_lengths(mandatory, derivative=1)
         shares = [x / x.sum() for x in (span_len, np.diff(mandatory), turn) if x.sum() > 0]
         weight = np.mean(shares, axis=0)
         counts = np.maximum(MIN_INTERVALS_PER_SPAN, np.round(weight * int(n_intervals)).astype(int))
         parts = [np.linspace(mandatory[j], mandatory[j + 1], counts[j] + 1)[:-1] for j in range(len(counts))]
         grid = np.concatenate(parts + [[1.0]])
-        for s0 in self.stationary_parameters(mandatory):
+        for s0 in self.stationary_parameters():  # of the mandatory parameters
             k = int(np.searchsorted(grid, s0))
             j = int(np.searchsorted(mandatory, s0))
             for side in (-1, 1):
@@ -226,12 +234,17 @@ class JointPath:
                 grid = np.union1d(grid[~inside], s0 + side * d)
         return grid
 
-    def _span_length(self, s0: float, s1: float, samples: int = 33, derivative: int = 0) -> float:
-        s = np.linspace(s0, s1, samples)
-        s[-1] = s1
-        q = self.evaluate(s, derivative, side="right")
-        q[-1] = self.evaluate(s1, derivative, side="left")[0]
-        return float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
+    def _span_lengths(self, mandatory: np.ndarray, samples: int = 33, derivative: int = 0) -> np.ndarray:
+        """Length of the polygon of ``samples`` points of each span's q (or its derivative), in two evaluations.
+
+        The span's last point is taken on the left side of a knot, the others on the right (a span is one side).
+        """
+        s = np.linspace(mandatory[:-1], mandatory[1:], samples, axis=1)  # (spans, samples)
+        s[:, -1] = mandatory[1:]
+        q = self.evaluate(s[:, :-1].ravel(), derivative, side="right").reshape(len(s), samples - 1, -1)
+        last = self.evaluate(mandatory[1:], derivative, side="left")[:, None, :]
+        q = np.concatenate([q, last], axis=1)
+        return np.sum(np.linalg.norm(np.diff(q, axis=1), axis=2), axis=1)
 
     def piece_index(self, s: np.ndarray) -> np.ndarray:
         """Index of the piece holding [s_j, s_{j+1}) for each grid value s_j (right side at knots)."""

@@ -60,12 +60,25 @@ def max_velocity_curve(p_up, q_up, p_lo, q_lo) -> np.ndarray:
 
     x = 0 must be admissible at every stage (u = 0 leaves the gravity torque, checked beforehand by
     :func:`~baselines.topp_common.check_statically_feasible`), so the admissible x form an interval [0, ceiling]:
-    only pairs whose difference grows with x (p_lo > p_up) bound it.
+    only pairs whose difference grows with x (p_lo > p_up) bound it. A row's two lines have the same slope (both
+    are -B/A), so of two rows r, r' only one order can bound x, and the pair of a row with itself never does:
+    the unordered pairs of rows (L (L - 1) / 2 of them) are enough, half the ordered ones.
     """
-    dp = p_lo[:, :, None] - p_up[:, None, :]  # (N, lower, upper): (p_lo - p_up) x <= q_up - q_lo
-    dq = q_up[:, None, :] - q_lo[:, :, None]
-    bound = np.divide(dq, dp, out=np.full(dp.shape, np.inf), where=dp > 0)
-    return bound.reshape(len(bound), -1).min(axis=1)
+    L = p_up.shape[1]
+    if L < 2:
+        return np.full(len(p_up), np.inf)
+    if not np.array_equal(p_up, p_lo):  # not the rows of stage_lines: every ordered pair
+        dp = p_lo[:, :, None] - p_up[:, None, :]  # (N, lower, upper): (p_lo - p_up) x <= q_up - q_lo
+        dq = q_up[:, None, :] - q_lo[:, :, None]
+        bound = np.divide(dq, dp, out=np.full(dp.shape, np.inf), where=dp > 0)
+        return bound.reshape(len(bound), -1).min(axis=1)
+    i, j = np.triu_indices(L, 1)
+    P, QU, QL = p_up.T.copy(), q_up.T.copy(), q_lo.T.copy()  # (L, N): a pair's rows are whole rows here
+    dp = P[i] - P[j]  # > 0: row i's lower line rises against row j's upper line; < 0: the reverse
+    num = np.where(dp > 0, QU[j] - QL[i], QU[i] - QL[j])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = np.where(dp != 0, num / np.abs(dp), np.inf)
+    return bound.min(axis=0)
 
 
 def toppra_profile(dyn: PathDynamics, tau_lim_nm: np.ndarray, x_max: np.ndarray, name: str = "path") -> np.ndarray:

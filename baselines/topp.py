@@ -60,7 +60,8 @@ def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, 
         raise InvalidInputError(f"unknown TOPP solver {solver!r}; valid: {sorted(SOLVERS)}") from None
     path.check_position_limits(robot.limits)
     grid = path.grid(n_grid)
-    check_statically_feasible(robot, path, grid, torque_limits(robot, torque_margin))
+    if solve is not solve_toppra:  # the closed form checks it on the gravity rows of its own coefficients
+        check_statically_feasible(robot, path, grid, torque_limits(robot, torque_margin))
     result = solve(robot, path, grid, constraint_set=constraint_set, n_sub=n_sub, torque_margin=torque_margin,
                    speed_margin=speed_margin)
     result.diagnostics.grid_request = int(n_grid)

@@ -198,6 +198,11 @@ def torque_coefficients(robot, q, dq, ddq) -> tuple[np.ndarray, np.ndarray, np.n
     return m, c, g
 
 
+def grid_gravity(dyn: PathDynamics) -> np.ndarray:
+    """The gravity torques at the grid points (N + 1, n), read from the rows (C at each interval's ends)."""
+    return np.vstack([dyn.C[:, 0, :], dyn.C[-1:, -1, :]])
+
+
 def path_dynamics(robot, path: JointPath, grid: np.ndarray, n_sub: int) -> PathDynamics:
     """Torque rows of the path on the grid, ``n_sub`` sub-intervals per interval (one-sided at knots)."""
     pts = check_points(path, grid, n_sub)
@@ -220,9 +225,14 @@ def speed_bounds(robot, dq: np.ndarray, margin: float) -> np.ndarray:
     return np.minimum(bound.min(axis=1), MAX_SQUARED_PATH_SPEED)
 
 
-def check_statically_feasible(robot, path: JointPath, grid: np.ndarray, tau_lim_nm: np.ndarray) -> None:
-    """Raise :class:`InfeasibleError` if the gravity torque alone exceeds a limit somewhere on the grid."""
-    G = robot.gravity_torque_batch(path.evaluate(grid))
+def check_statically_feasible(robot, path: JointPath, grid: np.ndarray, tau_lim_nm: np.ndarray,
+                              gravity_nm: np.ndarray | None = None) -> None:
+    """Raise :class:`InfeasibleError` if the gravity torque alone exceeds a limit somewhere on the grid.
+
+    ``gravity_nm``: the gravity torques at the grid points (N + 1, n) when already computed (the rows of
+    :func:`path_dynamics` hold them); otherwise one batched dynamics call.
+    """
+    G = robot.gravity_torque_batch(path.evaluate(grid)) if gravity_nm is None else gravity_nm
     ratio = np.abs(G) / tau_lim_nm
     if np.max(ratio) > 1.0:
         k, j = np.unravel_index(np.argmax(ratio), ratio.shape)

@@ -33,6 +33,8 @@ from .topp_common import (
     MAX_SQUARED_PATH_SPEED,
     ToppDiagnostics,
     check_points,
+    check_statically_feasible,
+    grid_gravity,
     one_sided_knots,
     path_dynamics,
     profile_duration_s,
@@ -218,6 +220,7 @@ def solve_toppra(robot, path: JointPath, grid: np.ndarray, *, constraint_set: Co
     grid = np.asarray(grid, dtype=float)
     t0 = time.perf_counter()
     dyn = path_dynamics(robot, path, grid, n_sub)
+    check_statically_feasible(robot, path, grid, torque_limits(robot, torque_margin), grid_gravity(dyn))
     x_max = np.full(len(grid), MAX_SQUARED_PATH_SPEED)
     if uses_speed(constraint_set):
         x_max = np.minimum(x_max, speed_bounds(robot, dyn.dq, speed_margin))

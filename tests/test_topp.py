@@ -233,7 +233,10 @@ def test_torque_limits_below_gravity_are_infeasible(points, solve):
     path = JointPath.cubic_spline(points)
     with pytest.raises(InfeasibleError, match="gravity"):
         spline_toppra(weak, points, constraint_set="torque")
-    with pytest.raises(InfeasibleError, match="FailUncontrollable|infeasible|not controllable"):  # the solver's verdict
+    # called directly: the closed form checks the gravity rows of its own coefficients first; the others give the
+    # solver's verdict
+    verdict = "gravity torque of motor" if solve is solve_toppra else "FailUncontrollable|infeasible|not controllable"
+    with pytest.raises(InfeasibleError, match=verdict):
         solve(weak, path, path.grid(50), constraint_set="torque")
 
 
