@@ -163,7 +163,8 @@ def evaluate_row(ctx: Context, row: Row) -> dict:
     if not res.planned or res.trajectory is None:  # validation_failed keeps its trajectory: the validator's verdict
         return entry | {"verdict": "error", "failures": f"{res.status.value}: {res.message}"}
     via_q = res.via_points_q if res.via_points_q is not None else ctx.joint_points
-    rep = validate(res.trajectory, ctx.robot, via_q, constraint_set=compared, require_via=res.visits_via_points)
+    rep = validate(res.trajectory, ctx.robot, via_q, constraint_set=compared, require_via=res.visits_via_points,
+                   obstacles=res.obstacles)
     feasible = feasible_duration_s(res.trajectory, ctx.robot, constraint_set=compared, report=rep)
     return entry | {
         "verdict": "pass" if rep.passed else "fail", "failures": "; ".join(rep.failures),

@@ -97,7 +97,8 @@ def _cmd_plan(args) -> int:
         return METHOD_FAILED
     assert result.trajectory is not None and result.via_points_q is not None
     report = validate(result.trajectory, robot, result.via_points_q,
-                      constraint_set=result.constraint_set.comparison_set, require_via=result.visits_via_points)
+                      constraint_set=result.constraint_set.comparison_set, require_via=result.visits_via_points,
+                      obstacles=task.obstacles)
     result.trajectory.to_csv(out / "trajectory.csv")
     summary |= {
         "duration_s": result.duration_s,
@@ -110,6 +111,7 @@ def _cmd_plan(args) -> int:
         "peak_speed_ratio_per_joint": report.peak_speed_ratio.tolist(),
         "max_deviation_cm": report.max_deviation_cm,
         "deviation_cm": report.deviation_cm.tolist(),
+        "obstacle_clearance_m": report.obstacle_clearance_m.tolist(),
         "validation": {"passed": report.passed, "failures": report.failures,
                        "checked_in": result.constraint_set.comparison_set.value},
         "build_time_s": result.build_time_s,

@@ -42,9 +42,10 @@ def _check_claim(robot, result: Result, holds_limits: bool) -> None:
 
     assert result.trajectory is not None and result.via_points_q is not None  # run() checks both
     rep = result.validation  # the method's own check of this trajectory (CasADi, TOPP), when it made one
-    if rep is None or rep.constraint_set is not result.constraint_set or rep.duration_s != result.duration_s:
+    if (rep is None or rep.constraint_set is not result.constraint_set or rep.duration_s != result.duration_s
+            or len(rep.obstacle_clearance_m) != len(result.obstacles)):
         rep = validate(result.trajectory, robot, result.via_points_q, constraint_set=result.constraint_set,
-                       require_via=result.visits_via_points)
+                       require_via=result.visits_via_points, obstacles=result.obstacles)
     result.validation = rep
     failed = rep.failures if holds_limits else [f for f in rep.failures if not is_scalable_failure(f)]
     if failed:
@@ -101,6 +102,7 @@ class MethodSpec:
             raise InvalidInputError(f"method {self.name!r} does not enforce constraint set {cs.value!r}; valid: "
                                     f"{', '.join(c.value for c in self.constraint_sets)}")
         via_q = task.joint_points(robot)
+        task.check_obstacles(robot)
         t0 = time.perf_counter()
         try:
             result = self.solve(robot, task, options)
@@ -115,6 +117,7 @@ class MethodSpec:
             raise KeyboardInterrupt(f"method {self.name} interrupted")
         if result.via_points_q is None:
             result.via_points_q = via_q
+        result.obstacles = tuple(task.obstacles)
         if result.options is None:
             result.options = options
         if result.ok and result.trajectory is not None:

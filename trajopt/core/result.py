@@ -73,6 +73,8 @@ class Result:
         options: the options the method ran with.
         validation: the shared validator's report in ``constraint_set``, when the method boundary checked it
             (methods that hold their limits, see ``MethodSpec.holds_limits``); None otherwise.
+        obstacles: the task's obstacles (:class:`~trajopt.core.tasks.Obstacle`) the hand must keep out of; the
+            method boundary's check includes them.
     """
 
     method: str
@@ -87,6 +89,7 @@ class Result:
     via_points_q: np.ndarray | None = None
     options: Any = None
     validation: Any = None
+    obstacles: tuple = ()
 
     def __post_init__(self):
         self.status = Status(self.status)

@@ -10,6 +10,10 @@ A task file is TOML::
     [[points]]
     q_deg = [0.0, 97.4, 290.3, 72.8, -90.0, 90.0]   # or q_rad; one value per joint
     name = "P2"
+    [[obstacles]]                       # optional: spheres the hand keeps out of (ap_plus plans around them)
+    center_m = [0.9, 0.0, 1.3]
+    radius_m = 0.1
+    name = "post"
 
 Every problem is an :class:`~trajopt.core.errors.InvalidInputError` with one line: the file, the point's number
 (1-based) and name, the key as the user wrote it, and the value in the user's units, rounded.
@@ -24,8 +28,9 @@ from typing import Any
 
 from .errors import InvalidInputError, fmt_number, fmt_values
 
-TOP_KEYS = ("robot", "urdf", "end_effector", "points")
+TOP_KEYS = ("robot", "urdf", "end_effector", "points", "obstacles")
 POINT_KEYS = ("position_m", "rpy_deg", "q_deg", "q_rad", "command", "name")
+OBSTACLE_KEYS = ("center_m", "radius_m", "name")
 MAX_FILE_BYTES = 10_000_000  # a task file larger than this is not a task file
 MAX_ABS_VALUE = 1e6  # |number| above this in a point is refused (no pose or angle is that large)
 COMMANDS = ("MOVEA", "MOVEL")
@@ -114,6 +119,38 @@ def check_point(path: Path, k: int, entry: Any) -> dict[str, Any]:
     else:
         out["position_m"] = _numbers(where, "position_m", entry["position_m"], 3)
         out["rpy_deg"] = _numbers(where, "rpy_deg", entry["rpy_deg"], 3)
+    return out
+
+
+def check_obstacles(path: Path, data: dict[str, Any]) -> list[dict[str, Any]]:
+    """The ``[[obstacles]]`` entries checked: (center_m, radius_m, name) of each, in the file's order."""
+    raw = data.get("obstacles", [])
+    if not isinstance(raw, list):
+        raise InvalidInputError(f"{path}: obstacles must be [[obstacles]] tables, got {fmt_number(raw)}")
+    out = []
+    for k, entry in enumerate(raw, start=1):
+        if not isinstance(entry, dict):
+            raise InvalidInputError(f"{path}: obstacle {k}: each obstacle is an [[obstacles]] table with center_m "
+                                    f"and radius_m, got {fmt_number(entry)}")
+        name = entry.get("name", f"obstacle {k}")
+        if not isinstance(name, str):
+            raise InvalidInputError(f"{path}: obstacle {k}: name must be text, got {fmt_number(name)}")
+        where = f"{path}: obstacle {k}" + (f" ({name})" if "name" in entry else "")
+        unknown = sorted(set(entry) - set(OBSTACLE_KEYS))
+        if unknown:
+            raise InvalidInputError(f"{where}: unknown key {unknown[0]!r}; valid keys: {', '.join(OBSTACLE_KEYS)}")
+        for key in ("center_m", "radius_m"):
+            if key not in entry:
+                raise InvalidInputError(f"{where}: missing {key} (an obstacle is a sphere: center_m = [x, y, z] and "
+                                        "radius_m)")
+        center = _numbers(where, "center_m", entry["center_m"], 3)
+        r = entry["radius_m"]
+        if isinstance(r, bool) or not isinstance(r, int | float):
+            raise InvalidInputError(f"{where}: radius_m must be a number [m], got "
+                                    f"{repr(r) if isinstance(r, str) else fmt_number(r)}")
+        if not (math.isfinite(r) and 0.0 < r <= MAX_ABS_VALUE):
+            raise InvalidInputError(f"{where}: radius_m must be a finite distance > 0 [m], got {fmt_number(r)}")
+        out.append({"center_m": center, "radius_m": float(r), "name": name})
     return out
 
 

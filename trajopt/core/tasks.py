@@ -67,6 +67,36 @@ class ViaPoint:
 
 
 @dataclass(frozen=True)
+class Obstacle:
+    """A sphere the hand must keep out of (improvement 4 of the thesis's conclusion, seed line 1158).
+
+    Attributes:
+        center_m: centre in the robot's base frame [m].
+        radius_m: radius [m], > 0.
+        name: a label for messages.
+
+    The hand point (the frame the task's poses give) is what is kept out; the links are not checked.
+    """
+
+    center_m: tuple[float, float, float]
+    radius_m: float
+    name: str = ""
+
+    def __post_init__(self):
+        label = self.name or "obstacle"
+        c = check_vector(f"{label}: center_m", self.center_m, 3)
+        object.__setattr__(self, "center_m", tuple(c.tolist()))
+        r = self.radius_m
+        if isinstance(r, bool) or not isinstance(r, int | float) or not math.isfinite(r) or r <= 0.0:
+            raise InvalidInputError(f"{label}: radius_m must be a finite distance > 0 [m], got {r!r}")
+        object.__setattr__(self, "radius_m", float(r))
+
+    def clearance_m(self, xyz: np.ndarray) -> np.ndarray:
+        """Distances [m] of points (N, 3) from the sphere's surface (negative inside)."""
+        return np.linalg.norm(np.atleast_2d(xyz) - np.asarray(self.center_m), axis=1) - self.radius_m
+
+
+@dataclass(frozen=True)
 class Task:
     """An ordered list of via points; segment j goes from point j to point j + 1.
 
@@ -76,6 +106,8 @@ class Task:
         robot: robot name (``irb6``, ``ur5``, ``panda``), or the robot's name when ``urdf`` is given.
         urdf: path of the robot's URDF file (absolute, or relative to the working directory), or None.
         end_effector: the hand frame of the URDF robot (required with ``urdf``).
+        obstacles: spheres the hand must keep out of (:class:`Obstacle`); ``ap_plus`` plans around them, and the
+            validator checks every method's trajectory against them.
     """
 
     points: tuple[ViaPoint, ...]
@@ -83,10 +115,12 @@ class Task:
     robot: str = "irb6"
     urdf: str | None = None
     end_effector: str | None = None
+    obstacles: tuple[Obstacle, ...] = ()
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
         object.__setattr__(self, "points", tuple(self.points))
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
         if len(self.points) < 2:
             raise InvalidInputError(f"task {self.name!r} has {len(self.points)} point(s); a trajectory needs at "
                                     "least two via points")
@@ -117,7 +151,21 @@ class Task:
         pts = tuple(ViaPoint(p.position_m, p.rpy_deg, p.q_rad, Command(command), p.name, p.q_key)
                     for p in self.points)
         return Task(pts, name=f"{self.name}-{Command(command).value}", robot=self.robot, urdf=self.urdf,
-                    end_effector=self.end_effector)
+                    end_effector=self.end_effector, obstacles=self.obstacles)
+
+    def check_obstacles(self, robot) -> None:
+        """Raise InvalidInputError if a via point's hand position lies inside an obstacle (no motion can pass it)."""
+        if not self.obstacles:
+            return
+        xyz = robot.hand_positions(self.joint_points(robot))
+        for o_k, ob in enumerate(self.obstacles):
+            inside = np.flatnonzero(ob.clearance_m(xyz) < 0.0)
+            if inside.size:
+                k = int(inside[0])
+                label = self.points[k].name or f"point {k + 1}"
+                raise InvalidInputError(f"{label}: the hand is {100 * -ob.clearance_m(xyz[k])[0]:.3g} cm inside "
+                                        f"{ob.name or f'obstacle {o_k + 1}'} (radius {ob.radius_m:g} m); move the "
+                                        "point or the obstacle")
 
     def joint_points(self, robot) -> np.ndarray:
         """Via points in joint space [rad], shape (n_points, nq); IK of Cartesian points (cached).
@@ -175,12 +223,13 @@ def load_task(path: str | Path) -> Task:
 
     Keys: ``robot`` (a name of :data:`~trajopt.core.robots.ROBOTS`, default ``irb6``) or ``urdf`` (a URDF path,
     relative to the task file) with ``end_effector``; ``[[points]]`` with ``position_m`` + ``rpy_deg`` or ``q_deg``
-    (``q_rad``), ``command`` and ``name``. Joint points are checked against the robot's number of joints here.
+    (``q_rad``), ``command`` and ``name``; optional ``[[obstacles]]`` with ``center_m``, ``radius_m`` and ``name``.
+    Joint points are checked against the robot's number of joints here.
 
     Raises:
         InvalidInputError: every problem of the file, on one line naming the file, the point and the key.
     """
-    from .task_file import check_point, check_top, parse_toml, read_task_text
+    from .task_file import check_obstacles, check_point, check_top, parse_toml, read_task_text
 
     path = Path(path)
     data = parse_toml(path, read_task_text(path))
@@ -188,7 +237,8 @@ def load_task(path: str | Path) -> Task:
     checked = [check_point(path, k + 1, entry) for k, entry in enumerate(raw)]
     pts = tuple(ViaPoint(c.get("position_m"), c.get("rpy_deg"), c.get("q_rad"), Command(c["command"]), c["name"],
                          q_key=c.get("q_key", "q_rad")) for c in checked)
-    task = Task(pts, name=path.stem, robot=robot_name, urdf=urdf, end_effector=end_effector)
+    obstacles = tuple(Obstacle(**o) for o in check_obstacles(path, data))
+    task = Task(pts, name=path.stem, robot=robot_name, urdf=urdf, end_effector=end_effector, obstacles=obstacles)
     joint = [(c, p) for c, p in zip(checked, pts, strict=True) if not p.is_cartesian]
     if joint:
         robot = task.build_robot()

@@ -7,6 +7,7 @@ after the smallest uniform time scaling that brings every limit of the set withi
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,8 @@ class Tolerances:
         speed_ratio: allowed peak |q_dot| / q_dot_max under ``torque+speed`` (LIMIT_TOLERANCE).
         position_rad: allowed excursion beyond a joint position limit [rad].
         rest_rad_s: allowed |q_dot| at start and end [rad/s].
+        obstacle_m: allowed depth of the hand inside an obstacle of the task [m] (between samples it can go a
+            little deeper than at them).
     """
 
     continuity_q_rad: float = 1e-9
@@ -42,6 +45,7 @@ class Tolerances:
     speed_ratio: float = LIMIT_TOLERANCE
     position_rad: float = 1e-9
     rest_rad_s: float = 1e-9
+    obstacle_m: float = 1e-4
 
 
 DEFAULT_TOLERANCES = Tolerances()
@@ -72,6 +76,12 @@ class ValidationReport:
     rest_tolerance_rad_s: float = DEFAULT_TOLERANCES.rest_rad_s
     peak_acceleration_ratio: np.ndarray | None = None
     constraint_set: ConstraintSet = ConstraintSet.TORQUE
+    obstacle_clearance_m: np.ndarray = field(default_factory=lambda: np.zeros(0))  # smallest, per obstacle [m]
+
+    @property
+    def min_obstacle_clearance_m(self) -> float:
+        """Smallest distance [m] of the hand from an obstacle's surface on the samples (inf without obstacles)."""
+        return float(np.min(self.obstacle_clearance_m)) if self.obstacle_clearance_m.size else math.inf
 
     @property
     def limits_failed(self) -> bool:
@@ -112,7 +122,7 @@ class ValidationReport:
                 "peak_speed_ratio": self.peak_speed_ratio.tolist(),
                 "peak_torque_ratio": self.peak_torque_ratio.tolist(),
                 "max_deviation_cm": self.max_deviation_cm, "deviation_cm": self.deviation_cm.tolist(),
-                "n_samples": self.n_samples}
+                "obstacle_clearance_m": self.obstacle_clearance_m.tolist(), "n_samples": self.n_samples}
 
 
 def segment_deviation_m(hand_xyz: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
@@ -126,7 +136,7 @@ def segment_deviation_m(hand_xyz: np.ndarray, start: np.ndarray, end: np.ndarray
 def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
              constraint_set: ConstraintSet | str = ConstraintSet.TORQUE, require_via: bool = True,
              require_rest: bool = True, step_s: float = DEFAULT_SAMPLE_STEP_S,
-             tolerances: Tolerances = DEFAULT_TOLERANCES) -> ValidationReport:
+             tolerances: Tolerances = DEFAULT_TOLERANCES, obstacles=()) -> ValidationReport:
     """Check a trajectory against the robot's limits on dense sampling (every knot included).
 
     Args:
@@ -139,6 +149,8 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
         require_rest: fail if q_dot is not zero at start and end.
         step_s: sampling step [s].
         tolerances: the named tolerances.
+        obstacles: the task's :class:`~trajopt.core.tasks.Obstacle` spheres: the hand must keep out of each, on
+            the samples, within ``tolerances.obstacle_m``.
     """
     constraint_set = ConstraintSet(constraint_set)
     if constraint_set is ConstraintSet.SPEED_ACCELERATION:
@@ -173,7 +185,7 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
             failures.append(f"via point {k + 1} missed by {via_err[k]:.3g} rad ({cart_err[k] * 100:.3g} cm)")
 
     via_xyz = robot.hand_positions(via_points_q)
-    peaks = _DensePeaks(trajectory, robot, step_s, via_xyz if len(vt) == len(via_points_q) else None)
+    peaks = _DensePeaks(trajectory, robot, step_s, via_xyz if len(vt) == len(via_points_q) else None, obstacles)
     speed_ratio, torque_ratio = peaks.speed / lim.qd_max_rad_s, peaks.torque / lim.tau_max_nm
     accel_ratio = (peaks.accel / lim.qdd_max_rad_s2) if lim.qdd_max_rad_s2 is not None else None
     pos_viol = np.maximum(peaks.above_upper, peaks.below_lower).clip(0.0)
@@ -190,10 +202,14 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
     rest = float(max(np.max(np.abs(peaks.qd_first)), np.max(np.abs(peaks.qd_last))))
     if require_rest and rest > tol.rest_rad_s:
         failures.append(f"not at rest at start/end (|q_dot| = {rest:.3g} rad/s)")
+    for k, ob in enumerate(obstacles):
+        if peaks.clearance_m[k] < -tol.obstacle_m:
+            failures.append(f"the hand enters {ob.name or f'obstacle {k + 1}'} by {-100 * peaks.clearance_m[k]:.3g} cm "
+                            f"(t = {peaks.clearance_time_s[k]:.3f} s)")
     dev = 100.0 * peaks.deviation_m if len(vt) == len(via_points_q) else np.zeros(max(len(via_points_q) - 1, 0))
     return ValidationReport(trajectory.duration_s, max_jumps, via_err, cart_err, speed_ratio, torque_ratio,
                             pos_viol, dev, rest, peaks.n_samples, failures, tol.via_joint_rad, via_speed,
-                            tol.rest_rad_s, accel_ratio, constraint_set)
+                            tol.rest_rad_s, accel_ratio, constraint_set, peaks.clearance_m)
 
 
 class _DensePeaks:
@@ -203,10 +219,12 @@ class _DensePeaks:
     torque_time_s: when each torque peak occurs [s]; above_upper / below_lower: largest q - q_upper and
     q_lower - q [rad]; qd_first / qd_last: joint speeds at the first and last sample; deviation_m: per segment,
     the largest hand distance [m] from the straight line between its via points (when ``via_xyz`` is given);
-    n_samples: samples taken.
+    n_samples: samples taken; clearance_m / clearance_time_s: per obstacle, the hand's smallest distance from its
+    surface [m] and when [s].
     """
 
-    def __init__(self, trajectory: Trajectory, robot, step_s: float, via_xyz: np.ndarray | None = None):
+    def __init__(self, trajectory: Trajectory, robot, step_s: float, via_xyz: np.ndarray | None = None,
+                 obstacles=()):
         lim, n = robot.limits, trajectory.n_joints
         self.speed, self.accel, self.torque = np.zeros(n), np.zeros(n), np.zeros(n)
         self.torque_time_s = np.zeros(n)
@@ -215,6 +233,7 @@ class _DensePeaks:
         vt = trajectory.via_times_s
         self.deviation_m = np.zeros(max(len(vt) - 1, 0))
         self.n_samples = 0
+        self.clearance_m, self.clearance_time_s = np.full(len(obstacles), np.inf), np.zeros(len(obstacles))
         for t, q, qd, qdd in trajectory.sample_chunks(step_s):
             if self.n_samples == 0:
                 self.qd_first = qd[0].copy()
@@ -230,8 +249,17 @@ class _DensePeaks:
             self.accel = np.maximum(self.accel, np.max(np.abs(qdd), axis=0))
             self.above_upper = np.maximum(self.above_upper, np.max(q - lim.q_upper_rad, axis=0))
             self.below_lower = np.maximum(self.below_lower, np.max(lim.q_lower_rad - q, axis=0))
-            if via_xyz is not None and len(self.deviation_m):
-                hand = robot.hand_positions(q)
+            deviations = via_xyz is not None and len(self.deviation_m) > 0
+            if not (deviations or obstacles):
+                continue
+            hand = robot.hand_positions(q)
+            for k, ob in enumerate(obstacles):
+                c = ob.clearance_m(hand)
+                i = int(np.argmin(c))
+                if c[i] < self.clearance_m[k]:
+                    self.clearance_m[k], self.clearance_time_s[k] = float(c[i]), float(t[i])
+            if deviations:
+                assert via_xyz is not None
                 for j in range(len(self.deviation_m)):
                     sel = (t >= vt[j]) & (t <= vt[j + 1])
                     if np.any(sel):
@@ -264,7 +292,7 @@ def feasible_duration_s(trajectory: Trajectory, robot, *, constraint_set: Constr
     tolerance, on dense sampling of the scaled trajectory (every knot included), is found by bisection on
     that check, to a relative precision FEASIBLE_SCALE_REL (rounded up, so the returned duration passes).
     Gravity torques do not scale, so a motion whose gravity load alone exceeds a limit has no feasible
-    scaling, and neither has one that leaves a joint position limit: NaN.
+    scaling, and neither has one that leaves a joint position limit or enters an obstacle: NaN.
 
     Args:
         trajectory: the trajectory.
@@ -278,7 +306,8 @@ def feasible_duration_s(trajectory: Trajectory, robot, *, constraint_set: Constr
     if report is None:
         report = validate(trajectory, robot, np.asarray(trajectory.q(trajectory.via_times_s)), constraint_set=cs,
                           require_via=False, require_rest=False, step_s=step_s, tolerances=tolerances)
-    if np.any(report.position_violation_rad > tolerances.position_rad):
+    if np.any(report.position_violation_rad > tolerances.position_rad) or np.any(
+            report.obstacle_clearance_m < -tolerances.obstacle_m):  # no time scaling changes the path
         return float("nan")
     # k = 1: the report's peaks are those of this trajectory on this sampling (no second dynamics pass)
     holds = bool(np.all(report.peak_torque_ratio <= tolerances.torque_ratio))

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ...core.errors import InvalidInputError
-from ...core.tasks import Command, Task, ViaPoint
+from ...core.tasks import Command, Obstacle, Task, ViaPoint
 from .config import GeneratorConfig
 
 
@@ -133,7 +133,11 @@ def task_to_dict(task: Task) -> dict[str, Any]:
         elif p.q_rad is not None:
             d["q_rad"] = list(p.q_rad)
         pts.append(d)
-    return {"name": task.name, "robot": task.robot, "points": pts}
+    out: dict[str, Any] = {"name": task.name, "robot": task.robot, "points": pts}
+    if task.obstacles:  # only when there are some: the job keys of tasks without obstacles are unchanged
+        out["obstacles"] = [{"center_m": list(o.center_m), "radius_m": o.radius_m, "name": o.name}
+                            for o in task.obstacles]
+    return out
 
 
 def task_from_dict(data: dict[str, Any]) -> Task:
@@ -142,4 +146,6 @@ def task_from_dict(data: dict[str, Any]) -> Task:
                          rpy_deg=tuple(p["rpy_deg"]) if "rpy_deg" in p else None,
                          q_rad=tuple(p["q_rad"]) if "q_rad" in p else None,
                          command=Command(p["command"]), name=p.get("name", "")) for p in data["points"])
-    return Task(pts, name=data.get("name", "task"), robot=data.get("robot", "irb6"))
+    obstacles = tuple(Obstacle(tuple(o["center_m"]), o["radius_m"], o.get("name", ""))
+                      for o in data.get("obstacles", ()))
+    return Task(pts, name=data.get("name", "task"), robot=data.get("robot", "irb6"), obstacles=obstacles)

@@ -230,7 +230,8 @@ def _measure(robot, res) -> dict[str, Any]:
     cs = res.constraint_set.comparison_set
     rep = res.validation  # the method boundary's check, when it was made in this set
     if rep is None or rep.constraint_set is not cs:
-        rep = validate(res.trajectory, robot, res.via_points_q, constraint_set=cs, require_via=res.visits_via_points)
+        rep = validate(res.trajectory, robot, res.via_points_q, constraint_set=cs, require_via=res.visits_via_points,
+                       obstacles=res.obstacles)
     row |= {"verdict": "pass" if rep.passed else "fail", "duration_s": res.duration_s,
             "duration_feasible_s": feasible_duration_s(res.trajectory, robot, constraint_set=cs, report=rep),
             "max_deviation_cm": rep.max_deviation_cm, "peak_torque_ratio": float(np.max(rep.peak_torque_ratio)),

@@ -6,8 +6,9 @@ once; ``--resume`` runs only the jobs of the suite that the store does not hold.
 
 :func:`export` writes ``jobs.csv`` and ``jobs.parquet`` (atomically, through
 :func:`trajopt.core.files.atomic_path`) with :data:`CSV_COLUMNS` first; T* and ``ratio_to_optimum`` are joined
-there: T* of a job is ``duration_feasible_s`` of the optimum job (the free-path CasADi entry) of the same task
-in the same comparison set, and ``ratio_to_optimum = duration_feasible_s / T*``.
+there: T* of a job is the smallest ``duration_feasible_s`` of the ok optimum jobs (entries with ``optimum = true``:
+the free-path CasADi solves, from different starts) of the same task in the same comparison set, and
+``ratio_to_optimum = duration_feasible_s / T*``.
 """
 
 from __future__ import annotations
@@ -133,7 +134,7 @@ class Store:
 
 
 def with_ratios(df):
-    """Add ``t_star_s`` and ``ratio_to_optimum`` (T* from the optimum job of the same task and comparison set)."""
+    """Add ``t_star_s`` and ``ratio_to_optimum`` (T*: the best ok optimum job of the same task and comparison set)."""
     import pandas as pd
 
     df = df.copy()

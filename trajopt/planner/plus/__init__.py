@@ -10,7 +10,7 @@ One module per improvement, each switched by an option of :class:`ApPlusOptions`
 * :mod:`.knot_states`: (1, with the dynamics in the loop) the knots' speeds, directions, accelerations and the
   transition durations by a nonlinear programme (IPOPT), its path then timed exactly (the driver's step 6);
 * :mod:`.path`: the knots and the transitions between them (the quintic of eq. 3.1);
-* :mod:`.driver`: :func:`plan_ap_plus`. Obstacle avoidance (improvement 4) is not built.
+* :mod:`.driver`: :func:`plan_ap_plus`, and (4) free knots out of the task's obstacle spheres (``avoid_obstacles``).
 """
 
 from .driver import ApPlusDiagnostics, plan_ap_plus

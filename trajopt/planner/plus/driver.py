@@ -18,6 +18,12 @@
    moving stage (``free_rectification_points``, ``free_midpoints``), also from step 5's trajectory, moves the
    rectification points and a knot added inside every MOVEA transition too, the MOVEL segments kept within the
    bound or, without one, within their step-5 deviation; the faster of the two stages is the result.
+
+Improvement 4 (``avoid_obstacles``, the task's obstacle spheres): between steps 5 and 6, where the timed trajectory
+takes the hand into a sphere (1 ms samples), a ``"free"`` knot is added at the deepest sample, the hand there moved
+out of the sphere by position-only IK (:meth:`_Planner.out_of`), and steps 3-5 run again, until the hand keeps out
+of every sphere; step 6's programmes keep it out at their samples, and a stage's result that enters one is not
+kept. Only the hand point is kept out (not the links).
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ from ...core.tasks import Command
 from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
 from ..shape import ShapeConstraints, step1_shape_constraints
 from .accelerations import knot_accelerations
-from .deviation import bound_rectification, knot_times_s, segment_deviations, thesis_rectification
+from .deviation import bound_rectification, knot_times_s, position_ik, segment_deviations, thesis_rectification
 from .knot_states import KnotStateProgramme, states_on
 from .options import ApPlusOptions
 from .path import Knots, build_path, nominal_durations_s
@@ -47,6 +53,11 @@ SPEED_FALLBACK_FACTORS = (0.5, 0.25, 0.0)  # magnitudes tried, times the chosen 
 MAX_FINAL_ROUNDS = 3  # extra rounds when the trajectory's own deviation (1 ms samples) is over the bound
 PROGRAMME_ATTEMPTS = 2  # step 6 solves again, with twice the samples, when its converged path leaves a position limit
 MIN_SHAPE_BOUND_M = 1e-3  # [m] floor of a segment's bound in step 6's moving stage without max_deviation_m
+# improvement 4: a knot added where the hand goes deepest into an obstacle is put this far outside its sphere
+OBSTACLE_CLEARANCE_FRACTION = 0.25  # of the radius, plus OBSTACLE_CLEARANCE_M
+OBSTACLE_CLEARANCE_M = 0.01  # [m]
+OBSTACLE_TOLERANCE_M = 1e-4  # [m] depth that counts as entering (the validator's Tolerances.obstacle_m)
+MAX_OBSTACLE_ROUNDS = 6  # rounds of one knot per obstacle the hand enters, each followed by steps 3-5
 
 
 @dataclass
@@ -55,7 +66,7 @@ class ApPlusDiagnostics:
 
     Attributes:
         improvements: the switches of the run (dynamic_via_speeds, boundary_accelerations, deviation_bound_m,
-            knot_programme: whether step 6 ran).
+            knot_programme: whether step 6 ran, obstacles: the spheres planned around).
         knot_kinds: ``via``, ``thesis`` (eq. 3.17), ``line`` (improvement 3) or ``free`` (step 6's knot inside a
             MOVEA transition) per knot of the final path, in path order.
         rectification_points: rectification points per segment.
@@ -142,8 +153,9 @@ def _position_excess_rad(robot, path: Trajectory) -> float:
 class _Planner:
     """Steps 2-5 on a set of knots (the state of one planning call)."""
 
-    def __init__(self, robot, shape: ShapeConstraints, options: ApPlusOptions):
+    def __init__(self, robot, shape: ShapeConstraints, options: ApPlusOptions, obstacles: tuple = ()):
         self.robot, self.shape, self.options = robot, shape, options
+        self.obstacles = tuple(obstacles)
         self.speed = np.asarray(robot.limits.qd_max_rad_s, dtype=float)
         self.cs = ConstraintSet(options.constraint_set)
         self.movel = np.array([c is Command.MOVEL for c in shape.commands])
@@ -213,6 +225,73 @@ class _Planner:
             bound_m = np.full(len(self.movel), self.options.max_deviation_m)
         return [j for j, d in enumerate(dev) if self.movel[j] and d[0] > bound_m[j]]
 
+    def intrusions(self, traj: Trajectory) -> list[tuple[int, float, float]]:
+        """(obstacle, time [s], depth [m]) of the deepest 1 ms sample inside each obstacle the hand enters."""
+        if not self.obstacles:
+            return []
+        t = traj.sample_times(DEFAULT_SAMPLE_STEP_S)
+        xyz = self.robot.hand_positions(traj.q(t))
+        out = []
+        for k, ob in enumerate(self.obstacles):
+            c = ob.clearance_m(xyz)
+            i = int(np.argmin(c))
+            if c[i] < -OBSTACLE_TOLERANCE_M:
+                out.append((k, float(t[i]), float(-c[i])))
+        return out
+
+    def around_obstacles(self, knots: Knots, traj: Trajectory, hits: list[tuple[int, float, float]]) -> Knots:
+        """Improvement 4: a ``"free"`` knot where the hand goes deepest into each obstacle it enters.
+
+        The hand there is moved radially out of the sphere (to ``OBSTACLE_CLEARANCE_FRACTION`` of its radius plus
+        ``OBSTACLE_CLEARANCE_M`` outside), by position-only IK from the trajectory's joint vector there.
+
+        Raises:
+            ConvergenceError: no joint vector within the limits puts the hand there.
+        """
+        times = knot_times_s(knots, traj)
+        for k_ob, t, _ in sorted(hits, key=lambda h: -h[1]):  # latest first: the earlier transitions keep their index
+            ob = self.obstacles[k_ob]
+            q = traj.q(np.array([t]))[0]
+            q_new, target = self.out_of(ob, q, traj.qd(np.array([t]))[0])
+            name = ob.name or f"obstacle {k_ob + 1}"
+            if q_new is None:
+                raise ConvergenceError(f"ap_plus: no joint vector within the limits puts the hand outside {name} near "
+                                       f"t = {t:.3f} s (position-only IK towards {np.round(target, 3).tolist()} m and "
+                                       "four other sides failed); move the obstacle or the via points")
+            j = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, knots.n_knots - 2))
+            qd = traj.qd(np.array([t]))[0]
+            e = qd / max(float(np.linalg.norm(qd)), np.finfo(float).tiny)
+            xyz_new, rpy_deg = self.robot.hand_position_rpy(q_new)
+            knots = knots.insert(j, q_new, e, np.concatenate([xyz_new, np.radians(rpy_deg)]), "free")
+            times = np.insert(times, j + 1, t)
+        return knots
+
+    def out_of(self, ob, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
+        """A joint vector putting the hand outside the sphere ``ob``, near q; and the first side tried [m].
+
+        The sides: radially out from the centre (when the hand is off it by a tenth of the radius or more), then the
+        four directions perpendicular to the hand's velocity; the IK that reaches one with the smallest joint
+        displacement wins (a side can be out of the arm's reach). None when none is reached.
+        """
+        xyz = self.robot.hand_positions(q[None, :])[0]
+        c = np.asarray(ob.center_m, dtype=float)
+        v = np.asarray(self.robot.hand_jacobian(q), dtype=float)[:3] @ qd
+        v = v / max(float(np.linalg.norm(v)), np.finfo(float).tiny)
+        n1 = np.cross(v, [0.0, 0.0, 1.0])
+        if float(np.linalg.norm(n1)) < 1e-6:
+            n1 = np.cross(v, [1.0, 0.0, 0.0])
+        n1 /= float(np.linalg.norm(n1))
+        n2 = np.cross(v, n1)
+        sides = [n1, -n1, n2, -n2]
+        d = xyz - c
+        if float(np.linalg.norm(d)) >= 0.1 * ob.radius_m:
+            sides.insert(0, d / float(np.linalg.norm(d)))
+        reach = ob.radius_m * (1.0 + OBSTACLE_CLEARANCE_FRACTION) + OBSTACLE_CLEARANCE_M
+        targets = [c + reach * u for u in sides]
+        found = [q_new for q_new in (position_ik(self.robot, x, q) for x in targets) if q_new is not None]
+        best = min(found, key=lambda x: float(np.linalg.norm(x - q))) if found else None
+        return best, targets[0]
+
     def with_midpoints(self, knots: Knots, traj: Trajectory, times_s: np.ndarray) -> tuple[Knots, np.ndarray]:
         """The knots with one ``"free"`` knot inside every MOVEA transition, and the knots' times on ``traj``.
 
@@ -272,7 +351,8 @@ class _Planner:
                     self.robot, knots, self.cs, torque_margin=o.torque_margin, free_directions=o.free_directions,
                     accelerations=o.boundary_accelerations, free_positions=free,
                     bound_m=None if bound_m is None else bound_m * o.programme_bound_fraction,
-                    via_xyz=self.shape.poses[:, :3], movel=self.movel, samples_per_transition=samples)
+                    via_xyz=self.shape.poses[:, :3], movel=self.movel, samples_per_transition=samples,
+                    obstacles=self.obstacles)
                 sol = prog.solve(start, {"max_iter": int(o.programme_max_iterations),
                                          "max_wall_time": float(o.programme_max_time_s)})
                 info |= {"status": sol.status, "iterations": sol.iterations, "sampled_duration_s": sol.duration_s,
@@ -296,6 +376,9 @@ class _Planner:
                  "deviation_m": [d[0] for d in new_dev], "bound_m": None if bound_m is None else bound_m.tolist()}
         if bound_m is not None and self.segments_over_bound(new_dev, bound_m):
             info["reason"] = "its trajectory leaves the deviation bound"
+            return info, None
+        if self.intrusions(new):
+            info["reason"] = "its trajectory enters an obstacle"
             return info, None
         if not new.duration_s < traj.duration_s:
             info["reason"] = "not faster"
@@ -359,7 +442,7 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
     _check_rest_gravity(robot, q_pts)
     shape = step1_shape_constraints(robot, task, q_pts, epsilon=options.epsilon, variant=options.variant)
     t1 = time.perf_counter()
-    planner = _Planner(robot, shape, options)
+    planner = _Planner(robot, shape, options, task.obstacles if options.avoid_obstacles else ())
     knots = _knots_of(shape)
     bound = options.max_deviation_m
     rounds = 0
@@ -396,6 +479,22 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
         if not added:
             break
         final_rounds += 1
+    for obstacle_round in range(MAX_OBSTACLE_ROUNDS + 1):  # improvement 4: a knot out of every obstacle entered
+        hits = planner.intrusions(traj)
+        if not hits:
+            break
+        if obstacle_round == MAX_OBSTACLE_ROUNDS:
+            k_ob, t_hit, depth = max(hits, key=lambda h: h[2])
+            ob = planner.obstacles[k_ob]
+            raise ConvergenceError(f"ap_plus: the hand still enters {ob.name or f'obstacle {k_ob + 1}'} by "
+                                   f"{100 * depth:.3g} cm (t = {t_hit:.3f} s) after {MAX_OBSTACLE_ROUNDS} rounds of "
+                                   "free knots; move the obstacle or the via points")
+        knots = planner.around_obstacles(knots, traj, hits)
+        rounds += 1
+        plan = planner.speeds(knots)
+        traj, timing = time_optimal(robot, plan["path"], planner.cs, n_grid=options.n_grid,
+                                    torque_margin=options.torque_margin, target_ratio=1.0)
+        dev = segment_deviations(robot, traj, shape.poses[:, :3], traj.sample_times(DEFAULT_SAMPLE_STEP_S))
     programme = None
     # step 6 is for speed: a result step 5 left over the bound is refused below (on the UR5 reliability tasks such
     # a programme took 134 s to fail; it can bring some within, e.g. the thesis task with no rectification point)
@@ -419,7 +518,8 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
     diagnostics = ApPlusDiagnostics(
         improvements={"dynamic_via_speeds": options.dynamic_via_speeds,
                       "boundary_accelerations": options.boundary_accelerations,
-                      "deviation_bound_m": bound, "knot_programme": programme is not None},
+                      "deviation_bound_m": bound, "knot_programme": programme is not None,
+                      "obstacles": len(planner.obstacles)},
         knot_kinds=knots.kind, rectification_points=knots.rectification_count().tolist(),
         speed_magnitudes_rad_s=plan["K"].tolist(), heuristic_magnitudes_rad_s=plan["K0"].tolist(),
         heuristic_duration_s=float(plan["heuristic"]), search_duration_s=float(plan["value"]),

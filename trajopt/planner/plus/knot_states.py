@@ -17,8 +17,8 @@ programme on the path's own structure and solves it with exact derivatives:
 - the constraints, at ``samples_per_transition`` points of every transition and at every knot: the motor
   torques (the robot's inverse dynamics through the closed chain, :class:`~trajopt.core.robots.symbolic.
   SymbolicRobot`) within the limits tightened by the margin, the joint positions within their limits, the joint
-  speeds under ``torque+speed``, and, with a deviation bound, the hand within the (tightened) bound of its MOVEL
-  segment's straight line;
+  speeds under ``torque+speed``, with a deviation bound, the hand within the (tightened) bound of its MOVEL
+  segment's straight line, and the hand outside every obstacle of the task (improvement 4);
 - IPOPT with the exact Hessian (CasADi's algorithmic differentiation), started from the path of the speed
   search slowed uniformly until its samples keep the torque limits.
 
@@ -51,6 +51,9 @@ SOLVED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 # the joint position rows keep this fraction of each joint's range from its limits: a quintic can bulge past a
 # limit between samples (seen on the thesis task without a bound), and the caller checks the path exactly
 POSITION_MARGIN_FRACTION = 0.01
+# the obstacle rows keep the hand this fraction of a sphere's radius outside it at the samples (between them it may
+# come closer; the caller checks the path on 1 ms samples)
+OBSTACLE_MARGIN_FRACTION = 0.1
 
 
 def hermite_basis(theta: np.ndarray) -> np.ndarray:
@@ -149,7 +152,8 @@ class KnotStateProgramme:
                  free_directions: bool, accelerations: bool, free_positions: bool | np.ndarray = False,
                  bound_m: float | np.ndarray | None = None, via_xyz: np.ndarray | None = None,
                  movel: np.ndarray | None = None,
-                 samples_per_transition: int = DEFAULT_SAMPLES_PER_TRANSITION, code: str = "auto"):
+                 samples_per_transition: int = DEFAULT_SAMPLES_PER_TRANSITION, code: str = "auto",
+                 obstacles: tuple = ()):
         self.robot, self.knots, self.cs = robot, knots, ConstraintSet(constraint_set)
         self.code = codegen.resolve_stage_code(code)
         self.free_directions, self.accelerations = bool(free_directions), bool(accelerations)
@@ -167,6 +171,7 @@ class KnotStateProgramme:
         self.sample_tr = np.concatenate([np.repeat(np.arange(self.n_tr), m + 1), [self.n_tr - 1]])
         self.sample_theta = np.concatenate([np.tile(theta, self.n_tr), [1.0]])
         self.bound = bound_m
+        self.obstacles = tuple(obstacles)
         # variable layout: per interior knot the speed (1 or n), the acceleration (n or 0), with free_positions a
         # rectification point's displacement orthogonal to its direction (n - 1); then the durations
         nv, na = (n if free_directions else 1), (n if accelerations else 0)
@@ -269,6 +274,12 @@ class KnotStateProgramme:
                 g.append(ca.sum1(r * r).T / ca.DM(seg_bound ** 2))
                 lbg.append(np.full(dev.size, -np.inf))
                 ubg.append(np.ones(dev.size))
+        for ob in self.obstacles:  # the hand outside every sphere (inflated by the margin) at every sample
+            c = ca.repmat(ca.DM(np.asarray(ob.center_m, dtype=float)), 1, S)
+            r = ob.radius_m * (1.0 + OBSTACLE_MARGIN_FRACTION)
+            g.append(ca.sum1((hand_xyz - c) ** 2).T / r ** 2)
+            lbg.append(np.ones(S))
+            ubg.append(np.full(S, np.inf))
         self._z = z
         self._g = ca.vertcat(*g)
         self._lbg, self._ubg = np.concatenate(lbg), np.concatenate(ubg)

@@ -55,6 +55,10 @@ class ApPlusOptions:
             points stay where improvement 3 or the thesis's rule put them.
         free_midpoints: the moving stage also adds a knot inside every MOVEA transition (the timed trajectory's
             point halfway in time) and moves it in joint space (a MOVEA segment has no line to keep).
+        avoid_obstacles: improvement 4 (seed line 1158): the task's obstacle spheres are answered by free knots
+            (one where the hand goes deepest into each sphere it enters, moved out of it, steps 3-5 again, up to
+            ``MAX_OBSTACLE_ROUNDS``), and step 6 keeps the hand out of them. False: they are ignored (the
+            method boundary's validator still checks them, so a trajectory through one is ``validation_failed``).
         programme_samples: constraint samples per transition of the programme (the knots besides).
         programme_max_iterations: IPOPT's iteration cap in the programme (its last iterate's path is still timed
             exactly and kept only if faster). The thesis task converges in 94 iterations (3 cm, points fixed) and
@@ -82,6 +86,7 @@ class ApPlusOptions:
     free_directions: bool = True
     free_rectification_points: bool = True
     free_midpoints: bool = True
+    avoid_obstacles: bool = True
     programme_samples: int = 12
     programme_max_iterations: int = 300
     programme_max_time_s: float = 30.0
