@@ -138,6 +138,7 @@ numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(
 values = st.one_of(numbers, st.text(max_size=5), st.booleans(), st.lists(numbers, max_size=8),
                    st.lists(st.one_of(numbers, st.text(max_size=3), st.booleans()), max_size=7))
 keys = st.sampled_from(["q_deg", "q_rad", "position_m", "rpy_deg", "command", "name", "speed"])
+obstacle_keys = st.sampled_from(["center_m", "radius_m", "name", "colour"])
 
 
 def _toml(v) -> str:
@@ -154,15 +155,19 @@ def _toml(v) -> str:
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(points=st.lists(st.dictionaries(keys, values, max_size=4), max_size=4),
-       robot=st.sampled_from(["irb6", "ur5", "kuka", ""]))
-def test_fuzzed_task_files_load_or_raise_the_package_error(tmp_path, points, robot):
+       robot=st.sampled_from(["irb6", "ur5", "kuka", ""]),
+       obstacles=st.lists(st.dictionaries(obstacle_keys, values, max_size=3), max_size=2))
+def test_fuzzed_task_files_load_or_raise_the_package_error(tmp_path, points, robot, obstacles):
     text = (f'robot = "{robot}"\n' if robot else "") + "".join(
-        "[[points]]\n" + "".join(f"{k} = {_toml(v)}\n" for k, v in p.items()) for p in points)
+        "[[points]]\n" + "".join(f"{k} = {_toml(v)}\n" for k, v in p.items()) for p in points) + "".join(
+        "[[obstacles]]\n" + "".join(f"{k} = {_toml(v)}\n" for k, v in o.items()) for o in obstacles)
     path = tmp_path / "fuzz.toml"
     path.write_text(text)
     try:
         task = load_task(path)
-        task.joint_points(task.build_robot())
+        robot_model = task.build_robot()
+        task.joint_points(robot_model)
+        task.check_obstacles(robot_model)
     except TrajoptError as exc:
         message = str(exc)
         assert "\n" not in message and "Traceback" not in message and len(message) < 600, message
