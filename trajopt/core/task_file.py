@@ -88,18 +88,24 @@ def _numbers(where: str, key: str, value: Any, size: int | None) -> tuple[float,
     return tuple(float(v) for v in value)
 
 
+def _entry(path: Path, kind: str, k: int, entry: Any, keys, expected: str) -> tuple[str, str]:
+    """(name, where) of the k-th ``kind`` table of a file: a table, its name text, no unknown key."""
+    if not isinstance(entry, dict):
+        raise InvalidInputError(f"{path}: {kind} {k}: each {kind} is {expected}, got {fmt_number(entry)}")
+    name = entry.get("name", f"{kind} {k}")
+    if not isinstance(name, str):
+        raise InvalidInputError(f"{path}: {kind} {k}: name must be text, got {fmt_number(name)}")
+    where = f"{path}: {kind} {k}" + (f" ({name})" if "name" in entry else "")
+    unknown = sorted(set(entry) - set(keys))
+    if unknown:
+        raise InvalidInputError(f"{where}: unknown key {unknown[0]!r}; valid keys: {', '.join(keys)}")
+    return name, where
+
+
 def check_point(path: Path, k: int, entry: Any) -> dict[str, Any]:
     """One ``[[points]]`` entry checked: the keys, their types, exactly one way of giving the point."""
-    if not isinstance(entry, dict):
-        raise InvalidInputError(f"{path}: point {k}: each point is a [[points]] table with q_deg (or q_rad) or "
-                                f"position_m and rpy_deg, got {fmt_number(entry)}")
-    name = entry.get("name", f"point {k}")
-    if not isinstance(name, str):
-        raise InvalidInputError(f"{path}: point {k}: name must be text, got {fmt_number(name)}")
-    where = f"{path}: point {k}" + (f" ({name})" if "name" in entry else "")
-    unknown = sorted(set(entry) - set(POINT_KEYS))
-    if unknown:
-        raise InvalidInputError(f"{where}: unknown key {unknown[0]!r}; valid keys: {', '.join(POINT_KEYS)}")
+    name, where = _entry(path, "point", k, entry, POINT_KEYS, "a [[points]] table with q_deg (or q_rad) or "
+                         "position_m and rpy_deg")
     given = [key for key in ("q_deg", "q_rad") if key in entry]
     cartesian = [key for key in ("position_m", "rpy_deg") if key in entry]
     if len(given) > 1 or (given and cartesian):
@@ -129,16 +135,8 @@ def check_obstacles(path: Path, data: dict[str, Any]) -> list[dict[str, Any]]:
         raise InvalidInputError(f"{path}: obstacles must be [[obstacles]] tables, got {fmt_number(raw)}")
     out = []
     for k, entry in enumerate(raw, start=1):
-        if not isinstance(entry, dict):
-            raise InvalidInputError(f"{path}: obstacle {k}: each obstacle is an [[obstacles]] table with center_m "
-                                    f"and radius_m, got {fmt_number(entry)}")
-        name = entry.get("name", f"obstacle {k}")
-        if not isinstance(name, str):
-            raise InvalidInputError(f"{path}: obstacle {k}: name must be text, got {fmt_number(name)}")
-        where = f"{path}: obstacle {k}" + (f" ({name})" if "name" in entry else "")
-        unknown = sorted(set(entry) - set(OBSTACLE_KEYS))
-        if unknown:
-            raise InvalidInputError(f"{where}: unknown key {unknown[0]!r}; valid keys: {', '.join(OBSTACLE_KEYS)}")
+        name, where = _entry(path, "obstacle", k, entry, OBSTACLE_KEYS,
+                             "an [[obstacles]] table with center_m and radius_m")
         for key in ("center_m", "radius_m"):
             if key not in entry:
                 raise InvalidInputError(f"{where}: missing {key} (an obstacle is a sphere: center_m = [x, y, z] and "
