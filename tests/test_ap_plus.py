@@ -106,6 +106,27 @@ def test_step6_moving_stage_is_skipped_when_no_knot_can_move(robot):
     assert fixed["kept"] and res.duration_s == fixed["duration_s"]
 
 
+def test_fixed_stage_fallback_keeps_the_moving_stage_and_runs_the_fixed_one_only_without_it(robot, planned):
+    """fixed_stage = "fallback": the moving stage first, the same programme as beside the fixed stage, so case B's
+    result is the moving stage's of the default run to the bit (1.1506 s against the default's 1.1316 s here); where
+    the moving stage has nothing to move, the fixed stage runs and its result is the answer."""
+    task = planned["task"]
+    res = plan_ap_plus(robot, task, ApPlusOptions(fixed_stage="fallback"))
+    fixed, moving = res.diagnostics.programme["stages"]
+    assert fixed["reason"].startswith("not run") and "iterations" not in fixed and moving["kept"]
+    default_moving = planned["default"].diagnostics.programme["stages"][1]
+    assert res.duration_s == moving["duration_s"] == default_moving["duration_s"]
+    assert res.duration_s >= planned["default"].duration_s
+    rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
+    assert rep.passed, rep.failures
+    case_a = plan_ap_plus(robot, thesis_task("MOVEA"), ApPlusOptions(fixed_stage="fallback", free_midpoints=False))
+    fixed, moving = case_a.diagnostics.programme["stages"]
+    assert moving["reason"].startswith("no knot can move") and fixed["kept"]
+    assert case_a.duration_s == fixed["duration_s"]
+    with pytest.raises(InvalidInputError, match="fixed_stage must be one of always, fallback"):
+        ApPlusOptions(fixed_stage="never")
+
+
 def test_deviation_bound_it_cannot_meet_is_a_status_not_an_ok(robot):
     """With no rectification point allowed, segment 1 of case B keeps the hand 13 cm from its line after step 5
     (step 6 does not run on a result over the bound): the bound is a promise, so the result is not_converged naming

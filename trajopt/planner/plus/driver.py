@@ -394,23 +394,39 @@ class _Planner:
         that segment (moving the points never widens the shape). The faster kept result wins. Both start from
         step 5's trajectory: on the thesis task at 3 cm the moving stage reached 1.1325 s from there and 1.1513 s
         from the fixed stage's result; on 16 UR5 and Panda suite tasks, started from the fixed stage's result it
-        was slower on 6 (by 0.6-54 %), faster on 3 and within 0.5 % on 7. Returns (the record of the stage that
-        won, or of the last one, with ``stages`` holding both; the result or None).
+        was slower on 6 (by 0.6-54 %), faster on 3 and within 0.5 % on 7. With ``fixed_stage = "fallback"`` the
+        moving stage runs first and the fixed one only when the moving stage's result is not kept. Returns (the
+        record of the stage that won, or of the last one, with ``stages`` holding both, the fixed one first; the
+        result or None).
         """
         o, bound = self.options, self.options.max_deviation_m
         n_seg = len(self.movel)
-        info, best = self.programme(knots, traj, None if bound is None else np.full(n_seg, bound), movable=False)
+        fixed_bound = None if bound is None else np.full(n_seg, bound)
+        moving = o.free_rectification_points or o.free_midpoints
+        if moving and o.fixed_stage == "fallback":  # the moving stage first, the fixed one only if it is not kept
+            info2, other = self.programme(knots, traj, self.shape_bound_m(dev), movable=True)
+            if other is not None:
+                return info2 | {"kept": True, "stages": [{"moves_knots": False, "kept": False,
+                                                          "reason": "not run (fixed_stage = fallback)"}, info2]}, other
+            info, best = self.programme(knots, traj, fixed_bound, movable=False)
+            return (info if best is not None else info2) | {"kept": best is not None, "stages": [info, info2]}, best
+        info, best = self.programme(knots, traj, fixed_bound, movable=False)
         stages = [info]
-        if o.free_rectification_points or o.free_midpoints:
-            shape_bound = np.array([max(d[0], MIN_SHAPE_BOUND_M) for d in dev]) if bound is None else np.full(
-                n_seg, bound)
-            info2, other = self.programme(knots, traj, shape_bound, movable=True)
+        if moving:
+            info2, other = self.programme(knots, traj, self.shape_bound_m(dev), movable=True)
             stages.append(info2)
             if other is not None and (best is None or other[0].duration_s < best[0].duration_s):
                 info, best = info2, other
             elif best is None:
                 info = info2
         return info | {"kept": best is not None, "stages": stages}, best
+
+    def shape_bound_m(self, dev: list) -> np.ndarray:
+        """The moving stage's bound per segment [m]: ``max_deviation_m``, or step 5's deviation (1 mm at least)."""
+        bound = self.options.max_deviation_m
+        if bound is None:
+            return np.array([max(d[0], MIN_SHAPE_BOUND_M) for d in dev])
+        return np.full(len(self.movel), bound)
 
 
 def _knots_of(shape: ShapeConstraints) -> Knots:

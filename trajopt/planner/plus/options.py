@@ -10,6 +10,9 @@ from ...core.result import ConstraintSet
 from ..shape import VARIANTS
 
 
+FIXED_STAGE_MODES = ("always", "fallback")  # step 6's fixed stage: beside the moving one, or only when it is not kept
+
+
 @dataclass(frozen=True)
 class ApPlusOptions:
     """Options of :func:`trajopt.planner.plus.plan_ap_plus`; each improvement can be switched off (ablation).
@@ -53,6 +56,10 @@ class ApPlusOptions:
             to their direction), the hand kept within ``max_deviation_m`` of the lines or, without it, within step
             5's deviation on each MOVEL segment (the shape never widens); the via points never move. False: the
             points stay where improvement 3 or the thesis's rule put them.
+        fixed_stage: when step 6's fixed stage runs beside the moving one: ``"always"`` (both run, the faster result
+            is kept) or ``"fallback"`` (the moving stage first; the fixed stage only when the moving stage's result
+            is not kept: about 40 % less plan time, a slower result where the fixed stage would have won;
+            ``benchmarks/README.md``).
         free_midpoints: the moving stage also adds a knot inside every MOVEA transition (the timed trajectory's
             point halfway in time) and moves it in joint space (a MOVEA segment has no line to keep).
         avoid_obstacles: improvement 4 (seed line 1158): the task's obstacle spheres are answered by free knots
@@ -86,6 +93,7 @@ class ApPlusOptions:
     free_directions: bool = True
     free_rectification_points: bool = True
     free_midpoints: bool = True
+    fixed_stage: str = "always"
     avoid_obstacles: bool = True
     programme_samples: int = 12
     programme_max_iterations: int = 300
@@ -100,6 +108,9 @@ class ApPlusOptions:
         if self.max_deviation_m is not None and not (math.isfinite(self.max_deviation_m)
                                                      and self.max_deviation_m > 0.0):
             raise InvalidInputError(f"max_deviation_m must be > 0 [m] or None, got {self.max_deviation_m!r}")
+        if self.fixed_stage not in FIXED_STAGE_MODES:
+            raise InvalidInputError(f"fixed_stage must be one of {', '.join(FIXED_STAGE_MODES)}, got "
+                                    f"{self.fixed_stage!r}")
         object.__setattr__(self, "constraint_set", ConstraintSet(self.constraint_set))
         if self.constraint_set is ConstraintSet.SPEED_ACCELERATION:
             raise InvalidInputError("ap_plus keeps the torque limits: constraint_set must be 'torque' or "
