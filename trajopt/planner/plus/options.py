@@ -9,7 +9,6 @@ from ...core.errors import InvalidInputError
 from ...core.result import ConstraintSet
 from ..shape import VARIANTS
 
-
 FIXED_STAGE_MODES = ("always", "fallback")  # step 6's fixed stage: beside the moving one, or only when it is not kept
 
 
