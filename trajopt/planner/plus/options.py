@@ -55,12 +55,12 @@ class ApPlusOptions:
             to their direction), the hand kept within ``max_deviation_m`` of the lines or, without it, within step
             5's deviation on each MOVEL segment (the shape never widens); the via points never move. False: the
             points stay where improvement 3 or the thesis's rule put them.
-        fixed_stage: when step 6's fixed stage runs beside the moving one: ``"always"`` (both run, the faster result
-            is kept) or ``"fallback"`` (the moving stage first; the fixed stage only when the moving stage's result
-            is not kept: about 40 % less plan time, a slower result where the fixed stage would have won;
-            ``benchmarks/README.md``).
         free_midpoints: the moving stage also adds a knot inside every MOVEA transition (the timed trajectory's
             point halfway in time) and moves it in joint space (a MOVEA segment has no line to keep).
+        fixed_stage: when step 6's fixed stage runs beside the moving one: ``"always"`` (both run, the faster result
+            is kept) or ``"fallback"`` (the moving stage first; the fixed stage only when the moving stage's result
+            is not kept). Measured (``benchmarks/README.md``): the same T on 299 of the 300 suite tasks at 0.72-0.73x
+            the compute; on the thesis task case B 1.1506 s against 1.1316 s (the fixed stage wins there).
         avoid_obstacles: improvement 4 (seed line 1158): the task's obstacle spheres are answered by free knots
             (one where the hand goes deepest into each sphere it enters, moved out of it, steps 3-5 again, up to
             ``MAX_OBSTACLE_ROUNDS``), and step 6 keeps the hand out of them. False: they are ignored (the
