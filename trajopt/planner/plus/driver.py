@@ -165,6 +165,14 @@ class _Planner:
         a = knot_accelerations(knots, K, h, self.options.boundary_accelerations)
         return build_path(knots, K, a, h)
 
+    def timed(self, path: Trajectory) -> tuple[Trajectory, TimingInfo, list]:
+        """Step 5 on a path: its exact timing (TOPP-RA, checked densely) and the deviations on its 1 ms samples."""
+        o = self.options
+        traj, timing = time_optimal(self.robot, path, self.cs, n_grid=o.n_grid, torque_margin=o.torque_margin,
+                                    target_ratio=1.0)
+        return traj, timing, segment_deviations(self.robot, traj, self.shape.poses[:, :3],
+                                                traj.sample_times(DEFAULT_SAMPLE_STEP_S))
+
     def coarse_duration_s(self, path: Trajectory) -> float:
         grid = time_grid(path, self.options.n_grid_search)
         return profile_duration_s(grid, topp_profile(self.robot, path, grid, self.cs, 0.0))
@@ -251,15 +259,14 @@ class _Planner:
         times = knot_times_s(knots, traj)
         for k_ob, t, _ in sorted(hits, key=lambda h: -h[1]):  # latest first: the earlier transitions keep their index
             ob = self.obstacles[k_ob]
-            q = traj.q(np.array([t]))[0]
-            q_new, target = self.out_of(ob, q, traj.qd(np.array([t]))[0])
+            q, qd = traj.q(np.array([t]))[0], traj.qd(np.array([t]))[0]
+            q_new, target = self.out_of(ob, q, qd)
             name = ob.name or f"obstacle {k_ob + 1}"
             if q_new is None:
                 raise ConvergenceError(f"ap_plus: no joint vector within the limits puts the hand outside {name} near "
                                        f"t = {t:.3f} s (position-only IK towards {np.round(target, 3).tolist()} m and "
                                        "four other sides failed); move the obstacle or the via points")
             j = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, knots.n_knots - 2))
-            qd = traj.qd(np.array([t]))[0]
             e = qd / max(float(np.linalg.norm(qd)), np.finfo(float).tiny)
             xyz_new, rpy_deg = self.robot.hand_position_rpy(q_new)
             knots = knots.insert(j, q_new, e, np.concatenate([xyz_new, np.radians(rpy_deg)]), "free")
@@ -365,13 +372,10 @@ class _Planner:
             if excess > POSITION_TOLERANCE_RAD:
                 info["reason"] = f"its path leaves a joint position limit by {np.degrees(excess):.3g} deg"
                 return info | {"solve_time_s": time.perf_counter() - t0}, None
-            new, timing = time_optimal(self.robot, path, self.cs, n_grid=o.n_grid, torque_margin=o.torque_margin,
-                                       target_ratio=1.0)
+            new, timing, new_dev = self.timed(path)
         except TrajoptError as exc:
             info["reason"] = f"{type(exc).__name__}: {exc}"[:300]
             return info | {"solve_time_s": time.perf_counter() - t0}, None
-        new_dev = segment_deviations(self.robot, new, self.shape.poses[:, :3],
-                                     new.sample_times(DEFAULT_SAMPLE_STEP_S))
         info |= {"duration_s": new.duration_s, "solve_time_s": time.perf_counter() - t0,
                  "deviation_m": [d[0] for d in new_dev], "bound_m": None if bound_m is None else bound_m.tolist()}
         if bound_m is not None and self.segments_over_bound(new_dev, bound_m):
@@ -484,9 +488,7 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
         if bound is not None and planner.over_bound_m(plan["path"]) > 0.0:  # the search crossed the bound
             K, path, factor = planner.within_position_limits(knots, plan["K0"], plan["h"])  # step 2's speeds
             plan |= {"K": K, "path": path, "value": plan["heuristic"], "factor": factor}
-        traj, timing = time_optimal(robot, plan["path"], planner.cs, n_grid=options.n_grid,
-                                    torque_margin=options.torque_margin, target_ratio=1.0)
-        dev = segment_deviations(robot, traj, shape.poses[:, :3], traj.sample_times(DEFAULT_SAMPLE_STEP_S))
+        traj, timing, dev = planner.timed(plan["path"])
         if bound is None or final_rounds >= MAX_FINAL_ROUNDS:
             break
         knots, added = bound_rectification(robot, shape, knots, traj, bound, options.rectification_offset,
@@ -508,9 +510,7 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
         knots = planner.around_obstacles(knots, traj, hits)
         rounds += 1
         plan = planner.speeds(knots)
-        traj, timing = time_optimal(robot, plan["path"], planner.cs, n_grid=options.n_grid,
-                                    torque_margin=options.torque_margin, target_ratio=1.0)
-        dev = segment_deviations(robot, traj, shape.poses[:, :3], traj.sample_times(DEFAULT_SAMPLE_STEP_S))
+        traj, timing, dev = planner.timed(plan["path"])
     programme = None
     # step 6 is for speed: a result step 5 left over the bound is refused below (on the UR5 reliability tasks such
     # a programme took 134 s to fail; it can bring some within, e.g. the thesis task with no rectification point)
