@@ -222,21 +222,27 @@ class Trajectory:
         return path
 
     def knot_jumps(self) -> np.ndarray:
-        """|left - right| of (q, q_dot, q_ddot) at every interior knot, shape (K - 1, 3, n)."""
-        K = self.coefficients.shape[0]
-        out = np.zeros((max(K - 1, 0), 3, self.n_joints))
-        for k in range(K - 1):
-            h = self.breakpoints_s[k + 1] - self.breakpoints_s[k]
-            c_left = self.coefficients[k]
-            c_right = self.coefficients[k + 1]
-            for d in range(3):
-                cl, cr = c_left, c_right
-                for _ in range(d):
-                    cl = cl[:, 1:] * np.arange(1, cl.shape[1])
-                    cr = cr[:, 1:] * np.arange(1, cr.shape[1])
-                left = np.polynomial.polynomial.polyval(h, cl.T) if cl.shape[1] else np.zeros(self.n_joints)
-                right = cr[:, 0] if cr.shape[1] else np.zeros(self.n_joints)
-                out[k, d] = np.abs(left - right)
+        """|left - right| of (q, q_dot, q_ddot) at every interior knot, shape (K - 1, 3, n).
+
+        The left value is the piece's derivative polynomial at its length h by Horner's rule, all knots at once
+        (the same operations, in the same order, as ``numpy.polynomial.polynomial.polyval`` per knot).
+        """
+        K, n = self.coefficients.shape[0], self.n_joints
+        out = np.zeros((max(K - 1, 0), 3, n))
+        if K < 2:
+            return out
+        h = np.diff(self.breakpoints_s)[:-1, None]  # (K - 1, 1): the left pieces' lengths
+        cl, cr = self.coefficients[:-1], self.coefficients[1:]  # (K - 1, n, m)
+        for d in range(3):
+            if d:
+                cl = cl[:, :, 1:] * np.arange(1, cl.shape[2])
+                cr = cr[:, :, 1:] * np.arange(1, cr.shape[2])
+            if cl.shape[2] == 0:
+                break  # the derivative is zero on both sides
+            left = cl[:, :, -1] + 0.0 * h
+            for i in range(2, cl.shape[2] + 1):
+                left = cl[:, :, -i] + left * h
+            out[:, d] = np.abs(left - cr[:, :, 0])
         return out
 
 
