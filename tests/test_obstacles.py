@@ -1,6 +1,7 @@
 """Obstacles (improvement 4): spheres in the task file, checked by the validator, planned around by ap_plus."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -143,3 +144,61 @@ def test_plan_command_reads_the_obstacles_of_the_task_file(tmp_path, capsys):
     assert s["validation"]["passed"] and len(s["obstacle_clearance_m"]) == 1 and s["obstacle_clearance_m"][0] > 0
     assert main(["plan", str(task), "--method", "ap", "--out", str(tmp_path / "ap")]) == 3
     assert "the hand enters ball by 4.5 cm" in capsys.readouterr().out
+
+
+BALL_TASK = Path(__file__).resolve().parents[1] / "experiments" / "tasks" / "thesis_ball.toml"
+
+
+def _distance_to_line_m(a, b, c) -> float:
+    d = b - a
+    return float(np.linalg.norm(c - (a + (c - a) @ d / (d @ d) * d)))
+
+
+def test_a_bound_an_obstacle_covers_is_refused_before_planning(robot):
+    """thesis_ball.toml: the line P2 -> P3 passes 3.03 cm from the 8 cm ball's centre, so with a 3 cm bound every
+    admissible path crosses the ball's mid-plane inside it: refused at once (infeasible), with the bound that would
+    leave room (radius - distance), rather than after rounds of free knots."""
+    task = load_task(BALL_TASK)
+    xyz = robot.hand_positions(task.joint_points(robot))
+    ob = task.obstacles[0]
+    d = _distance_to_line_m(xyz[1], xyz[2], np.asarray(ob.center_m))
+    res = solve("ap_plus", robot, task, {"max_deviation_m": 0.03})
+    assert res.status.value == "infeasible" and res.trajectory is None
+    assert res.message == (f"segment 2 (P2 -> P3, MOVEL): ball (radius 8 cm) lies {100 * d:.3g} cm from the line and "
+                           f"covers its 3 cm bound: no path within the bound passes it; raise max_deviation_m above "
+                           f"{100 * (ob.radius_m - d):.3g} cm, move the obstacle, or plan the segment with MOVEA")
+
+
+@pytest.mark.parametrize("excess_m,refused", [(1e-4, True), (-1e-4, False)])
+def test_the_covering_test_is_radius_against_distance_plus_bound(robot, excess_m, refused):
+    """The refusal is exact geometry: a sphere whose radius is 0.1 mm more than its distance from the line plus the
+    bound covers the bound's disk; 0.1 mm less leaves a gap, and the check lets the planner try."""
+    task = thesis_task()
+    q = task.joint_points(robot)
+    shape = driver.step1_shape_constraints(robot, task, q, epsilon=0.1, variant="listing")
+    a, b = shape.poses[1, :3], shape.poses[2, :3]
+    normal = np.cross(b - a, [0.0, 1.0, 0.0])
+    centre = 0.5 * (a + b) + 0.02 * normal / np.linalg.norm(normal)  # 2 cm off the middle of segment 2
+    bound = 0.03
+    ob = Obstacle(tuple(centre.tolist()), 0.02 + bound + excess_m, "ball")
+    if refused:
+        with pytest.raises(driver.InfeasibleError,
+                           match=r"^segment 2 \(P2 -> P3, MOVEL\): ball \(radius 5.01 cm\) lies 2 cm from the line"):
+            driver._check_bound_passable(task, shape, (ob,), bound)
+    else:
+        driver._check_bound_passable(task, shape, (ob,), bound)
+
+
+def test_ap_plus_plans_around_an_obstacle_within_a_bound(robot):
+    """thesis_ball.toml with a 6 cm bound (1.03 cm of room between the ball and the bound, across the line): the
+    free knot goes across the line from the ball's centre, within the bound, and the trajectory keeps out of the
+    ball and within the bound on 0.2 ms samples (before, the knot went radially out, 8.5 cm from the line, and the
+    task was refused after its rounds)."""
+    task = load_task(BALL_TASK)
+    bound = 0.06
+    res = solve("ap_plus", robot, task, {"max_deviation_m": bound})
+    assert res.ok, res.message
+    assert "free" in res.diagnostics.knot_kinds
+    rep = validate(res.trajectory, robot, task.joint_points(robot), obstacles=task.obstacles, step_s=FINE_STEP_S)
+    assert rep.passed, rep.failures
+    assert rep.min_obstacle_clearance_m > 0.0 and rep.max_deviation_cm <= 100 * bound

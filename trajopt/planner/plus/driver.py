@@ -23,7 +23,10 @@ Improvement 4 (``avoid_obstacles``, the task's obstacle spheres): between steps 
 takes the hand into a sphere (1 ms samples), a ``"free"`` knot is added at the deepest sample, the hand there moved
 out of the sphere by position-only IK (:meth:`_Planner.out_of`), and steps 3-5 run again, until the hand keeps out
 of every sphere; step 6's programmes keep it out at their samples, and a stage's result that enters one is not
-kept. Only the hand point is kept out (not the links).
+kept. Only the hand point is kept out (not the links). With ``max_deviation_m``, a sphere that covers a MOVEL
+segment's bound (radius >= its distance from the line + the bound, centre projecting inside the segment) is refused
+before planning, and a free knot on a MOVEL segment goes first across the line from the centre, half way from the
+sphere to the bound; the obstacle rounds fall back to step 2's speeds like the main ones.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ...core.errors import ConvergenceError, InfeasibleError, JointLimitError, TrajoptError
+from ...core.errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError, TrajoptError
 from ...core.result import ConstraintSet, Result, Status
 from ...core.tasks import Command
 from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
@@ -58,6 +61,11 @@ OBSTACLE_CLEARANCE_FRACTION = 0.25  # of the radius, plus OBSTACLE_CLEARANCE_M
 OBSTACLE_CLEARANCE_M = 0.01  # [m]
 OBSTACLE_TOLERANCE_M = 1e-4  # [m] depth that counts as entering (the validator's Tolerances.obstacle_m)
 MAX_OBSTACLE_ROUNDS = 6  # rounds of one knot per obstacle the hand enters, each followed by steps 3-5
+# with a deviation bound, the side across the segment's line from an obstacle's centre is tried at this fraction of
+# the room between the sphere and the bound (no further out than the other sides), when that puts the hand at least
+# OBSTACLE_MIN_CLEARANCE_M outside the sphere
+OBSTACLE_LINE_FRACTION = 0.5
+OBSTACLE_MIN_CLEARANCE_M = 2e-3  # [m]
 
 
 @dataclass
@@ -204,6 +212,17 @@ class _Planner:
         K, path, factor = self.within_position_limits(knots, K, h)
         return {"K": K, "K0": K0, "h": h, "path": path, "value": value, "heuristic": heuristic, "factor": factor}
 
+    def bounded_speeds(self, knots: Knots) -> dict:
+        """:meth:`speeds`, with step 2's speeds when the search's path crosses ``max_deviation_m``.
+
+        The search's bound is a penalty, not a promise: the main rounds and the obstacle rounds alike fall back.
+        """
+        plan = self.speeds(knots)
+        if self.options.max_deviation_m is not None and self.over_bound_m(plan["path"]) > 0.0:
+            K, path, factor = self.within_position_limits(knots, plan["K0"], plan["h"])
+            plan |= {"K": K, "path": path, "value": plan["heuristic"], "factor": factor}
+        return plan
+
     def within_position_limits(self, knots: Knots, K: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, Trajectory,
                                                                                             float]:
         """(magnitudes, path, factor) keeping the joint position limits exactly.
@@ -260,25 +279,35 @@ class _Planner:
         for k_ob, t, _ in sorted(hits, key=lambda h: -h[1]):  # latest first: the earlier transitions keep their index
             ob = self.obstacles[k_ob]
             q, qd = traj.q(np.array([t]))[0], traj.qd(np.array([t]))[0]
-            q_new, target = self.out_of(ob, q, qd)
+            j = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, knots.n_knots - 2))
+            seg = int(knots.segment[j])
+            line = None
+            if self.options.max_deviation_m is not None and self.movel[seg]:
+                line = (self.shape.poses[seg, :3], self.shape.poses[seg + 1, :3], self.options.max_deviation_m)
+            q_new, target = self.out_of(ob, q, qd, line)
             name = ob.name or f"obstacle {k_ob + 1}"
             if q_new is None:
                 raise ConvergenceError(f"ap_plus: no joint vector within the limits puts the hand outside {name} near "
                                        f"t = {t:.3f} s (position-only IK towards {np.round(target, 3).tolist()} m and "
                                        "four other sides failed); move the obstacle or the via points")
-            j = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, knots.n_knots - 2))
             e = qd / max(float(np.linalg.norm(qd)), np.finfo(float).tiny)
             xyz_new, rpy_deg = self.robot.hand_position_rpy(q_new)
             knots = knots.insert(j, q_new, e, np.concatenate([xyz_new, np.radians(rpy_deg)]), "free")
             times = np.insert(times, j + 1, t)
         return knots
 
-    def out_of(self, ob, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
+    def out_of(self, ob, q: np.ndarray, qd: np.ndarray, line: tuple | None = None
+               ) -> tuple[np.ndarray | None, np.ndarray]:
         """A joint vector putting the hand outside the sphere ``ob``, near q; and the first side tried [m].
 
         The sides: radially out from the centre (when the hand is off it by a tenth of the radius or more), then the
         four directions perpendicular to the hand's velocity; the IK that reaches one with the smallest joint
         displacement wins (a side can be out of the arm's reach). None when none is reached.
+
+        ``line``: (start [m], end [m], bound [m]) of the MOVEL segment the knot is on, with ``max_deviation_m``.
+        One more side is then tried first, across the line from the centre, ``OBSTACLE_LINE_FRACTION`` of the way
+        from the sphere to the bound, and the sides within the bound of the line win over those beyond it (a knot
+        beyond the bound can only end in a refusal).
         """
         xyz = self.robot.hand_positions(q[None, :])[0]
         c = np.asarray(ob.center_m, dtype=float)
@@ -295,8 +324,26 @@ class _Planner:
             sides.insert(0, d / float(np.linalg.norm(d)))
         reach = ob.radius_m * (1.0 + OBSTACLE_CLEARANCE_FRACTION) + OBSTACLE_CLEARANCE_M
         targets = [c + reach * u for u in sides]
-        found = [q_new for q_new in (position_ik(self.robot, x, q) for x in targets) if q_new is not None]
-        best = min(found, key=lambda x: float(np.linalg.norm(x - q))) if found else None
+        if line is not None:
+            a, b, bound = (np.asarray(x, dtype=float) for x in line)
+            lam, foot = _line_foot(a, b, c)
+            across = foot - c
+            d = float(np.linalg.norm(across))
+            room = d + float(bound) - ob.radius_m  # [m] between the sphere and the bound, across the line
+            if d > 0.0 and OBSTACLE_LINE_FRACTION * room >= OBSTACLE_MIN_CLEARANCE_M:
+                r_line = ob.radius_m + min(reach - ob.radius_m, OBSTACLE_LINE_FRACTION * room)
+                targets.insert(0, c + r_line * across / d)
+
+        def off_line(x: np.ndarray) -> float:  # distance beyond the bound of the segment [m] (0: within)
+            if line is None:
+                return 0.0
+            lam, foot = _line_foot(a, b, x)
+            nearest = a + float(np.clip(lam, 0.0, 1.0)) * (b - a)
+            return max(0.0, float(np.linalg.norm(x - nearest)) - float(bound))
+
+        found = [(off_line(x), float(np.linalg.norm(q_new - q)), q_new)
+                 for x, q_new in ((x, position_ik(self.robot, x, q)) for x in targets) if q_new is not None]
+        best = min(found, key=lambda f: f[:2])[2] if found else None
         return best, targets[0]
 
     def with_midpoints(self, knots: Knots, traj: Trajectory, times_s: np.ndarray) -> tuple[Knots, np.ndarray]:
@@ -433,6 +480,41 @@ class _Planner:
         return np.full(len(self.movel), bound)
 
 
+def _line_foot(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[float, np.ndarray]:
+    """(lambda, foot): the point of the line a + lambda (b - a) nearest c, and its parameter."""
+    d = b - a
+    lam = float((c - a) @ d / max(float(d @ d), np.finfo(float).tiny))
+    return lam, a + lam * d
+
+
+def _check_bound_passable(task, shape: ShapeConstraints, obstacles: tuple, bound_m: float) -> None:
+    """Refuse a task whose deviation bound no path can keep around an obstacle.
+
+    A MOVEL segment's hand path stays within ``bound_m`` of the segment, so it crosses the plane perpendicular to
+    the segment through an obstacle's centre (when the centre projects inside the segment) inside the disk of
+    radius ``bound_m`` around the line; the sphere cuts that plane in a disk of its radius, ``d`` from the line.
+    When ``radius >= d + bound_m`` the sphere's disk covers the bound's: every admissible path enters the sphere.
+
+    Raises:
+        InfeasibleError: naming the segment, the obstacle, and the bound that would leave room.
+    """
+    names = [p.name or f"point {k + 1}" for k, p in enumerate(task.points)]
+    xyz = shape.poses[:, :3]
+    for j, cmd in enumerate(shape.commands):
+        if cmd is not Command.MOVEL:
+            continue
+        for k, ob in enumerate(obstacles):
+            c = np.asarray(ob.center_m, dtype=float)
+            lam, foot = _line_foot(xyz[j], xyz[j + 1], c)
+            d = float(np.linalg.norm(c - foot))
+            if 0.0 < lam < 1.0 and ob.radius_m >= d + bound_m:
+                raise InfeasibleError(
+                    f"segment {j + 1} ({names[j]} -> {names[j + 1]}, MOVEL): {ob.name or f'obstacle {k + 1}'} "
+                    f"(radius {100 * ob.radius_m:.3g} cm) lies {100 * d:.3g} cm from the line and covers its "
+                    f"{100 * bound_m:g} cm bound: no path within the bound passes it; raise max_deviation_m above "
+                    f"{100 * (ob.radius_m - d):.3g} cm, move the obstacle, or plan the segment with MOVEA")
+
+
 def _knots_of(shape: ShapeConstraints) -> Knots:
     n = len(shape.joint_points)
     return Knots(shape.joint_points.copy(), shape.joint_unit_velocity.copy(), np.arange(n - 1),
@@ -463,6 +545,8 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
     shape = step1_shape_constraints(robot, task, q_pts, epsilon=options.epsilon, variant=options.variant)
     t1 = time.perf_counter()
     planner = _Planner(robot, shape, options, task.obstacles if options.avoid_obstacles else ())
+    if options.max_deviation_m is not None:
+        _check_bound_passable(task, shape, planner.obstacles, options.max_deviation_m)
     knots = _knots_of(shape)
     bound = options.max_deviation_m
     rounds = 0
@@ -484,10 +568,7 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
     final_rounds = 0
     while True:
         rounds += 1
-        plan = planner.speeds(knots)
-        if bound is not None and planner.over_bound_m(plan["path"]) > 0.0:  # the search crossed the bound
-            K, path, factor = planner.within_position_limits(knots, plan["K0"], plan["h"])  # step 2's speeds
-            plan |= {"K": K, "path": path, "value": plan["heuristic"], "factor": factor}
+        plan = planner.bounded_speeds(knots)
         traj, timing, dev = planner.timed(plan["path"])
         if bound is None or final_rounds >= MAX_FINAL_ROUNDS:
             break
@@ -509,8 +590,17 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
                                    "free knots; move the obstacle or the via points")
         knots = planner.around_obstacles(knots, traj, hits)
         rounds += 1
-        plan = planner.speeds(knots)
-        traj, timing, dev = planner.timed(plan["path"])
+        plan = planner.bounded_speeds(knots)
+        try:
+            traj, timing, dev = planner.timed(plan["path"])
+        except InvalidInputError:
+            raise
+        except TrajoptError as exc:  # the path around the obstacles could not be timed: say where it came from
+            names = ", ".join(planner.obstacles[k].name or f"obstacle {k + 1}" for k, _, _ in hits)
+            why = str(exc).removeprefix("ap_plus: ")
+            raise ConvergenceError(f"ap_plus: round {obstacle_round + 1} of free knots around {names}: {why}; move "
+                                   "the obstacle or the via points"
+                                   + (", or raise max_deviation_m" if bound is not None else "")) from exc
     programme = None
     # step 6 is for speed: a result step 5 left over the bound is refused below (on the UR5 reliability tasks such
     # a programme took 134 s to fail; it can bring some within, e.g. the thesis task with no rectification point)
