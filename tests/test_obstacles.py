@@ -190,15 +190,26 @@ def test_the_covering_test_is_radius_against_distance_plus_bound(robot, excess_m
 
 
 def test_ap_plus_plans_around_an_obstacle_within_a_bound(robot):
-    """thesis_ball.toml with a 6 cm bound (1.03 cm of room between the ball and the bound, across the line): the
-    free knot goes across the line from the ball's centre, within the bound, and the trajectory keeps out of the
-    ball and within the bound on 0.2 ms samples (before, the knot went radially out, 8.5 cm from the line, and the
-    task was refused after its rounds)."""
+    """thesis_ball.toml with a 6 cm bound (1.03 cm of room between the ball and the bound, across the line), steps
+    1-5: the free knot goes across the line from the ball's centre, within the bound, and the trajectory keeps out
+    of the ball and within the bound on 0.2 ms samples (before, the knot went radially out, 12.8 cm from the line,
+    and the task was refused after its rounds)."""
     task = load_task(BALL_TASK)
     bound = 0.06
-    res = solve("ap_plus", robot, task, {"max_deviation_m": bound})
+    res = solve("ap_plus", robot, task, {"max_deviation_m": bound, "knot_programme": False})
     assert res.ok, res.message
-    assert "free" in res.diagnostics.knot_kinds
+    kinds = res.diagnostics.knot_kinds
+    assert kinds.count("free") == 1
     rep = validate(res.trajectory, robot, task.joint_points(robot), obstacles=task.obstacles, step_s=FINE_STEP_S)
     assert rep.passed, rep.failures
     assert rep.min_obstacle_clearance_m > 0.0 and rep.max_deviation_cm <= 100 * bound
+    # the free knot's hand: outside the ball, across the line from its centre, within the bound
+    xyz = robot.hand_positions(task.joint_points(robot))
+    path = res.diagnostics.path
+    t_knots = path.breakpoints_s
+    hand = robot.hand_positions(path.q(t_knots[[kinds.index("free")]]))[0]
+    centre = np.asarray(task.obstacles[0].center_m)
+    assert np.linalg.norm(hand - centre) > task.obstacles[0].radius_m
+    assert _distance_to_line_m(xyz[1], xyz[2], hand) <= bound
+    side = np.cross(xyz[2] - xyz[1], hand - xyz[1]) @ np.cross(xyz[2] - xyz[1], centre - xyz[1])
+    assert side < 0.0
