@@ -67,7 +67,11 @@ GUESS_SPEED_FACTOR = 1.875  # peak / mean speed of a quintic rest-to-rest profil
 MIN_PHASE_S, MAX_PHASE_S = 1e-3, 60.0  # [s] bounds of every phase duration
 TORQUE_ONLY_SPEED_CAP_FACTOR = np.inf  # optional cap = factor x qd_max under ``torque`` (none by default)
 DEFAULT_REGULARIZATION = 1e-6  # [s] weight of sum |h j / a_scale|^2 / K (vanishes as N grows)
-KNOT_JUMP_TOLERANCE = 1e-6  # [rad, rad/s, rad/s^2] largest acceptable gap between consecutive pieces at a node
+# largest acceptable gap of the integrated jerks at a node (the dynamics' defect), relative to each state row's scale
+# (the guess's magnitude, at least 1 rad, rad/s, rad/s^2): IPOPT's constr_viol_tol (1e-9) holds on the scaled gaps, so
+# on a Panda's accelerations (scales ~1e3 rad/s^2) a converged solve has physical gaps of 1e-6 and more; an absolute
+# 1e-6 refused 24 converged UR5 / Panda suite solves (Solve_Succeeded, gaps 1.1-2.3e-6 rad/s^2)
+KNOT_JUMP_TOLERANCE = 1e-6
 SCALE_FLOOR = 1e-3  # smallest variable scale, relative to the largest of its kind
 SOLVERS = ("ipopt", "fatrop")
 # the stage function and its derivatives as compiled C (casadi_codegen; about 8x faster solves, same iterates), when
@@ -111,6 +115,8 @@ class CasadiDiagnostics:
         regularization_term: objective minus duration [s].
         warm_start: what the first solve started from.
         knot_jump: largest gap of (q, q_dot, q_ddot) between consecutive pieces (solver round-off).
+        knot_jump_relative: the same gaps over each state row's scale (at least 1), the consistency check's
+            measure (``KNOT_JUMP_TOLERANCE``).
         peak_speed_over_qd_max: peak node speed / qd_max (``torque`` set only; NaN otherwise).
         checks_per_interval, torque_margin, regularization, max_deviation_m: the transcription's settings
             (``torque_margin``: the largest of the per-motor margins of the reported solve).
@@ -139,6 +145,7 @@ class CasadiDiagnostics:
     regularization_term: float = float("nan")
     warm_start: str = ""
     knot_jump: float = 0.0
+    knot_jump_relative: float = 0.0
     peak_speed_over_qd_max: float = float("nan")
     checks_per_interval: int = DEFAULT_CHECKS_PER_INTERVAL
     torque_margin: float = 0.0
@@ -471,9 +478,10 @@ class TimeOptimalProblem:
         w = np.array(sol["x"]).ravel()
         X, U = self.split(w, S)
         traj, jump = self.trajectory_of(X, U)
-        if jump > KNOT_JUMP_TOLERANCE:
-            raise SolverError(f"{what}: consecutive pieces differ by {jump:.3g} at a node (> {KNOT_JUMP_TOLERANCE:g});"
-                              " the solution is not consistent", status)
+        relative = float(np.max(np.abs(self._defects(X, U)) / np.maximum(S[:3 * self.n], 1.0)[:, None]))
+        if relative > KNOT_JUMP_TOLERANCE:
+            raise SolverError(f"{what}: consecutive pieces differ by {jump:.3g} at a node ({relative:.3g} of the "
+                              f"state's scale, > {KNOT_JUMP_TOLERANCE:g}); the solution is not consistent", status)
         T = X[3 * self.n, :-1].reshape(self.P, self.N).sum(axis=1)
         peak = float("nan")
         if self.constraint_set is ConstraintSet.TORQUE:
@@ -484,12 +492,20 @@ class TimeOptimalProblem:
             converged=False, refinement=[(self.N, traj.duration_s, iters, solve_time)],
             phase_durations_s=T.tolist(), objective=float(sol["f"]),
             regularization_term=float(sol["f"]) - float(np.sum(T)), warm_start=source, knot_jump=jump,
+            knot_jump_relative=relative,
             peak_speed_over_qd_max=peak, checks_per_interval=self.n_checks, torque_margin=float(np.max(margins)),
             regularization=self.regularization, max_deviation_m=self.max_deviation_m, decision_vector=w,
             torque_margins=margins.tolist(), stage_code=self.stage_code)
         diag.node_states = (X, U)
         return Result("casadi", traj, self.constraint_set, Status.OK, self.build_time_s, solve_time,
                       visits_via_points=True, diagnostics=diag)
+
+    def _defects(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """(q, q_dot, q_ddot) integrated over each interval with its jerk, minus the next node's (3 n, K)."""
+        n = self.n
+        q, v, a, h, j = X[:n, :-1], X[n:2 * n, :-1], X[2 * n:3 * n, :-1], X[3 * n, :-1], U[:n]
+        ends = np.vstack([q + h * v + h ** 2 / 2 * a + h ** 3 / 6 * j, v + h * a + h ** 2 / 2 * j, a + h * j])
+        return ends - X[:3 * n, 1:]
 
     def trajectory_of(self, X: np.ndarray, U: np.ndarray) -> tuple[Trajectory, float]:
         """The piecewise cubic of the node states, and the largest gap of the integrated jerks at a node.
@@ -503,13 +519,12 @@ class TimeOptimalProblem:
         2026-12-18).
         """
         n = self.n
-        q, v, a, h, j = X[:n, :-1], X[n:2 * n, :-1], X[2 * n:3 * n, :-1], X[3 * n, :-1], U[:n]
+        q, v, h = X[:n, :-1], X[n:2 * n, :-1], X[3 * n, :-1]
         q1, v1 = X[:n, 1:], X[n:2 * n, 1:]
         c2 = (3.0 * (q1 - q) - h * (2.0 * v + v1)) / h ** 2
         c3 = (2.0 * (q - q1) + h * (v + v1)) / h ** 3
         coeffs = np.stack([q, v, c2, c3], axis=-1).transpose(1, 0, 2)  # (K, n, 4)
-        ends = np.vstack([q + h * v + h ** 2 / 2 * a + h ** 3 / 6 * j, v + h * a + h ** 2 / 2 * j, a + h * j])
-        jump = float(np.max(np.abs(ends - X[:3 * n, 1:])))
+        jump = float(np.max(np.abs(self._defects(X, U))))
         breakpoints = np.concatenate([[0.0], np.cumsum(h)])
         return Trajectory(breakpoints, coeffs, breakpoints[::self.N].copy(), continuity_order=1), jump
 
