@@ -596,9 +596,9 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
         except InvalidInputError:
             raise
         except TrajoptError as exc:  # the path around the obstacles could not be timed: say where it came from
-            names = ", ".join(planner.obstacles[k].name or f"obstacle {k + 1}" for k, _, _ in hits)
+            around = ", ".join(planner.obstacles[k].name or f"obstacle {k + 1}" for k, _, _ in hits)
             why = str(exc).removeprefix("ap_plus: ")
-            raise ConvergenceError(f"ap_plus: round {obstacle_round + 1} of free knots around {names}: {why}; move "
+            raise ConvergenceError(f"ap_plus: round {obstacle_round + 1} of free knots around {around}: {why}; move "
                                    "the obstacle or the via points"
                                    + (", or raise max_deviation_m" if bound is not None else "")) from exc
     programme = None
