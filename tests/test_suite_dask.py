@@ -211,3 +211,37 @@ def test_ok_rows_of_exact_methods_pass_the_validator(reference):
     summary = summary_table(df).set_index("method")
     for method in ("casadi_free", "casadi_dev_ap", "toppra_spline", "toppra_ap"):
         assert (summary.loc[[method], "ok_failing_contract"] == 0).all()
+
+
+def test_a_clone_folder_resumes_from_its_csv_and_reruns_refused_jobs(reference, tmp_path, keys):
+    """A clone's suite folder holds jobs.csv and report.md, no store: it reads as the store did, its report keeps
+    the run lines, and a run resumes from the CSV; ``--rerun TEXT`` runs again the not-ok rows whose message
+    holds TEXT, and the job comes back with the result it had."""
+    import shutil
+
+    clone = tmp_path / "clone"
+    clone.mkdir()
+    for name in ("jobs.csv", "report.md", "suite.json", "tasks.json"):
+        shutil.copy(reference / name, clone / name)
+    _same(_results(clone), _results(reference))
+    df = pd.read_csv(clone / "jobs.csv", keep_default_na=False)
+    i = int(df.index[df["method"] == "toppra_spline"][0])
+    key = df.loc[i, "job_key"]
+    df.loc[i, ["status", "message"]] = ["solver_failed", "refused by the old check"]
+    df.to_csv(clone / "jobs.csv", index=False)
+    p = subprocess.run([*CLI, "suite-report", str(clone), "--no-figures"], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr
+    runs = [ln for ln in (reference / "report.md").read_text().splitlines() if ln.startswith("- run: ")]
+    assert runs and [ln for ln in (clone / "report.md").read_text().splitlines() if ln.startswith("- run: ")] == runs
+    p = _suite(["--out", str(clone), "--workers", "1", "--rerun", "by the old check"])
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert f"no store in {clone}: {len(keys)} rows imported from jobs.csv" in p.stdout
+    assert "1 stored jobs not ok with 'by the old check' in their message: run again" in p.stdout
+    assert f"{len(keys) - 1} already in the store (resume)" in p.stdout and "(1 run, 0 not ok)" in p.stdout
+    _same(_results(clone), _results(reference))
+    assert _results(clone).loc[key, "status"] == "ok"
+    p = subprocess.run([*CLI, "suite-report", str(clone), "--no-figures"], capture_output=True, text=True,
+                       timeout=300)
+    lines = [ln for ln in (clone / "report.md").read_text().splitlines() if ln.startswith("- run: ")]
+    assert lines[:-1] == runs and "--rerun 'by the old check'`: 1 jobs in" in lines[-1]

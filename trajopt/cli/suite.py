@@ -15,8 +15,10 @@ def _cmd_suite(args) -> int:
         raise InvalidInputError("--resume and --force contradict each other: --force starts over")
     config = SuiteConfig.from_toml(args.config)
     text = Path(args.config).read_text(encoding="utf-8")
+    if args.rerun is not None and args.force:
+        raise InvalidInputError("--rerun and --force contradict each other: --force starts over")
     run = run_suite(config, args.out, scheduler=args.scheduler, workers=args.workers, force=args.force,
-                    config_text=text, progress=lambda *a, **k: print(*a, **k, flush=True))
+                    config_text=text, progress=lambda *a, **k: print(*a, **k, flush=True), rerun=args.rerun)
     if run.interrupted_by:
         return run.exit_code
     print(f"report: trajopt suite-report {args.out}")
@@ -36,13 +38,15 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("suite", help="run a benchmark suite (tasks x methods) on Dask into a resumable store")
     p.add_argument("config", help="suite file (TOML; see experiments/suites/)")
     p.add_argument("--out", required=True, help="suite folder (store.sqlite, jobs.csv, jobs.parquet); an existing "
-                                                "suite folder is resumed")
+                                                "suite folder is resumed (from its store, or from its jobs.csv)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (tcp://host:8786); "
                                                      "default: a local cluster")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     p.add_argument("--resume", action="store_true", help="skip the jobs already stored (the default when the "
                                                          "folder holds a store)")
     p.add_argument("--force", action="store_true", help="start over: remove the store and exports first")
+    p.add_argument("--rerun", metavar="TEXT", default=None,
+                   help="run again the stored jobs that are not ok and whose message contains TEXT (after a fix)")
     p.set_defaults(func=_cmd_suite)
     p = subparsers.add_parser("suite-report", help="summarise a suite folder: Markdown tables and PNG figures")
     p.add_argument("dir", help="suite folder written by `trajopt suite`")

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ...core.files import atomic_write_text
-from .store import STORE_NAME, Store, load_jobs
+from .store import STORE_NAME, Store, load_jobs, runs_of_report
 
 
 def _q(x, p: float) -> float:
@@ -116,8 +116,11 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
     """Write ``report.md`` (and figures) for a suite folder; return the report's path."""
     out = Path(suite_dir)
     df = load_jobs(out)
-    with Store(out / STORE_NAME) as s:
-        meta = s.meta()
+    if (out / STORE_NAME).exists():
+        with Store(out / STORE_NAME) as s:
+            meta = s.meta()
+    else:  # a clone's folder (jobs.csv, no store): the run lines of its report are kept
+        meta = runs_of_report(out / "report.md")
     info = {}
     if (out / "suite.json").exists():
         info = json.loads((out / "suite.json").read_text(encoding="utf-8"))

@@ -17,6 +17,7 @@ import contextlib
 import json
 import logging
 import os
+import shlex
 import signal
 import sys
 import time
@@ -29,7 +30,7 @@ from ...core.errors import InvalidInputError
 from ...core.files import atomic_write_text
 from .config import SuiteConfig
 from .jobs import Job, expand_jobs, generated_tasks
-from .store import STORE_NAME, Store, export
+from .store import STORE_NAME, Store, export, import_csv
 
 OWNED = (STORE_NAME, STORE_NAME + "-wal", STORE_NAME + "-shm", "jobs.csv", "jobs.parquet", "jobs.partial.csv",
          "jobs.partial.parquet", "tasks.json", "suite.json", "report.md", "figures")
@@ -74,20 +75,25 @@ class SuiteRun:
 
 
 def prepare_out_dir(out_dir: str | Path, force: bool) -> tuple[Path, bool]:
-    """Check the suite folder; with ``force`` remove what a suite run owns there. Returns (path, resuming)."""
+    """Check the suite folder; with ``force`` remove what a suite run owns there. Returns (path, resuming).
+
+    A folder with a store is resumed from it; one with an exported ``jobs.csv`` and no store (a clone's) is
+    resumed from the CSV (:func:`~.store.import_csv`).
+    """
     from ...core.files import check_out_dir
     from ...core.files import prepare_out_dir as remove_owned
 
     out = check_out_dir(out_dir)
     has_store = (out / STORE_NAME).exists()
-    if out.exists() and not has_store and not force and any(out.iterdir()):
+    has_export = (out / "jobs.csv").exists()
+    if out.exists() and not has_store and not has_export and not force and any(out.iterdir()):
         raise InvalidInputError(f"--out {out}: the folder exists and holds no suite store; choose an empty or new "
                                 "folder, or give --force to use it anyway")
     if force:
         remove_owned(out, OWNED)
         has_store = False
     out.mkdir(parents=True, exist_ok=True)
-    return out, has_store
+    return out, has_store or (has_export and not force)
 
 
 class _Stop:
@@ -169,7 +175,8 @@ def _row_of_error(exc: BaseException, job: Job) -> dict[str, Any]:
 
 def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None = None, workers: int | None = None,
               force: bool = False, config_text: str | None = None, check_options: bool = True,
-              progress: Callable[..., Any] = print, progress_bar: bool | None = None) -> SuiteRun:
+              progress: Callable[..., Any] = print, progress_bar: bool | None = None,
+              rerun: str | None = None) -> SuiteRun:
     """Run (or complete) a suite into ``out_dir`` (see the module docstring).
 
     Args:
@@ -182,6 +189,8 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
         check_options: check every entry's options before running (see :func:`~.jobs.expand_jobs`).
         progress: where progress lines go (``print``-like).
         progress_bar: draw a tqdm bar (default: when stderr is a terminal).
+        rerun: run again the stored jobs that are not ok and whose message contains this text (after a fix of
+            what refused them); their old rows are removed first.
     """
     t_start = time.perf_counter()
     out, resuming = prepare_out_dir(out_dir, force)
@@ -191,10 +200,20 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
     if len(set(keys)) != len(keys):
         raise InvalidInputError(f"suite {config.name!r}: two jobs have the same inputs (a method entry repeats "
                                 "another); remove the duplicate")
-    _write_inputs(out, config, tasks, jobs, config_text)
+    from_csv = resuming and not (out / STORE_NAME).exists()
+    if rerun is not None and not rerun.strip():
+        raise InvalidInputError("--rerun needs a piece of the messages to match, got an empty text")
     stop = _Stop()
     with Store(out / STORE_NAME) as store, _signals(stop):
+        if from_csv:  # a clone's folder: its exported rows first (the report keeps its run lines)
+            n_in, n_skip = import_csv(store, out / "jobs.csv", {j.key: j for j in jobs}, out / "report.md")
+            progress(f"suite {config.name}: no store in {out}: {n_in} rows imported from jobs.csv"
+                     + (f" ({n_skip} rows of other jobs skipped)" if n_skip else ""))
+        _write_inputs(out, config, tasks, jobs, config_text)
         store.set_meta("suite", config.name)
+        if rerun is not None:
+            n_forgot = store.forget(rerun)
+            progress(f"suite {config.name}: {n_forgot} stored jobs not ok with {rerun!r} in their message: run again")
         stored = store.keys()
         pending = [j for j in jobs if j.key not in stored]
         n_skipped = len(jobs) - len(pending)
@@ -212,7 +231,7 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
                        stop.signal.name if stop.signal is not None else "", csv)
         if n_run:
             store.set_meta(f"run {time.strftime('%Y-%m-%dT%H:%M:%S')}", json.dumps({
-                "command": " ".join(["trajopt", *sys.argv[1:]]) if config_text is not None else "run_suite(...)",
+                "command": shlex.join(["trajopt", *sys.argv[1:]]) if config_text is not None else "run_suite(...)",
                 "n_run": n_run, "n_failed": n_failed, "wall_time_s": run.wall_time_s,
                 "workers": scheduler or (workers or os.cpu_count()), "interrupted_by": run.interrupted_by}))
     if run.interrupted_by:

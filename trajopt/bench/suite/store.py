@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import sqlite3
 import time
 from collections.abc import Iterable
@@ -115,6 +116,15 @@ class Store:
             raise
         return cur.rowcount == 1
 
+    def forget(self, contains: str) -> int:
+        """Remove the stored rows that are not ok and whose message contains ``contains``; return their number.
+
+        A resume then runs those jobs again (after a fix of what refused them).
+        """
+        with self.db:
+            cur = self.db.execute("DELETE FROM jobs WHERE status != 'ok' AND instr(message, ?) > 0", (contains,))
+        return int(cur.rowcount)
+
     def trajectory(self, key: str):
         """The stored trajectory of a job (None if the run did not keep it)."""
         from .jobs import trajectory_from_bytes
@@ -164,14 +174,74 @@ def export(store: Store, out_dir: str | Path, keys: Iterable[str] | None = None,
     return out / f"{stem}.csv"
 
 
+RUN_LINE = re.compile(r"^- run: `(?P<command>.*)`: (?P<n_run>\d+) jobs in (?P<wall_time_s>[0-9.]+) s on "
+                      r"(?P<workers>\S+) worker\(s\)(?P<interrupted> \(interrupted\))?$")
+IMPORTED_RUN_PREFIX = "run 0000-imported-"  # sorts before every dated run of the store
+
+
+def read_csv_rows(csv_path: str | Path):
+    """The rows of an exported ``jobs.csv`` as the store holds them (empty text as "", numbers as numbers)."""
+    import pandas as pd
+
+    df = pd.read_csv(csv_path, keep_default_na=False, na_values={c: [""] for c in _REAL | _INT
+                                                                 | {"t_star_s", "ratio_to_optimum"}})
+    missing = [c for c in _FIELDS if c not in df.columns and c != "finished_at"]
+    if missing:
+        from ...core.errors import InvalidInputError
+
+        raise InvalidInputError(f"{csv_path}: not a suite export (missing columns {', '.join(missing)})")
+    return df
+
+
+def import_csv(store: Store, csv_path: str | Path, jobs: dict[str, Job], report_path: str | Path | None = None
+               ) -> tuple[int, int]:
+    """Fill an empty store from a folder's exported ``jobs.csv`` (a clone's suite folder holds no store).
+
+    The rows keep their values but not their trajectories; a row whose key is no job of ``jobs`` (another package
+    version, another suite file) is skipped. The run lines of ``report_path`` (``report.md``), when it exists,
+    become the store's run records, so a report made after the resume still lists how the rows were made.
+    Returns (rows imported, rows skipped).
+    """
+    df = read_csv_rows(csv_path)
+    n_in = n_skip = 0
+    for rec in df.to_dict("records"):
+        job = jobs.get(str(rec["job_key"]))
+        if job is None:
+            n_skip += 1
+            continue
+        row = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in rec.items()}
+        n_in += store.add(job, row)
+    if report_path is not None:
+        for name, value in runs_of_report(report_path).items():
+            store.set_meta(name, value)
+    return n_in, n_skip
+
+
+def runs_of_report(report_path: str | Path) -> dict[str, str]:
+    """The run lines of a suite's ``report.md`` as store run records (name -> JSON); empty without the file."""
+    path = Path(report_path)
+    lines = path.read_text(encoding="utf-8").splitlines() if path.exists() else []
+    runs = [m for m in (RUN_LINE.match(ln) for ln in lines) if m]
+    return {f"{IMPORTED_RUN_PREFIX}{i:03d}": json.dumps({
+        "command": m["command"], "n_run": int(m["n_run"]), "wall_time_s": float(m["wall_time_s"]),
+        "workers": m["workers"], "interrupted_by": "SIGINT" if m["interrupted"] else ""}) for i, m in enumerate(runs)}
+
+
 def load_jobs(path: str | Path):
-    """A suite folder's (or a store file's) rows as a DataFrame, T* and ratio joined."""
+    """A suite folder's (or a store file's) rows as a DataFrame, T* and ratio joined.
+
+    A folder without a store but with an exported ``jobs.csv`` (a clone's) is read from the CSV.
+    """
     path = Path(path)
     db = path / STORE_NAME if path.is_dir() else path
     if not db.exists():
+        if path.is_dir() and (path / "jobs.csv").exists():
+            df = read_csv_rows(path / "jobs.csv").drop(columns=["t_star_s", "ratio_to_optimum"], errors="ignore")
+            return with_ratios(df)
         from ...core.errors import InvalidInputError
 
-        raise InvalidInputError(f"{path}: no suite store ({STORE_NAME}); run `trajopt suite CONFIG --out {path}`")
+        raise InvalidInputError(f"{path}: no suite store ({STORE_NAME}) and no jobs.csv; run "
+                                f"`trajopt suite CONFIG --out {path}`")
     with Store(db) as s:
         return s.frame()
 
