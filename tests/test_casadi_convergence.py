@@ -75,3 +75,23 @@ def test_bad_convergence_options_raise(robot, points):
         TimeOptimalProblem(robot, points, hessian="bfgs")
     with pytest.raises(InvalidInputError, match="initial_guess"):
         CasadiOptions(initial_guess="ap")
+
+
+def test_the_consistency_check_measures_each_defect_on_its_state_scale(robot, points):
+    """The dynamics' defect of a node is the jerk cubic's end minus the next node; a jerk changed by delta on
+    interval k moves it by (h^3 / 6, h^2 / 2, h) delta in (q, q_dot, q_ddot) of that interval only, and the solve's
+    consistency measure is the largest defect over its row's scale (at least 1)."""
+    problem = TimeOptimalProblem(robot, points, n_nodes_per_phase=N0)
+    res = problem.solve()
+    X, U = res.diagnostics.node_states
+    n, k, j, delta = problem.n, 3, 1, 0.5
+    U2 = U.copy()
+    U2[j, k] += delta
+    D = problem._defects(X, U2) - problem._defects(X, U)
+    h = X[3 * n, k]
+    expected = np.zeros_like(D)
+    expected[[j, n + j, 2 * n + j], k] = [h ** 3 / 6 * delta, h ** 2 / 2 * delta, h * delta]
+    np.testing.assert_allclose(D, expected, rtol=0, atol=SPLIT_TOLERANCE)
+    d = res.diagnostics
+    assert 0.0 <= d.knot_jump_relative <= d.knot_jump  # scales of at least 1: never above the physical defect
+    assert d.knot_jump_relative < 1e-9  # IPOPT's constr_viol_tol on the scaled rows
