@@ -368,6 +368,19 @@ def test_a_refinement_tightens_each_joint_by_its_measured_excess(robot, planned,
     assert info.torque_margin == pytest.approx(m1.max(), rel=1e-12)
 
 
+def test_a_timing_the_refinements_cannot_bring_within_the_target_is_not_converged(robot, planned):
+    """The refinements' cap is a numerical limit, not the robot's: ConvergenceError (status not_converged, exit 1),
+    not InfeasibleError (which the CLI reports as a bad input). A target no refinement can reach (the margins aim
+    every peak at MARGIN_TARGET_RATIO) exercises it."""
+    import trajopt.planner.plus.timing as timing
+    from trajopt.core.errors import ConvergenceError
+
+    path = planned["3cm_search"].diagnostics.path
+    with pytest.raises(ConvergenceError, match=rf"peak ratio \d\.\d{{4}} > 0\.5\) after {timing.MAX_REFINEMENTS} "
+                                                r"refinements; raise n_grid$"):
+        timing.time_optimal(robot, path, ConstraintSet.TORQUE, n_grid=50, torque_margin=0.0, target_ratio=0.5)
+
+
 def test_knot_times_on_the_timed_trajectory_are_where_it_passes_the_knots(planned):
     # the final rounds of improvement 3 insert points on the timed trajectory, whose breakpoints are the timing's
     # grid (805 here), not the knots (10): each knot is found where the trajectory passes it

@@ -29,7 +29,7 @@ from toppra.constraint import DiscretizationType, LinearConstraint
 from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate
 from toppra.interpolator import AbstractGeometricPath
 
-from ...core.errors import InfeasibleError, SolverError
+from ...core.errors import ConvergenceError, InfeasibleError, SolverError
 from ...core.result import ConstraintSet
 from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory, compose_path_profile
 from ...core.validation import dense_peak_ratios
@@ -183,8 +183,9 @@ def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_gr
     margin alone), so the margin follows the measurement.
 
     Raises:
-        InfeasibleError, SolverError: from :func:`topp_profile`; InfeasibleError also when the refinements do not
-            bring the peak ratios within ``target_ratio``, or when the timing takes over MAX_TIMED_DURATION_S.
+        InfeasibleError, SolverError: from :func:`topp_profile`; InfeasibleError also when the timing takes over
+            MAX_TIMED_DURATION_S.
+        ConvergenceError: the MAX_REFINEMENTS refinements do not bring the peak ratios within ``target_ratio``.
     """
     cs = ConstraintSet(constraint_set)
     margins = np.full(robot.nq, float(torque_margin))
@@ -205,5 +206,6 @@ def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_gr
         over = joint_peak > target_ratio
         margins = np.where(over, 1.0 - (1.0 - margins) * MARGIN_TARGET_RATIO / joint_peak, margins)
         margins = np.minimum(margins, MAX_MARGIN)
-    raise InfeasibleError(f"ap_plus: the time-optimal timing exceeds the limits between grid points (peak ratio "
+    # the refinements' cap, not the limits: a numerical non-convergence (status not_converged), not a bad input
+    raise ConvergenceError(f"ap_plus: the time-optimal timing exceeds the limits between grid points (peak ratio "
                           f"{peak:.4f} > {target_ratio:g}) after {MAX_REFINEMENTS} refinements; raise n_grid")
