@@ -83,6 +83,7 @@ HESSIANS = ("exact", "limited-memory")
 # mumps_pivot_order 6 (QAMD) instead of MUMPS's automatic choice: the same iterates, and the N = 80 thesis solve in
 # 12.1 s instead of 16.5 s (98 iterations; AMD 12.1 s, PORD 14.5 s, AMF 16.8 s; benchmarks/README.md).
 WALL_TIME_STATUS = "Maximum_WallTime_Exceeded"  # IPOPT's max_wall_time was reached (not_converged)
+ITERATION_CAP_STATUS = "Maximum_Iterations_Exceeded"  # IPOPT's max_iter was reached (not_converged)
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Success")
 DEFAULT_IPOPT = {"tol": 1e-8, "constr_viol_tol": 1e-9, "acceptable_tol": 1e-6, "acceptable_constr_viol_tol": 1e-8,
                  "acceptable_dual_inf_tol": 1e-4, "acceptable_compl_inf_tol": 1e-6, "max_iter": 3000,
@@ -471,6 +472,11 @@ class TimeOptimalProblem:
                                    f"{fmt_number(self.solver_options.get('max_wall_time'))} s (the job's budget, "
                                    f"settings.timeout_s) after {iters} iterations; give the job more time or fewer "
                                    "nodes per phase")
+        if status == ITERATION_CAP_STATUS:  # an iteration cap is a non-convergence, not a verdict on the limits
+            raise ConvergenceError(f"{what}: IPOPT stopped at its iteration cap of "
+                                   f"{fmt_number(self.solver_options.get('max_iter'))} from the {source} "
+                                   f"[solver status: {status}]; raise max_iter (ipopt_options), use fewer nodes per "
+                                   "phase, or start from another trajectory")
         if status not in SUCCESS_STATUSES and not stats.get("success", False):
             raise SolverError(f"{what}: the NLP solver failed after {iters} iterations from the {source}; check "
                               "that the limits admit a motion through the via points (e.g. torque limits above "

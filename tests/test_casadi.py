@@ -149,7 +149,9 @@ def test_solver_failure_raises_with_status(points):
     with pytest.raises(SolverError) as err:
         plan_casadi(weak, points[:2], n_nodes_per_phase=3)
     assert err.value.status == "Infeasible_Problem_Detected"
-    with pytest.raises(SolverError, match="Maximum_Iterations_Exceeded"):
+    # an iteration cap is a non-convergence (status not_converged), with the cap and what to do
+    with pytest.raises(ConvergenceError, match=r"IPOPT stopped at its iteration cap of 3 from the quintic guess "
+                                               r"\[solver status: Maximum_Iterations_Exceeded\]; raise max_iter"):
         plan_casadi(irb6(), points, n_nodes_per_phase=4, ipopt_options={"max_iter": 3})
 
 
