@@ -44,10 +44,16 @@ from .topp_common import (
 )
 
 CONIC_SOLVER = "CLARABEL"
-CONIC_SOLVER_OPTIONS: dict = {}
-# optimal_inaccurate too: with cvxpy 1.9.4 and Clarabel 0.11.1 the solver stops there on AP case B's path of the
-# thesis task (1.355419 s against TOPP-RA's 1.355439 s); the trajectory is checked by the shared validator at the
-# method boundary (MethodSpec.holds_limits), so an inaccurate answer that breaks a limit is reported, not used
+# Clarabel's duality-gap tolerances (its defaults are 1e-8): at 1e-8 it could not close the gap on AP case B's path
+# of the thesis task and stopped at its reduced tolerances (5e-5, "optimal_inaccurate", 62 iterations, 1.3554189 s);
+# at 1e-7 it solves to "optimal" (54 iterations, 1.3554198 s). On the 8 thesis paths (spline and AP, cases A and B,
+# both sets) every solve is optimal at 1e-7, in as many or fewer iterations (AP paths 58 / 41 / 54 / 39 against
+# 64 / 50 / 62 / 46), the durations within 9e-7 s of those at 1e-8: 20x below the grid's own error (convex TOPP
+# against TOPP-RA on the same grid, 1.5e-5 relative). Measured 2026-12-18, cvxpy 1.9.4, Clarabel 0.11.1.
+CONIC_SOLVER_OPTIONS: dict = {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7}
+# optimal_inaccurate is accepted too (the solver's reduced tolerances): the trajectory is checked by the shared
+# validator at the method boundary (MethodSpec.holds_limits), so an inaccurate answer that breaks a limit is
+# reported, not used
 ACCEPTED_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 
 
