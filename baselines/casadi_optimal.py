@@ -483,8 +483,9 @@ class TimeOptimalProblem:
                               "gravity)", status)
         w = np.array(sol["x"]).ravel()
         X, U = self.split(w, S)
-        traj, jump = self.trajectory_of(X, U)
-        relative = float(np.max(np.abs(self._defects(X, U)) / np.maximum(S[:3 * self.n], 1.0)[:, None]))
+        defects = np.abs(self._defects(X, U))
+        traj, jump = self._hermite_trajectory(X), float(np.max(defects))
+        relative = float(np.max(defects / np.maximum(S[:3 * self.n], 1.0)[:, None]))
         if relative > KNOT_JUMP_TOLERANCE:
             raise SolverError(f"{what}: consecutive pieces differ by {jump:.3g} at a node ({relative:.3g} of the "
                               f"state's scale, > {KNOT_JUMP_TOLERANCE:g}); the solution is not consistent", status)
@@ -524,15 +525,18 @@ class TimeOptimalProblem:
         jumps refused a converged T* (thesis task, N = 80: a jump of 1.15e-5 rad/s^2; ``bench_ap_plus.py``,
         2026-12-18).
         """
+        return self._hermite_trajectory(X), float(np.max(np.abs(self._defects(X, U))))
+
+    def _hermite_trajectory(self, X: np.ndarray) -> Trajectory:
+        """The C1 piecewise cubic through the node states' (q, q_dot) (see :meth:`trajectory_of`)."""
         n = self.n
         q, v, h = X[:n, :-1], X[n:2 * n, :-1], X[3 * n, :-1]
         q1, v1 = X[:n, 1:], X[n:2 * n, 1:]
         c2 = (3.0 * (q1 - q) - h * (2.0 * v + v1)) / h ** 2
         c3 = (2.0 * (q - q1) + h * (v + v1)) / h ** 3
         coeffs = np.stack([q, v, c2, c3], axis=-1).transpose(1, 0, 2)  # (K, n, 4)
-        jump = float(np.max(np.abs(self._defects(X, U))))
         breakpoints = np.concatenate([[0.0], np.cumsum(h)])
-        return Trajectory(breakpoints, coeffs, breakpoints[::self.N].copy(), continuity_order=1), jump
+        return Trajectory(breakpoints, coeffs, breakpoints[::self.N].copy(), continuity_order=1)
 
 
 def _check_via_velocities(via_velocities_rad_s, points: np.ndarray, stop_at_via: bool) -> np.ndarray | None:

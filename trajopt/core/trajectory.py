@@ -224,26 +224,11 @@ class Trajectory:
     def knot_jumps(self) -> np.ndarray:
         """|left - right| of (q, q_dot, q_ddot) at every interior knot, shape (K - 1, 3, n).
 
-        The left value is the piece's derivative polynomial at its length h by Horner's rule, all knots at once
-        (the same operations, in the same order, as ``numpy.polynomial.polynomial.polyval`` per knot).
+        Both sides by :func:`evaluate_pieces` at the interior knots: the left piece at its end, the right at its start.
         """
-        K, n = self.coefficients.shape[0], self.n_joints
-        out = np.zeros((max(K - 1, 0), 3, n))
-        if K < 2:
-            return out
-        h = np.diff(self.breakpoints_s)[:-1, None]  # (K - 1, 1): the left pieces' lengths
-        cl, cr = self.coefficients[:-1], self.coefficients[1:]  # (K - 1, n, m)
-        for d in range(3):
-            if d:
-                cl = cl[:, :, 1:] * np.arange(1, cl.shape[2])
-                cr = cr[:, :, 1:] * np.arange(1, cr.shape[2])
-            if cl.shape[2] == 0:
-                break  # the derivative is zero on both sides
-            left = cl[:, :, -1] + 0.0 * h
-            for i in range(2, cl.shape[2] + 1):
-                left = cl[:, :, -i] + left * h
-            out[:, d] = np.abs(left - cr[:, :, 0])
-        return out
+        t, b, c = self.breakpoints_s[1:-1], self.breakpoints_s, self.coefficients
+        return np.stack([np.abs(evaluate_pieces(b, c, t, d, side="left") - evaluate_pieces(b, c, t, d, side="right"))
+                         for d in range(3)], axis=1)
 
 
 def read_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -40,6 +40,7 @@ from ...core.errors import ConvergenceError, InfeasibleError, InvalidInputError,
 from ...core.result import ConstraintSet, Result, Status
 from ...core.tasks import Command
 from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
+from ...core.validation import segment_deviation_m
 from ..shape import ShapeConstraints, step1_shape_constraints
 from .accelerations import knot_accelerations
 from .deviation import bound_rectification, knot_times_s, position_ik, segment_deviations, thesis_rectification
@@ -326,7 +327,7 @@ class _Planner:
         targets = [c + reach * u for u in sides]
         if line is not None:
             a, b, bound = (np.asarray(x, dtype=float) for x in line)
-            lam, foot = _line_foot(a, b, c)
+            _, foot = _line_foot(a, b, c)
             across = foot - c
             d = float(np.linalg.norm(across))
             room = d + float(bound) - ob.radius_m  # [m] between the sphere and the bound, across the line
@@ -337,9 +338,7 @@ class _Planner:
         def off_line(x: np.ndarray) -> float:  # distance beyond the bound of the segment [m] (0: within)
             if line is None:
                 return 0.0
-            lam, foot = _line_foot(a, b, x)
-            nearest = a + float(np.clip(lam, 0.0, 1.0)) * (b - a)
-            return max(0.0, float(np.linalg.norm(x - nearest)) - float(bound))
+            return max(0.0, float(segment_deviation_m(x[None, :], a, b)[0]) - float(bound))
 
         found = [(off_line(x), float(np.linalg.norm(q_new - q)), q_new)
                  for x, q_new in ((x, position_ik(self.robot, x, q)) for x in targets) if q_new is not None]
@@ -480,6 +479,11 @@ class _Planner:
         return np.full(len(self.movel), bound)
 
 
+def _point_names(task) -> list[str]:
+    """The task's via points as messages name them: their names, or ``point k``."""
+    return [p.name or f"point {k + 1}" for k, p in enumerate(task.points)]
+
+
 def _line_foot(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[float, np.ndarray]:
     """(lambda, foot): the point of the line a + lambda (b - a) nearest c, and its parameter."""
     d = b - a
@@ -498,7 +502,7 @@ def _check_bound_passable(task, shape: ShapeConstraints, obstacles: tuple, bound
     Raises:
         InfeasibleError: naming the segment, the obstacle, and the bound that would leave room.
     """
-    names = [p.name or f"point {k + 1}" for k, p in enumerate(task.points)]
+    names = _point_names(task)
     xyz = shape.poses[:, :3]
     for j, cmd in enumerate(shape.commands):
         if cmd is not Command.MOVEL:
@@ -613,7 +617,7 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
         over = planner.segments_over_bound(dev)
         if over:
             j = over[0]
-            names = [p.name or f"point {k + 1}" for k, p in enumerate(task.points)]
+            names = _point_names(task)
             raise ConvergenceError(
                 f"ap_plus: segment {j + 1} ({names[j]} -> {names[j + 1]}) keeps the hand {100 * dev[j][0]:.2f} cm "
                 f"from its line, over the {100 * bound:g} cm bound, after {rounds} rounds "

@@ -208,4 +208,4 @@ def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_gr
         margins = np.minimum(margins, MAX_MARGIN)
     # the refinements' cap, not the limits: a numerical non-convergence (status not_converged), not a bad input
     raise ConvergenceError(f"ap_plus: the time-optimal timing exceeds the limits between grid points (peak ratio "
-                          f"{peak:.4f} > {target_ratio:g}) after {MAX_REFINEMENTS} refinements; raise n_grid")
+                           f"{peak:.4f} > {target_ratio:g}) after {MAX_REFINEMENTS} refinements; raise n_grid")
