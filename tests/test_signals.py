@@ -14,7 +14,8 @@ START_TIMEOUT_S = 120.0  # [s] to reach the row being interrupted (the machine m
 
 def _start(args, tmp_path):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    return subprocess.Popen([sys.executable, "-m", "trajopt.cli", *args], stdout=subprocess.PIPE,
+    # -X faulthandler: a process that overruns STOP_WITHIN_S is sent SIGABRT and prints where each thread was
+    return subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "trajopt.cli", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
 
 
@@ -37,10 +38,16 @@ def _stop(proc, sig) -> tuple[int, float, str]:
     t0 = time.monotonic()
     proc.send_signal(sig)
     try:
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=STOP_WITHIN_S)
     except subprocess.TimeoutExpired:
-        proc.kill()
-        raise
+        proc.send_signal(signal.SIGABRT)  # faulthandler: the Python stacks of the process that did not stop
+        try:
+            _, err = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, err = proc.communicate()
+        name = signal.Signals(sig).name
+        raise AssertionError(f"no exit {STOP_WITHIN_S} s after {name}; where it was:\n{err}") from None
     return proc.returncode, time.monotonic() - t0, err
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 
 from ..core.errors import TrajoptError
@@ -80,6 +81,24 @@ def main(argv: list[str] | None = None) -> int:
         interrupts.restore(previous)
 
 
+def entry() -> None:
+    """The ``trajopt`` command (console script and ``python -m trajopt.cli``): :func:`main`, then exit with its code.
+
+    After SIGINT / SIGTERM, once :func:`main` has printed what it kept (every output is whole or absent by then), the
+    process ends at once (``os._exit``) instead of through the interpreter's teardown, which frees CasADi's and
+    Pinocchio's objects one by one: measured 2026-12-18 after an interrupted ``plan --method casadi``, 0.27 s idle
+    and 1.0-1.8 s with the 2 cores loaded by 6 other processes. An interrupted run has nothing left to release.
+    """
+    from ..core import interrupts
+
+    code = main()
+    if code in interrupts.EXIT_CODES.values():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 MAX_MESSAGE_CHARS = 400  # an error line longer than this is cut (a 200-point task's full list helps no one)
 
 
@@ -90,4 +109,4 @@ def one_line(message: str) -> str:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

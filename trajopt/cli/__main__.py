@@ -1,7 +1,5 @@
 """``python -m trajopt.cli``: the ``trajopt`` command."""
 
-import sys
+from . import entry
 
-from . import main
-
-sys.exit(main())
+entry()
