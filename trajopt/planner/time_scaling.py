@@ -40,7 +40,11 @@ def sample_times(model: SegmentModel, j: int, refine_step_s: float) -> np.ndarra
     that; the last time (the segment's end) is dropped.
     """
     T = model.T[:, j, :]
-    ends = np.cumsum(2.0 * T, axis=1)
+    return _sample_times(T, np.cumsum(2.0 * T, axis=1), refine_step_s)
+
+
+def _sample_times(T: np.ndarray, ends: np.ndarray, refine_step_s: float) -> np.ndarray:
+    """:func:`sample_times` from segment j's half-durations T (nq, 6) and sub-segment end times ``ends``."""
     mids = (ends - T)[T > 0.0]
     ts = np.unique(np.append(mids, ends[-1, -1]))
     gaps = ts.copy()
@@ -64,18 +68,27 @@ def evaluate_segment(model: SegmentModel, j: int, ts: np.ndarray):
     returns that sub-segment index, (N, nq).
     """
     T = model.T[:, j, :]
-    ends = np.cumsum(2.0 * T, axis=1)  # (nq, 6)
+    return _evaluate_segment(model, j, T, np.cumsum(2.0 * T, axis=1), ts)
+
+
+def _evaluate_segment(model: SegmentModel, j: int, T: np.ndarray, ends: np.ndarray, ts: np.ndarray):
+    """:func:`evaluate_segment` from segment j's T (nq, 6) and sub-segment end times ``ends`` (nq, 6).
+
+    COEFFI's coefficients are computed once per joint and sub-segment, then gathered for the samples (the same
+    elementwise arithmetic as per sample, so the same numbers).
+    """
+    nq = model.nq
     k = np.minimum((ends[None, :, :] < ts[:, None, None]).sum(axis=2), N_SUB - 1)  # (N, nq)
-    A = np.concatenate([model.A[:, j, :], model.A[:, j + 1, :1]], axis=1)  # (nq, 7)
-    C = np.concatenate([model.C[:, j, :], model.C[:, j + 1, :1]], axis=1)
-    rows = np.arange(model.nq)[None, :]
-    a, b, c, d = A[rows, k], A[rows, k + 1], C[rows, k], C[rows, k + 1]
-    t = T[rows, k]
-    pos = t > 0.0
-    tsafe = np.where(pos, t, 1.0)
-    tau = np.where(pos, t - (ends[rows, k] - ts[:, None]), 0.0)
-    q, qd, qdd = quartic_evaluate(quartic_coefficients(a, b, c, d, tsafe), tau)
-    return np.where(pos, q, b), np.where(pos, qd, d), np.where(pos, qdd, 0.0), k
+    A, C = model.A[:, j, :], model.C[:, j, :]
+    B = np.concatenate([A[:, 1:], model.A[:, j + 1, :1]], axis=1)  # end angle and speed of every sub-segment
+    D = np.concatenate([C[:, 1:], model.C[:, j + 1, :1]], axis=1)
+    pos = T > 0.0
+    coeffs = quartic_coefficients(A, B, C, D, np.where(pos, T, 1.0))
+    flat = k + N_SUB * np.arange(nq)[None, :]  # (N, nq) into the (nq, 6) arrays, row-major
+    p = pos.ravel()[flat]
+    tau = np.where(p, T.ravel()[flat] - (ends.ravel()[flat] - ts[:, None]), 0.0)
+    q, qd, qdd = quartic_evaluate(tuple(c.ravel()[flat] for c in coeffs), tau)
+    return np.where(p, q, B.ravel()[flat]), np.where(p, qd, D.ravel()[flat]), np.where(p, qdd, 0.0), k
 
 
 def admissible_scale(tau_gravity: np.ndarray, tau_rest: np.ndarray, tau_max: np.ndarray, ts: np.ndarray,
@@ -96,7 +109,8 @@ def admissible_scale(tau_gravity: np.ndarray, tau_rest: np.ndarray, tau_max: np.
             f"{where}: motor {i + 1} at t = {ts[s]:.4f} s in the segment: gravity torque {tau_gravity[s, i]:.2f} "
             f"N m against the limit {tau_max[i]:g} N m, dynamic torque {tau_rest[s, i]:.3g} N m cannot bring it "
             "within the limit (Table A.1: infeasible); raise the torque limit or move the via points")
-    k2 = np.where(case2, up, np.where(case3, down, k2))
+    # (cases 2 and 3 keep the k^2 chosen above by the sign of tau_A: where they are not "infaisable", tau_A has
+    # the sign that picks N+ / tau_A, resp. N- / tau_A)
     return np.minimum(k2, UNBOUNDED_SCALE)
 
 
@@ -193,29 +207,36 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
                               f"({model.T[i, j, k]:.3g} s in sub-segment {k + 1}): it cannot pass the rectification "
                               "point in the segment time; plan the segment with MOVEA, choose a smaller epsilon, or "
                               "move its via points")
-    ts = sample_times(model, j, tolerance * duration_s)
-    q, qd, qdd, kt = evaluate_segment(model, j, ts)
+    T = model.T[:, j, :]
+    ends = np.cumsum(2.0 * T, axis=1)
+    ts = _sample_times(T, ends, tolerance * duration_s)
+    q, qd, qdd, kt = _evaluate_segment(model, j, T, ends, ts)
     g, rest = split_dynamics(robot, q, qd, qdd)
     k2 = admissible_scale(g, rest, np.asarray(robot.limits.tau_max_nm, float), ts, f"segment {j + 1}")
     N = len(ts)
+    # the runs of equal sub-segment index, joint by joint (every joint's first sample starts a run, so no run
+    # spans two joints), and the smallest k^2 of each run, in one pass over all joints
+    kT = kt.T
+    change = np.ones(kT.shape, dtype=bool)
+    change[:, 1:] = kT[:, 1:] != kT[:, :-1]
+    starts = np.flatnonzero(change)
+    mins = np.minimum.reduceat(k2.T.ravel(), starts).tolist()
+    ks = kT.ravel()[starts].tolist()
+    joint_of, sample_of = np.divmod(starts, N)
+    flags_all: list[list[list[float]]] = [[[0, UNBOUNDED_SCALE]] for _ in range(model.nq)]
+    closed = [False] * model.nq
+    for r, (i, s0) in enumerate(zip(joint_of.tolist(), sample_of.tolist(), strict=True)):
+        if closed[i]:
+            continue
+        flags = flags_all[i]
+        if ks[r] == flags[-1][0]:
+            flags[-1][1] = min(flags[-1][1], mins[r])
+        elif s0 == N - 1 and not scale_last:
+            closed[i] = True  # the last sample opened a new sub-segment: the listing does not finalise it
+        else:
+            flags.append([ks[r], mins[r]])
     scale = np.full((model.nq, N_SUB), np.nan)
-    flags_all = []
-    for i in range(model.nq):
-        ki = kt[:, i]
-        change = np.ones(N, dtype=bool)
-        change[1:] = ki[1:] != ki[:-1]
-        starts = np.flatnonzero(change)
-        mins = np.minimum.reduceat(k2[:, i], starts).tolist()
-        ks = ki[starts].tolist()
-        flags: list[list[float]] = [[0, UNBOUNDED_SCALE]]
-        for r, s0 in enumerate(starts.tolist()):
-            if ks[r] == flags[-1][0]:
-                flags[-1][1] = min(flags[-1][1], mins[r])
-            elif s0 == N - 1 and not scale_last:
-                break  # the last sample opened a new sub-segment: the listing does not finalise it
-            else:
-                flags.append([ks[r], mins[r]])
-        flags_all.append(flags)
+    for i, flags in enumerate(flags_all):
         for k_flag, c2 in flags:
             scale[i, int(k_flag)] = math.sqrt(min(c2, UNBOUNDED_SCALE))
     converged = not _update_bounds(model, j, flags_all, tolerance, jerk, speed_cap, monotone)
