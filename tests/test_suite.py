@@ -1,6 +1,7 @@
 """Suite engine, in process: config checks, seeded task generators, job keys, guarded execution, store, report."""
 
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -110,6 +111,49 @@ def test_generated_tasks_keep_their_bounds_and_are_seeded(robot, space):
         for variant in ("listing", "text"):
             ok = step1_shape_constraints(robot, gt.task, q, variant=variant).rectifiable
             assert np.all(ok[movel])
+
+
+@pytest.mark.parametrize("space", ["joint", "cartesian"])
+def test_generated_obstacles_cross_a_segment_and_keep_the_via_points_out(robot, space):
+    from trajopt.bench.suite.generators import OBSTACLE_POINT_CLEARANCE_M
+    from trajopt.core.validation import segment_deviation_m
+
+    cfg = GeneratorConfig("g", n_tasks=8, n_points=(3, 6), space=space, obstacles=2,
+                          obstacle_radius_m=(0.05, 0.15))
+    tasks = generate_tasks(robot, np.random.default_rng(5), cfg)
+    assert [t.task for t in tasks] == [t.task for t in generate_tasks(robot, np.random.default_rng(5), cfg)]
+    plain = generate_tasks(robot, np.random.default_rng(5), replace(cfg, obstacles=0))
+    # the obstacles are drawn after a task's points: the first task's points are those of the plain generator
+    assert tasks[0].task.points == plain[0].task.points and not plain[0].task.obstacles
+    for gt in tasks:
+        hand = robot.hand_positions(gt.task.joint_points(robot))
+        assert [o.name for o in gt.task.obstacles] == ["O1", "O2"]
+        for ob in gt.task.obstacles:
+            assert 0.05 <= ob.radius_m <= 0.15
+            assert ob.clearance_m(hand).min() >= OBSTACLE_POINT_CLEARANCE_M - 1e-9
+            centre = np.asarray(ob.center_m)[None, :]
+            lines = [float(segment_deviation_m(centre, a, b)[0]) for a, b in zip(hand[:-1], hand[1:], strict=True)]
+            assert min(lines) < ob.radius_m  # the straight line of some segment passes through it
+        gt.task.check_obstacles(robot)
+
+
+def test_obstacle_keys_of_a_generator_are_checked(tmp_path):
+    base = '[[generators]]\nname = "g"\n{}\n[[methods]]\nkey = "a"\nmethod = "ap"\n'
+    p = tmp_path / "s.toml"
+    p.write_text(base.format("obstacles = 2\nobstacle_radius_m = 0.1"))
+    assert SuiteConfig.from_toml(p).generators[0].obstacle_radius_m == (0.1, 0.1)
+    for line, needle in [("obstacles = -1", "obstacles must be >= 0"),
+                         ("obstacles = 1.5", "obstacles must be a finite integer"),
+                         ("obstacle_radius_m = [0.2, 0.1]", "obstacle_radius_m[1] must be >= 0.2"),
+                         ("obstacle_radius_m = [0.0, 0.1]", "0 < min <= max"),
+                         ("obstacle_radius_m = 'big'", "must be a radius")]:
+        p.write_text(base.format(line))
+        with pytest.raises(InvalidInputError, match=re.escape(needle)):
+            SuiteConfig.from_toml(p)
+    cfg = GeneratorConfig("tight", n_tasks=1, n_points=(3, 3), obstacles=1, obstacle_radius_m=(5.0, 5.0),
+                          max_draws=50)
+    with pytest.raises(InvalidInputError, match="lower obstacle_radius_m"):
+        generate_tasks(irb6(), np.random.default_rng(0), cfg)
 
 
 def test_generator_gives_up_with_a_clear_error(robot):

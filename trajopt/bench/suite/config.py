@@ -51,7 +51,7 @@ SPACES = ("joint", "cartesian")
 TOP_KEYS = {"name", "description", "constraint_sets", "settings", "generators", "methods"}
 SETTINGS_KEYS = {"timeout_s", "memory_limit_mb", "store_trajectories"}
 GENERATOR_KEYS = {"name", "robot", "seed", "n_tasks", "n_points", "movel_fraction", "space", "margin",
-                  "min_hand_distance_m", "max_gravity_ratio", "max_draws"}
+                  "min_hand_distance_m", "max_gravity_ratio", "max_draws", "obstacles", "obstacle_radius_m"}
 METHOD_KEYS = {"key", "method", "options", "constraint_sets", "sweep", "source", "use", "optimum"}
 
 
@@ -85,7 +85,13 @@ class GeneratorConfig:
         margin: fraction of each joint range kept free at both ends when drawing configurations.
         min_hand_distance_m: smallest distance between consecutive hand positions [m].
         max_gravity_ratio: largest |gravity torque| / torque limit at rest of any motor at a via point.
-        max_draws: configurations drawn per via point before the generator gives up (an error).
+        max_draws: configurations drawn per via point (and placements per obstacle) before the generator gives up
+            (an error).
+        obstacles: spheres per task (improvement 4 of ``ap_plus``; 0: none, and no extra draws, so the tasks of a
+            generator without them are unchanged). Each lies across the straight line of a random segment's hand
+            positions and keeps every via point's hand ``OBSTACLE_POINT_CLEARANCE_M`` out of it
+            (:func:`trajopt.bench.suite.generators.draw_obstacle`).
+        obstacle_radius_m: (min, max) radius [m] of the spheres, drawn uniformly.
     """
 
     name: str
@@ -99,6 +105,8 @@ class GeneratorConfig:
     min_hand_distance_m: float = 0.2
     max_gravity_ratio: float = 0.8
     max_draws: int = 10000
+    obstacles: int = 0
+    obstacle_radius_m: tuple[float, float] = (0.05, 0.15)
 
     def __post_init__(self):
         where = f"generator {self.name!r}"
@@ -117,6 +125,12 @@ class GeneratorConfig:
             raise InvalidInputError(f"{where}: min_hand_distance_m must be >= 0, got {self.min_hand_distance_m}")
         if not self.max_gravity_ratio > 0.0:
             raise InvalidInputError(f"{where}: max_gravity_ratio must be > 0, got {self.max_gravity_ratio}")
+        if self.obstacles < 0:
+            raise InvalidInputError(f"{where}: obstacles must be >= 0 (spheres per task), got {self.obstacles}")
+        r_lo, r_hi = self.obstacle_radius_m
+        if not (math.isfinite(r_hi) and 0.0 < r_lo <= r_hi):
+            raise InvalidInputError(f"{where}: obstacle_radius_m must be [min, max] with 0 < min <= max [m], got "
+                                    f"{list(self.obstacle_radius_m)}")
 
 
 @dataclass(frozen=True)
@@ -256,7 +270,10 @@ class SuiteConfig:
                 space=str(g.get("space", "joint")), margin=_num(where, label + ".margin", g.get("margin", 0.1)),
                 min_hand_distance_m=_num(where, label + ".min_hand_distance_m", g.get("min_hand_distance_m", 0.2)),
                 max_gravity_ratio=_num(where, label + ".max_gravity_ratio", g.get("max_gravity_ratio", 0.8)),
-                max_draws=int(_num(where, label + ".max_draws", g.get("max_draws", 10000), integer=True, lo=1))))
+                max_draws=int(_num(where, label + ".max_draws", g.get("max_draws", 10000), integer=True, lo=1)),
+                obstacles=int(_num(where, label + ".obstacles", g.get("obstacles", 0), integer=True, lo=0)),
+                obstacle_radius_m=_radius_range(where, label + ".obstacle_radius_m",
+                                                g.get("obstacle_radius_m", [0.05, 0.15]))))
         methods = []
         for k, m in enumerate(data.get("methods", [])):
             label = f"methods[{k}]"
@@ -281,6 +298,16 @@ class SuiteConfig:
             raise InvalidInputError(f"{where}: no [[methods]] entry")
         return cls(name=str(data.get("name", default_name)), generators=tuple(gens), methods=tuple(methods),
                    constraint_sets=sets, settings=settings, description=str(data.get("description", "")))
+
+
+def _radius_range(where: str, label: str, value: Any) -> tuple[float, float]:
+    """[min, max] radii [m] (or one number for both) of a generator's obstacles."""
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        value = [value, value]
+    if not (isinstance(value, list) and len(value) == 2):
+        raise InvalidInputError(f"{where}: {label} must be a radius [m] or [min, max], got {value!r}")
+    lo = _num(where, label + "[0]", value[0], lo=0.0)
+    return lo, _num(where, label + "[1]", value[1], lo=lo)
 
 
 def _unknown(where: str, prefix: str, table: Mapping, valid: set[str]) -> None:

@@ -6,6 +6,8 @@ is at least ``min_hand_distance_m`` from the previous point's hand. Each segment
 probability ``movel_fraction``; a MOVEL whose rectification point (eq. 3.17 at the thesis's epsilon, either
 step-1 variant) has no inverse kinematics inside the limits is given as MOVEA instead (the thesis planner
 would refuse it, and no other method reads the commands): the task records how many were so downgraded.
+With ``obstacles`` > 0, each task gets that many spheres across the straight lines between its hand positions
+(:func:`draw_obstacle`), drawn after its points.
 
 The random source is a ``numpy.random.Generator`` passed in; nothing is seeded globally.
 """
@@ -20,6 +22,10 @@ import numpy as np
 from ...core.errors import InvalidInputError
 from ...core.tasks import Command, Obstacle, Task, ViaPoint
 from .config import GeneratorConfig
+
+OBSTACLE_POINT_CLEARANCE_M = 0.05  # [m] every via point's hand stays this far outside a generated sphere
+OBSTACLE_LINE_FRACTION = (0.25, 0.75)  # where along the segment's line a sphere is centred (fraction of its length)
+OBSTACLE_OFFSET_FRACTION = 0.5  # largest distance of a sphere's centre from the line, as a fraction of its radius
 
 
 @dataclass(frozen=True)
@@ -86,8 +92,42 @@ def generate_tasks(robot, rng: np.random.Generator, config: GeneratorConfig) -> 
                     for _ in range(n_points - 1)]
         task_id = f"{config.name}-{index:04d}"
         task, downgraded = _build(robot, task_id, qs, commands, config.space)
+        if config.obstacles:
+            xyz = np.asarray(robot.hand_positions(np.asarray(qs)))
+            spheres = tuple(draw_obstacle(rng, xyz, config, f"{task_id}: obstacle {o + 1}", f"O{o + 1}")
+                            for o in range(config.obstacles))
+            task = Task(task.points, name=task.name, robot=task.robot, obstacles=spheres)
         out.append(GeneratedTask(task_id, config.robot, task, downgraded, config.name))
     return out
+
+
+def draw_obstacle(rng: np.random.Generator, hands_m: np.ndarray, config: GeneratorConfig, where: str,
+                  name: str) -> Obstacle:
+    """A sphere across the straight line of a random segment of the hand positions ``hands_m`` (n_points, 3).
+
+    The segment is drawn uniformly, the centre at a fraction in ``OBSTACLE_LINE_FRACTION`` of its line, moved off
+    it in a random direction by at most ``OBSTACLE_OFFSET_FRACTION`` of the radius (so the line passes through
+    the sphere), the radius uniform in ``config.obstacle_radius_m``; kept when every via point's hand lies at
+    least ``OBSTACLE_POINT_CLEARANCE_M`` outside it.
+
+    Raises:
+        InvalidInputError: no such sphere in ``config.max_draws`` draws (the radii are too large for the task's
+            segments).
+    """
+    r_lo, r_hi = config.obstacle_radius_m
+    for _ in range(config.max_draws):
+        j = int(rng.integers(0, len(hands_m) - 1))
+        a, b = hands_m[j], hands_m[j + 1]
+        radius = float(rng.uniform(r_lo, r_hi))
+        direction = rng.normal(size=3)
+        direction /= max(float(np.linalg.norm(direction)), 1e-12)
+        centre = (a + rng.uniform(*OBSTACLE_LINE_FRACTION) * (b - a)
+                  + rng.uniform(0.0, OBSTACLE_OFFSET_FRACTION) * radius * direction)
+        if np.min(np.linalg.norm(hands_m - centre, axis=1)) >= radius + OBSTACLE_POINT_CLEARANCE_M:
+            return Obstacle((float(centre[0]), float(centre[1]), float(centre[2])), radius, name)
+    raise InvalidInputError(f"{where}: no sphere of radius {r_lo:g}-{r_hi:g} m across a segment keeps every via "
+                            f"point {OBSTACLE_POINT_CLEARANCE_M:g} m out of it in {config.max_draws} draws; lower "
+                            "obstacle_radius_m")
 
 
 def _points(robot, qs, commands, space: str) -> tuple[ViaPoint, ...]:
