@@ -213,3 +213,15 @@ def test_ap_plus_plans_around_an_obstacle_within_a_bound(robot):
     assert _distance_to_line_m(xyz[1], xyz[2], hand) <= bound
     side = np.cross(xyz[2] - xyz[1], hand - xyz[1]) @ np.cross(xyz[2] - xyz[1], centre - xyz[1])
     assert side < 0.0
+
+
+@pytest.mark.parametrize("velocity, radial", [((0.3, -0.2, 0.1), (0.0, 0.1, 0.0)),  # moving: across the motion
+                                              ((0.0, 0.0, 0.0), (0.05, 0.02, -0.01)),  # at rest: across the radius
+                                              ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),  # at rest at the centre
+                                              ((0.0, 0.0, 2.0), (0.0, 0.0, 0.0))])  # along the vertical
+def test_free_knot_sides_are_orthonormal_even_where_the_hand_rests(velocity, radial):
+    # a hand at rest gave NaN sides (0 / 0), and a NaN target reached position_ik as "invalid input"
+    n1, n2 = driver.side_directions(np.array(velocity), np.array(radial))
+    axis = np.array(velocity) if np.any(velocity) else np.array(radial) if np.any(radial) else np.array([0, 0, 1.0])
+    basis = np.stack([n1, n2, axis / np.linalg.norm(axis)])
+    np.testing.assert_allclose(basis @ basis.T, np.eye(3), atol=1e-15)

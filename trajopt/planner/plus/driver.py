@@ -56,6 +56,7 @@ POSITION_TOLERANCE_RAD = 1e-9  # [rad] excursion beyond a joint limit that count
 SPEED_FALLBACK_FACTORS = (0.5, 0.25, 0.0)  # magnitudes tried, times the chosen ones, when a joint leaves its limits
 MAX_FINAL_ROUNDS = 3  # extra rounds when the trajectory's own deviation (1 ms samples) is over the bound
 PROGRAMME_ATTEMPTS = 2  # step 6 solves again, with twice the samples, when its converged path leaves a position limit
+REST_HAND_SPEED_M_S = 1e-9  # [m/s] (and [m] for the radial fallback) below it a direction is taken as zero
 MIN_SHAPE_BOUND_M = 1e-3  # [m] floor of a segment's bound in step 6's moving stage without max_deviation_m
 # improvement 4: a knot added where the hand goes deepest into an obstacle is put this far outside its sphere
 OBSTACLE_CLEARANCE_FRACTION = 0.25  # of the radius, plus OBSTACLE_CLEARANCE_M
@@ -312,15 +313,9 @@ class _Planner:
         """
         xyz = self.robot.hand_positions(q[None, :])[0]
         c = np.asarray(ob.center_m, dtype=float)
-        v = np.asarray(self.robot.hand_jacobian(q), dtype=float)[:3] @ qd
-        v = v / max(float(np.linalg.norm(v)), np.finfo(float).tiny)
-        n1 = np.cross(v, [0.0, 0.0, 1.0])
-        if float(np.linalg.norm(n1)) < 1e-6:
-            n1 = np.cross(v, [1.0, 0.0, 0.0])
-        n1 /= float(np.linalg.norm(n1))
-        n2 = np.cross(v, n1)
-        sides = [n1, -n1, n2, -n2]
         d = xyz - c
+        n1, n2 = side_directions(np.asarray(self.robot.hand_jacobian(q), dtype=float)[:3] @ qd, d)
+        sides = [n1, -n1, n2, -n2]
         if float(np.linalg.norm(d)) >= 0.1 * ob.radius_m:
             sides.insert(0, d / float(np.linalg.norm(d)))
         reach = ob.radius_m * (1.0 + OBSTACLE_CLEARANCE_FRACTION) + OBSTACLE_CLEARANCE_M
@@ -477,6 +472,26 @@ class _Planner:
         if bound is None:
             return np.array([max(d[0], MIN_SHAPE_BOUND_M) for d in dev])
         return np.full(len(self.movel), bound)
+
+
+def side_directions(hand_velocity: np.ndarray, radial: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two orthonormal directions [unit] perpendicular to the hand's velocity (the sides a free knot is tried on).
+
+    Where the hand is at rest (velocity below ``REST_HAND_SPEED_M_S``; seen on a UR5 task whose deepest intrusion
+    fell where the timed trajectory stops), perpendicular to the radial direction from the sphere's centre instead,
+    and to the vertical if the hand is at the centre too.
+    """
+    axis = np.asarray(hand_velocity, dtype=float)
+    if float(np.linalg.norm(axis)) < REST_HAND_SPEED_M_S:
+        axis = np.asarray(radial, dtype=float)
+        if float(np.linalg.norm(axis)) < REST_HAND_SPEED_M_S:
+            axis = np.array([0.0, 0.0, 1.0])
+    axis = axis / float(np.linalg.norm(axis))
+    n1 = np.cross(axis, [0.0, 0.0, 1.0])
+    if float(np.linalg.norm(n1)) < 1e-6:
+        n1 = np.cross(axis, [1.0, 0.0, 0.0])
+    n1 /= float(np.linalg.norm(n1))
+    return n1, np.cross(axis, n1)
 
 
 def _point_names(task) -> list[str]:
