@@ -2,11 +2,14 @@
 
     python experiments/reliability/check.py experiments/reliability/irb6 [more suite folders]
 
-Per robot, comparison set and method entry: jobs, statuses, and three counts that must be zero:
+Per robot, comparison set and method entry: jobs, statuses, and four counts that must be zero:
 
 - ``uncaught``: rows the runner recorded as ``crashed`` (an exception no method turned into a status, or a dead
   worker process);
 - ``timeout``: jobs past the suite's ``settings.timeout_s`` (a method that hangs);
+- ``blamed_input``: ``invalid_input`` rows. A generated task is valid input (its points are drawn inside the
+  limits, its poses from reachable configurations, its obstacles away from its points), so such a row is an
+  internal failure reported as the user's (the one seen: NaN sides of a free knot, ``q must be finite``);
 - ``ok_failing_contract``: ok rows breaking the contract (:func:`trajopt.bench.suite.report.summary_table`):
   for the methods that hold their limits (TOPP-RA, convex TOPP, CasADi, ap_plus) an ok trajectory the shared
   validator refuses as it is; for AP and ILA (compared after the uniform time scaling) one no scaling makes pass.
@@ -31,22 +34,23 @@ def check(folder: Path) -> tuple[bool, str]:
     df = load_jobs(folder)
     n_expected = json.loads((folder / "suite.json").read_text(encoding="utf-8")).get("n_jobs")
     keys = ["robot", "compared_in", "method"]
-    counts = (df.assign(uncaught=df["status"] == "crashed", timeout=df["status"] == "timeout")
-              .groupby(keys)[["uncaught", "timeout"]].sum().astype(int).reset_index())
+    counts = (df.assign(uncaught=df["status"] == "crashed", timeout=df["status"] == "timeout",
+                        blamed_input=df["status"] == "invalid_input")
+              .groupby(keys)[["uncaught", "timeout", "blamed_input"]].sum().astype(int).reset_index())
     table = summary_table(df).merge(counts, on=keys, how="left", validate="one_to_one")
-    cols = ["robot", "compared_in", "method", "jobs", "ok", "refusals", "uncaught", "timeout", "ok_failing_contract",
-            "validator_pass_rate", "compute_median_s", "compute_p90_s"]
-    bad = int(table[["uncaught", "timeout", "ok_failing_contract"]].to_numpy().sum())
+    cols = ["robot", "compared_in", "method", "jobs", "ok", "refusals", "uncaught", "timeout", "blamed_input",
+            "ok_failing_contract", "validator_pass_rate", "compute_median_s", "compute_p90_s"]
+    bad = int(table[["uncaught", "timeout", "blamed_input", "ok_failing_contract"]].to_numpy().sum())
     complete = n_expected is None or len(df) == n_expected
-    crashed = df[df["status"].isin(["crashed", "timeout"])]
+    crashed = df[df["status"].isin(["crashed", "timeout", "invalid_input"])]
     breaches = []
     lines = [f"# Status contract: `{folder.name}`", "",
              f"- tasks {df['task'].nunique()}, jobs stored {len(df)}" + (f" of {n_expected}" if n_expected else ""),
-             f"- uncaught + timeout + ok_failing_contract = {bad}: "
+             f"- uncaught + timeout + blamed_input + ok_failing_contract = {bad}: "
              + ("the contract holds" if bad == 0 and complete else "**the contract is broken**"), "",
              markdown_table(table[cols]), ""]
     if len(crashed):
-        lines += ["## Crashed or timed-out jobs", ""]
+        lines += ["## Crashed, timed-out or input-blaming jobs", ""]
         lines += [f"- {r.task} {r.method} ({r.compared_in}): {r.status}: {r.message}" for r in crashed.itertuples()]
     for r in table.itertuples():
         if r.ok_failing_contract:
