@@ -40,11 +40,7 @@ def sample_times(model: SegmentModel, j: int, refine_step_s: float) -> np.ndarra
     that; the last time (the segment's end) is dropped.
     """
     T = model.T[:, j, :]
-    return _sample_times(T, np.cumsum(2.0 * T, axis=1), refine_step_s)
-
-
-def _sample_times(T: np.ndarray, ends: np.ndarray, refine_step_s: float) -> np.ndarray:
-    """:func:`sample_times` from segment j's half-durations T (nq, 6) and sub-segment end times ``ends``."""
+    ends = np.cumsum(2.0 * T, axis=1)
     mids = (ends - T)[T > 0.0]
     ts = np.unique(np.append(mids, ends[-1, -1]))
     gaps = ts.copy()
@@ -65,19 +61,12 @@ def evaluate_segment(model: SegmentModel, j: int, ts: np.ndarray):
     """(q, q_dot, q_ddot) of every joint at times ts [s] within segment j from the quartics, each (N, nq).
 
     Each joint uses the sub-segment that contains the time (the first whose end is at or after it); also
-    returns that sub-segment index, (N, nq).
-    """
-    T = model.T[:, j, :]
-    return _evaluate_segment(model, j, T, np.cumsum(2.0 * T, axis=1), ts)
-
-
-def _evaluate_segment(model: SegmentModel, j: int, T: np.ndarray, ends: np.ndarray, ts: np.ndarray):
-    """:func:`evaluate_segment` from segment j's T (nq, 6) and sub-segment end times ``ends`` (nq, 6).
-
-    COEFFI's coefficients are computed once per joint and sub-segment, then gathered for the samples (the same
-    elementwise arithmetic as per sample, so the same numbers).
+    returns that sub-segment index, (N, nq). COEFFI's coefficients are computed once per joint and sub-segment,
+    then gathered for the samples (the same elementwise arithmetic as per sample, so the same numbers).
     """
     nq = model.nq
+    T = model.T[:, j, :]
+    ends = np.cumsum(2.0 * T, axis=1)  # (nq, 6)
     k = np.minimum((ends[None, :, :] < ts[:, None, None]).sum(axis=2), N_SUB - 1)  # (N, nq)
     A, C = model.A[:, j, :], model.C[:, j, :]
     B = np.concatenate([A[:, 1:], model.A[:, j + 1, :1]], axis=1)  # end angle and speed of every sub-segment
@@ -207,10 +196,8 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
                               f"({model.T[i, j, k]:.3g} s in sub-segment {k + 1}): it cannot pass the rectification "
                               "point in the segment time; plan the segment with MOVEA, choose a smaller epsilon, or "
                               "move its via points")
-    T = model.T[:, j, :]
-    ends = np.cumsum(2.0 * T, axis=1)
-    ts = _sample_times(T, ends, tolerance * duration_s)
-    q, qd, qdd, kt = _evaluate_segment(model, j, T, ends, ts)
+    ts = sample_times(model, j, tolerance * duration_s)
+    q, qd, qdd, kt = evaluate_segment(model, j, ts)
     g, rest = split_dynamics(robot, q, qd, qdd)
     k2 = admissible_scale(g, rest, np.asarray(robot.limits.tau_max_nm, float), ts, f"segment {j + 1}")
     N = len(ts)

@@ -324,11 +324,11 @@ class _Planner:
             a, b, bound = (np.asarray(x, dtype=float) for x in line)
             _, foot = _line_foot(a, b, c)
             across = foot - c
-            d = float(np.linalg.norm(across))
-            room = d + float(bound) - ob.radius_m  # [m] between the sphere and the bound, across the line
-            if d > 0.0 and OBSTACLE_LINE_FRACTION * room >= OBSTACLE_MIN_CLEARANCE_M:
+            from_line = float(np.linalg.norm(across))  # [m] of the centre from the line
+            room = from_line + float(bound) - ob.radius_m  # [m] between the sphere and the bound, across the line
+            if from_line > 0.0 and OBSTACLE_LINE_FRACTION * room >= OBSTACLE_MIN_CLEARANCE_M:
                 r_line = ob.radius_m + min(reach - ob.radius_m, OBSTACLE_LINE_FRACTION * room)
-                targets.insert(0, c + r_line * across / d)
+                targets.insert(0, c + r_line * across / from_line)
 
         def off_line(x: np.ndarray) -> float:  # distance beyond the bound of the segment [m] (0: within)
             if line is None:
