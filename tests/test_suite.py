@@ -63,6 +63,16 @@ def test_default_suites_read_and_expand(smoke):
     ('constraint_sets = ["torque", "speed"]\n', "unknown set"),
     ('[[generators]]\nname = "g"\n[settings]\ntimeout_s = nan\n[[methods]]\nkey = "a"\nmethod = "ap"\n', "timeout_s"),
     ("[[generators]\n", "cannot read suite file"),
+    ('[[generators]]\nname = "g"\nseed = -5\n[[methods]]\nkey = "a"\nmethod = "ap"\n', "seed must be >= 0"),
+    ('[[generators]]\nname = "g"\nn_tasks = 100000000000\n[[methods]]\nkey = "a"\nmethod = "ap"\n',
+     "n_tasks must be in [1, 10000]"),
+    ('[[generators]]\nname = "g/h"\n[[methods]]\nkey = "a"\nmethod = "ap"\n', "a generator name must be"),
+    ('[[generators]]\nname = "g"\n[[methods]]\nkey = ""\nmethod = "ap"\n', "a key must be letters"),
+    ('[[generators]]\nname = "g"\n[[methods]]\nkey = "a/b"\nmethod = "ap"\n', "a key must be letters"),
+    ('constraint_sets = []\n[[generators]]\nname = "g"\n[[methods]]\nkey = "a"\nmethod = "ap"\n',
+     "constraint_sets is empty"),
+    ('[[generators]]\nname = "g"\n[settings]\ntimeout_s = 0\n[[methods]]\nkey = "a"\nmethod = "ap"\n',
+     "timeout_s must be > 0 s"),
 ])
 def test_bad_suite_files_are_one_line_errors(tmp_path, text, needle):
     p = tmp_path / "bad.toml"
@@ -144,9 +154,10 @@ def test_obstacle_keys_of_a_generator_are_checked(tmp_path):
     assert SuiteConfig.from_toml(p).generators[0].obstacle_radius_m == (0.1, 0.1)
     for line, needle in [("obstacles = -1", "obstacles must be >= 0"),
                          ("obstacles = 1.5", "obstacles must be a finite integer"),
-                         ("obstacle_radius_m = [0.2, 0.1]", "obstacle_radius_m[1] must be >= 0.2"),
-                         ("obstacle_radius_m = [0.0, 0.1]", "0 < min <= max"),
-                         ("obstacle_radius_m = 'big'", "must be a radius")]:
+                         ("obstacles = 1\nobstacle_radius_m = [0.2, 0.1]", "obstacle_radius_m[1] must be >= 0.2"),
+                         ("obstacles = 1\nobstacle_radius_m = [0.0, 0.1]", "0 < min <= max"),
+                         ("obstacles = 1\nobstacle_radius_m = 'big'", "must be a radius"),
+                         ("obstacle_radius_m = [0.1, 0.2]", "obstacle_radius_m is given but obstacles is 0")]:
         p.write_text(base.format(line))
         with pytest.raises(InvalidInputError, match=re.escape(needle)):
             SuiteConfig.from_toml(p)

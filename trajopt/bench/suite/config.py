@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -53,6 +54,9 @@ SETTINGS_KEYS = {"timeout_s", "memory_limit_mb", "store_trajectories"}
 GENERATOR_KEYS = {"name", "robot", "seed", "n_tasks", "n_points", "movel_fraction", "space", "margin",
                   "min_hand_distance_m", "max_gravity_ratio", "max_draws", "obstacles", "obstacle_radius_m"}
 METHOD_KEYS = {"key", "method", "options", "constraint_sets", "sweep", "source", "use", "optimum"}
+# method keys and generator names label jobs, task names, report rows and file names: no separators, not empty
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
+MAX_TASKS_PER_GENERATOR = 10_000  # a suite of 10,000 tasks x a dozen methods is already weeks of compute here
 
 
 @dataclass(frozen=True)
@@ -113,8 +117,14 @@ class GeneratorConfig:
         lo, hi = self.n_points
         if not (2 <= lo <= hi):
             raise InvalidInputError(f"{where}: n_points must be >= 2 (and min <= max), got {self.n_points}")
-        if self.n_tasks < 1:
-            raise InvalidInputError(f"{where}: n_tasks must be >= 1, got {self.n_tasks}")
+        if not NAME_PATTERN.fullmatch(self.name):
+            raise InvalidInputError(f"{where}: a generator name must be letters, digits and _ . + - (not starting "
+                                    "with a sign or a dot), since it names the tasks")
+        if not 1 <= self.n_tasks <= MAX_TASKS_PER_GENERATOR:
+            raise InvalidInputError(f"{where}: n_tasks must be in [1, {MAX_TASKS_PER_GENERATOR}], got {self.n_tasks}; "
+                                    "split a larger campaign into several generators or suites")
+        if self.seed < 0:
+            raise InvalidInputError(f"{where}: seed must be >= 0 (a numpy.random seed), got {self.seed}")
         if not 0.0 <= self.movel_fraction <= 1.0:
             raise InvalidInputError(f"{where}: movel_fraction must be in [0, 1], got {self.movel_fraction}")
         if self.space not in SPACES:
@@ -160,6 +170,9 @@ class MethodEntry:
     optimum: bool = False
 
     def __post_init__(self):
+        if not NAME_PATTERN.fullmatch(self.key):
+            raise InvalidInputError(f"method entry {self.key!r}: a key must be letters, digits and _ . + - (not "
+                                    "starting with a sign or a dot), since it names report rows and files")
         if (self.source is None) != (self.use is None):
             raise InvalidInputError(f"method entry {self.key!r}: give source and use together (use: "
                                     f"{', '.join(USES)})")
@@ -238,6 +251,9 @@ class SuiteConfig:
         """Build from the TOML's tables (checking names and types; options are checked by the registry)."""
         _unknown(where, "", data, TOP_KEYS)
         sets = tuple(_str_list(where, "constraint_sets", data.get("constraint_sets", ["torque"])))
+        if not sets:
+            raise InvalidInputError(f"{where}: constraint_sets is empty; give at least one of "
+                                    f"{', '.join(c.value for c in ConstraintSet)} (or leave it out: torque)")
         for cs in sets:
             if cs not in {c.value for c in ConstraintSet}:
                 raise InvalidInputError(f"{where}: constraint_sets: unknown set {cs!r}; valid: "
@@ -245,7 +261,11 @@ class SuiteConfig:
         s = data.get("settings", {})
         _table(where, "settings", s)
         _unknown(where, "settings.", s, SETTINGS_KEYS)
-        settings = Settings(timeout_s=_num(where, "settings.timeout_s", s.get("timeout_s", 600.0), lo=0.0),
+        timeout_s = _num(where, "settings.timeout_s", s.get("timeout_s", 600.0), lo=0.0)
+        if timeout_s <= 0.0:
+            raise InvalidInputError(f"{where}: settings.timeout_s must be > 0 s (a job's wall-time limit), got "
+                                    f"{s.get('timeout_s')!r}")
+        settings = Settings(timeout_s=timeout_s,
                             memory_limit_mb=int(_num(where, "settings.memory_limit_mb", s.get("memory_limit_mb", 4000),
                                                      lo=100)),
                             store_trajectories=_bool(where, "settings.store_trajectories",
@@ -261,9 +281,12 @@ class SuiteConfig:
             if not (isinstance(n_points, list) and len(n_points) == 2 and all(isinstance(x, int) for x in n_points)):
                 raise InvalidInputError(f"{where}: {label}.n_points must be an integer or [min, max], got "
                                         f"{n_points!r}")
+            if "obstacle_radius_m" in g and not g.get("obstacles"):
+                raise InvalidInputError(f"{where}: {label}.obstacle_radius_m is given but obstacles is "
+                                        f"{g.get('obstacles', 0)!r}; set obstacles (spheres per task) or remove it")
             gens.append(GeneratorConfig(
                 name=str(g.get("name", f"gen{k}")), robot=str(g.get("robot", "irb6")),
-                seed=int(_num(where, label + ".seed", g.get("seed", 0), integer=True)),
+                seed=int(_num(where, label + ".seed", g.get("seed", 0), integer=True, lo=0)),
                 n_tasks=int(_num(where, label + ".n_tasks", g.get("n_tasks", 10), integer=True)),
                 n_points=(n_points[0], n_points[1]),
                 movel_fraction=_num(where, label + ".movel_fraction", g.get("movel_fraction", 0.5)),
