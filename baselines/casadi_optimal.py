@@ -63,6 +63,9 @@ DEFAULT_VERIFY_ROUNDS = 0
 VERIFY_TARGET_RATIO = 0.998  # a re-solve aims the dense peak torque / limit of each offending motor here
 MAX_VERIFY_MARGIN = 0.5  # largest tightening of a torque limit by the verification
 DEFAULT_CHECKS_PER_INTERVAL = 4  # torque / deviation check points per interval (start included; 3 leaves 2.2 % bulges)
+# largest transcription accepted: N = 160 took 163 s per solve on the thesis task (benchmarks/README.md), so 1000 is
+# hours; more than 32 checks per interval make the stage function's code too large to compile in reasonable time
+MAX_NODES_PER_PHASE, MAX_CHECKS_PER_INTERVAL = 1000, 32
 GUESS_SPEED_FACTOR = 1.875  # peak / mean speed of a quintic rest-to-rest profile: guess T = factor |dq| / qd_max
 MIN_PHASE_S, MAX_PHASE_S = 1e-3, 60.0  # [s] bounds of every phase duration
 TORQUE_ONLY_SPEED_CAP_FACTOR = np.inf  # optional cap = factor x qd_max under ``torque`` (none by default)
@@ -181,10 +184,10 @@ class TimeOptimalProblem:
         except ValueError:
             raise InvalidInputError(f"constraint_set must be one of {[c.value for c in ConstraintSet]}, got "
                                     f"{constraint_set!r}") from None
-        if int(n_nodes_per_phase) != n_nodes_per_phase or n_nodes_per_phase < 2:
-            raise InvalidInputError(f"n_nodes_per_phase must be an integer >= 2, got {n_nodes_per_phase!r}")
-        if int(checks_per_interval) != checks_per_interval or checks_per_interval < 1:
-            raise InvalidInputError(f"checks_per_interval must be an integer >= 1, got {checks_per_interval!r}")
+        _check_nodes(n_nodes_per_phase)
+        if int(checks_per_interval) != checks_per_interval or not 1 <= checks_per_interval <= MAX_CHECKS_PER_INTERVAL:
+            raise InvalidInputError(f"checks_per_interval must be an integer in [1, {MAX_CHECKS_PER_INTERVAL}], got "
+                                    f"{checks_per_interval!r}")
         if max_deviation_m is not None and not (np.isfinite(max_deviation_m) and max_deviation_m > 0):
             raise InvalidInputError(f"max_deviation_m must be > 0 m or None, got {max_deviation_m!r}")
         if not (0.0 <= torque_margin < 1.0):
@@ -539,6 +542,12 @@ class TimeOptimalProblem:
         return Trajectory(breakpoints, coeffs, breakpoints[::self.N].copy(), continuity_order=1)
 
 
+def _check_nodes(n_nodes_per_phase) -> None:
+    if int(n_nodes_per_phase) != n_nodes_per_phase or not 2 <= n_nodes_per_phase <= MAX_NODES_PER_PHASE:
+        raise InvalidInputError(f"n_nodes_per_phase must be an integer in [2, {MAX_NODES_PER_PHASE}], got "
+                                f"{n_nodes_per_phase!r}")
+
+
 def _check_via_velocities(via_velocities_rad_s, points: np.ndarray, stop_at_via: bool) -> np.ndarray | None:
     """Validate imposed via-point joint speeds [rad/s], shape (n_points, nq), zero at both ends."""
     if via_velocities_rad_s is None:
@@ -623,6 +632,10 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
     """
     if not (np.isfinite(gap_target) and gap_target > 0):
         raise InvalidInputError(f"gap_target must be > 0, got {gap_target!r}")
+    _check_nodes(n_nodes_per_phase)
+    if refine and not int(max_nodes_per_phase) <= MAX_NODES_PER_PHASE:
+        raise InvalidInputError(f"max_nodes_per_phase must be at most {MAX_NODES_PER_PHASE}, got "
+                                f"{max_nodes_per_phase!r}")
     if refine and int(max_nodes_per_phase) < 2 * n_nodes_per_phase:
         raise InvalidInputError(f"max_nodes_per_phase = {max_nodes_per_phase} leaves no refinement of "
                                 f"N = {n_nodes_per_phase}; give at least {2 * n_nodes_per_phase} or refine=False")

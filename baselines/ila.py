@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trajopt.core.errors import InvalidInputError
+from trajopt.core.errors import InvalidInputError, fmt_number
 from trajopt.core.joint_points import check_joint_points
 from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.trajectory import Trajectory
@@ -115,7 +115,8 @@ def _check_inputs(robot, joint_points, t_acc_s, qd_max_rad_s, stop_at, added_poi
         raise InvalidInputError(f"ILA: qd_max_rad_s must be a scalar or have shape ({nq},), got {qd_max_rad_s!r}")
     if not np.all(np.isfinite(qd) & (qd > 0)):
         i = int(np.argmax(~(np.isfinite(qd) & (qd > 0))))
-        raise InvalidInputError(f"ILA: speed limit of joint {i + 1} must be finite and > 0 rad/s, got {qd[i]!r}")
+        raise InvalidInputError(f"ILA: speed limit of joint {i + 1} must be finite and > 0 rad/s, got "
+                                f"{fmt_number(qd[i])}")
     interior = range(1, len(q) - 1)
     stops = sorted({int(k) for k in stop_at})
     added = sorted({int(k) for k in added_points_at})

@@ -28,6 +28,11 @@ from .topp_common import DEFAULT_N_SUB, check_statically_feasible, torque_limits
 from .toppra_baseline import solve_toppra, solve_toppra_library
 
 DEFAULT_N_GRID = 400  # grid intervals (see the module docstring for the measured dense-sampling margin)
+# grid sizes accepted: below 10 intervals the limits are checked too sparsely to mean anything (a grid of 1 made the
+# spline's timing report "the limits leave no motion"); 100,000 intervals are a few seconds of TOPP-RA already
+MIN_N_GRID, MAX_N_GRID = 10, 100_000
+MAX_N_SUB = 100  # torque check sub-intervals per grid interval
+BC_TYPES = ("natural", "clamped")
 INTERPOLANTS = ("limit_aware", "cubic", "pchip")
 DEFAULT_INTERPOLANT = "limit_aware"  # 150 random IRB-6 tasks: see benchmarks/README.md for refusals per interpolant
 SOLVERS = {"toppra": solve_toppra, "toppra_library": solve_toppra_library, "convex": solve_convex_topp}
@@ -58,6 +63,7 @@ def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, 
         solve = SOLVERS[solver]
     except KeyError:
         raise InvalidInputError(f"unknown TOPP solver {solver!r}; valid: {sorted(SOLVERS)}") from None
+    check_grid(n_grid, n_sub)
     path.check_position_limits(robot.limits)
     grid = path.grid(n_grid)
     if solve is not solve_toppra:  # the closed form checks it on the gravity rows of its own coefficients
@@ -97,6 +103,16 @@ def retime_trajectory(robot, trajectory: Trajectory, *, constraint_set: Constrai
     return result
 
 
+def check_grid(n_grid, n_sub) -> None:
+    """Refuse grid sizes outside [MIN_N_GRID, MAX_N_GRID] intervals and [1, MAX_N_SUB] check sub-intervals."""
+    if isinstance(n_grid, bool) or int(n_grid) != n_grid or not MIN_N_GRID <= n_grid <= MAX_N_GRID:
+        raise InvalidInputError(f"n_grid must be an integer in [{MIN_N_GRID}, {MAX_N_GRID}] (grid intervals along the "
+                                f"path; default {DEFAULT_N_GRID}), got {n_grid!r}")
+    if isinstance(n_sub, bool) or int(n_sub) != n_sub or not 1 <= n_sub <= MAX_N_SUB:
+        raise InvalidInputError(f"n_sub must be an integer in [1, {MAX_N_SUB}] (torque check sub-intervals per grid "
+                                f"interval; default {DEFAULT_N_SUB}), got {n_sub!r}")
+
+
 def spline_path(robot, joint_points, *, interpolant: str = DEFAULT_INTERPOLANT,
                 bc_type: str = "natural") -> JointPath:
     """The joint path through the via points by ``interpolant``.
@@ -104,6 +120,9 @@ def spline_path(robot, joint_points, *, interpolant: str = DEFAULT_INTERPOLANT,
     ``cubic``: the cubic spline; ``pchip``: the shape-preserving C1 interpolant; ``limit_aware``: the cubic
     spline, with PCHIP on the joints whose spline would leave their position limits.
     """
+    if bc_type not in BC_TYPES:
+        raise InvalidInputError(f"bc_type must be one of {', '.join(BC_TYPES)} (the spline's end condition), got "
+                                f"{bc_type!r}")
     if interpolant == "cubic":
         return JointPath.cubic_spline(joint_points, bc_type=bc_type)
     if interpolant == "pchip":

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidInputError, TrajoptError
+from ..errors import InvalidInputError, TrajoptError, fmt_number
 from .arm import Arm
 from .base import JointLimits
 from .coupling import MotorCoupling
@@ -100,7 +100,8 @@ def _limit(name: str, given, from_urdf: np.ndarray | None, n: int, where: str, p
         raise InvalidInputError(f"{where}: {name} must have {n} values, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0.0)):
         bad = int(np.flatnonzero(~np.isfinite(arr) | ((arr <= 0.0) if positive else False))[0])
-        raise InvalidInputError(f"{where}: {name}[{bad}] = {arr[bad]!r} is not a finite{' positive' * positive} "
+        raise InvalidInputError(f"{where}: {name}[{bad}] = {fmt_number(arr[bad])} is not a "
+                                f"finite{' positive' * positive} "
                                 f"limit (the URDF gives none?); pass {name}=")
     return arr
 

@@ -10,6 +10,10 @@ from ...core.result import ConstraintSet
 from ..shape import VARIANTS
 
 FIXED_STAGE_MODES = ("always", "fallback")  # step 6's fixed stage: beside the moving one, or only when it is not kept
+MAX_GRID = 100_000  # TOPP-RA grid intervals (the final timing and the search's): a few seconds per timing already
+# constraint samples per transition of step 6's programme: 6-16 were measured (benchmarks/README.md); 100000 made the
+# NLP's graph too large to build in minutes
+MAX_PROGRAMME_SAMPLES = 200
 
 
 @dataclass(frozen=True)
@@ -114,10 +118,13 @@ class ApPlusOptions:
         if self.constraint_set is ConstraintSet.SPEED_ACCELERATION:
             raise InvalidInputError("ap_plus keeps the torque limits: constraint_set must be 'torque' or "
                                     "'torque+speed'")
-        for name, low in (("n_grid", 10), ("n_grid_search", 10), ("max_evaluations", 0),
-                          ("max_rectification_points", 0), ("programme_samples", 1), ("programme_max_iterations", 1)):
+        for name, low, high in (("n_grid", 10, MAX_GRID), ("n_grid_search", 10, MAX_GRID),
+                                ("max_evaluations", 0, None), ("max_rectification_points", 0, None),
+                                ("programme_samples", 1, MAX_PROGRAMME_SAMPLES), ("programme_max_iterations", 1, None)):
             if int(getattr(self, name)) < low:
                 raise InvalidInputError(f"{name} must be >= {low}, got {getattr(self, name)!r}")
+            if high is not None and int(getattr(self, name)) > high:
+                raise InvalidInputError(f"{name} must be <= {high}, got {getattr(self, name)!r}")
         if not (0.0 <= self.torque_margin < 0.5):
             raise InvalidInputError(f"torque_margin must be in [0, 0.5), got {self.torque_margin!r}")
         if not (math.isfinite(self.programme_max_time_s) and self.programme_max_time_s > 0.0):
