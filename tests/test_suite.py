@@ -266,3 +266,26 @@ def test_trajectories_are_stored_on_request_only(tmp_path, smoke, robot):
     assert traj.duration_s == kept["duration_s"]  # exact: the pieces are stored as they are
     via_q = np.array([p["q_rad"] for p in job.task["points"]])
     np.testing.assert_allclose(traj.q(traj.via_times_s), via_q, atol=1e-9)  # the validator's via tolerance
+
+
+def test_bad_folders_and_counts_are_one_line_errors(tmp_path, capsys):
+    """A file or a damaged store where a suite folder belongs, too many local workers, and an empty --rows list
+    each give exit 2 and one line (before, a sqlite3 traceback, 100,000 worker processes, and every row)."""
+    from trajopt.cli import main
+
+    note = tmp_path / "note.toml"
+    note.write_text("x = 1\n")
+    damaged = tmp_path / "damaged"
+    damaged.mkdir()
+    (damaged / "store.sqlite").write_text("not a database\n")
+    cases = [(["suite-report", str(note)], "is a file; give the suite folder"),
+             (["suite-report", str(damaged)], "store.sqlite is not a suite store (file is not a database)"),
+             (["suite", str(SMOKE), "--out", str(damaged)], "is not a suite store"),
+             (["suite", str(SMOKE), "--out", str(tmp_path / "w"), "--workers", "100000"], "--workers must be in [1, "),
+             (["reproduce", "--rows", ",", "--out", str(tmp_path / "r")], "--rows ',' names no row")]
+    for args, needle in cases:
+        assert main(args) == 2, args
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and needle in err, (args, err)
+    assert not (tmp_path / "w").exists() and not (tmp_path / "r").exists()
+    assert (damaged / "store.sqlite").read_text() == "not a database\n"  # refused, not overwritten

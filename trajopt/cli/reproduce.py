@@ -13,7 +13,12 @@ def _cmd_reproduce(args) -> int:
     from ..core.tasks import load_task
 
     check_out_dir(args.out)
-    rows = [r.strip() for r in args.rows.split(",") if r.strip()] if args.rows else None
+    rows = None
+    if args.rows is not None:
+        rows = [r.strip() for r in args.rows.split(",") if r.strip()]
+        if not rows:
+            raise InvalidInputError(f"--rows {args.rows!r} names no row; give row names separated by commas (see "
+                                    "`trajopt reproduce --help`), or leave --rows out for every row")
     task = load_task(args.task) if args.task else None
     robot = None
     if args.robot:
@@ -41,7 +46,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("reproduce", help="run every method on the thesis task; write table, trajectories, "
                                                 "figures")
     p.add_argument("--out", required=True, help="output directory (what an earlier run wrote there is replaced)")
-    p.add_argument("--rows", default="", help="comma-separated row keys (default: all)")
+    p.add_argument("--rows", default=None, help="comma-separated row keys (default: all)")
     p.add_argument("--quick", action="store_true", help="short configuration (coarser CasADi nodes), for tests")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--task", default="", help="a task file instead of the thesis task (its cases A and B: every "

@@ -115,6 +115,10 @@ def markdown_table(df) -> str:
 def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
     """Write ``report.md`` (and figures) for a suite folder; return the report's path."""
     out = Path(suite_dir)
+    if out.exists() and not out.is_dir():
+        from ...core.errors import InvalidInputError
+
+        raise InvalidInputError(f"{out} is a file; give the suite folder that `trajopt suite --out DIR` wrote")
     df = load_jobs(out)
     if (out / STORE_NAME).exists():
         with Store(out / STORE_NAME) as s:

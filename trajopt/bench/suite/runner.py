@@ -35,6 +35,9 @@ from .store import STORE_NAME, Store, export, import_csv
 OWNED = (STORE_NAME, STORE_NAME + "-wal", STORE_NAME + "-shm", "jobs.csv", "jobs.parquet", "jobs.partial.csv",
          "jobs.partial.parquet", "tasks.json", "suite.json", "report.md", "figures")
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+# local worker processes per core at most: each job is single-threaded, so more only share the cores; --workers 100000
+# spawned processes for minutes (and a SIGTERM waited for the cluster's start)
+MAX_WORKERS_PER_CORE = 4
 
 
 @dataclass
@@ -193,6 +196,11 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
             what refused them); their old rows are removed first.
     """
     t_start = time.perf_counter()
+    cores = os.cpu_count() or 1
+    if workers is not None and not 1 <= workers <= MAX_WORKERS_PER_CORE * cores:
+        raise InvalidInputError(f"--workers must be in [1, {MAX_WORKERS_PER_CORE * cores}] (local processes, at most "
+                                f"{MAX_WORKERS_PER_CORE} per core; this machine has {cores}), got {workers}; for more, "
+                                "start a Dask cluster and pass --scheduler")
     out, resuming = prepare_out_dir(out_dir, force)
     tasks = generated_tasks(config)
     jobs = expand_jobs(config, tasks, check_options=check_options)

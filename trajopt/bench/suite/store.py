@@ -57,10 +57,17 @@ class Store:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
-        self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.execute("PRAGMA synchronous=NORMAL")
-        self.db.execute(SCHEMA)
-        self.db.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT)")
+        try:
+            self.db.execute("PRAGMA journal_mode=WAL")
+            self.db.execute("PRAGMA synchronous=NORMAL")
+            self.db.execute(SCHEMA)
+            self.db.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT)")
+        except sqlite3.DatabaseError as exc:  # not an SQLite file (or a damaged one)
+            self.db.close()
+            from ...core.errors import InvalidInputError
+
+            raise InvalidInputError(f"{self.path} is not a suite store ({exc}); give the suite folder that "
+                                    "`trajopt suite` wrote, or start over with --force") from None
 
     def close(self) -> None:
         """Close the database (the WAL is checkpointed into the file)."""
