@@ -64,6 +64,8 @@ def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, 
     except KeyError:
         raise InvalidInputError(f"unknown TOPP solver {solver!r}; valid: {sorted(SOLVERS)}") from None
     check_grid(n_grid, n_sub)
+    if not 0.0 <= speed_margin < 1.0:  # (the torque margin is checked where the limits are tightened)
+        raise InvalidInputError(f"speed margin must be in [0, 1), got {speed_margin!r}")
     path.check_position_limits(robot.limits)
     grid = path.grid(n_grid)
     if solve is not solve_toppra:  # the closed form checks it on the gravity rows of its own coefficients

@@ -58,6 +58,29 @@ def test_option_conversion_from_text():
         make_options("ap", {"keep_position_limits": "maybe"})
 
 
+def test_bad_python_calls_raise_the_package_error():
+    """Calls a Python user can get wrong raise InvalidInputError, not TypeError / ValueError / AttributeError."""
+    from trajopt.core.tasks import Obstacle, Task, ViaPoint
+
+    robot, task = irb6(), thesis_task()
+    with pytest.raises(InvalidInputError, match="cannot read \\[0.1\\] as float"):
+        make_options("ap", {"epsilon": [0.1]})
+    with pytest.raises(InvalidInputError, match="cannot read \\[400\\] as int"):
+        make_options("ap_plus", {"n_grid": [400]})
+    with pytest.raises(InvalidInputError, match="the task must be a trajopt.core.tasks.Task"):
+        solve("ap", robot, "thesis")
+    with pytest.raises(InvalidInputError, match="the robot must be a trajopt robot"):
+        solve("ap", None, task)
+    with pytest.raises(InvalidInputError, match="unknown command 'MOVEX'; valid: MOVEA, MOVEL"):
+        ViaPoint(q_rad=(0.0,) * 6, command="MOVEX")
+    with pytest.raises(InvalidInputError, match="point 1 must be ViaPoint\\(...\\), got int"):
+        Task((1, 2), name="x")
+    with pytest.raises(InvalidInputError, match="obstacle 2 must be Obstacle\\(...\\), got str"):
+        Task(task.points, obstacles=(Obstacle((1.0, 0.0, 1.0), 0.1), "ball"))
+    with pytest.raises(InvalidInputError, match="speed margin must be in \\[0, 1\\)"):
+        solve("toppra", robot, task, {"speed_margin": -1.0})
+
+
 def test_constraint_set_the_method_does_not_enforce_is_refused():
     with pytest.raises(InvalidInputError, match="constraint_set must be 'speed\\+acceleration'"):
         make_options("ila", {"constraint_set": "torque"})

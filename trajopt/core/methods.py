@@ -17,6 +17,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from . import interrupts
 from .errors import (
     ConvergenceError,
@@ -93,6 +95,14 @@ class MethodSpec:
         Raises:
             InvalidInputError, JointLimitError, UnreachablePoseError: the task or the options are wrong.
         """
+        from .tasks import Task
+
+        if not isinstance(task, Task):
+            raise InvalidInputError(f"method {self.name!r}: the task must be a trajopt.core.tasks.Task "
+                                    f"(load_task(FILE), thesis_task()), got {type(task).__name__}")
+        if not all(hasattr(robot, a) for a in ("nq", "limits", "inverse_kinematics")):
+            raise InvalidInputError(f"method {self.name!r}: the robot must be a trajopt robot (irb6(), "
+                                    f"make_robot(NAME), from_urdf(...)), got {type(robot).__name__}")
         options = self.default_options() if options is None else options
         if not isinstance(options, self.options_type):
             raise InvalidInputError(f"method {self.name!r} takes {self.options_type.__name__}, got "
@@ -193,11 +203,12 @@ def convert_option(method: str, name: str, value: Any, tp: Any) -> Any:
                 return False
             raise ValueError("not a boolean")
         if inner is int:
-            if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
+            if isinstance(value, bool) or not isinstance(value, int | float | str | np.integer) or (
+                    isinstance(value, float) and not value.is_integer()):
                 raise ValueError("not an integer")
             return int(value)
         if inner is float:
-            if isinstance(value, bool):
+            if isinstance(value, bool) or not isinstance(value, int | float | str | np.number):
                 raise ValueError("not a number")
             x = float(value)
             if not math.isfinite(x):

@@ -58,7 +58,11 @@ class ViaPoint:
                 raise InvalidInputError(f"{self.name or 'via point'}: q_rad must be a finite vector, got "
                                         f"{self.q_rad!r}")
             object.__setattr__(self, "q_rad", tuple(q.tolist()))
-        object.__setattr__(self, "command", Command(self.command))
+        try:
+            object.__setattr__(self, "command", Command(self.command))
+        except ValueError:
+            raise InvalidInputError(f"{self.name or 'via point'}: unknown command {self.command!r}; valid: "
+                                    f"{', '.join(c.value for c in Command)}") from None
 
     @property
     def is_cartesian(self) -> bool:
@@ -121,6 +125,11 @@ class Task:
     def __post_init__(self):
         object.__setattr__(self, "points", tuple(self.points))
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        for kind, items, cls in (("point", self.points, ViaPoint), ("obstacle", self.obstacles, Obstacle)):
+            for k, item in enumerate(items):
+                if not isinstance(item, cls):
+                    raise InvalidInputError(f"task {self.name!r}: {kind} {k + 1} must be {cls.__name__}(...), got "
+                                            f"{type(item).__name__}")
         if len(self.points) < 2:
             raise InvalidInputError(f"task {self.name!r} has {len(self.points)} point(s); a trajectory needs at "
                                     "least two via points")
