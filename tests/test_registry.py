@@ -111,3 +111,22 @@ def test_planner_status_follows_what_no_time_scaling_changes():
     assert "no uniform time scaling makes valid" in text.message
     assert "joint 3 leaves its position limits by 2.55 deg" in text.message, text.message
     assert "motor" not in text.message  # the scalable torque excess is the table's to scale, not a refusal
+
+
+def test_messages_of_numpy_inputs_show_plain_numbers():
+    """Arrays and numpy scalars given from Python come back as plain numbers, on one line."""
+    import numpy as np
+
+    from trajopt.core.tasks import Obstacle, ViaPoint
+
+    cases = [(lambda: ViaPoint(q_rad=np.full(6, np.nan)), "got [nan, nan, nan, nan, nan, nan]"),
+             (lambda: ViaPoint(q_rad=np.zeros((2, 3))), "got an array of shape (2, 3)"),
+             (lambda: ViaPoint(q_rad=np.float64(5.0)), "got 5"),
+             (lambda: ViaPoint(q_rad=("a",) * 6), "q_rad must be a finite vector"),
+             (lambda: Obstacle(np.zeros(3), np.float64(-1.0)), "radius_m must be a finite distance > 0 [m], got -1"),
+             (lambda: ViaPoint(position_m=np.array([1.0, 2.0]), rpy_deg=(0, 0, 0)), "via point: position_m")]
+    for make, needle in cases:
+        with pytest.raises(InvalidInputError) as exc:
+            make()
+        msg = str(exc.value)
+        assert needle in msg and "\n" not in msg and "array(" not in msg and "np.float64" not in msg, msg

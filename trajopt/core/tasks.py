@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidInputError, check_vector
+from .errors import InvalidInputError, check_vector, fmt_number, fmt_values
 from .joint_points import SAME_POINT_TOLERANCE_RAD, outside_limits, same_point
 
 
@@ -48,15 +48,21 @@ class ViaPoint:
             if self.position_m is None or self.rpy_deg is None:
                 raise InvalidInputError(f"{self.name or 'via point'}: a Cartesian point needs both position_m "
                                         "and rpy_deg")
+            label = self.name or "via point"
             object.__setattr__(self, "position_m",
-                               tuple(check_vector(f"{self.name}: position_m", self.position_m, 3).tolist()))
+                               tuple(check_vector(f"{label}: position_m", self.position_m, 3).tolist()))
             object.__setattr__(self, "rpy_deg",
-                               tuple(check_vector(f"{self.name}: rpy_deg", self.rpy_deg, 3).tolist()))
+                               tuple(check_vector(f"{label}: rpy_deg", self.rpy_deg, 3).tolist()))
         else:
-            q = np.asarray(self.q_rad, dtype=float)
-            if q.ndim != 1 or not np.all(np.isfinite(q)):
-                raise InvalidInputError(f"{self.name or 'via point'}: q_rad must be a finite vector, got "
-                                        f"{self.q_rad!r}")
+            try:
+                q = np.asarray(self.q_rad, dtype=float)
+            except (TypeError, ValueError, OverflowError):
+                q = np.full(0, np.nan)
+            if q.ndim != 1 or q.size == 0 or not np.all(np.isfinite(q)):
+                shown = (f"{self.q_rad!r:.80}" if not q.size else fmt_number(q) if q.ndim == 0
+                         else fmt_values(q) if q.ndim == 1 else f"an array of shape {q.shape}")
+                raise InvalidInputError(f"{self.name or 'via point'}: q_rad must be a finite vector (one number per "
+                                        f"joint), got {shown}")
             object.__setattr__(self, "q_rad", tuple(q.tolist()))
         try:
             object.__setattr__(self, "command", Command(self.command))
@@ -92,7 +98,7 @@ class Obstacle:
         object.__setattr__(self, "center_m", tuple(c.tolist()))
         r = self.radius_m
         if isinstance(r, bool) or not isinstance(r, int | float) or not math.isfinite(r) or r <= 0.0:
-            raise InvalidInputError(f"{label}: radius_m must be a finite distance > 0 [m], got {r!r}")
+            raise InvalidInputError(f"{label}: radius_m must be a finite distance > 0 [m], got {fmt_number(r)}")
         object.__setattr__(self, "radius_m", float(r))
 
     def clearance_m(self, xyz: np.ndarray) -> np.ndarray:
