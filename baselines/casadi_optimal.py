@@ -189,13 +189,13 @@ class TimeOptimalProblem:
             raise InvalidInputError(f"checks_per_interval must be an integer in [1, {MAX_CHECKS_PER_INTERVAL}], got "
                                     f"{checks_per_interval!r}")
         if max_deviation_m is not None and not (np.isfinite(max_deviation_m) and max_deviation_m > 0):
-            raise InvalidInputError(f"max_deviation_m must be > 0 m or None, got {max_deviation_m!r}")
+            raise InvalidInputError(f"max_deviation_m must be > 0 m or None, got {fmt_number(max_deviation_m)}")
         if not (0.0 <= torque_margin < 1.0):
-            raise InvalidInputError(f"torque_margin must be in [0, 1), got {torque_margin!r}")
+            raise InvalidInputError(f"torque_margin must be in [0, 1), got {fmt_number(torque_margin)}")
         if not speed_cap_factor >= 1.0:
-            raise InvalidInputError(f"speed_cap_factor must be >= 1 (or inf), got {speed_cap_factor!r}")
+            raise InvalidInputError(f"speed_cap_factor must be >= 1 (or inf), got {fmt_number(speed_cap_factor)}")
         if not (np.isfinite(regularization) and regularization >= 0):
-            raise InvalidInputError(f"regularization must be >= 0, got {regularization!r}")
+            raise InvalidInputError(f"regularization must be >= 0, got {fmt_number(regularization)}")
         if solver not in SOLVERS:
             raise InvalidInputError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
         if hessian not in HESSIANS:
@@ -631,7 +631,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         ConvergenceError: IPOPT reached the wall-time budget of a suite job (:mod:`trajopt.core.budget`).
     """
     if not (np.isfinite(gap_target) and gap_target > 0):
-        raise InvalidInputError(f"gap_target must be > 0, got {gap_target!r}")
+        raise InvalidInputError(f"gap_target must be > 0, got {fmt_number(gap_target)}")
     _check_nodes(n_nodes_per_phase)
     if refine and not int(max_nodes_per_phase) <= MAX_NODES_PER_PHASE:
         raise InvalidInputError(f"max_nodes_per_phase must be at most {MAX_NODES_PER_PHASE}, got "
@@ -681,7 +681,7 @@ def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: fl
     from trajopt.core.validation import slowed_to_pass, validate
 
     if rounds < 0:
-        raise InvalidInputError(f"verify_rounds must be >= 0, got {rounds!r}")
+        raise InvalidInputError(f"verify_rounds must be >= 0, got {fmt_number(rounds)}")
     margins = np.full(problem.n, float(problem.torque_margin))
     first = res.diagnostics
     for r in range(rounds + 1):

@@ -108,7 +108,7 @@ def _check_inputs(robot, joint_points, t_acc_s, qd_max_rad_s, stop_at, added_poi
     q = check_joint_points(robot, joint_points, who="ILA")
     nq = robot.nq
     if not (np.isfinite(t_acc_s) and t_acc_s > 0):
-        raise InvalidInputError(f"ILA: t_acc_s must be a finite time > 0 s, got {t_acc_s!r}")
+        raise InvalidInputError(f"ILA: t_acc_s must be a finite time > 0 s, got {fmt_number(t_acc_s)}")
     qd = robot.limits.qd_max_rad_s if qd_max_rad_s is None else qd_max_rad_s
     qd = np.broadcast_to(np.asarray(qd, dtype=float), (nq,)).copy() if np.ndim(qd) == 0 else np.asarray(qd, float)
     if qd.shape != (nq,):

@@ -18,7 +18,7 @@ the validator's 1.01. ``torque_margin`` and ``speed_margin`` tighten the limits 
 
 from __future__ import annotations
 
-from trajopt.core.errors import InvalidInputError
+from trajopt.core.errors import InvalidInputError, fmt_number
 from trajopt.core.result import ConstraintSet, Result
 from trajopt.core.trajectory import Trajectory
 
@@ -65,7 +65,7 @@ def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, 
         raise InvalidInputError(f"unknown TOPP solver {solver!r}; valid: {sorted(SOLVERS)}") from None
     check_grid(n_grid, n_sub)
     if not 0.0 <= speed_margin < 1.0:  # (the torque margin is checked where the limits are tightened)
-        raise InvalidInputError(f"speed margin must be in [0, 1), got {speed_margin!r}")
+        raise InvalidInputError(f"speed margin must be in [0, 1), got {fmt_number(speed_margin)}")
     path.check_position_limits(robot.limits)
     grid = path.grid(n_grid)
     if solve is not solve_toppra:  # the closed form checks it on the gravity rows of its own coefficients
@@ -109,10 +109,10 @@ def check_grid(n_grid, n_sub) -> None:
     """Refuse grid sizes outside [MIN_N_GRID, MAX_N_GRID] intervals and [1, MAX_N_SUB] check sub-intervals."""
     if isinstance(n_grid, bool) or int(n_grid) != n_grid or not MIN_N_GRID <= n_grid <= MAX_N_GRID:
         raise InvalidInputError(f"n_grid must be an integer in [{MIN_N_GRID}, {MAX_N_GRID}] (grid intervals along the "
-                                f"path; default {DEFAULT_N_GRID}), got {n_grid!r}")
+                                f"path; default {DEFAULT_N_GRID}), got {fmt_number(n_grid)}")
     if isinstance(n_sub, bool) or int(n_sub) != n_sub or not 1 <= n_sub <= MAX_N_SUB:
         raise InvalidInputError(f"n_sub must be an integer in [1, {MAX_N_SUB}] (torque check sub-intervals per grid "
-                                f"interval; default {DEFAULT_N_SUB}), got {n_sub!r}")
+                                f"interval; default {DEFAULT_N_SUB}), got {fmt_number(n_sub)}")
 
 
 def spline_path(robot, joint_points, *, interpolant: str = DEFAULT_INTERPOLANT,

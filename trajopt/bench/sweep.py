@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.errors import InvalidInputError
+from ..core.errors import InvalidInputError, fmt_number
 from ..core.files import atomic_path
 
 SWEEP_COLUMNS = ["task", "kind", "variant", "epsilon", "bound_cm", "status", "error", "duration_s",
@@ -64,7 +64,8 @@ class SweepConfig:
             raise InvalidInputError("sweep: --robot needs --task (the thesis task is the IRB-6's)")
         a = self.initial_acceleration_rad_s2
         if a is not None and not (math.isfinite(a) and a > 0):
-            raise InvalidInputError(f"sweep: initial_acceleration_rad_s2 must be a finite value > 0, got {a!r}")
+            raise InvalidInputError(f"sweep: initial_acceleration_rad_s2 must be a finite value > 0, got "
+                                    f"{fmt_number(a)}")
 
     @classmethod
     def from_toml(cls, path: str | Path) -> SweepConfig:
@@ -173,7 +174,7 @@ def run_epsilon_sweep(config: SweepConfig, out_csv: str | Path, *, progress=prin
     store_dir = out_csv.parent / f"{out_csv.stem}_store"
     for e in config.epsilons:
         if not math.isfinite(float(e)):
-            raise InvalidInputError(f"epsilon must be a finite number, got {e!r}")
+            raise InvalidInputError(f"epsilon must be a finite number, got {fmt_number(e)}")
     suite = config.suite_config()
     run = run_suite(suite, store_dir, scheduler=scheduler, workers=config.workers, check_options=False,
                     progress=progress, progress_bar=False)

@@ -105,7 +105,7 @@ class Trajectory:
         Speeds scale by 1 / factor, accelerations by 1 / factor^2 (Hollerbach's uniform time scaling).
         """
         if not (np.isfinite(factor) and factor > 0):
-            raise InvalidInputError(f"time-scaling factor must be finite and > 0, got {factor!r}")
+            raise InvalidInputError(f"time-scaling factor must be finite and > 0, got {fmt_number(factor)}")
         powers = float(factor) ** -np.arange(self.coefficients.shape[2])
         return Trajectory(self.breakpoints_s * factor, self.coefficients * powers, self.via_times_s * factor,
                           self.continuity_order, self.joint_names)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..core.errors import InvalidInputError
+from ..core.errors import InvalidInputError, fmt_number
 from ..core.result import ConstraintSet
 from .shape import VARIANTS
 
@@ -86,17 +86,19 @@ class PlannerOptions:
         if self.variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {self.variant!r}; valid: {', '.join(VARIANTS)}")
         if not (math.isfinite(self.epsilon) and 0.0 <= self.epsilon <= 1.0):
-            raise InvalidInputError(f"shape factor epsilon must be in [0, 1] (thesis: 0.10), got {self.epsilon!r}")
+            raise InvalidInputError(f"shape factor epsilon must be in [0, 1] (thesis: 0.10), got "
+                                    f"{fmt_number(self.epsilon)}")
         if not (math.isfinite(self.tolerance) and 0.0 < self.tolerance < 1.0):
-            raise InvalidInputError(f"tolerance must be in (0, 1) (thesis: 0.05), got {self.tolerance!r}")
+            raise InvalidInputError(f"tolerance must be in (0, 1) (thesis: 0.05), got {fmt_number(self.tolerance)}")
         for name in ("initial_speed_rad_s", "initial_acceleration_rad_s2"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v > 0.0):
-                raise InvalidInputError(f"{name} must be a finite value > 0, got {v!r}")
+                raise InvalidInputError(f"{name} must be a finite value > 0, got {fmt_number(v)}")
         if self.jerk_max_rad_s3 is not None and not self.jerk_max_rad_s3 > 0.0:
             raise InvalidInputError(f"jerk_max_rad_s3 must be > 0 or None, got {self.jerk_max_rad_s3!r}")
         if self.rescale_torque_ratio is not None and not self.rescale_torque_ratio >= 1.0:
-            raise InvalidInputError(f"rescale_torque_ratio must be >= 1 or None, got {self.rescale_torque_ratio!r}")
+            raise InvalidInputError(f"rescale_torque_ratio must be >= 1 or None, got "
+                                    f"{fmt_number(self.rescale_torque_ratio)}")
         object.__setattr__(self, "constraint_set", ConstraintSet(self.constraint_set))
         if self.constraint_set is ConstraintSet.SPEED_ACCELERATION:
             raise InvalidInputError("the thesis planner keeps the torque limits: constraint_set must be 'torque' or "

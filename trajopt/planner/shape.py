@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.errors import InvalidInputError, JointLimitError, TrajoptError, UnreachablePoseError
+from ..core.errors import InvalidInputError, JointLimitError, TrajoptError, UnreachablePoseError, fmt_number
 from ..core.joint_points import same_point
 from ..core.tasks import Command
 
@@ -325,7 +325,7 @@ def step1_shape_constraints(robot, task, joint_points=None, *, epsilon: float = 
     if variant not in VARIANTS:
         raise InvalidInputError(f"unknown step-1 variant {variant!r}; valid: {', '.join(VARIANTS)}")
     if not (isinstance(epsilon, int | float) and math.isfinite(epsilon) and 0.0 <= epsilon <= 1.0):
-        raise InvalidInputError(f"shape factor epsilon must be in [0, 1] (thesis: 0.10), got {epsilon!r}")
+        raise InvalidInputError(f"shape factor epsilon must be in [0, 1] (thesis: 0.10), got {fmt_number(epsilon)}")
     faithful = joint_points is None
     if faithful:
         joint_points = listing_joint_points(robot, task)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ...core.errors import InvalidInputError
+from ...core.errors import InvalidInputError, fmt_number
 from ...core.result import ConstraintSet
 from ..shape import VARIANTS
 
@@ -107,10 +107,11 @@ class ApPlusOptions:
         if self.variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {self.variant!r}; valid: {', '.join(VARIANTS)}")
         if not (math.isfinite(self.epsilon) and 0.0 <= self.epsilon <= 1.0):
-            raise InvalidInputError(f"shape factor epsilon must be in [0, 1] (thesis: 0.10), got {self.epsilon!r}")
+            raise InvalidInputError(f"shape factor epsilon must be in [0, 1] (thesis: 0.10), got "
+                                    f"{fmt_number(self.epsilon)}")
         if self.max_deviation_m is not None and not (math.isfinite(self.max_deviation_m)
                                                      and self.max_deviation_m > 0.0):
-            raise InvalidInputError(f"max_deviation_m must be > 0 [m] or None, got {self.max_deviation_m!r}")
+            raise InvalidInputError(f"max_deviation_m must be > 0 [m] or None, got {fmt_number(self.max_deviation_m)}")
         if self.fixed_stage not in FIXED_STAGE_MODES:
             raise InvalidInputError(f"fixed_stage must be one of {', '.join(FIXED_STAGE_MODES)}, got "
                                     f"{self.fixed_stage!r}")
@@ -126,11 +127,13 @@ class ApPlusOptions:
             if high is not None and int(getattr(self, name)) > high:
                 raise InvalidInputError(f"{name} must be <= {high}, got {getattr(self, name)!r}")
         if not (0.0 <= self.torque_margin < 0.5):
-            raise InvalidInputError(f"torque_margin must be in [0, 0.5), got {self.torque_margin!r}")
+            raise InvalidInputError(f"torque_margin must be in [0, 0.5), got {fmt_number(self.torque_margin)}")
         if not (math.isfinite(self.programme_max_time_s) and self.programme_max_time_s > 0.0):
-            raise InvalidInputError(f"programme_max_time_s must be > 0 [s], got {self.programme_max_time_s!r}")
+            raise InvalidInputError(f"programme_max_time_s must be > 0 [s], got "
+                                    f"{fmt_number(self.programme_max_time_s)}")
         if not (0.0 < self.programme_bound_fraction <= 1.0):
             raise InvalidInputError(f"programme_bound_fraction must be in (0, 1], got "
                                     f"{self.programme_bound_fraction!r}")
         if not (0.0 <= self.rectification_offset < 1.0):
-            raise InvalidInputError(f"rectification_offset must be in [0, 1), got {self.rectification_offset!r}")
+            raise InvalidInputError(f"rectification_offset must be in [0, 1), got "
+                                    f"{fmt_number(self.rectification_offset)}")
