@@ -184,22 +184,11 @@ class TimeOptimalProblem:
         except ValueError:
             raise InvalidInputError(f"constraint_set must be one of {[c.value for c in ConstraintSet]}, got "
                                     f"{constraint_set!r}") from None
-        _check_nodes(n_nodes_per_phase)
-        if int(checks_per_interval) != checks_per_interval or not 1 <= checks_per_interval <= MAX_CHECKS_PER_INTERVAL:
-            raise InvalidInputError(f"checks_per_interval must be an integer in [1, {MAX_CHECKS_PER_INTERVAL}], got "
-                                    f"{checks_per_interval!r}")
-        if max_deviation_m is not None and not (np.isfinite(max_deviation_m) and max_deviation_m > 0):
-            raise InvalidInputError(f"max_deviation_m must be > 0 m or None, got {fmt_number(max_deviation_m)}")
-        if not (0.0 <= torque_margin < 1.0):
-            raise InvalidInputError(f"torque_margin must be in [0, 1), got {fmt_number(torque_margin)}")
+        check_transcription(n_nodes_per_phase, checks_per_interval, max_deviation_m, torque_margin, solver, hessian)
         if not speed_cap_factor >= 1.0:
             raise InvalidInputError(f"speed_cap_factor must be >= 1 (or inf), got {fmt_number(speed_cap_factor)}")
         if not (np.isfinite(regularization) and regularization >= 0):
             raise InvalidInputError(f"regularization must be >= 0, got {fmt_number(regularization)}")
-        if solver not in SOLVERS:
-            raise InvalidInputError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
-        if hessian not in HESSIANS:
-            raise InvalidInputError(f"hessian must be one of {list(HESSIANS)}, got {hessian!r}")
         self.speed_cap_factor, self.regularization = float(speed_cap_factor), float(regularization)
         self.N, self.P, self.n = int(n_nodes_per_phase), len(self.points) - 1, robot.nq
         self.K = self.P * self.N
@@ -545,7 +534,39 @@ class TimeOptimalProblem:
 def _check_nodes(n_nodes_per_phase) -> None:
     if int(n_nodes_per_phase) != n_nodes_per_phase or not 2 <= n_nodes_per_phase <= MAX_NODES_PER_PHASE:
         raise InvalidInputError(f"n_nodes_per_phase must be an integer in [2, {MAX_NODES_PER_PHASE}], got "
-                                f"{n_nodes_per_phase!r}")
+                                f"{fmt_number(n_nodes_per_phase)}")
+
+
+def check_transcription(n_nodes_per_phase, checks_per_interval, max_deviation_m, torque_margin, solver,
+                        hessian) -> None:
+    """The transcription's settings (:class:`TimeOptimalProblem`; the registry checks them before a plan starts)."""
+    _check_nodes(n_nodes_per_phase)
+    if int(checks_per_interval) != checks_per_interval or not 1 <= checks_per_interval <= MAX_CHECKS_PER_INTERVAL:
+        raise InvalidInputError(f"checks_per_interval must be an integer in [1, {MAX_CHECKS_PER_INTERVAL}], got "
+                                f"{fmt_number(checks_per_interval)}")
+    if max_deviation_m is not None and not (np.isfinite(max_deviation_m) and max_deviation_m > 0):
+        raise InvalidInputError(f"max_deviation_m must be > 0 m or None, got {fmt_number(max_deviation_m)}")
+    if not (0.0 <= torque_margin < 1.0):
+        raise InvalidInputError(f"torque_margin must be in [0, 1), got {fmt_number(torque_margin)}")
+    if solver not in SOLVERS:
+        raise InvalidInputError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
+    if hessian not in HESSIANS:
+        raise InvalidInputError(f"hessian must be one of {list(HESSIANS)}, got {hessian!r}")
+
+
+def check_refinement(n_nodes_per_phase, refine: bool, gap_target, max_nodes_per_phase, verify_rounds) -> None:
+    """The refinement's settings (:func:`plan_casadi`; the registry checks them before a plan starts)."""
+    _check_nodes(n_nodes_per_phase)
+    if not (np.isfinite(gap_target) and gap_target > 0):
+        raise InvalidInputError(f"gap_target must be > 0, got {fmt_number(gap_target)}")
+    if refine and not int(max_nodes_per_phase) <= MAX_NODES_PER_PHASE:
+        raise InvalidInputError(f"max_nodes_per_phase must be at most {MAX_NODES_PER_PHASE}, got "
+                                f"{fmt_number(max_nodes_per_phase)}")
+    if refine and int(max_nodes_per_phase) < 2 * n_nodes_per_phase:
+        raise InvalidInputError(f"max_nodes_per_phase = {max_nodes_per_phase} leaves no refinement of "
+                                f"N = {n_nodes_per_phase}; give at least {2 * n_nodes_per_phase} or refine=False")
+    if verify_rounds < 0:
+        raise InvalidInputError(f"verify_rounds must be >= 0, got {fmt_number(verify_rounds)}")
 
 
 def _check_via_velocities(via_velocities_rad_s, points: np.ndarray, stop_at_via: bool) -> np.ndarray | None:
@@ -630,15 +651,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         InvalidInputError: bad arguments. SolverError: the NLP solver did not succeed (its status is attached).
         ConvergenceError: IPOPT reached the wall-time budget of a suite job (:mod:`trajopt.core.budget`).
     """
-    if not (np.isfinite(gap_target) and gap_target > 0):
-        raise InvalidInputError(f"gap_target must be > 0, got {fmt_number(gap_target)}")
-    _check_nodes(n_nodes_per_phase)
-    if refine and not int(max_nodes_per_phase) <= MAX_NODES_PER_PHASE:
-        raise InvalidInputError(f"max_nodes_per_phase must be at most {MAX_NODES_PER_PHASE}, got "
-                                f"{max_nodes_per_phase!r}")
-    if refine and int(max_nodes_per_phase) < 2 * n_nodes_per_phase:
-        raise InvalidInputError(f"max_nodes_per_phase = {max_nodes_per_phase} leaves no refinement of "
-                                f"N = {n_nodes_per_phase}; give at least {2 * n_nodes_per_phase} or refine=False")
+    check_refinement(n_nodes_per_phase, refine, gap_target, max_nodes_per_phase, verify_rounds)
     kw = dict(constraint_set=constraint_set, max_deviation_m=max_deviation_m, stop_at_via=stop_at_via, **options)
     problem = TimeOptimalProblem(robot, joint_points, n_nodes_per_phase=n_nodes_per_phase, **kw)
     kw["symbolic"] = problem._sym
@@ -680,8 +693,6 @@ def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: fl
     """
     from trajopt.core.validation import slowed_to_pass, validate
 
-    if rounds < 0:
-        raise InvalidInputError(f"verify_rounds must be >= 0, got {fmt_number(rounds)}")
     margins = np.full(problem.n, float(problem.torque_margin))
     first = res.diagnostics
     for r in range(rounds + 1):

@@ -27,6 +27,8 @@ from .casadi_optimal import (
     DEFAULT_NODES_PER_PHASE,
     DEFAULT_TORQUE_MARGIN,
     DEFAULT_VERIFY_ROUNDS,
+    check_refinement,
+    check_transcription,
     plan_casadi,
 )
 from .ila import THESIS_T_ACC_S, midpoint_q, plan_ila
@@ -208,6 +210,12 @@ class CasadiOptions:
         if self.stage_code not in STAGE_CODES:
             raise InvalidInputError(f"casadi: stage_code must be one of {', '.join(STAGE_CODES)}, got "
                                     f"{self.stage_code!r}")
+        # the transcription's and the refinement's own checks, here so that a bad value is refused before a plan
+        # starts (``trajopt plan`` printed its "planning with" line first)
+        check_transcription(self.n_nodes_per_phase, self.checks_per_interval, self.max_deviation_m,
+                            self.torque_margin, self.solver, self.hessian)
+        check_refinement(self.n_nodes_per_phase, self.refine, self.gap_target, self.max_nodes_per_phase,
+                         self.verify_rounds)
 
 
 def solve_casadi(robot, task, options: CasadiOptions) -> Result:

@@ -185,3 +185,13 @@ def test_fuzzed_task_files_load_or_raise_the_package_error(tmp_path, points, rob
     except TrajoptError as exc:
         message = str(exc)
         assert "\n" not in message and "Traceback" not in message and len(message) < 600, message
+
+
+@pytest.mark.parametrize("option", ["gap_target=0", "verify_rounds=-1", "hessian=x", "max_nodes_per_phase=5"])
+def test_casadi_options_are_refused_before_the_plan_starts(tmp_path, capsys, option):
+    """The transcription's and the refinement's checks run when the options are made: no "planning with" line."""
+    task = tmp_path / "task.toml"
+    task.write_text(_two(GOOD))
+    assert main(["plan", str(task), "--out", str(tmp_path / "out"), "--method", "casadi", "-o", option]) == 2
+    out, err = capsys.readouterr()
+    assert "planning with" not in out and len(err.strip().splitlines()) == 1 and option.split("=")[0] in err, err

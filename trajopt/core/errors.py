@@ -45,6 +45,8 @@ def fmt_number(x) -> str:
         return repr(x) if not isinstance(x, str) else f"'{x}'"
     if v != v or v in (float("inf"), float("-inf")):
         return str(v)
+    if v.is_integer() and abs(v) < 1e15:  # counts and sizes in full (100000, not 1e+05)
+        return str(int(v))
     return f"{v:.4g}"
 
 
