@@ -171,6 +171,43 @@ def test_a_signal_stops_the_run_and_keeps_the_store(tmp_path, keys, sig, code):
     assert len(partial) == n and not (out / "jobs.csv").exists()
 
 
+def _spawned_children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` and that multiprocessing spawned (Linux /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            cmdline = (stat.parent / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and b"spawn_main" in cmdline:
+            found.append(int(stat.parent.name))
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="finds the worker processes through /proc")
+def test_a_ctrl_c_while_the_cluster_starts_stops_the_run(tmp_path):
+    """Ctrl-C (SIGINT to the process group) while the local cluster starts: before, the coordinator ignored SIGINT
+    for those seconds and the suite ran to its end (exit 0); the workers must not die of it either (a traceback,
+    or a job stored as crashed)."""
+    out = tmp_path / "starting"
+    proc = subprocess.Popen([*CLI, "suite", str(SMOKE), "--out", str(out), "--workers", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    t0 = time.monotonic()  # the first worker process started: the cluster is starting, no worker is ready yet
+    while not _spawned_children(proc.pid) and proc.poll() is None and time.monotonic() - t0 < RUN_TIMEOUT_S:
+        time.sleep(0.02)
+    assert proc.poll() is None
+    t_sig = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert time.monotonic() - t_sig < STOP_WITHIN_S
+    assert proc.returncode == 130, stderr[-2000:]
+    assert stdout.strip().splitlines()[-1].startswith("trajopt suite: interrupted by SIGINT: kept ")
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr[-2000:]
+    partial = pd.read_csv(out / "jobs.partial.csv")
+    assert (partial["status"] != "crashed").all() and not (out / "jobs.csv").exists()
+
+
 def test_report_from_the_store(reference):
     p = subprocess.run([*CLI, "suite-report", str(reference)], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr

@@ -66,9 +66,9 @@ def main(argv: list[str] | None = None) -> int:
     """
     from ..core import interrupts
 
-    args = build_parser().parse_args(argv)
-    previous = interrupts.install()
+    previous = interrupts.install()  # first: building the parser imports the subcommands' modules (about 1 s)
     try:
+        args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)
     except TrajoptError as exc:
         print(f"trajopt: error: {one_line(str(exc))}", file=sys.stderr)

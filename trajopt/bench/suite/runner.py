@@ -129,6 +129,38 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
+@contextlib.contextmanager
+def _children_ignore_sigint():
+    """While the local cluster starts, its worker processes start with SIGINT ignored, from their exec on.
+
+    A terminal's Ctrl-C reaches the whole process group and is the coordinating process's to handle (it stops the run
+    and keeps the store); a worker killed by it would leave its job stored as crashed. multiprocessing starts each
+    worker through a two-line shell wrapper around the interpreter (``trap '' INT; exec python ...``): an ignored
+    signal stays ignored across exec, and Python then installs no KeyboardInterrupt handler. The coordinator keeps
+    its own handler meanwhile. Before, SIGINT was set to SIG_IGN in the coordinator while the cluster started, for
+    the workers to inherit: a Ctrl-C of those seconds (2.5 s into `trajopt suite`) was lost and the suite ran to
+    its end, exit 0; with a handler there and nothing in the workers, a worker interrupted while it imported numpy
+    printed a KeyboardInterrupt traceback.
+    """
+    if os.name != "posix":  # pragma: no cover - no /bin/sh
+        yield
+        return
+    import multiprocessing
+    import multiprocessing.spawn
+    import tempfile
+
+    real = os.fsdecode(multiprocessing.spawn.get_executable())  # bytes in Python 3.11
+    with tempfile.TemporaryDirectory(prefix="trajopt-workers-") as tmp:
+        wrapper = Path(tmp) / "python"
+        wrapper.write_text(f"#!/bin/sh\ntrap '' INT\nexec {shlex.quote(real)} \"$@\"\n")
+        wrapper.chmod(0o755)
+        multiprocessing.set_executable(str(wrapper))
+        try:
+            yield
+        finally:
+            multiprocessing.set_executable(real)
+
+
 def _start_client(scheduler: str | None, workers: int, memory_limit_mb: int, say: Callable[..., Any]):
     from distributed import Client, LocalCluster
 
@@ -139,16 +171,11 @@ def _start_client(scheduler: str | None, workers: int, memory_limit_mb: int, say
             raise InvalidInputError(f"--scheduler {scheduler}: cannot connect ({exc}); check the address and that "
                                     "`dask scheduler` runs there") from None
         return client, None
-    # workers inherit an ignored SIGINT: a terminal's Ctrl-C is the coordinating process's to handle
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
-    try:
+    with _children_ignore_sigint():
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                memory_limit=f"{memory_limit_mb + 1500}MiB", dashboard_address="127.0.0.1:0",
                                silence_logs=logging.ERROR, host="127.0.0.1")
-        client = Client(cluster)
-    finally:
-        if old is not None:
-            signal.signal(signal.SIGINT, old)
+    client = Client(cluster)
     return client, cluster
 
 
@@ -259,7 +286,12 @@ def _run_pending(config: SuiteConfig, pending: list[Job], store: Store, stop: _S
     from .executor import run_guarded
 
     s = config.settings
-    client, cluster = _start_client(scheduler, workers, s.memory_limit_mb, progress)
+    try:
+        client, cluster = _start_client(scheduler, workers, s.memory_limit_mb, progress)
+    except Exception:
+        if stop.signal is not None:  # a Ctrl-C to the process group reached a worker still starting: no job ran
+            return 0, 0
+        raise
     n_run = n_failed = 0
     bar = None
     try:
