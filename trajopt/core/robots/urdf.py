@@ -134,7 +134,8 @@ def from_urdf(path: str | Path, *, end_effector: str, name: str | None = None,
     """
     path = Path(path)
     if not path.is_file():
-        raise InvalidInputError(f"URDF file {path} does not exist")
+        what = "is a folder, not a file" if path.is_dir() else "does not exist"
+        raise InvalidInputError(f"URDF file {path} {what}")
     try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:
