@@ -142,9 +142,6 @@ def _children_ignore_sigint():
     its end, exit 0; with a handler there and nothing in the workers, a worker interrupted while it imported numpy
     printed a KeyboardInterrupt traceback.
     """
-    if os.name != "posix":  # pragma: no cover - no /bin/sh
-        yield
-        return
     import multiprocessing
     import multiprocessing.spawn
     import tempfile
@@ -154,11 +151,30 @@ def _children_ignore_sigint():
         wrapper = Path(tmp) / "python"
         wrapper.write_text(f"#!/bin/sh\ntrap '' INT\nexec {shlex.quote(real)} \"$@\"\n")
         wrapper.chmod(0o755)
+        if os.name != "posix" or not os.access(wrapper, os.X_OK):  # no /bin/sh, or a temporary folder mounted noexec
+            with _sigint_ignored_here():
+                yield
+            return
         multiprocessing.set_executable(str(wrapper))
         try:
             yield
         finally:
             multiprocessing.set_executable(real)
+
+
+@contextlib.contextmanager
+def _sigint_ignored_here():
+    """SIGINT ignored here while the cluster starts, so that the workers inherit it.
+
+    The fallback of :func:`_children_ignore_sigint`: a Ctrl-C of those seconds is then lost (the run goes on; a
+    second one stops it).
+    """
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
+    try:
+        yield
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
 
 
 def _start_client(scheduler: str | None, workers: int, memory_limit_mb: int, say: Callable[..., Any]):
