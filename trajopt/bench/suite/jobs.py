@@ -289,9 +289,21 @@ def run_job(job_data: dict[str, Any], store_trajectory: bool = False) -> dict[st
         row = {"status": "crashed", "message": "out of memory (the job's memory limit)", "compared_in": job.compared_in}
     except Exception as exc:  # a bug or a foreign library's error: kept as a row, never lost
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        row = {"status": "crashed", "message": f"unexpected error: {tb}"[:1000], "compared_in": job.compared_in}
+        what = "out of memory (the job's memory limit, settings.memory_limit_mb)" if _out_of_memory(exc) else \
+            "unexpected error"
+        row = {"status": "crashed", "message": f"{what}: {tb}"[:1000], "compared_in": job.compared_in}
     row["wall_time_s"] = time.perf_counter() - t0
     return row
+
+
+def _out_of_memory(exc: BaseException) -> bool:
+    """True for a library that could not load or allocate under the address-space limit (not a MemoryError).
+
+    E.g. ``ImportError: libcasadi.so.3.7: failed to map segment from shared object`` at a 120 MiB limit.
+    """
+    text = str(exc).lower()
+    return isinstance(exc, ImportError | OSError) and ("failed to map segment" in text
+                                                       or "cannot allocate memory" in text)
 
 
 def trajectory_to_bytes(traj) -> bytes:
