@@ -1,5 +1,6 @@
 """The epsilon sweep on the suite engine: tidy rows, reruns skip what is stored, failures are rows."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +34,8 @@ def test_config_file_sweeps_epsilon_from_0_to_1():
 def test_sweep_rows_rerun_and_failures(tmp_path):
     out = tmp_path / "sweep.csv"
     log = []
-    cfg = SweepConfig(epsilons=(0.1, 1.5), frontier=False, workers=1)  # 1.5 is outside [0, 1]: a row with its error
+    # at epsilon 1 the listing's rectification point of segment 2 is infeasible: a row with its error
+    cfg = SweepConfig(epsilons=(0.1, 1.0), frontier=False, workers=1)
     df = run_epsilon_sweep(cfg, out, progress=log.append)
     assert list(df.columns) == SWEEP_COLUMNS and len(df) == 2 and df.attrs["n_run"] == 2
     ok = df[df.epsilon == 0.1].iloc[0]
@@ -42,8 +44,8 @@ def test_sweep_rows_rerun_and_failures(tmp_path):
     np.testing.assert_allclose(ok.duration_s, THESIS_AP_B_S, rtol=1e-4)
     np.testing.assert_allclose(ok.peak_torque_ratio, 1.0166, rtol=1e-3)
     assert ok.duration_s < ok.duration_feasible_s < ok.duration_s * ok.peak_torque_ratio ** 0.5
-    bad = df[df.epsilon == 1.5].iloc[0]
-    assert bad.status == "error" and "epsilon" in bad.error and "[0, 1]" in bad.error
+    bad = df[df.epsilon == 1.0].iloc[0]
+    assert bad.status == "error" and bad.error.startswith("infeasible: rectification point of segment 2")
     again = run_epsilon_sweep(cfg, out, progress=log.append)
     assert again.attrs["n_run"] == 0  # nothing recomputed
     pd.testing.assert_frame_equal(again, df, check_dtype=False)
@@ -89,3 +91,29 @@ def test_sweep_refuses_a_robot_without_a_task():
 
     with pytest.raises(InvalidInputError, match="--robot needs --task"):
         SweepConfig(epsilons=(0.1,), robot="ur5")
+
+
+def test_bad_sweep_settings_are_refused_before_any_job(tmp_path):
+    """Values the methods would refuse, in a sweep file or in SweepConfig, are one-line errors before the run
+    (the sweep's jobs run unchecked, so before, every job was a failed row and the run exited 0)."""
+    import pytest
+
+    from trajopt.core.errors import InvalidInputError
+
+    for kwargs, needle in [({"epsilons": (0.1, 1.5)}, "epsilon must be in [0, 1]"),
+                           ({"epsilons": (0.1,), "variant": "x"}, "unknown variant 'x'"),
+                           ({"epsilons": (0.1,), "casadi_nodes_per_phase": 0}, "n_nodes_per_phase must be"),
+                           ({"epsilons": ()}, "give 1 to 1000 shape factors")]:
+        with pytest.raises(InvalidInputError, match=re.escape(needle)):
+            SweepConfig(**kwargs)
+    base = "frontier = false\n"
+    for text, needle in [("n_epsilon = 100000000", "n_epsilon must be at most 1000"),
+                         ("n_epsilon = 2.5", "n_epsilon must be a finite integer"),
+                         ("epsilon_min = 0.8\nepsilon_max = 0.2", "epsilon_max must be >= 0.8"),
+                         ('n_epsilon = 3\nfrontier = "no"', "frontier must be true or false"),
+                         ('epsilons = [0.1, "a"]', "epsilons[1] must be a finite number"),
+                         ("n_epsilon = 3\nworkers = 0", "workers must be >= 1")]:
+        p = tmp_path / "sweep.toml"
+        p.write_text(text + "\n" + (base if "frontier" not in text else ""))
+        with pytest.raises(InvalidInputError, match=re.escape(needle)):
+            SweepConfig.from_toml(p)

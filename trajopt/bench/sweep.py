@@ -25,6 +25,7 @@ SWEEP_COLUMNS = ["task", "kind", "variant", "epsilon", "bound_cm", "status", "er
                  "duration_feasible_s", "max_deviation_cm", "peak_torque_ratio", "peak_speed_ratio", "verdict",
                  "compute_time_s", "job_key"]
 AP_ENTRY, FRONTIER_ENTRY = "ap_eps", "casadi_frontier"
+MAX_EPSILONS = 1000  # shape factors per sweep (the thesis task's default sweep has 21)
 SWEEP_KEYS = {"epsilon_min", "epsilon_max", "n_epsilon", "epsilons", "variant", "frontier", "casadi_nodes_per_phase",
               "suite", "workers", "task", "robot", "initial_acceleration_rad_s2"}
 
@@ -58,6 +59,18 @@ class SweepConfig:
     initial_acceleration_rad_s2: float | None = None
 
     def __post_init__(self):
+        if not 1 <= len(self.epsilons) <= MAX_EPSILONS:
+            raise InvalidInputError(f"sweep: give 1 to {MAX_EPSILONS} shape factors, got {len(self.epsilons)}")
+        # the methods' own checks, before any job runs (the sweep's suite runs with check_options=False, so a bad
+        # value would otherwise be one failed row per job, and the run would exit 0)
+        from .registry import make_options
+
+        for e in self.epsilons:
+            make_options("ap", {"variant": self.variant, "epsilon": e})
+        if not isinstance(self.frontier, bool):
+            raise InvalidInputError(f"sweep: frontier must be true or false, got {self.frontier!r}")
+        if self.frontier:
+            make_options("casadi", {"n_nodes_per_phase": self.casadi_nodes_per_phase, "refine": False})
         if self.task is not None and self.suite is not None:
             raise InvalidInputError("sweep: give a task file or a suite, not both")
         if self.robot is not None and self.task is None and self.suite is None:
@@ -81,20 +94,32 @@ class SweepConfig:
         unknown = sorted(set(d) - SWEEP_KEYS)
         if unknown:
             raise InvalidInputError(f"{path}: unknown key {unknown[0]}; valid: {', '.join(sorted(SWEEP_KEYS))}")
+        from .suite.config import _bool, _num
+
+        where = str(path)
         if "epsilons" in d:
-            eps = tuple(float(x) for x in d["epsilons"])
+            values = d["epsilons"]
+            if not isinstance(values, list):
+                raise InvalidInputError(f"{where}: epsilons must be a list of numbers, got {values!r}")
+            eps = tuple(_num(where, f"epsilons[{k}]", x) for k, x in enumerate(values))
         else:
-            eps = tuple(np.round(np.linspace(d.get("epsilon_min", 0.0), d.get("epsilon_max", 1.0),
-                                             int(d.get("n_epsilon", 21))), 6).tolist())
+            lo = _num(where, "epsilon_min", d.get("epsilon_min", 0.0))
+            hi = _num(where, "epsilon_max", d.get("epsilon_max", 1.0), lo=lo)
+            n = int(_num(where, "n_epsilon", d.get("n_epsilon", 21), integer=True, lo=1))
+            if n > MAX_EPSILONS:
+                raise InvalidInputError(f"{where}: n_epsilon must be at most {MAX_EPSILONS}, got {n}")
+            eps = tuple(np.round(np.linspace(lo, hi, n), 6).tolist())
         suite, task = d.get("suite"), d.get("task")
         if suite is not None:
             suite = str((path.parent / suite).resolve())
         if task is not None:
             task = str((path.parent / task).resolve())
         accel = d.get("initial_acceleration_rad_s2")
-        return cls(eps, str(d.get("variant", "listing")), bool(d.get("frontier", True)),
-                   int(d.get("casadi_nodes_per_phase", 20)), suite, d.get("workers"), task, d.get("robot"),
-                   None if accel is None else float(accel))
+        nodes = int(_num(where, "casadi_nodes_per_phase", d.get("casadi_nodes_per_phase", 20), integer=True))
+        workers = d.get("workers")
+        return cls(eps, str(d.get("variant", "listing")), _bool(where, "frontier", d.get("frontier", True)), nodes,
+                   suite, None if workers is None else int(_num(where, "workers", workers, integer=True, lo=1)),
+                   task, d.get("robot"), None if accel is None else _num(where, "initial_acceleration_rad_s2", accel))
 
     def suite_config(self):
         """The sweep as a suite (see the module docstring)."""
