@@ -142,6 +142,10 @@ def _children_ignore_sigint():
     its end, exit 0; with a handler there and nothing in the workers, a worker interrupted while it imported numpy
     printed a KeyboardInterrupt traceback.
     """
+    if os.name != "posix":  # pragma: no cover - no /bin/sh
+        with _sigint_ignored_here():
+            yield
+        return
     import multiprocessing
     import multiprocessing.spawn
     import tempfile
@@ -151,7 +155,7 @@ def _children_ignore_sigint():
         wrapper = Path(tmp) / "python"
         wrapper.write_text(f"#!/bin/sh\ntrap '' INT\nexec {shlex.quote(real)} \"$@\"\n")
         wrapper.chmod(0o755)
-        if os.name != "posix" or not os.access(wrapper, os.X_OK):  # no /bin/sh, or a temporary folder mounted noexec
+        if not os.access(wrapper, os.X_OK):  # a temporary folder mounted noexec
             with _sigint_ignored_here():
                 yield
             return
