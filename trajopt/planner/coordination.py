@@ -146,28 +146,30 @@ def step4_coordinate(model: SegmentModel, i: int, j: int, k: int, around_rectifi
     if i == limiting_joint:
         return False, False
     A, C, T = model.A, model.C, model.T
-    a1, c1 = float(A[i, j, k]), float(C[i, j, k])
+    # ndarray.item: a Python float, without the numpy scalar of A[i, j, k] (this runs about 1300 times a plan)
+    a1, c1 = A.item(i, j, k), C.item(i, j, k)
     if around_rectification and k == 0:
-        a4, c4 = float(A[i, j, 3]), float(C[i, j, 3])
+        a4, c4 = A.item(i, j, 3), C.item(i, j, 3)
     else:
-        a4, c4 = float(A[i, j + 1, 0]), float(C[i, j + 1, 0])
+        a4, c4 = A.item(i, j + 1, 0), C.item(i, j + 1, 0)
     tt = duration_s / 2.0 if around_rectification else duration_s
-    res = stretch_profile(a1, c1, a4, c4, tt, float(model.amax[i, j, k]), float(model.amax[i, j, k + 2]),
-                          float(model.vmax[i, j, k + 1]), around_rectification)
+    amax = model.amax
+    res = stretch_profile(a1, c1, a4, c4, tt, amax.item(i, j, k), amax.item(i, j, k + 2), model.vmax.item(i, j, k + 1),
+                          around_rectification)
     if res is None:
         return False, True
     t0, t1, t2, c2, moved_point = res
     T[i, j, k], T[i, j, k + 1], T[i, j, k + 2] = t0, t1, t2
     if k == 0:
-        A[i, j, 1] = a1 + (c1 + c2) * t0
-        A[i, j, 2] = A[i, j, 1] + 2.0 * c2 * t1
+        A[i, j, 1] = a2 = a1 + (c1 + c2) * t0
+        A[i, j, 2] = a3 = a2 + 2.0 * c2 * t1
         if moved_point:
-            A[i, j, 3] = A[i, j, 2] + (c2 + c4) * t2
+            A[i, j, 3] = a3 + (c2 + c4) * t2
     else:
-        A[i, j, k + 2] = a4 - (c2 + c4) * t2
-        A[i, j, k + 1] = A[i, j, k + 2] - 2.0 * c2 * t1
+        A[i, j, k + 2] = a3 = a4 - (c2 + c4) * t2
+        A[i, j, k + 1] = a2 = a3 - 2.0 * c2 * t1
         if moved_point:
-            A[i, j, k] = A[i, j, k + 1] - (c1 + c2) * t0
+            A[i, j, k] = a2 - (c1 + c2) * t0
     C[i, j, k + 1] = c2
     C[i, j, k + 2] = c2
     return moved_point, False

@@ -41,20 +41,19 @@ def sample_times(model: SegmentModel, j: int, refine_step_s: float) -> np.ndarra
     """
     T = model.T[:, j, :]
     ends = np.cumsum(2.0 * T, axis=1)
-    mids = (ends - T)[T > 0.0]
-    ts = np.unique(np.append(mids, ends[-1, -1]))
-    gaps = ts.copy()
-    gaps[1:] -= ts[:-1]
-    ndt = (gaps / refine_step_s).astype(int)
-    if not ndt.any():
-        return ts[:-1]
-    prev = ts - gaps
-    parts = np.repeat(ndt + 1, ndt + 1)
-    idx = np.repeat(np.arange(len(ts)), ndt + 1)
-    step_no = np.arange(len(idx)) - np.repeat(np.cumsum(ndt + 1) - (ndt + 1), ndt + 1) + 1
-    out = prev[idx] + gaps[idx] * step_no / parts
-    out[np.cumsum(ndt + 1) - 1] = ts  # the original points exactly
-    return out[:-1]
+    points = sorted(set((ends - T)[T > 0.0].tolist()) | {float(ends[-1, -1])})
+    # a Python loop: a segment has a few dozen samples, where numpy's per-call cost dominates (same arithmetic)
+    out: list[float] = []
+    before = 0.0
+    for t in points:
+        gap = t - before
+        n = int(gap / refine_step_s)
+        if n:
+            start, parts = t - gap, n + 1
+            out.extend(start + gap * s / parts for s in range(1, parts))
+        out.append(t)
+        before = t
+    return np.array(out[:-1])
 
 
 def evaluate_segment(model: SegmentModel, j: int, ts: np.ndarray):
@@ -85,19 +84,21 @@ def admissible_scale(tau_gravity: np.ndarray, tau_rest: np.ndarray, tau_max: np.
     """Table A.1: the largest k^2 per sample and motor, (N, nq); raises InfeasibleError where there is none."""
     lo = -tau_max - tau_gravity
     hi = tau_max - tau_gravity
+    positive, negative = tau_rest > 0.0, tau_rest < 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
-        up, down = hi / tau_rest, lo / tau_rest
-    k2 = np.where(tau_rest > 0.0, up, np.where(tau_rest < 0.0, down, UNBOUNDED_SCALE))
+        k2 = np.where(positive, hi, lo) / tau_rest  # N+ / tau_A or N- / tau_A (tau_A = 0 is replaced below)
+    k2[~(positive | negative)] = UNBOUNDED_SCALE
     case1 = (hi > 0.0) & (lo < 0.0)
-    case2 = (hi > 0.0) & (lo > 0.0)
-    case3 = (hi < 0.0) & (lo < 0.0)
-    bad = (~case1 & ~case2 & ~case3) | (case2 & ~(tau_rest > 0.0)) | (case3 & ~(tau_rest < 0.0))
-    if np.any(bad):
-        s, i = (int(x[0]) for x in np.nonzero(bad))
-        raise InfeasibleError(
-            f"{where}: motor {i + 1} at t = {ts[s]:.4f} s in the segment: gravity torque {tau_gravity[s, i]:.2f} "
-            f"N m against the limit {tau_max[i]:g} N m, dynamic torque {tau_rest[s, i]:.3g} N m cannot bring it "
-            "within the limit (Table A.1: infeasible); raise the torque limit or move the via points")
+    if not case1.all():  # gravity alone beyond a limit somewhere (or a NaN): cases 2, 3 and "infaisable"
+        case2 = (hi > 0.0) & (lo > 0.0)
+        case3 = (hi < 0.0) & (lo < 0.0)
+        bad = (~case1 & ~case2 & ~case3) | (case2 & ~positive) | (case3 & ~negative)
+        if np.any(bad):
+            s, i = (int(x[0]) for x in np.nonzero(bad))
+            raise InfeasibleError(
+                f"{where}: motor {i + 1} at t = {ts[s]:.4f} s in the segment: gravity torque {tau_gravity[s, i]:.2f} "
+                f"N m against the limit {tau_max[i]:g} N m, dynamic torque {tau_rest[s, i]:.3g} N m cannot bring it "
+                "within the limit (Table A.1: infeasible); raise the torque limit or move the via points")
     # (cases 2 and 3 keep the k^2 chosen above by the sign of tau_A: where they are not "infaisable", tau_A has
     # the sign that picks N+ / tau_A, resp. N- / tau_A)
     return np.minimum(k2, UNBOUNDED_SCALE)
@@ -189,9 +190,9 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
         (True if no bound changed by more than ``tolerance``, {"min_scale": smallest k over the samples,
         "n_samples": samples, "scale": k per joint and sub-segment (nq, 6), NaN where not sampled}).
     """
-    bad = np.argwhere(model.T[:, j, :] < -NEGATIVE_DURATION_TOLERANCE_S)
-    if bad.size:  # STEP5 around a rectification point (``ligne``) never fails, but can leave this behind
-        i, k = (int(x) for x in bad[0])
+    if model.T[:, j, :].min() < -NEGATIVE_DURATION_TOLERANCE_S:
+        # STEP5 around a rectification point (``ligne``) never fails, but can leave this behind
+        i, k = (int(x) for x in np.argwhere(model.T[:, j, :] < -NEGATIVE_DURATION_TOLERANCE_S)[0])
         raise InfeasibleError(f"segment {j + 1}: joint {i + 1} was coordinated with a negative sub-segment duration "
                               f"({model.T[i, j, k]:.3g} s in sub-segment {k + 1}): it cannot pass the rectification "
                               "point in the segment time; plan the segment with MOVEA, choose a smaller epsilon, or "
@@ -229,4 +230,4 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
     converged = not _update_bounds(model, j, flags_all, tolerance, jerk, speed_cap, monotone)
     for i, flags in enumerate(flags_all):
         _propagate(model, i, j, int(flags[-1][0]))
-    return converged, {"min_scale": float(np.sqrt(np.min(k2))), "n_samples": N, "scale": scale}
+    return converged, {"min_scale": math.sqrt(k2.min()), "n_samples": N, "scale": scale}
