@@ -73,6 +73,8 @@ CASES = {  # name: (task file text or None, extra CLI arguments, what the one er
                                  "must be finite and > 0 rad/s, got 0"),
     "gravity above the torque limit": (_two(GOOD, top='urdf = "weak.urdf"\nend_effector = "tool0"\n'),
                                        ["--method", "toppra"], "gravity"),
+    "URDF mass not a number": (_two(GOOD, top='urdf = "nan_mass.urdf"\nend_effector = "tool0"\n'), [],
+                               'nan_mass.urdf: link "base_link": <mass value="nan"> is not a finite number'),
 }
 
 
@@ -83,6 +85,8 @@ def weak_ur5(tmp_path):
     text = example_robot_data_urdf("ur_description/urdf/ur5_robot.urdf").read_text()
     text = re.sub(r'effort="[0-9.]+"', 'effort="1.0"', text)  # 1 N m: far below gravity on the shoulder
     (tmp_path / "weak.urdf").write_text(text)
+    # urdfdom would drop the link's inertia (one line on stderr) and go on with a massless link
+    (tmp_path / "nan_mass.urdf").write_text(re.sub(r'<mass value="[0-9.]+"', '<mass value="nan"', text, count=1))
 
 
 @pytest.mark.parametrize("name", sorted(CASES))

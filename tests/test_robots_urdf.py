@@ -251,6 +251,88 @@ def test_locked_joint_at_a_value(tmp_path):
                                atol=RNEA_TOLERANCE_NM)
 
 
+# (text replaced in URDF_WITH_CONTINUOUS_AND_PRISMATIC, the message expected): urdfdom reads a bad number in an
+# <inertial> by dropping the link's inertia, with a line on stderr, and Pinocchio accepts negative masses
+BAD_URDFS = {
+    "mass not a number": (('<mass value="2.0"/>', '<mass value="abc"/>'),
+                          'link "l2": <mass value="abc"> is not a finite number'),
+    "mass nan": (('<mass value="2.0"/>', '<mass value="nan"/>'), 'link "l2": <mass value="nan"> is not a finite'),
+    "negative mass": (('<mass value="2.0"/>', '<mass value="-2.0"/>'), 'link "l2": mass -2.0 kg is negative'),
+    "inertia not a number": (('iyy="0.04"', 'iyy="x"'), 'link "l1": <inertia iyy="x"> is not a finite number'),
+    "inertia term missing": (('ixx="0.05" ', ''), 'link "l1": <inertia> has no ixx'),
+    "inertia not positive": (('iyy="0.04"', 'iyy="-1"'), 'link "l1": its rotational inertia has a negative eigen'),
+    "centre of mass of two numbers": (('<origin xyz="0 0.1 0"/>', '<origin xyz="0 0.1"/>'),
+                                      'link "l2": <origin xyz="0 0.1"> is not three finite numbers'),
+    "zero axis": (('<axis xyz="1 0 0"/>', '<axis xyz="0 0 0"/>'), 'joint "tilt": <axis xyz="0 0 0"> has zero length'),
+    "effort nan": (('effort="15"', 'effort="nan"'), 'joint "tilt": <limit effort="nan"> is not a finite number'),
+    "revolute without limit": (('<limit effort="15" velocity="3.0" lower="-1.5" upper="1.5"/>', ''),
+                               'joint "tilt": a revolute joint needs <limit'),
+    "last link massless": (('<mass value="1.0"/>\n    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" '
+                            'izz="0.01"/>', '<mass value="0.0"/>\n    <inertia ixx="0" ixy="0" ixz="0" iyy="0" '
+                            'iyz="0" izz="0"/>'), r"joint 3 \(tilt\) moves no mass or inertia"),
+    "every joint fixed": (('type="continuous"', 'type="fixed"', 'type="prismatic"', 'type="fixed"',
+                           'type="revolute"', 'type="fixed"'), "no movable joint"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_URDFS))
+def test_a_malformed_urdf_is_refused_naming_the_element(tmp_path, name):
+    """Every number urdfdom reads is checked first, since it silently drops a bad <inertial>."""
+    replacements, message = BAD_URDFS[name]
+    text = URDF_WITH_CONTINUOUS_AND_PRISMATIC
+    for old, new in zip(replacements[::2], replacements[1::2], strict=True):
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "arm.urdf"
+    path.write_text(text)
+    with pytest.raises(InvalidInputError, match=message):
+        from_urdf(path, end_effector="tool")
+
+
+URDF_ONE_JOINT = """<robot name="one_joint">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0.25 0 0"/><mass value="2"/>
+    <inertia ixx="0.01" iyy="0.05" izz="0.05" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="hand"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="60" velocity="3"/></joint>
+  <joint name="jh" type="fixed"><parent link="l1"/><child link="hand"/><origin xyz="0.5 0 0"/></joint>
+</robot>
+"""
+
+
+def test_a_one_joint_arm_has_a_6_by_1_jacobian_and_plans(tmp_path):
+    """Pinocchio returns a one-joint arm's 6 x 1 Jacobians as vectors (the IK and the Jacobians broke on them)."""
+    from trajopt.bench.registry import solve
+    from trajopt.core.tasks import Task, ViaPoint
+
+    path = tmp_path / "one.urdf"
+    path.write_text(URDF_ONE_JOINT)
+    robot = from_urdf(path, end_effector="hand")
+    q, h = np.array([0.4]), JACOBIAN_FD_STEP
+    J = robot.hand_jacobian(q)
+    assert J.shape == (6, 1) and robot.hand_jacobian_dot(q, np.array([1.0])).shape == (6, 1)
+    Xp, Xm = robot.forward_kinematics(q + h), robot.forward_kinematics(q - h)
+    np.testing.assert_allclose(J[:3, 0], (Xp[:3, 3] - Xm[:3, 3]) / (2 * h), rtol=0, atol=JACOBIAN_FD_TOL)
+    np.testing.assert_allclose(J[3:, 0], [0.0, 1.0, 0.0], rtol=0, atol=JACOBIAN_FD_TOL)  # about y
+    pose = robot.forward_kinematics(q)
+    rpy = np.degrees(pin.rpy.matrixToRpy(pose[:3, :3]))
+    np.testing.assert_allclose(robot.inverse_kinematics(pose[:3, 3], rpy, q_ref=[0.0]), q, rtol=0, atol=1e-9)
+    task = Task(tuple(ViaPoint(q_rad=(a,), command="MOVEA", name=f"P{k + 1}") for k, a in enumerate((0.0, 0.7, 1.4))),
+                name="one", robot=robot.name)
+    # one joint has no velocity product terms: at constant speed its torque is gravity alone, so in the torque set
+    # the thesis's step 6 finds no bound on the plateau speed (k^2 unbounded) and says so instead of diverging
+    ap = {"initial_acceleration_rad_s2": 5.0}
+    res = solve("ap", robot, task, ap)
+    assert res.status.value == "not_converged" and "do not bound its speed" in res.message, res.message
+    for method, options in (("ap", {**ap, "constraint_set": "torque+speed"}), ("ap_plus", {}), ("toppra", {})):
+        res = solve(method, robot, task, options)
+        assert res.ok, f"{method}: {res.message}"
+        rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set,
+                       step_s=1e-3)
+        assert rep.passed or method == "ap", f"{method}: {rep.failures}"  # AP holds its limits to 5 %
+
+
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_hand_jacobian_against_finite_differences(arms, name):
     robot = arms[name]

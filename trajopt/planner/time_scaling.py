@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from ..core.errors import InfeasibleError
+from ..core.errors import ConvergenceError, InfeasibleError
 from .segment import N_SUB, SegmentModel, quartic_coefficients, quartic_evaluate
 
 UNBOUNDED_SCALE = 3.4e38  # the listing's 3.4E38 (REAL*4 maximum) for "no torque limit on k^2"
@@ -134,6 +134,12 @@ def _update_bounds(model: SegmentModel, j: int, flags: list, tolerance: float, j
                 dist = A[i][k + 1] - A[i][k]
                 if abs(dist) <= MIN_CHANGE_RAD or t <= 0.0:
                     continue
+                if k2 >= UNBOUNDED_SCALE and speed_cap is None:
+                    raise ConvergenceError(
+                        f"segment {j + 1}, joint {i + 1}: no sample of its constant-speed part has a dynamic torque "
+                        "(M q_ddot + C q_dot = 0, as on a one-joint arm), so the torque limits do not bound its speed "
+                        "(Table A.1: k^2 unbounded) and step 6 diverges; plan in the torque+speed set "
+                        "(--keep-speed-limits)")
                 old = float(vmax[i, k])
                 new = abs(dist * scale / (2.0 * t))
                 if speed_cap is not None:

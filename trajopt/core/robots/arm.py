@@ -261,7 +261,8 @@ class Arm:
         qt = self.coupling.tree_from_q @ q + self.coupling.tree_offset
         J = pin.computeFrameJacobian(self.model, self.data, qt, self.hand_frame_id,
                                      pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        return J @ self.coupling.tree_from_q
+        # (Pinocchio returns a 6 x 1 Jacobian as a vector: a one-joint arm)
+        return np.reshape(J, (6, self.model.nv)) @ self.coupling.tree_from_q
 
     def hand_jacobian_dot(self, q, v) -> np.ndarray:
         """Time derivative of :meth:`hand_jacobian` along v [rad/s], 6 x nq."""
@@ -271,7 +272,7 @@ class Arm:
         pin.updateFramePlacements(self.model, self.data)
         Jd = pin.getFrameJacobianTimeVariation(self.model, self.data, self.hand_frame_id,
                                                pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        return Jd @ self.coupling.tree_from_q
+        return np.reshape(Jd, (6, self.model.nv)) @ self.coupling.tree_from_q
 
     def summary(self) -> str:
         """A human-readable summary of the model (masses, limits, gravity)."""

@@ -137,7 +137,8 @@ class NumericalIK:
         J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL) if jacobian else None
         err = pin.log6(iMd).vector
         if J is not None:
-            J = -pin.Jlog6(iMd.inverse()) @ J @ robot.tree_from_q
+            # (Pinocchio returns a 6 x 1 Jacobian as a vector: a one-joint arm)
+            J = -pin.Jlog6(iMd.inverse()) @ np.reshape(J, (6, model.nv)) @ robot.tree_from_q
         return err, J
 
     def _descend(self, robot, target: pin.SE3, q0: np.ndarray, lo, hi) -> tuple[np.ndarray, np.ndarray]:

@@ -9,6 +9,7 @@ Continuous joints become revolute joints with position limits +-``CONTINUOUS_LIM
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
@@ -27,6 +28,14 @@ CONTINUOUS_LIMIT_RAD = 2.0 * math.pi  # [rad] position limits given to a continu
 EXAMPLE_ROBOT_DATA = "example-robot-data"
 UR5_URDF = "ur_description/urdf/ur5_robot.urdf"
 PANDA_URDF = "panda_description/urdf/panda.urdf"
+INERTIA_EIGEN_TOLERANCE = 1e-6  # relative: a link's rotational inertia may have eigenvalues down to -1e-6 x its largest
+SINGULAR_INERTIA_RATIO = 1e-10  # smallest / largest eigenvalue of M(q) below which a joint moves nothing
+# (element, attributes) whose numbers urdfdom parses; on a bad number in <inertial> it drops the link's inertia with
+# a message on stderr and goes on (the link becomes massless), so every number is checked here first
+_NUMBERS = {"origin": ("xyz", "rpy"), "axis": ("xyz",), "mass": ("value",),
+            "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"),
+            "limit": ("lower", "upper", "effort", "velocity"), "dynamics": ("damping", "friction")}
+_MOVING = ("revolute", "continuous", "prismatic")
 _UNBOUNDED = {"JointModelRUBX": pin.JointModelRX, "JointModelRUBY": pin.JointModelRY,
               "JointModelRUBZ": pin.JointModelRZ}
 
@@ -72,6 +81,88 @@ def _bounded(model: pin.Model) -> pin.Model:
     for f in list(model.frames)[1:]:
         out.addFrame(pin.Frame(f.name, f.parentJoint, f.parentFrame, f.placement, f.type, f.inertia))
     return out
+
+
+def _owner(parents: dict, el) -> str:
+    """'link "x"' or 'joint "y"': the URDF element an element belongs to (for messages)."""
+    while el is not None and el.tag not in ("link", "joint"):
+        el = parents.get(el)
+    return "the robot" if el is None else f'{el.tag} "{el.get("name")}"'
+
+
+def _check_numbers(path: Path, text: str) -> None:
+    """Every number urdfdom reads is finite; masses are >= 0, inertias positive semi-definite, axes non-zero.
+
+    Raises:
+        InvalidInputError: naming the link or joint, the element and the value.
+    """
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise InvalidInputError(f"cannot read URDF {path}: not XML ({exc})") from None
+    parents = {child: el for el in root.iter() for child in el}
+    for el in root.iter():
+        for attr in _NUMBERS.get(el.tag, ()):
+            raw = el.get(attr)
+            if raw is None:
+                if el.tag == "inertia":
+                    raise InvalidInputError(f"URDF {path.name}: {_owner(parents, el)}: <inertia> has no {attr}; give "
+                                            "all six of ixx, ixy, ixz, iyy, iyz, izz")
+                continue
+            try:
+                values = [float(x) for x in raw.split()]
+            except ValueError:
+                values = [math.nan]
+            vector = attr in ("xyz", "rpy")
+            if len(values) != (3 if vector else 1) or not all(math.isfinite(v) for v in values):
+                raise InvalidInputError(f"URDF {path.name}: {_owner(parents, el)}: <{el.tag} {attr}=\"{raw}\"> is not "
+                                        + ("three finite numbers" if vector else "a finite number"))
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        mass = inertial.find("mass")
+        if mass is not None and float(mass.get("value", "0")) < 0.0:
+            raise InvalidInputError(f'URDF {path.name}: link "{link.get("name")}": mass {mass.get("value")} kg is '
+                                    "negative")
+        inertia = inertial.find("inertia")
+        if inertia is not None:
+            v = {k: float(inertia.get(k, "nan")) for k in _NUMBERS["inertia"]}  # all six present (checked above)
+            matrix = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
+                               [v["ixz"], v["iyz"], v["izz"]]])
+            eig = np.linalg.eigvalsh(matrix)
+            if eig[0] < -INERTIA_EIGEN_TOLERANCE * max(abs(eig[-1]), abs(eig[0])):
+                raise InvalidInputError(f'URDF {path.name}: link "{link.get("name")}": its rotational inertia has a '
+                                        f"negative eigenvalue ({fmt_number(float(eig[0]))} kg m^2): not a physical "
+                                        "body; correct ixx..izz")
+    for joint in root.iter("joint"):
+        if joint.get("type") in ("revolute", "prismatic") and joint.find("limit") is None:
+            raise InvalidInputError(f'URDF {path.name}: joint "{joint.get("name")}": a {joint.get("type")} joint needs '
+                                    '<limit lower="..." upper="..." effort="..." velocity="...">')
+        axis = joint.find("axis")
+        if joint.get("type") in _MOVING and axis is not None and axis.get("xyz") is not None:
+            if not any(float(x) != 0.0 for x in axis.get("xyz", "").split()):
+                raise InvalidInputError(f'URDF {path.name}: joint "{joint.get("name")}": <axis xyz="{axis.get("xyz")}">'
+                                        " has zero length; give the joint's direction")
+
+
+def _check_moves_mass(arm: Arm, where: str) -> None:
+    """M(q) in planning coordinates, at the middle of the limits, must be positive definite.
+
+    Otherwise some joint moves no mass or inertia: its torque is zero whatever its speed, and the torque limits do
+    not bound its motion (the time-optimal problem has no solution).
+    """
+    q = 0.5 * (np.asarray(arm.limits.q_lower_rad, float) + np.asarray(arm.limits.q_upper_rad, float))
+    qt = arm.tree_from_q @ q + arm.tree_offset
+    m_tree = pin.crba(arm.model, arm.model.createData(), qt)
+    m_tree = np.triu(m_tree) + np.triu(m_tree, 1).T
+    c = np.asarray(arm.tree_from_q, float)
+    eig, vec = np.linalg.eigh(c.T @ m_tree @ c)
+    if eig[0] <= SINGULAR_INERTIA_RATIO * max(eig[-1], 0.0) or eig[-1] <= 0.0:
+        i = int(np.argmax(np.abs(vec[:, 0])))
+        raise InvalidInputError(f"{where}: joint {i + 1} ({arm.joint_names[i]}) moves no mass or inertia (the joint-"
+                                "space inertia matrix is singular at the middle of the limits), so its torque limit "
+                                "does not bound its motion; give its links inertias in the URDF, or lock it")
 
 
 def _lock(model: pin.Model, locked_joints: Sequence[str] | Mapping[str, float], path: Path) -> pin.Model:
@@ -137,6 +228,11 @@ def from_urdf(path: str | Path, *, end_effector: str, name: str | None = None,
         what = "is a folder, not a file" if path.is_dir() else "does not exist"
         raise InvalidInputError(f"URDF file {path} {what}")
     try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidInputError(f"cannot read URDF {path}: {exc}") from None
+    _check_numbers(path, text)
+    try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:
         raise InvalidInputError(f"cannot read URDF {path}: {exc}") from None
@@ -150,6 +246,8 @@ def from_urdf(path: str | Path, *, end_effector: str, name: str | None = None,
     if motor_coupling is not None and any(x is None for x in given):
         raise InvalidInputError(f"{where}: with a motor coupling, give q_lower_rad, q_upper_rad, qd_max_rad_s and "
                                 "tau_max_nm (the URDF's limits are the tree joints')")
+    if model.nv == 0:
+        raise InvalidInputError(f"{where}: no movable joint (every joint is fixed or locked)")
     if model.nq != model.nv:
         raise InvalidInputError(f"{where}: the model has {model.nq} coordinates for {model.nv} speeds; every joint "
                                 "must be revolute or prismatic (lock the others)")
@@ -163,9 +261,11 @@ def from_urdf(path: str | Path, *, end_effector: str, name: str | None = None,
     qdd = None if qdd_max_rad_s2 is None else _limit("qdd_max_rad_s2", qdd_max_rad_s2, None, n, where, True)
     limits = JointLimits(lo, hi, qd, tau, qdd)
     robot_name = name or model.name or path.stem
-    return Arm(model, name=robot_name, end_effector=end_effector, limits=limits, coupling=motor_coupling,
-               listing_point_zero_rad=listing_point_zero_rad, ik_solver=ik_solver,
-               description=f"{robot_name} from {path.name}")
+    arm = Arm(model, name=robot_name, end_effector=end_effector, limits=limits, coupling=motor_coupling,
+              listing_point_zero_rad=listing_point_zero_rad, ik_solver=ik_solver,
+              description=f"{robot_name} from {path.name}")
+    _check_moves_mass(arm, where)
+    return arm
 
 
 def ur5(**kwargs) -> Arm:
