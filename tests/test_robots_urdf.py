@@ -289,6 +289,32 @@ def test_a_malformed_urdf_is_refused_naming_the_element(tmp_path, name):
         from_urdf(path, end_effector="tool")
 
 
+BAD_ARGUMENTS = {  # from_urdf keyword arguments on URDF_WITH_CONTINUOUS_AND_PRISMATIC: the message expected
+    "locked at nan": ({"locked_joints": {"lift": math.nan}}, "joint 'lift' locked at nan: give a finite number"),
+    "locked at a string": ({"locked_joints": {"lift": "up"}}, "joint 'lift' locked at 'up'"),
+    "locked outside its limits": ({"locked_joints": {"lift": 0.5}}, r"locked at 0.5, outside its limits \[-0.1, 0.4\]"),
+    "locked by number": ({"locked_joints": [1]}, "locked_joints holds 1; give joint names"),
+    "every joint locked": ({"locked_joints": ("turn", "lift", "tilt")}, "no movable joint"),
+    "torque limits of strings": ({"tau_max_nm": "abc"}, "tau_max_nm must be numbers, got 'abc'"),
+    "gravity as a string": ({"gravity_m_s2": "9.8"}, r"gravity_m_s2 must be a number in \[0, 1000\] m/s\^2, got '9.8'"),
+    "gravity 1e300": ({"gravity_m_s2": 1e300}, r"gravity_m_s2 must be a number in \[0, 1000\]"),
+    "hand frame None": ({"end_effector": None}, "end_effector and name must be strings, got None"),
+    "name a number": ({"name": 5}, "end_effector and name must be strings"),
+    "listing point 0 of 2 values": ({"listing_point_zero_rad": [1.0, 2.0]}, "point_zero_rad must have 3 values"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_ARGUMENTS))
+def test_bad_from_urdf_arguments_raise_the_package_error(tmp_path, case):
+    path = tmp_path / "arm.urdf"
+    path.write_text(URDF_WITH_CONTINUOUS_AND_PRISMATIC)
+    kwargs, message = BAD_ARGUMENTS[case]
+    with pytest.raises(InvalidInputError, match=message):
+        from_urdf(path, **{"end_effector": "tool", **kwargs})
+    with pytest.raises(InvalidInputError, match="URDF path must be a file name, got None"):
+        from_urdf(None, end_effector="tool")
+
+
 URDF_ONE_JOINT = """<robot name="one_joint">
   <link name="base"/>
   <link name="l1"><inertial><origin xyz="0.25 0 0"/><mass value="2"/>

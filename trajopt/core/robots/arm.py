@@ -79,14 +79,15 @@ class Arm:
         if limits.n != self.nq:
             raise InvalidInputError(f"{name}: limits for {limits.n} joints, the arm has {self.nq}")
         self.limits = limits
-        if not model.existFrame(end_effector):
+        if not isinstance(end_effector, str) or not model.existFrame(end_effector):
             frames = [f.name for f in model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)]
             raise InvalidInputError(f"{name}: no frame {end_effector!r} for the end effector; frames: "
                                     f"{', '.join(frames)}")
         self.end_effector = str(end_effector)
         self.hand_frame_id = int(model.getFrameId(end_effector))
-        self.listing_point_zero_rad = np.array(limits.q_upper_rad if listing_point_zero_rad is None
-                                               else listing_point_zero_rad, dtype=float)
+        self.listing_point_zero_rad = (np.array(limits.q_upper_rad, dtype=float) if listing_point_zero_rad is None
+                                       else check_vector(f"{name}: listing_point_zero_rad", listing_point_zero_rad,
+                                                         self.nq))
         self.ik_solver: IkSolver = NumericalIK() if ik_solver is None else ik_solver
         self.description = description or f"{name} ({self.nq} joints)"
         self.batch_threads = DEFAULT_BATCH_THREADS

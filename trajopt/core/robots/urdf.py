@@ -12,6 +12,8 @@ import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from importlib import metadata
+from numbers import Real
+from os import PathLike
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +26,7 @@ from .coupling import MotorCoupling
 from .ik import IkSolver
 
 DEFAULT_GRAVITY_M_S2 = 9.80621  # [m/s^2] the thesis's value (the Fortran's VDG), set explicitly on every model
+MAX_GRAVITY_M_S2 = 1000.0  # [m/s^2] about 100 g: beyond it a value is a unit mistake (and 1e300 overflows the torques)
 CONTINUOUS_LIMIT_RAD = 2.0 * math.pi  # [rad] position limits given to a continuous joint (one turn each way)
 EXAMPLE_ROBOT_DATA = "example-robot-data"
 UR5_URDF = "ur_description/urdf/ur5_robot.urdf"
@@ -168,23 +171,38 @@ def _check_moves_mass(arm: Arm, where: str) -> None:
 def _lock(model: pin.Model, locked_joints: Sequence[str] | Mapping[str, float], path: Path) -> pin.Model:
     if not locked_joints:
         return model
+    if isinstance(locked_joints, str):
+        locked_joints = (locked_joints,)
     values = dict(locked_joints) if isinstance(locked_joints, Mapping) else dict.fromkeys(locked_joints, 0.0)
     q_ref = pin.neutral(model)
-    ids = []
+    ids: list[int] = []
     for name, value in values.items():
+        if not isinstance(name, str):
+            raise InvalidInputError(f"{path}: locked_joints holds {name!r}; give joint names (or a mapping of joint "
+                                    "names to values [rad] or [m])")
+        if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
+            raise InvalidInputError(f"{path}: joint {name!r} locked at {value!r}: give a finite number [rad] or [m]")
         if not model.existJointName(name):
             raise InvalidInputError(f"{path}: no joint {name!r} to lock; joints: {', '.join(list(model.names)[1:])}")
         jid = int(model.getJointId(name))
         if model.joints[jid].nq != 1:
             raise InvalidInputError(f"{path}: joint {name!r} has {model.joints[jid].nq} coordinates; only "
                                     "one-coordinate joints can be locked at a value")
-        q_ref[model.joints[jid].idx_q] = float(value)
+        iq = model.joints[jid].idx_q
+        lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
+        if not lo <= float(value) <= hi:
+            raise InvalidInputError(f"{path}: joint {name!r} locked at {fmt_number(float(value))}, outside its limits "
+                                    f"[{fmt_number(lo)}, {fmt_number(hi)}]")
+        q_ref[iq] = float(value)
         ids.append(jid)
     return pin.buildReducedModel(model, ids, q_ref)
 
 
 def _limit(name: str, given, from_urdf: np.ndarray | None, n: int, where: str, positive: bool) -> np.ndarray:
-    arr = np.array(from_urdf if given is None else given, dtype=float)
+    try:
+        arr = np.array(from_urdf if given is None else given, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInputError(f"{where}: {name} must be numbers, got {given!r:.80}") from None
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
@@ -223,6 +241,14 @@ def from_urdf(path: str | Path, *, end_effector: str, name: str | None = None,
     Raises:
         InvalidInputError: unreadable URDF, unknown frame or joint, unsupported joint type, missing limit.
     """
+    if not isinstance(path, (str, PathLike)):
+        raise InvalidInputError(f"URDF path must be a file name, got {path!r:.80}")
+    if not isinstance(end_effector, str) or (name is not None and not isinstance(name, str)):
+        raise InvalidInputError(f"end_effector and name must be strings, got {end_effector!r:.40} and {name!r:.40}")
+    if isinstance(gravity_m_s2, bool) or not isinstance(gravity_m_s2, Real) or not (
+            math.isfinite(gravity_m_s2) and 0.0 <= gravity_m_s2 <= MAX_GRAVITY_M_S2):
+        raise InvalidInputError(f"gravity_m_s2 must be a number in [0, {MAX_GRAVITY_M_S2:g}] m/s^2, got "
+                                f"{gravity_m_s2!r:.40}")
     path = Path(path)
     if not path.is_file():
         what = "is a folder, not a file" if path.is_dir() else "does not exist"
@@ -237,8 +263,6 @@ def from_urdf(path: str | Path, *, end_effector: str, name: str | None = None,
     except (RuntimeError, ValueError) as exc:
         raise InvalidInputError(f"cannot read URDF {path}: {exc}") from None
     model = _lock(_bounded(model), locked_joints, path)
-    if not math.isfinite(gravity_m_s2) or gravity_m_s2 < 0.0:
-        raise InvalidInputError(f"gravity_m_s2 must be finite and >= 0, got {gravity_m_s2!r}")
     model.gravity = pin.Motion(np.array([0.0, 0.0, -float(gravity_m_s2)]), np.zeros(3))
     n = model.nv if motor_coupling is None else motor_coupling.n
     where = f"URDF {path.name}"
