@@ -315,6 +315,21 @@ def test_bad_from_urdf_arguments_raise_the_package_error(tmp_path, case):
         from_urdf(None, end_effector="tool")
 
 
+def test_a_prismatic_joint_is_spoken_of_in_metres(tmp_path):
+    """Limits of a prismatic joint are given in m in the messages, and q_deg (degrees) is refused for it."""
+    from trajopt.core.tasks import load_task
+
+    (tmp_path / "arm.urdf").write_text(URDF_WITH_CONTINUOUS_AND_PRISMATIC)
+    robot = from_urdf(tmp_path / "arm.urdf", end_effector="tool")
+    head = 'urdf = "arm.urdf"\nend_effector = "tool"\n[[points]]\nq_rad = [0.1, 0.0, 0.2]\n[[points]]\n'
+    (tmp_path / "far.toml").write_text(head + "q_rad = [0.3, 0.5, 0.2]\n")
+    with pytest.raises(JointLimitError, match=r"point 2: lift = 0.5000 m is outside \[-0.100, 0.400\] m"):
+        load_task(tmp_path / "far.toml").joint_points(robot)
+    (tmp_path / "deg.toml").write_text(head.replace("q_rad", "q_deg") + "q_deg = [20, 0.1, 10]\n")
+    with pytest.raises(InvalidInputError, match=r"point 1: q_deg gives degrees, but joint 2 \(lift\).*give q_rad"):
+        load_task(tmp_path / "deg.toml").joint_points(robot)
+
+
 URDF_ONE_JOINT = """<robot name="one_joint">
   <link name="base"/>
   <link name="l1"><inertial><origin xyz="0.25 0 0"/><mass value="2"/>

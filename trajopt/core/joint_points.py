@@ -7,11 +7,10 @@ Via points arrive as an array (n_points, nq) [rad]; :func:`check_joint_points` r
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .errors import InvalidInputError, JointLimitError, fmt_number
+from .robots.joints import fmt_joint, fmt_joint_range
 
 # [rad] consecutive via points closer than this on every joint are the same point: a segment that short has no
 # meaningful timing (the planner's profiles degenerate, e.g. points 1e-6 deg apart)
@@ -63,8 +62,8 @@ def check_joint_points(robot, joint_points, *, who: str = "via points", check_li
         out = np.argwhere(outside_limits(robot, q))
         if out.size:
             k, i = out[0]
-            raise JointLimitError(f"{who}: point {k + 1}: joint {i + 1} = {math.degrees(q[k, i]):.2f} deg is outside "
-                                  f"[{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
+            raise JointLimitError(f"{who}: point {k + 1}: joint {i + 1} = {fmt_joint(robot, i, q[k, i])} is outside "
+                                  f"{fmt_joint_range(robot, i, lo[i], hi[i])}")
     same = [k for k in range(len(q) - 1) if same_point(q[k], q[k + 1])]
     if same:
         k = same[0]

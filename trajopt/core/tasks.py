@@ -19,6 +19,7 @@ import numpy as np
 
 from .errors import InvalidInputError, check_vector, fmt_number, fmt_values
 from .joint_points import SAME_POINT_TOLERANCE_RAD, outside_limits, same_point
+from .robots.joints import PRISMATIC, fmt_joint, fmt_joint_range
 
 
 class Command(StrEnum):
@@ -196,6 +197,12 @@ class Task:
                     q = robot.inverse_kinematics(p.position_m, p.rpy_deg, point_name=label, q_ref=q_prev)
                 else:
                     values = p.q_rad or ()
+                    kinds = getattr(robot, "joint_kinds", ())
+                    if p.q_key == "q_deg" and PRISMATIC in kinds:
+                        i = kinds.index(PRISMATIC)
+                        raise InvalidInputError(f"{label}: q_deg gives degrees, but joint {i + 1} "
+                                                f"({robot.joint_names[i]}) of {robot.name!r} is prismatic; give q_rad "
+                                                "(revolute joints in rad, prismatic ones in m)")
                     if len(values) != robot.nq:
                         raise InvalidInputError(f"{label}: {p.q_key} has {len(values)} values; robot {robot.name!r} "
                                                 f"has {robot.nq} joints ({', '.join(robot.joint_names)})")
@@ -206,8 +213,8 @@ class Task:
                         from .errors import JointLimitError
 
                         i = int(bad[0])
-                        raise JointLimitError(f"{label}: {robot.joint_names[i]} = {math.degrees(q[i]):.2f} deg is "
-                                              f"outside [{math.degrees(lo[i]):.1f}, {math.degrees(hi[i]):.1f}] deg")
+                        raise JointLimitError(f"{label}: {robot.joint_names[i]} = {fmt_joint(robot, i, q[i])} is "
+                                              f"outside {fmt_joint_range(robot, i, lo[i], hi[i])}")
                 if q_prev is not None and same_point(q_prev, q):
                     raise InvalidInputError(f"{label} is identical to the previous point (every joint within "
                                             f"{SAME_POINT_TOLERANCE_RAD:g} rad: segment {k} has no length); remove one")

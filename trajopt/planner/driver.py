@@ -22,6 +22,7 @@ import numpy as np
 
 from ..core.errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError
 from ..core.result import Result, Status
+from ..core.robots.joints import fmt_joint, fmt_joint_range
 from ..core.tasks import Command
 from .coordination import step4_coordinate
 from .diagnostics import ApDiagnostics
@@ -260,8 +261,8 @@ def position_limit_stops(robot, traj, model: SegmentModel) -> set[int]:
     if not stops:
         s = int(bad_s[0])
         i, j = int(bad_i[0]), int(seg[0])
-        raise JointLimitError(f"segment {j + 1}: joint {i + 1} reaches {np.degrees(q[s, i]):.2f} deg at "
-                              f"t = {t[s]:.4f} s, outside [{np.degrees(lo[i]):.1f}, {np.degrees(hi[i]):.1f}] deg, "
+        raise JointLimitError(f"segment {j + 1}: joint {i + 1} reaches {fmt_joint(robot, i, q[s, i])} at "
+                              f"t = {t[s]:.4f} s, outside {fmt_joint_range(robot, i, lo[i], hi[i])}, "
                               "with its via points at rest; plan the segment with MOVEA or move its via points")
     return stops
 
@@ -326,8 +327,8 @@ def _notes(robot, traj, peak_torque: np.ndarray) -> list[str]:
         over = np.maximum(q[:, i] - hi[i], lo[i] - q[:, i])
         s = int(np.argmax(over))
         if over[s] > POSITION_LIMIT_TOLERANCE_RAD:
-            notes.append(f"joint {i + 1} reaches {np.degrees(q[s, i]):.2f} deg at t = {t[s]:.4f} s, outside "
-                         f"[{np.degrees(lo[i]):.1f}, {np.degrees(hi[i]):.1f}] deg (the listing checks the position "
+            notes.append(f"joint {i + 1} reaches {fmt_joint(robot, i, q[s, i])} at t = {t[s]:.4f} s, outside "
+                         f"{fmt_joint_range(robot, i, lo[i], hi[i])} (the listing checks the position "
                          "limits at the via and rectification points only; keep_position_limits avoids it)")
     for i, r in enumerate(peak_torque):
         if r > 1.0 + TORQUE_NOTE_TOLERANCE:

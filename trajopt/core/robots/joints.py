@@ -8,6 +8,7 @@ its parent's frame at q = 0, as in Pinocchio. The symbolic RNEA of the CasADi ba
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +20,23 @@ _ALIGNED = {"JointModelRX": (REVOLUTE, 0), "JointModelRY": (REVOLUTE, 1), "Joint
             "JointModelPX": (PRISMATIC, 0), "JointModelPY": (PRISMATIC, 1), "JointModelPZ": (PRISMATIC, 2)}
 _UNALIGNED = {"JointModelRevoluteUnaligned": REVOLUTE, "JointModelPrismaticUnaligned": PRISMATIC}
 SUPPORTED_JOINTS = tuple(sorted((*_ALIGNED, *_UNALIGNED)))
+
+
+def _prismatic(robot, i: int) -> bool:
+    kinds = getattr(robot, "joint_kinds", ())
+    return i < len(kinds) and kinds[i] == PRISMATIC
+
+
+def fmt_joint(robot, i: int, x: float, digits: int = 2) -> str:
+    """Coordinate x of joint i for a message, in the joint's unit: "12.34 deg" (revolute) or "0.1234 m" (prismatic)."""
+    return f"{x:.{digits + 2}f} m" if _prismatic(robot, i) else f"{math.degrees(x):.{digits}f} deg"
+
+
+def fmt_joint_range(robot, i: int, lo: float, hi: float, digits: int = 1) -> str:
+    """The limits [lo, hi] of joint i for a message: "[-170.0, 170.0] deg" or "[0.000, 1.000] m"."""
+    if _prismatic(robot, i):
+        return f"[{lo:.{digits + 2}f}, {hi:.{digits + 2}f}] m"
+    return f"[{math.degrees(lo):.{digits}f}, {math.degrees(hi):.{digits}f}] deg"
 
 
 @dataclass(frozen=True)
