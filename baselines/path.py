@@ -21,6 +21,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from trajopt.core.errors import InvalidInputError, JointLimitError
+from trajopt.core.robots.joints import fmt_joint, fmt_joint_change
 from trajopt.core.trajectory import Trajectory, evaluate_pieces, locate_pieces
 
 KNOT_SNAP_TOLERANCE = 1e-12  # a via parameter this close to a knot is that knot
@@ -164,18 +165,19 @@ class JointPath:
         q = self.evaluate(np.union1d(np.linspace(0.0, 1.0, samples), self.breakpoints))
         return float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
 
-    def check_position_limits(self, limits, samples: int = LIMIT_CHECK_SAMPLES) -> None:
-        """Raise :class:`JointLimitError` if the path leaves the joint position limits (on dense s samples)."""
+    def check_position_limits(self, robot, samples: int = LIMIT_CHECK_SAMPLES) -> None:
+        """Raise :class:`JointLimitError` if the path leaves the robot's position limits (on dense s samples)."""
+        limits = robot.limits
         s = np.union1d(np.linspace(0.0, 1.0, samples), self.breakpoints)
         q = self.evaluate(s)
         over = q - limits.q_upper_rad
         under = limits.q_lower_rad - q
         viol = np.maximum(over, under)
         if np.max(viol) > POSITION_LIMIT_TOLERANCE_RAD:
-            j, i = np.unravel_index(np.argmax(viol), viol.shape)
+            j, i = (int(x) for x in np.unravel_index(np.argmax(viol), viol.shape))
             raise JointLimitError(f"{self.name}: joint {i + 1} leaves its position limits by "
-                                  f"{np.degrees(viol[j, i]):.3g} deg at s = {s[j]:.4f} "
-                                  f"(q = {np.degrees(q[j, i]):.2f} deg); choose another path or via points")
+                                  f"{fmt_joint_change(robot, i, viol[j, i])} at s = {s[j]:.4f} "
+                                  f"(q = {fmt_joint(robot, i, q[j, i])}); choose another path or via points")
 
     def stationary_parameters(self, mandatory: np.ndarray | None = None) -> np.ndarray:
         """Knots and via parameters where q' = 0 on either side (the path's own rest points, e.g. stops).

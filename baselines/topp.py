@@ -66,7 +66,7 @@ def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, 
     check_grid(n_grid, n_sub)
     if not 0.0 <= speed_margin < 1.0:  # (the torque margin is checked where the limits are tightened)
         raise InvalidInputError(f"speed margin must be in [0, 1), got {fmt_number(speed_margin)}")
-    path.check_position_limits(robot.limits)
+    path.check_position_limits(robot)
     grid = path.grid(n_grid)
     if solve is not solve_toppra:  # the closed form checks it on the gravity rows of its own coefficients
         check_statically_feasible(robot, path, grid, torque_limits(robot, torque_margin))

@@ -259,7 +259,7 @@ def test_limit_aware_spline_is_the_spline_when_inside_and_stays_inside_otherwise
     near[1, 2] = robot.limits.q_upper_rad[2] - 1e-3  # the cubic spline overshoots this point beyond the limit
     path = JointPath.limit_aware_spline(near, robot.limits)
     assert "PCHIP on joints [3]" in path.name
-    path.check_position_limits(robot.limits)
+    path.check_position_limits(robot)
     np.testing.assert_allclose(path.via_points(), near, rtol=0, atol=ON_PATH_TOL_RAD)
     knots = path.breakpoints[1:-1]
     for d in (0, 1):  # C1 at the knots

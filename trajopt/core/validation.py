@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .result import ConstraintSet
-from .robots.joints import PRISMATIC
+from .robots.joints import fmt_joint_change
 from .trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
 
 LIMIT_TOLERANCE = 1.01  # peak |value| / limit allowed for every limit of a constraint set (torque, speed)
@@ -199,9 +199,7 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
         failures.append(f"joint {i + 1} speed reaches {speed_ratio[i]:.3f} x its limit {lim.qd_max_rad_s[i]:g} rad/s")
     if np.any(pos_viol > tol.position_rad):
         i = int(np.argmax(pos_viol))
-        prismatic = i < len(getattr(robot, "joint_kinds", ())) and robot.joint_kinds[i] == PRISMATIC
-        by = f"{pos_viol[i]:.3g} m" if prismatic else f"{np.degrees(pos_viol[i]):.3g} deg"
-        failures.append(f"joint {i + 1} leaves its position limits by {by}")
+        failures.append(f"joint {i + 1} leaves its position limits by {fmt_joint_change(robot, i, pos_viol[i])}")
     rest = float(max(np.max(np.abs(peaks.qd_first)), np.max(np.abs(peaks.qd_last))))
     if require_rest and rest > tol.rest_rad_s:
         failures.append(f"not at rest at start/end (|q_dot| = {rest:.3g} rad/s)")

@@ -32,6 +32,11 @@ def fmt_joint(robot, i: int, x: float, digits: int = 2) -> str:
     return f"{x:.{digits + 2}f} m" if _prismatic(robot, i) else f"{math.degrees(x):.{digits}f} deg"
 
 
+def fmt_joint_change(robot, i: int, dx: float) -> str:
+    """A change (an excess, a violation) of joint i's coordinate for a message: "0.123 deg" or "0.00456 m"."""
+    return f"{dx:.3g} m" if _prismatic(robot, i) else f"{math.degrees(dx):.3g} deg"
+
+
 def fmt_joint_range(robot, i: int, lo: float, hi: float, digits: int = 1) -> str:
     """The limits [lo, hi] of joint i for a message: "[-170.0, 170.0] deg" or "[0.000, 1.000] m"."""
     if _prismatic(robot, i):
