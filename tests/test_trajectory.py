@@ -99,3 +99,31 @@ def test_position_range_is_exact_between_samples():
         # the samples come within the sampling error of the exact extrema (step <= 2e-5 s, |q''| < 1e3 rad/s^2)
         np.testing.assert_allclose(q.min(axis=0), lo, atol=1e-7)
         np.testing.assert_allclose(q.max(axis=0), hi, atol=1e-7)
+
+
+def test_bad_construction_sampling_and_csv_raise_the_package_error(tmp_path):
+    ok = (np.array([0.0, 1.0]), np.zeros((1, 6, 4)))
+    with pytest.raises(InvalidInputError, match="must be numbers"):
+        Trajectory(["a", "b"], ok[1], [0.0, 1.0])
+    with pytest.raises(InvalidInputError, match=r"via times must be .* within \[0, 1\] s, got \[0, 5\]"):
+        Trajectory(*ok, np.array([0.0, 5.0]))
+    with pytest.raises(InvalidInputError, match="via times must be finite"):
+        Trajectory(*ok, np.array([0.0, np.nan]))
+    with pytest.raises(InvalidInputError, match="via times must be finite, non-decreasing"):
+        Trajectory(*ok, np.array([0.6, 0.4]))
+    Trajectory(*ok, np.array([0.0, 1.0 + 1e-10]))  # round-off beyond the last breakpoint is accepted
+    with pytest.raises(InvalidInputError, match="continuity_order must be 0"):
+        Trajectory(*ok, np.array([0.0, 1.0]), continuity_order=7)
+    traj = Trajectory(*ok, np.array([0.0, 1.0]))
+    with pytest.raises(InvalidInputError, match="times must be finite, got \\[nan\\]"):
+        traj.evaluate([np.nan])
+    with pytest.raises(InvalidInputError, match="sample step must be a number > 0 \\[s\\], got 'a'"):
+        traj.sample("a")
+    for name, text, message in (("missing.csv", None, "No such file"), ("empty.csv", "", "not a trajectory CSV"),
+                                ("letters.csv", "t,q1,v1,a1\n0,abc,0,0\n", "could not convert"),
+                                ("short.csv", "t,q1,v1,a1\n0,1\n", "not a trajectory CSV"),
+                                ("header.csv", "x,y,z,w\n0,1,2,3\n", "not a trajectory CSV")):
+        if text is not None:
+            (tmp_path / name).write_text(text)
+        with pytest.raises(InvalidInputError, match=message):
+            read_csv(tmp_path / name)

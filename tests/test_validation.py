@@ -134,3 +134,26 @@ def test_a_trajectory_too_long_to_sample_is_refused_with_its_duration(robot, mon
     monkeypatch.setattr(trajectory_mod, "MAX_DENSE_SAMPLES", 3000)
     with pytest.raises(InvalidInputError, match="near-stop"):
         validate(traj, robot, np.array([q0, q0 + 0.1]))
+
+
+def test_bad_arguments_raise_the_package_error(robot):
+    import pytest
+
+    from trajopt.core.errors import InvalidInputError
+    from trajopt.core.validation import Tolerances
+
+    q0, q1 = np.array([0.0, 1.5, 4.5, 0.5, -1.5, 1.5]), np.array([0.2, 1.6, 4.6, 0.6, -1.4, 1.6])
+    traj, pts = _rest_to_rest(q0, q1, 2.0), np.array([q0, q1])
+    with pytest.raises(InvalidInputError, match="via points of shape \\(2, 3\\)"):
+        validate(traj, robot, pts[:, :3])
+    with pytest.raises(InvalidInputError, match="unknown constraint set 'fast'; valid sets: torque, torque\\+speed"):
+        validate(traj, robot, pts, constraint_set="fast")
+    with pytest.raises(InvalidInputError, match="expected a Trajectory, got str"):
+        validate("traj", robot, pts)
+    with pytest.raises(InvalidInputError, match="expected a robot, got NoneType"):
+        validate(traj, None, pts)
+    for bad in (-1.0, np.nan, np.inf, "1.01", 0.0):
+        with pytest.raises(InvalidInputError, match="Tolerances.torque_ratio"):
+            Tolerances(torque_ratio=bad)
+    with pytest.raises(InvalidInputError, match="Tolerances.obstacle_m must be a finite number >= 0"):
+        Tolerances(obstacle_m=np.nan)

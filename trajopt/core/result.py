@@ -24,6 +24,13 @@ class ConstraintSet(StrEnum):
     TORQUE_SPEED = "torque+speed"
     SPEED_ACCELERATION = "speed+acceleration"
 
+    @classmethod
+    def _missing_(cls, value):
+        from .errors import InvalidInputError
+
+        raise InvalidInputError(f"unknown constraint set {value!r:.40}; valid sets: "
+                                f"{', '.join(m.value for m in cls)}")
+
     @property
     def checks_torque(self) -> bool:
         """True when motor torques are part of the set."""

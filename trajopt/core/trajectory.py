@@ -6,17 +6,20 @@ q_i(t) = sum_m c[k, i, m] tau^m. Evaluation is vectorised over t.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
+from numbers import Real
 from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidInputError, fmt_number
+from .errors import InvalidInputError, fmt_number, fmt_values
 
 DEFAULT_SAMPLE_STEP_S = 1e-3  # [s] CSV export and dense validation step
 KNOT_MERGE_TOLERANCE_S = 1e-12  # [s] sample times closer than this to a knot are replaced by the knot
 MAX_SAMPLES = 2_000_000  # samples :meth:`Trajectory.sample` returns at once (2000 s at 1 ms, about 0.3 GB for 6 joints)
 SAMPLE_CHUNK = 200_000  # samples per piece of :meth:`Trajectory.sample_chunks` (the validator's working set)
+VIA_TIME_SLACK_S = 1e-9  # [s] (per s of motion beyond 1 s) a via time may lie this far outside the breakpoints
 MAX_DENSE_SAMPLES = 20_000_000  # sample times at most (5.6 h at 1 ms, 160 MB of times): beyond, refused
 
 
@@ -74,9 +77,12 @@ class Trajectory:
     joint_names: tuple[str, ...] = field(default=())
 
     def __post_init__(self):
-        self.breakpoints_s = np.asarray(self.breakpoints_s, dtype=float)
-        self.coefficients = np.asarray(self.coefficients, dtype=float)
-        self.via_times_s = np.asarray(self.via_times_s, dtype=float)
+        try:
+            self.breakpoints_s = np.asarray(self.breakpoints_s, dtype=float)
+            self.coefficients = np.asarray(self.coefficients, dtype=float)
+            self.via_times_s = np.asarray(self.via_times_s, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidInputError("trajectory: breakpoints, coefficients and via times must be numbers") from None
         t, c = self.breakpoints_s, self.coefficients
         if c.ndim != 3 or t.ndim != 1 or len(t) != c.shape[0] + 1 or c.shape[0] == 0:
             raise InvalidInputError(f"trajectory: need K >= 1 pieces with K + 1 breakpoints, got "
@@ -87,6 +93,15 @@ class Trajectory:
             k = int(np.argmax(np.diff(t) <= 0))
             raise InvalidInputError(f"trajectory: breakpoints must increase strictly (piece {k}: "
                                     f"{t[k]} -> {t[k + 1]} s)")
+        v = self.via_times_s
+        slack = VIA_TIME_SLACK_S * max(1.0, float(t[-1] - t[0]))
+        if v.ndim != 1 or not np.all(np.isfinite(v)) or np.any(np.diff(v) < 0) or (
+                v.size and (v[0] < t[0] - slack or v[-1] > t[-1] + slack)):
+            raise InvalidInputError(f"trajectory: via times must be finite, non-decreasing and within "
+                                    f"[{fmt_number(t[0])}, {fmt_number(t[-1])}] s, got {fmt_values(v)}")
+        if isinstance(self.continuity_order, bool) or self.continuity_order not in (0, 1, 2):
+            raise InvalidInputError(f"trajectory: continuity_order must be 0 (q), 1 (q, q_dot) or 2 (q, q_dot, "
+                                    f"q_ddot continuous), got {self.continuity_order!r:.40}")
         if not self.joint_names:
             self.joint_names = tuple(f"q{i + 1}" for i in range(c.shape[1]))
 
@@ -150,7 +165,13 @@ class Trajectory:
 
         At a knot the piece starting there is used (``side = "left"``: the piece ending there).
         """
-        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), self.breakpoints_s[0], self.breakpoints_s[-1])
+        try:
+            t = np.atleast_1d(np.asarray(t, dtype=float))
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"trajectory: times must be numbers [s], got {t!r:.60}") from None
+        if not np.all(np.isfinite(t)):
+            raise InvalidInputError(f"trajectory: times must be finite, got {fmt_values(t[~np.isfinite(t)][:3])}")
+        t = np.clip(t, self.breakpoints_s[0], self.breakpoints_s[-1])
         return evaluate_pieces(self.breakpoints_s, self.coefficients, t, derivative, side)
 
     def q(self, t) -> np.ndarray:
@@ -172,8 +193,8 @@ class Trajectory:
             InvalidInputError: step_s not > 0, or more than ``MAX_DENSE_SAMPLES`` times (a near-stop lasting
                 days at 1 ms): the message names the duration and the step.
         """
-        if not step_s > 0:
-            raise InvalidInputError(f"sample step must be > 0 s, got {step_s}")
+        if isinstance(step_s, bool) or not isinstance(step_s, Real) or not step_s > 0:
+            raise InvalidInputError(f"sample step must be a number > 0 [s], got {step_s!r:.40}")
         t0, t1 = self.breakpoints_s[0], self.breakpoints_s[-1]
         n = int(np.floor((t1 - t0) / step_s + 1e-9))
         if n + 1 > MAX_DENSE_SAMPLES:
@@ -232,9 +253,25 @@ class Trajectory:
 
 
 def read_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Read a trajectory CSV written by :meth:`Trajectory.to_csv`: (t, q, q_dot, q_ddot)."""
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    n = (data.shape[1] - 1) // 3
+    """Read a trajectory CSV written by :meth:`Trajectory.to_csv`: (t, q, q_dot, q_ddot).
+
+    Raises:
+        InvalidInputError: no such file, or not a trajectory CSV (header ``t,q1..qn,v1..vn,a1..an``, numbers).
+    """
+    path = Path(path)
+    try:
+        with path.open(encoding="utf-8") as f:
+            header = f.readline().strip().split(",")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "input contained no data": refused below
+                data = np.loadtxt(f, delimiter=",", ndmin=2)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InvalidInputError(f"cannot read trajectory CSV {path}: {exc}") from None
+    n = (len(header) - 1) // 3
+    expected = ["t"] + [f"{x}{i + 1}" for x in "qva" for i in range(n)]
+    if n < 1 or header != expected or data.shape[0] == 0 or data.shape[1] != len(header):
+        raise InvalidInputError(f"{path}: not a trajectory CSV of Trajectory.to_csv (header t,q1..qn,v1..vn,a1..an "
+                                f"and one row per sample; got {len(header)} columns, {data.shape[0]} rows)")
     return data[:, 0], data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n], data[:, 1 + 2 * n:]
 
 

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from numbers import Real
 
 import numpy as np
 
+from .errors import InvalidInputError
 from .result import ConstraintSet
 from .robots.joints import fmt_joint_change
 from .trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
@@ -47,6 +49,14 @@ class Tolerances:
     position_rad: float = 1e-9
     rest_rad_s: float = 1e-9
     obstacle_m: float = 1e-4
+
+    def __post_init__(self):
+        for name, value in vars(self).items():
+            if isinstance(value, bool) or not isinstance(value, Real) or not (math.isfinite(value) and value >= 0):
+                raise InvalidInputError(f"Tolerances.{name} must be a finite number >= 0, got {value!r:.40}")
+        for name in ("torque_ratio", "speed_ratio"):
+            if getattr(self, name) <= 0:
+                raise InvalidInputError(f"Tolerances.{name} is a ratio to the limit and must be > 0 (1.01: 1 % over)")
 
 
 DEFAULT_TOLERANCES = Tolerances()
@@ -157,7 +167,19 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
     if constraint_set is ConstraintSet.SPEED_ACCELERATION:
         constraint_set = constraint_set.comparison_set
     tol = tolerances
-    via_points_q = np.asarray(via_points_q, dtype=float)
+    if not isinstance(trajectory, Trajectory):
+        raise InvalidInputError(f"validate: expected a Trajectory, got {type(trajectory).__name__}")
+    if not hasattr(robot, "limits") or not hasattr(robot, "inverse_dynamics_batch"):
+        raise InvalidInputError(f"validate: expected a robot, got {type(robot).__name__}")
+    if not isinstance(tolerances, Tolerances):
+        raise InvalidInputError(f"validate: tolerances must be a Tolerances, got {type(tolerances).__name__}")
+    try:
+        via_points_q = np.asarray(via_points_q, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError("validate: the via points must be numbers, (n_points, nq) [rad]") from None
+    if via_points_q.ndim != 2 or via_points_q.shape[1] != robot.nq or trajectory.n_joints != robot.nq:
+        raise InvalidInputError(f"validate: via points of shape {via_points_q.shape} and a trajectory of "
+                                f"{trajectory.n_joints} joints for a robot of {robot.nq}")
     failures: list[str] = []
     lim = robot.limits
 
