@@ -33,11 +33,15 @@ UR5_URDF = "ur_description/urdf/ur5_robot.urdf"
 PANDA_URDF = "panda_description/urdf/panda.urdf"
 INERTIA_EIGEN_TOLERANCE = 1e-6  # relative: a link's rotational inertia may have eigenvalues down to -1e-6 x its largest
 SINGULAR_INERTIA_RATIO = 1e-10  # smallest / largest eigenvalue of M(q) below which a joint moves nothing
-# (element, attributes) whose numbers urdfdom parses; on a bad number in <inertial> it drops the link's inertia with
-# a message on stderr and goes on (the link becomes massless), so every number is checked here first
-_NUMBERS = {"origin": ("xyz", "rpy"), "axis": ("xyz",), "mass": ("value",),
-            "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"),
-            "limit": ("lower", "upper", "effort", "velocity"), "dynamics": ("damping", "friction")}
+# (element path under <link> / <joint>, attributes): the numbers urdfdom parses there. On a bad number in <inertial>
+# it drops the link's inertia with a message on stderr and goes on (the link becomes massless), so each is checked
+# here first; other elements (<gazebo>, <transmission>, ...) are not urdfdom's and are left alone
+_NUMBERS = {"link": {"inertial/origin": ("xyz", "rpy"), "inertial/mass": ("value",),
+                     "inertial/inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), "visual/origin": ("xyz", "rpy"),
+                     "collision/origin": ("xyz", "rpy")},
+            "joint": {"origin": ("xyz", "rpy"), "axis": ("xyz",), "limit": ("lower", "upper", "effort", "velocity"),
+                      "dynamics": ("damping", "friction")}}
+_INERTIA = _NUMBERS["link"]["inertial/inertia"]
 _MOVING = ("revolute", "continuous", "prismatic")
 _UNBOUNDED = {"JointModelRUBX": pin.JointModelRX, "JointModelRUBY": pin.JointModelRY,
               "JointModelRUBZ": pin.JointModelRZ}
@@ -86,13 +90,6 @@ def _bounded(model: pin.Model) -> pin.Model:
     return out
 
 
-def _owner(parents: dict, el) -> str:
-    """'link "x"' or 'joint "y"': the URDF element an element belongs to (for messages)."""
-    while el is not None and el.tag not in ("link", "joint"):
-        el = parents.get(el)
-    return "the robot" if el is None else f'{el.tag} "{el.get("name")}"'
-
-
 def _check_numbers(path: Path, text: str) -> None:
     """Every number urdfdom reads is finite; masses are >= 0, inertias positive semi-definite, axes non-zero.
 
@@ -103,24 +100,27 @@ def _check_numbers(path: Path, text: str) -> None:
         root = ET.fromstring(text)
     except ET.ParseError as exc:
         raise InvalidInputError(f"cannot read URDF {path}: not XML ({exc})") from None
-    parents = {child: el for el in root.iter() for child in el}
-    for el in root.iter():
-        for attr in _NUMBERS.get(el.tag, ()):
-            raw = el.get(attr)
-            if raw is None:
-                if el.tag == "inertia":
-                    raise InvalidInputError(f"URDF {path.name}: {_owner(parents, el)}: <inertia> has no {attr}; give "
-                                            "all six of ixx, ixy, ixz, iyy, iyz, izz")
-                continue
-            try:
-                values = [float(x) for x in raw.split()]
-            except ValueError:
-                values = [math.nan]
-            vector = attr in ("xyz", "rpy")
-            if len(values) != (3 if vector else 1) or not all(math.isfinite(v) for v in values):
-                raise InvalidInputError(f"URDF {path.name}: {_owner(parents, el)}: <{el.tag} {attr}=\"{raw}\"> is not "
-                                        + ("three finite numbers" if vector else "a finite number"))
-    for link in root.iter("link"):
+    for kind, paths in _NUMBERS.items():
+        for owner in root.findall(kind):
+            who = f'URDF {path.name}: {kind} "{owner.get("name")}"'
+            for sub, attrs in paths.items():
+                for el in owner.findall(sub):
+                    for attr in attrs:
+                        raw = el.get(attr)
+                        if raw is None:
+                            if el.tag == "inertia":
+                                raise InvalidInputError(f"{who}: <inertia> has no {attr}; give all six of ixx, ixy, "
+                                                        "ixz, iyy, iyz, izz")
+                            continue
+                        try:
+                            values = [float(x) for x in raw.split()]
+                        except ValueError:
+                            values = [math.nan]
+                        vector = attr in ("xyz", "rpy")
+                        if len(values) != (3 if vector else 1) or not all(math.isfinite(v) for v in values):
+                            raise InvalidInputError(f"{who}: <{el.tag} {attr}=\"{raw}\"> is not "
+                                                    + ("three finite numbers" if vector else "a finite number"))
+    for link in root.findall("link"):
         inertial = link.find("inertial")
         if inertial is None:
             continue
@@ -130,7 +130,7 @@ def _check_numbers(path: Path, text: str) -> None:
                                     "negative")
         inertia = inertial.find("inertia")
         if inertia is not None:
-            v = {k: float(inertia.get(k, "nan")) for k in _NUMBERS["inertia"]}  # all six present (checked above)
+            v = {k: float(inertia.get(k, "nan")) for k in _INERTIA}  # all six present (checked above)
             matrix = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
                                [v["ixz"], v["iyz"], v["izz"]]])
             eig = np.linalg.eigvalsh(matrix)
@@ -138,7 +138,7 @@ def _check_numbers(path: Path, text: str) -> None:
                 raise InvalidInputError(f'URDF {path.name}: link "{link.get("name")}": its rotational inertia has a '
                                         f"negative eigenvalue ({fmt_number(float(eig[0]))} kg m^2): not a physical "
                                         "body; correct ixx..izz")
-    for joint in root.iter("joint"):
+    for joint in root.findall("joint"):
         if joint.get("type") in ("revolute", "prismatic") and joint.find("limit") is None:
             raise InvalidInputError(f'URDF {path.name}: joint "{joint.get("name")}": a {joint.get("type")} joint needs '
                                     '<limit lower="..." upper="..." effort="..." velocity="...">')
