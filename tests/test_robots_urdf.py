@@ -1,11 +1,14 @@
 """URDF arms (UR5, Panda, arbitrary trees): limits, dynamics against pinocchio.rnea, numerical IK, errors."""
 
 import math
+import re
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from trajopt.core.errors import InvalidInputError, JointLimitError, TrajoptError, UnreachablePoseError
 from trajopt.core.robots import Arm, JointLimits, SerialRobot, from_urdf, make_robot, panda, ur5
@@ -191,9 +194,10 @@ URDF_WITH_CONTINUOUS_AND_PRISMATIC = """<?xml version="1.0"?>
 """
 
 
-def test_urdf_with_continuous_and_prismatic_joints(tmp_path):
+@pytest.mark.parametrize("turn_axis", ["0 0 1", "0 0.6 0.8"])  # an aligned and an unaligned continuous joint
+def test_urdf_with_continuous_and_prismatic_joints(tmp_path, turn_axis):
     path = tmp_path / "slider_arm.urdf"
-    path.write_text(URDF_WITH_CONTINUOUS_AND_PRISMATIC)
+    path.write_text(URDF_WITH_CONTINUOUS_AND_PRISMATIC.replace('<axis xyz="0 0 1"/>', f'<axis xyz="{turn_axis}"/>'))
     robot = from_urdf(path, end_effector="tool")
     assert robot.name == "slider_arm" and robot.joint_kinds == ("revolute", "prismatic", "revolute")
     np.testing.assert_allclose(robot.limits.q_lower_rad, [-2 * math.pi, -0.1, -1.5], rtol=0, atol=1e-15)
@@ -328,6 +332,34 @@ def test_a_prismatic_joint_is_spoken_of_in_metres(tmp_path):
     (tmp_path / "deg.toml").write_text(head.replace("q_rad", "q_deg") + "q_deg = [20, 0.1, 10]\n")
     with pytest.raises(InvalidInputError, match=r"point 1: q_deg gives degrees, but joint 2 \(lift\).*give q_rad"):
         load_task(tmp_path / "deg.toml").joint_points(robot)
+
+
+_NUMBER_ATTRIBUTE = re.compile(r'(xyz|rpy|value|ixx|ixy|ixz|iyy|iyz|izz|lower|upper|effort|velocity)="([^"]*)"')
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(which=st.integers(min_value=0), value=st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4).map(lambda v: " ".join(map(repr, v))),
+    st.text(alphabet="0123456789.-+eE naif", max_size=12)))
+def test_any_number_of_a_urdf_replaced_gives_a_sound_robot_or_the_package_error(tmp_path, which, value):
+    """Fuzzing: one number of the URDF replaced by anything; either a robot with finite, positive-definite dynamics
+    is built, or InvalidInputError is raised (never another exception, never a silently massless link)."""
+    matches = list(_NUMBER_ATTRIBUTE.finditer(URDF_WITH_CONTINUOUS_AND_PRISMATIC))
+    m = matches[which % len(matches)]
+    text = URDF_WITH_CONTINUOUS_AND_PRISMATIC[:m.start(2)] + value + URDF_WITH_CONTINUOUS_AND_PRISMATIC[m.end(2):]
+    path = tmp_path / "fuzz.urdf"
+    path.write_text(text)
+    try:
+        robot = from_urdf(path, end_effector="tool")
+    except InvalidInputError:
+        return
+    q = 0.5 * (np.asarray(robot.limits.q_lower_rad) + np.asarray(robot.limits.q_upper_rad))
+    tau = robot.inverse_dynamics(q, np.ones(robot.nq), np.ones(robot.nq))
+    assert np.all(np.isfinite(tau)) and np.all(np.isfinite(robot.limits.tau_max_nm))
+    if m.group(1) == "value":  # a mass that was accepted is the number written, not a dropped inertia
+        assert sum(i.mass for i in robot.model.inertias) == pytest.approx(
+            6.0 - float(m.group(2)) + float(value), rel=1e-12)
 
 
 URDF_ONE_JOINT = """<robot name="one_joint">

@@ -32,6 +32,7 @@ EXAMPLE_ROBOT_DATA = "example-robot-data"
 UR5_URDF = "ur_description/urdf/ur5_robot.urdf"
 PANDA_URDF = "panda_description/urdf/panda.urdf"
 INERTIA_EIGEN_TOLERANCE = 1e-6  # relative: a link's rotational inertia may have eigenvalues down to -1e-6 x its largest
+MAX_URDF_NUMBER = 1e9  # magnitude of any URDF number (m, kg, kg m^2, N m, rad/s): beyond, a unit mistake or garbage
 SINGULAR_INERTIA_RATIO = 1e-10  # smallest / largest eigenvalue of M(q) below which a joint moves nothing
 # (element path under <link> / <joint>, attributes): the numbers urdfdom parses there. On a bad number in <inertial>
 # it drops the link's inertia with a message on stderr and goes on (the link becomes massless), so each is checked
@@ -77,7 +78,10 @@ def _bounded(model: pin.Model) -> pin.Model:
         if kind in _UNBOUNDED:
             jm = _UNBOUNDED[kind]()
         elif kind == "JointModelRevoluteUnboundedUnaligned":
-            jm = pin.JointModelRevoluteUnaligned(*np.asarray(jm.extract().axis, float))
+            # (its axis is not exposed in Python: the angular part of its motion subspace is the axis)
+            data = jm.createData()
+            jm.calc(data, np.array([1.0, 0.0]))
+            jm = pin.JointModelRevoluteUnaligned(*np.asarray(data.S, float).ravel()[3:6])
         lo, hi = model.lowerPositionLimit[model.idx_qs[j]], model.upperPositionLimit[model.idx_qs[j]]
         if kind in _UNBOUNDED or kind == "JointModelRevoluteUnboundedUnaligned":
             lo, hi = -CONTINUOUS_LIMIT_RAD, CONTINUOUS_LIMIT_RAD
@@ -117,9 +121,11 @@ def _check_numbers(path: Path, text: str) -> None:
                         except ValueError:
                             values = [math.nan]
                         vector = attr in ("xyz", "rpy")
-                        if len(values) != (3 if vector else 1) or not all(math.isfinite(v) for v in values):
+                        if len(values) != (3 if vector else 1) or not all(math.isfinite(v) and abs(v) <= MAX_URDF_NUMBER
+                                                                  for v in values):
                             raise InvalidInputError(f"{who}: <{el.tag} {attr}=\"{raw}\"> is not "
-                                                    + ("three finite numbers" if vector else "a finite number"))
+                                                    + ("three finite numbers" if vector else "a finite number")
+                                                    + f" of magnitude at most {MAX_URDF_NUMBER:g}")
     for link in root.findall("link"):
         inertial = link.find("inertial")
         if inertial is None:
@@ -160,7 +166,11 @@ def _check_moves_mass(arm: Arm, where: str) -> None:
     m_tree = pin.crba(arm.model, arm.model.createData(), qt)
     m_tree = np.triu(m_tree) + np.triu(m_tree, 1).T
     c = np.asarray(arm.tree_from_q, float)
-    eig, vec = np.linalg.eigh(c.T @ m_tree @ c)
+    m_q = c.T @ m_tree @ c
+    if not np.all(np.isfinite(m_q)):
+        raise InvalidInputError(f"{where}: the joint-space inertia matrix is not finite at the middle of the limits; "
+                                "check the magnitudes of the masses, inertias and lengths")
+    eig, vec = np.linalg.eigh(m_q)
     if eig[0] <= SINGULAR_INERTIA_RATIO * max(eig[-1], 0.0) or eig[-1] <= 0.0:
         i = int(np.argmax(np.abs(vec[:, 0])))
         raise InvalidInputError(f"{where}: joint {i + 1} ({arm.joint_names[i]}) moves no mass or inertia (the joint-"
