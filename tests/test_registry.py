@@ -130,3 +130,21 @@ def test_messages_of_numpy_inputs_show_plain_numbers():
             make()
         msg = str(exc.value)
         assert needle in msg and "\n" not in msg and "array(" not in msg and "np.float64" not in msg, msg
+
+
+ODD_OPTION_VALUES = ["0", "-1", "1", "1e308", "nan", "inf", "-inf", "", " ", "true", "none", "abc", "1,2", "[1, 2]",
+                     "100000000000000000000", "-0", "0x10", "\x00", "x" * 300, 0, -1, 1.5, float("nan"),
+                     float("inf"), True, None, [1, 2], [], {}, (1,), 10**30, -10**30]
+
+
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_any_value_of_any_option_is_accepted_or_refused_with_the_package_error(name):
+    """Every option of every method with odd text and Python values: the options are built or InvalidInputError
+    says why (before this test, ``fixed_durations_s="-1"`` raised ValueError and ``fixed_durations_s=0`` TypeError)."""
+    spec = METHODS[name]
+    for field in spec.option_fields():
+        for value in ODD_OPTION_VALUES:
+            try:
+                spec.make_options({field.name: value})
+            except InvalidInputError as exc:
+                assert "\n" not in str(exc) and len(str(exc)) < 600, (field.name, value, str(exc))

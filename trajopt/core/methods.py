@@ -221,6 +221,8 @@ def convert_option(method: str, name: str, value: Any, tp: Any) -> Any:
                 raise ValueError("not a string")
             return value
     except ValueError as exc:
-        raise InvalidInputError(f"{where}: cannot read {value!r} as {getattr(inner, '__name__', inner)} "
-                                f"({exc})") from None
+        shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+        reason = str(exc) if len(str(exc)) <= 80 else str(exc)[:77] + "..."
+        raise InvalidInputError(f"{where}: cannot read {shown} as {getattr(inner, '__name__', inner)} "
+                                f"({reason})") from None
     return value  # arrays, trajectories: passed from Python as they are

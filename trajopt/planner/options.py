@@ -106,8 +106,14 @@ class PlannerOptions:
         if self.scale_last_blend is None:
             object.__setattr__(self, "scale_last_blend", bool(self.keep_speed_limits))
         if self.fixed_durations_s is not None:
-            d = tuple(float(x) for x in self.fixed_durations_s)
-            if not all(math.isfinite(x) and x > 0.0 for x in d):
+            raw = self.fixed_durations_s
+            items = raw.replace(",", " ").split() if isinstance(raw, str) else raw  # "0.5, 0.6" from the command line
+            try:
+                d = tuple(float(x) for x in items)
+            except (TypeError, ValueError):
+                raise InvalidInputError(f"fixed_durations_s must be one duration [s] per segment (a list, or "
+                                        f"\"0.5,0.6\" on the command line), got {raw!r:.60}") from None
+            if not d or not all(math.isfinite(x) and x > 0.0 for x in d):
                 raise InvalidInputError(f"fixed_durations_s must be finite and > 0, got {self.fixed_durations_s!r}")
             object.__setattr__(self, "fixed_durations_s", d)
         for name in ("max_iterations_phase1", "max_iterations_phase2", "decoupling_count", "monotone_after_passes"):
