@@ -289,3 +289,41 @@ def test_bad_folders_and_counts_are_one_line_errors(tmp_path, capsys):
         assert len(err.splitlines()) == 1 and needle in err, (args, err)
     assert not (tmp_path / "w").exists() and not (tmp_path / "r").exists()
     assert (damaged / "store.sqlite").read_text() == "not a database\n"  # refused, not overwritten
+
+
+def test_any_value_anywhere_in_a_suite_file_is_read_or_refused_with_the_package_error():
+    """Fuzzing the smoke suite: each key and each array entry replaced by an odd value, or removed; the suite is
+    read and expanded into jobs, or InvalidInputError says why (foreign exceptions found by this: ``generators = 0``
+    and ``methods = 0`` (TypeError), ``source = [1, 2]`` (TypeError), ``n_points = 1e30`` (numpy's ValueError))."""
+    import copy
+    import tomllib
+
+    base = tomllib.loads((ROOT / "experiments" / "suites" / "smoke.toml").read_text())
+    odd = ["0", "-1", "", "abc", "nan", 0, -1, 1.5, math.nan, math.inf, True, [1, 2], [], {}, {"a": 1}, 10**30,
+           "x" * 300, [None], ["torque", 5], [[1]], "torque", None]
+
+    def paths(node, prefix=()):
+        items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+        for k, v in items:
+            yield prefix + (k,)
+            yield from paths(v, prefix + (k,))
+
+    tasks_of = {}
+    for path in list(paths(base)):
+        for value in odd:
+            data = copy.deepcopy(base)
+            parent = data
+            for k in path[:-1]:
+                parent = parent[k]
+            if value is None:
+                parent.pop(path[-1])
+            else:
+                parent[path[-1]] = value
+            try:
+                config = SuiteConfig.from_dict(data, where="fuzz")
+                key = repr(config.generators)
+                if key not in tasks_of:
+                    tasks_of[key] = generated_tasks(config)
+                expand_jobs(config, tasks_of[key])
+            except InvalidInputError as exc:
+                assert "\n" not in str(exc), (path, value)

@@ -57,6 +57,7 @@ METHOD_KEYS = {"key", "method", "options", "constraint_sets", "sweep", "source",
 # method keys and generator names label jobs, task names, report rows and file names: no separators, not empty
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 MAX_TASKS_PER_GENERATOR = 10_000  # a suite of 10,000 tasks x a dozen methods is already weeks of compute here
+MAX_GENERATED_POINTS = 200  # via points per generated task at most (1e30 reached numpy as an int64 overflow)
 
 
 @dataclass(frozen=True)
@@ -270,6 +271,10 @@ class SuiteConfig:
                                                      lo=100)),
                             store_trajectories=_bool(where, "settings.store_trajectories",
                                                      s.get("store_trajectories", False)))
+        for part in ("generators", "methods"):
+            if not isinstance(data.get(part, []), list):
+                raise InvalidInputError(f"{where}: {part} must be an array of tables ([[{part}]] entries), got "
+                                        f"{data.get(part)!r:.40}")
         gens = []
         for k, g in enumerate(data.get("generators", [])):
             label = f"generators[{k}]"
@@ -278,9 +283,11 @@ class SuiteConfig:
             n_points = g.get("n_points", [3, 5])
             if isinstance(n_points, int) and not isinstance(n_points, bool):
                 n_points = [n_points, n_points]
-            if not (isinstance(n_points, list) and len(n_points) == 2 and all(isinstance(x, int) for x in n_points)):
-                raise InvalidInputError(f"{where}: {label}.n_points must be an integer or [min, max], got "
-                                        f"{n_points!r}")
+            if not (isinstance(n_points, list) and len(n_points) == 2 and all(
+                    isinstance(x, int) and not isinstance(x, bool) for x in n_points)
+                    and 2 <= n_points[0] <= n_points[1] <= MAX_GENERATED_POINTS):
+                raise InvalidInputError(f"{where}: {label}.n_points must be an integer or [min, max] with "
+                                        f"2 <= min <= max <= {MAX_GENERATED_POINTS}, got {n_points!r:.60}")
             if "obstacle_radius_m" in g and not g.get("obstacles"):
                 raise InvalidInputError(f"{where}: {label}.obstacle_radius_m is given but obstacles is "
                                         f"{g.get('obstacles', 0)!r}; set obstacles (spheres per task) or remove it")
@@ -312,6 +319,9 @@ class SuiteConfig:
                 if not isinstance(values, list) or not values:
                     raise InvalidInputError(f"{where}: {label}.sweep.{name} must be a non-empty list of values")
             cs = m.get("constraint_sets")
+            for ref in ("source", "use"):
+                if ref in m and not isinstance(m[ref], str):
+                    raise InvalidInputError(f"{where}: {label}.{ref} must be a string, got {m[ref]!r:.40}")
             methods.append(MethodEntry(
                 key=str(m["key"]), method=str(m["method"]), options=dict(options),
                 constraint_sets=None if cs is None else tuple(_str_list(where, label + ".constraint_sets", cs)),
