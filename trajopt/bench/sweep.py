@@ -110,6 +110,10 @@ class SweepConfig:
                 raise InvalidInputError(f"{where}: n_epsilon must be at most {MAX_EPSILONS}, got {n}")
             eps = tuple(np.round(np.linspace(lo, hi, n), 6).tolist())
         suite, task = d.get("suite"), d.get("task")
+        for name in ("suite", "task", "robot", "variant"):
+            if d.get(name) is not None and not (isinstance(d[name], str) and d[name].strip()):
+                raise InvalidInputError(f"{where}: {name} must be a non-empty string (a file name, or a name), got "
+                                        f"{d[name]!r:.40}")
         if suite is not None:
             suite = str((path.parent / suite).resolve())
         if task is not None:
