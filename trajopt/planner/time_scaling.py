@@ -15,6 +15,11 @@ and refined to steps of at most ``tolerance`` times the segment time. The smalle
 sub-segment scales its bound: the plateau speed (VMAX, sub-segments 1 and 4) or the peak acceleration (AMAX,
 the blends) becomes the current one times k = sqrt(k^2), limited by the jerk bound and at least 0.1 rad/s^2.
 The pass has converged when no bound changed by more than ``tolerance`` (relative). Motor i scales joint i.
+
+One departure from the listing, where it would diverge: when no sample of a plateau has a dynamic torque (tau_A = 0
+at constant speed, as on a one-joint arm or a Cartesian gantry, which have no velocity product terms), k^2 is the
+unbounded 3.4E38 and the listing would set VMAX to about 1e19 rad/s; here step 6 stops with a ConvergenceError
+naming the joint (never met on the IRB-6, the UR5 or the Panda: 199 plans checked, 2026-12-18).
 """
 
 from __future__ import annotations
