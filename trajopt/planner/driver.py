@@ -31,7 +31,7 @@ from .options import PlannerOptions
 from .rectification import deviation_from_line, mid_time_state, step5_add_rectification_point
 from .segment import SegmentModel, to_trajectory
 from .shape import ShapeConstraints, listing_joint_points, step1_shape_constraints, whole_turns_into_limits
-from .time_scaling import admissible_scale, split_dynamics, step6_time_scaling
+from .time_scaling import admissible_scale, scale_table, split_dynamics, step6_time_scaling
 from .via_speed import step2_decouple, step2_via_speed
 
 POSITION_CHECK_STEP_S = 1e-3  # [s] sampling of the position-limit check (the validator's default step)
@@ -59,7 +59,7 @@ class MovelaState:
         rectified: True for the segments given a rectification point (``LPOINT``), shape (m,).
         rectification_test: mid-time distances from the line (position [m], orientation [rad]), shape (m, 2).
         profile_cases: step 3's case ('a'-'d') per segment and joint.
-        scaling: step 6's details per segment in the last pass (``min_scale``, ``scale``).
+        scaling: step 6's details per segment in the last pass (``min_scale``, ``flags``: see ``scale_table``).
         zero_speed_retries: 1-based segments redone with zero end speed (``RK = 0``).
         forced_stops: 0-based via points given zero speed.
     """
@@ -403,7 +403,7 @@ def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
         rectified_segments=[int(j) + 1 for j in np.flatnonzero(rectified)],
         rectification_test=rect_test,
         scaling_factors=[s["min_scale"] for s in state.scaling],
-        scaling_per_subsegment=np.array([s["scale"] for s in state.scaling]),
+        scaling_per_subsegment=np.array([scale_table(s) for s in state.scaling]),
         uniform_rescale=uniform_scale,
         zero_speed_retries=sorted(set(state.zero_speed_retries)),
         forced_stops=sorted(int(p) + 1 for p in forced),

@@ -199,7 +199,8 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
 
     Returns:
         (True if no bound changed by more than ``tolerance``, {"min_scale": smallest k over the samples,
-        "n_samples": samples, "scale": k per joint and sub-segment (nq, 6), NaN where not sampled}).
+        "n_samples": samples, "flags": per joint, the (sub-segment, smallest k^2) of its runs, for
+        :func:`scale_table`}).
     """
     if model.T[:, j, :].min() < -NEGATIVE_DURATION_TOLERANCE_S:
         # STEP5 around a rectification point (``ligne``) never fails, but can leave this behind
@@ -234,11 +235,18 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
             closed[i] = True  # the last sample opened a new sub-segment: the listing does not finalise it
         else:
             flags.append([ks[r], mins[r]])
-    scale = np.full((model.nq, N_SUB), np.nan)
-    for i, flags in enumerate(flags_all):
-        for k_flag, c2 in flags:
-            scale[i, int(k_flag)] = math.sqrt(min(c2, UNBOUNDED_SCALE))
     converged = not _update_bounds(model, j, flags_all, tolerance, jerk, speed_cap, monotone)
     for i, flags in enumerate(flags_all):
         _propagate(model, i, j, int(flags[-1][0]))
-    return converged, {"min_scale": math.sqrt(k2.min()), "n_samples": N, "scale": scale}
+    # the runs' k^2 are kept as they are; scale_table turns the last pass's into the diagnostics' table
+    return converged, {"min_scale": math.sqrt(k2.min()), "n_samples": N, "flags": flags_all}
+
+
+def scale_table(info: dict) -> np.ndarray:
+    """The scale k per joint and sub-segment, (nq, 6), NaN where not sampled, from a step-6 call's details."""
+    flags_all = info["flags"]
+    scale = np.full((len(flags_all), N_SUB), np.nan)
+    for i, flags in enumerate(flags_all):
+        for k_flag, c2 in flags:
+            scale[i, int(k_flag)] = math.sqrt(min(c2, UNBOUNDED_SCALE))
+    return scale
