@@ -275,8 +275,11 @@ def read_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     return data[:, 0], data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n], data[:, 1 + 2 * n:]
 
 
-def quintic_hermite_piece(q0, v0, a0, q1, v1, a1, h: float) -> np.ndarray:
-    """Local coefficients (n, 6) of the quintic matching (q, q_dot, q_ddot) at both ends of a piece of h [s]."""
+def quintic_hermite_piece(q0, v0, a0, q1, v1, a1, h: float | np.ndarray) -> np.ndarray:
+    """Local coefficients (n, 6) of the quintic matching (q, q_dot, q_ddot) at both ends of a piece of h [s].
+
+    Elementwise: h is one duration, or one per row (n pieces of one joint each).
+    """
     q0, v0, a0, q1, v1, a1 = (np.asarray(x, dtype=float) for x in (q0, v0, a0, q1, v1, a1))
     dq = q1 - q0 - v0 * h - 0.5 * a0 * h * h
     dv = v1 - v0 - a0 * h

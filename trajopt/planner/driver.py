@@ -318,10 +318,12 @@ def check_rest_gravity(robot, q_pts: np.ndarray) -> None:
                                   "torque limit or move the point")
 
 
-def _notes(robot, traj, peak_torque: np.ndarray) -> list[str]:
-    """What the listing does that a careful planner would not: joints beyond their limits, torques above theirs."""
+def _notes(robot, t: np.ndarray, q: np.ndarray, peak_torque: np.ndarray) -> list[str]:
+    """What the listing does that a careful planner would not: joints beyond their limits, torques above theirs.
+
+    ``t`` [s], ``q`` [rad]: the trajectory sampled every ``POSITION_CHECK_STEP_S`` (knots included).
+    """
     notes = []
-    t, q, _, _ = traj.sample(POSITION_CHECK_STEP_S)
     lo, hi = np.asarray(robot.limits.q_lower_rad, float), np.asarray(robot.limits.q_upper_rad, float)
     for i in range(q.shape[1]):
         over = np.maximum(q[:, i] - hi[i], lo[i] - q[:, i])
@@ -385,7 +387,7 @@ def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
     qd_max = np.asarray(robot.limits.qd_max_rad_s, float)
     used = model.T[:, :-1, :] > 0.0
     speeds = np.where(used, np.abs(model.C[:, :-1, :]), 0.0).max(axis=(1, 2)) * uniform_scale
-    _, q, qd, qdd = traj.sample(POSITION_CHECK_STEP_S)
+    t_samples, q, qd, qdd = traj.sample(POSITION_CHECK_STEP_S)
     peak_torque = np.abs(robot.inverse_dynamics_batch(q, qd, qdd)).max(axis=0) / np.asarray(robot.limits.tau_max_nm,
                                                                                               float)
     it = state.iterations
@@ -411,7 +413,7 @@ def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
         peak_speed_ratio_model=speeds / qd_max,
         peak_torque_ratio=peak_torque,
         via_speeds_rad_s=model.C[:, :, 0].T.copy(),
-        notes=_notes(robot, traj, peak_torque),
+        notes=_notes(robot, t_samples, q, peak_torque),
         shape=shape,
         segment_model=model,
         build_time_s=t1 - t0,

@@ -127,7 +127,7 @@ def joint_pieces(model: SegmentModel, i: int, segment_ends_s: np.ndarray):
     each is the quintic from its start state to the next piece's start state (the via point at the segment's
     end), with zero acceleration at both ends.
     """
-    starts, ends, coefs = [], [], []
+    starts, ends, q_a, v_a, q_b, v_b, hs = [], [], [], [], [], [], []
     t0 = 0.0
     for j in range(model.m):
         ks = [k for k in range(N_SUB) if model.T[i, j, k] > 0.0]
@@ -145,13 +145,19 @@ def joint_pieces(model: SegmentModel, i: int, segment_ends_s: np.ndarray):
         states += [(model.A[i, j, k], model.C[i, j, k]) for k in ks[1:]]
         states.append((model.A[i, j + 1, 0], model.C[i, j + 1, 0]))
         for p in range(len(ks)):
-            h = bounds[p + 1] - bounds[p]
+            hs.append(bounds[p + 1] - bounds[p])
             (qa, va), (qb, vb) = states[p], states[p + 1]
-            coefs.append(quintic_hermite_piece([qa], [va], [0.0], [qb], [vb], [0.0], h)[0])
+            q_a.append(qa)
+            v_a.append(va)
+            q_b.append(qb)
+            v_b.append(vb)
             starts.append(bounds[p])
             ends.append(bounds[p + 1])
         t0 = float(segment_ends_s[j])
-    return np.array(starts), np.array(ends), np.array(coefs)
+    zero = np.zeros(len(hs))
+    # every piece in one call (elementwise: the same numbers as one call per piece)
+    coefs = quintic_hermite_piece(q_a, v_a, zero, q_b, v_b, zero, np.array(hs))
+    return np.array(starts), np.array(ends), coefs
 
 
 def to_trajectory(model: SegmentModel, segment_durations_s) -> Trajectory:
