@@ -51,12 +51,32 @@ def evaluate_pieces(breakpoints: np.ndarray, coefficients: np.ndarray, x, deriva
     c = coefficients[k]
     for _ in range(derivative):
         c = c[:, :, 1:] * np.arange(1, c.shape[2])[None, None, :]
+    return _horner(c, local, coefficients.shape[1])
+
+
+def _horner(c: np.ndarray, local: np.ndarray, n: int) -> np.ndarray:
     if c.shape[2] == 0:
-        return np.zeros((len(x), coefficients.shape[1]))
+        return np.zeros((len(local), n))
     out = c[:, :, -1].copy()
     for m in range(c.shape[2] - 2, -1, -1):
         out = out * local[:, None] + c[:, :, m]
     return out
+
+
+def evaluate_pieces_upto(breakpoints: np.ndarray, coefficients: np.ndarray, x, derivative: int,
+                         side: str = "right") -> list[np.ndarray]:
+    """The value and every derivative up to ``derivative`` at x, each (len(x), n).
+
+    :func:`evaluate_pieces` of each order, with one location and one gather of the pieces for all of them (the same
+    arithmetic, so the same numbers).
+    """
+    x, k, local = locate_pieces(breakpoints, x, side)
+    c = coefficients[k]
+    outs = [_horner(c, local, coefficients.shape[1])]
+    for _ in range(derivative):
+        c = c[:, :, 1:] * np.arange(1, c.shape[2])[None, None, :]
+        outs.append(_horner(c, local, coefficients.shape[1]))
+    return outs
 
 
 @dataclass
@@ -174,6 +194,11 @@ class Trajectory:
         t = np.clip(t, self.breakpoints_s[0], self.breakpoints_s[-1])
         return evaluate_pieces(self.breakpoints_s, self.coefficients, t, derivative, side)
 
+    def _states(self, t: np.ndarray) -> list[np.ndarray]:
+        """(q, q_dot, q_ddot) at sample times t [s] inside the motion (finite, sorted), one location for all three."""
+        t = np.clip(t, self.breakpoints_s[0], self.breakpoints_s[-1])
+        return evaluate_pieces_upto(self.breakpoints_s, self.coefficients, t, 2)
+
     def q(self, t) -> np.ndarray:
         """Joint positions [rad] at t [s], shape (N, n)."""
         return self.evaluate(t, 0)
@@ -219,7 +244,7 @@ class Trajectory:
             raise InvalidInputError(f"sampling {fmt_number(self.duration_s)} s every {fmt_number(step_s)} s takes "
                                     f"{fmt_number(len(t))} samples, more than {fmt_number(MAX_SAMPLES)} at once: "
                                     "give a larger step or use sample_chunks")
-        return t, self.q(t), self.qd(t), self.qdd(t)
+        return (t, *self._states(t))
 
     def sample_chunks(self, step_s: float = DEFAULT_SAMPLE_STEP_S, chunk: int | None = None):
         """(t, q, q_dot, q_ddot) of :meth:`sample_times` in consecutive pieces of at most ``chunk`` samples."""
@@ -227,7 +252,7 @@ class Trajectory:
         chunk = SAMPLE_CHUNK if chunk is None else int(chunk)
         for i in range(0, len(t), chunk):
             tc = t[i:i + chunk]
-            yield tc, self.q(tc), self.qd(tc), self.qdd(tc)
+            yield (tc, *self._states(tc))
 
     def to_csv(self, path: str | Path, step_s: float = DEFAULT_SAMPLE_STEP_S) -> Path:
         """Write ``t,q1..qn,v1..vn,a1..an`` (SI units: s, rad, rad/s, rad/s^2), 1 ms steps by default."""
