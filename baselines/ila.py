@@ -36,6 +36,7 @@ from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.trajectory import Trajectory
 
 THESIS_T_ACC_S = 0.2  # [s] Table A.5 (seed lines 1497-1556) and section 4.2.1: transition half-time
+MAX_T_ACC_S = 1e4  # [s] a blend of hours is a unit mistake (1e308 overflowed the blend's coefficients)
 MIN_PIECE_S = 1e-12  # [s] a constant-speed piece shorter than this (T_j = 2 T_acc exactly) is dropped
 LIMITING_TIE_S = 1e-12  # [s] T_j within this of 2 T_acc counts as set by the blend floor
 
@@ -107,8 +108,8 @@ def segment_times(joint_points: np.ndarray, qd_max_rad_s: np.ndarray, t_acc_s: f
 def _check_inputs(robot, joint_points, t_acc_s, qd_max_rad_s, stop_at, added_points_at):
     q = check_joint_points(robot, joint_points, who="ILA")
     nq = robot.nq
-    if not (np.isfinite(t_acc_s) and t_acc_s > 0):
-        raise InvalidInputError(f"ILA: t_acc_s must be a finite time > 0 s, got {fmt_number(t_acc_s)}")
+    if not (np.isfinite(t_acc_s) and 0 < t_acc_s <= MAX_T_ACC_S):
+        raise InvalidInputError(f"ILA: t_acc_s must be a time in (0, {MAX_T_ACC_S:g}] s, got {fmt_number(t_acc_s)}")
     qd = robot.limits.qd_max_rad_s if qd_max_rad_s is None else qd_max_rad_s
     qd = np.broadcast_to(np.asarray(qd, dtype=float), (nq,)).copy() if np.ndim(qd) == 0 else np.asarray(qd, float)
     if qd.shape != (nq,):

@@ -9,6 +9,8 @@ from ..core.errors import InvalidInputError, fmt_number
 from ..core.result import ConstraintSet
 from .shape import VARIANTS
 
+MIN_TOLERANCE = 1e-4  # step 6 samples every tolerance x segment time: at 1e-9, billions of samples a pass (a hang)
+MAX_INITIAL_BOUND = 1e4  # [rad/s], [rad/s^2] initial bounds beyond are a unit mistake (1e308 overflowed step 3)
 
 @dataclass(frozen=True)
 class PlannerOptions:
@@ -88,12 +90,13 @@ class PlannerOptions:
         if not (math.isfinite(self.epsilon) and 0.0 <= self.epsilon <= 1.0):
             raise InvalidInputError(f"shape factor epsilon must be in [0, 1] (thesis: 0.10), got "
                                     f"{fmt_number(self.epsilon)}")
-        if not (math.isfinite(self.tolerance) and 0.0 < self.tolerance < 1.0):
-            raise InvalidInputError(f"tolerance must be in (0, 1) (thesis: 0.05), got {fmt_number(self.tolerance)}")
+        if not (math.isfinite(self.tolerance) and MIN_TOLERANCE <= self.tolerance < 1.0):
+            raise InvalidInputError(f"tolerance must be in [{MIN_TOLERANCE:g}, 1) (thesis: 0.05; step 6 samples every "
+                                    f"tolerance x segment time), got {fmt_number(self.tolerance)}")
         for name in ("initial_speed_rad_s", "initial_acceleration_rad_s2"):
             v = getattr(self, name)
-            if v is not None and not (math.isfinite(v) and v > 0.0):
-                raise InvalidInputError(f"{name} must be a finite value > 0, got {fmt_number(v)}")
+            if v is not None and not (math.isfinite(v) and 0.0 < v <= MAX_INITIAL_BOUND):
+                raise InvalidInputError(f"{name} must be a value in (0, {MAX_INITIAL_BOUND:g}], got {fmt_number(v)}")
         if self.jerk_max_rad_s3 is not None and not self.jerk_max_rad_s3 > 0.0:
             raise InvalidInputError(f"jerk_max_rad_s3 must be > 0 or None, got {self.jerk_max_rad_s3!r}")
         if self.rescale_torque_ratio is not None and not self.rescale_torque_ratio >= 1.0:
