@@ -51,6 +51,7 @@ from trajopt.core.joint_points import check_joint_points
 from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.robots.symbolic import SymbolicRobot
 from trajopt.core.trajectory import Trajectory
+from trajopt.core.validation import MAX_DEVIATION_BOUND_M
 
 DEFAULT_NODES_PER_PHASE = 10  # first N of the refinement (the 10 -> 20 gap is the first one measured)
 DEFAULT_GAP_TARGET = 2e-3  # relative N-to-2N gap at which refinement stops
@@ -544,8 +545,10 @@ def check_transcription(n_nodes_per_phase, checks_per_interval, max_deviation_m,
     if int(checks_per_interval) != checks_per_interval or not 1 <= checks_per_interval <= MAX_CHECKS_PER_INTERVAL:
         raise InvalidInputError(f"checks_per_interval must be an integer in [1, {MAX_CHECKS_PER_INTERVAL}], got "
                                 f"{fmt_number(checks_per_interval)}")
-    if max_deviation_m is not None and not (np.isfinite(max_deviation_m) and max_deviation_m > 0):
-        raise InvalidInputError(f"max_deviation_m must be > 0 m or None, got {fmt_number(max_deviation_m)}")
+    if max_deviation_m is not None and not (np.isfinite(max_deviation_m)
+                                            and 0 < max_deviation_m <= MAX_DEVIATION_BOUND_M):
+        raise InvalidInputError(f"max_deviation_m must be in (0, {MAX_DEVIATION_BOUND_M:g}] m or None, got "
+                                f"{fmt_number(max_deviation_m)}")
     if not (0.0 <= torque_margin < 1.0):
         raise InvalidInputError(f"torque_margin must be in [0, 1), got {fmt_number(torque_margin)}")
     if solver not in SOLVERS:

@@ -73,6 +73,8 @@ CASES = {  # name: (task file text or None, extra CLI arguments, what the one er
                                                        "tolerance must be in [0.0001, 1)"),
     "initial speed 1e308": (_two(GOOD), ["-o", "initial_speed_rad_s=1e308"],
                             "initial_speed_rad_s must be a value in (0, 10000], got 1e+308"),
+    "deviation bound of 1 km": (_two(GOOD), ["--method", "ap_plus", "--max-deviation-cm", "1e5"],
+                                "--max-deviation-cm must be a distance in (0, 10000] cm, got 100000"),
     "ILA blend of 1e308 s": (_two(GOOD), ["--method", "ila", "-o", "t_acc_s=1e308"],
                              "t_acc_s must be a time in (0, 10000] s"),
     "zero speed limit for ila": (_two(GOOD), ["--method", "ila", "-o", "qd_max_rad_s=0"],

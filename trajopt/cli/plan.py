@@ -44,8 +44,11 @@ def _option_values(args) -> dict[str, Any]:
         values["constraint_set"] = "torque+speed"
     d = getattr(args, "max_deviation_cm", None)
     if d is not None:
-        if not (math.isfinite(d) and d > 0.0):
-            raise InvalidInputError(f"--max-deviation-cm must be a finite distance > 0 [cm], got {d:g}")
+        from ..core.validation import MAX_DEVIATION_BOUND_M
+
+        if not (math.isfinite(d) and 0.0 < d <= 100.0 * MAX_DEVIATION_BOUND_M):
+            raise InvalidInputError(f"--max-deviation-cm must be a distance in (0, {100.0 * MAX_DEVIATION_BOUND_M:g}] "
+                                    f"cm, got {d:g}")
         values["max_deviation_m"] = d / 100.0
     return values
 

@@ -21,6 +21,7 @@ from .trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
 LIMIT_TOLERANCE = 1.01  # peak |value| / limit allowed for every limit of a constraint set (torque, speed)
 FEASIBLE_SCALE_REL = 1e-5  # relative precision of the bisection of feasible_duration_s
 FEASIBLE_SCALE_MAX = 1e3  # largest time-scaling factor feasible_duration_s tries
+MAX_DEVIATION_BOUND_M = 100.0  # [m] a deviation bound (max_deviation_m) beyond any arm's reach is no bound: refused
 
 
 @dataclass(frozen=True)

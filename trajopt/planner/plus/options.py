@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from ...core.errors import InvalidInputError, fmt_number
 from ...core.result import ConstraintSet
+from ...core.validation import MAX_DEVIATION_BOUND_M
 from ..shape import VARIANTS
 
 FIXED_STAGE_MODES = ("always", "fallback")  # step 6's fixed stage: beside the moving one, or only when it is not kept
@@ -110,8 +111,9 @@ class ApPlusOptions:
             raise InvalidInputError(f"shape factor epsilon must be in [0, 1] (thesis: 0.10), got "
                                     f"{fmt_number(self.epsilon)}")
         if self.max_deviation_m is not None and not (math.isfinite(self.max_deviation_m)
-                                                     and self.max_deviation_m > 0.0):
-            raise InvalidInputError(f"max_deviation_m must be > 0 [m] or None, got {fmt_number(self.max_deviation_m)}")
+                                                     and 0.0 < self.max_deviation_m <= MAX_DEVIATION_BOUND_M):
+            raise InvalidInputError(f"max_deviation_m must be in (0, {MAX_DEVIATION_BOUND_M:g}] m or None, got "
+                                    f"{fmt_number(self.max_deviation_m)}")
         if self.fixed_stage not in FIXED_STAGE_MODES:
             raise InvalidInputError(f"fixed_stage must be one of {', '.join(FIXED_STAGE_MODES)}, got "
                                     f"{self.fixed_stage!r}")
