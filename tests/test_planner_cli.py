@@ -73,8 +73,8 @@ def test_plan_ap_plus_with_a_deviation_bound(tmp_path):
     assert s["duration_s"] == pytest.approx(AP_PLUS_B_3CM_S, rel=1e-3)
 
 
-@pytest.mark.parametrize("method,value,expect", [("ap_plus", "-1", "must be a finite distance > 0"),
-                                                 ("ap_plus", "nan", "must be a finite distance > 0"),
+@pytest.mark.parametrize("method,value,expect", [("ap_plus", "-1", "must be a distance in (0, 10000] cm, got -1"),
+                                                 ("ap_plus", "nan", "must be a distance in (0, 10000] cm, got nan"),
                                                  ("ila", "3", "max_deviation_m")])
 def test_plan_max_deviation_flag_refuses_bad_values(tmp_path, capsys, method, value, expect):
     task = tmp_path / "task.toml"
