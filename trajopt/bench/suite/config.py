@@ -116,8 +116,9 @@ class GeneratorConfig:
     def __post_init__(self):
         where = f"generator {self.name!r}"
         lo, hi = self.n_points
-        if not (2 <= lo <= hi):
-            raise InvalidInputError(f"{where}: n_points must be >= 2 (and min <= max), got {self.n_points}")
+        if not (2 <= lo <= hi <= MAX_GENERATED_POINTS):
+            raise InvalidInputError(f"{where}: n_points must be in [2, {MAX_GENERATED_POINTS}] (and min <= max), got "
+                                    f"{self.n_points!r:.60}")
         if not NAME_PATTERN.fullmatch(self.name):
             raise InvalidInputError(f"{where}: a generator name must be letters, digits and _ . + - (not starting "
                                     "with a sign or a dot), since it names the tasks")
@@ -284,10 +285,9 @@ class SuiteConfig:
             if isinstance(n_points, int) and not isinstance(n_points, bool):
                 n_points = [n_points, n_points]
             if not (isinstance(n_points, list) and len(n_points) == 2 and all(
-                    isinstance(x, int) and not isinstance(x, bool) for x in n_points)
-                    and 2 <= n_points[0] <= n_points[1] <= MAX_GENERATED_POINTS):
-                raise InvalidInputError(f"{where}: {label}.n_points must be an integer or [min, max] with "
-                                        f"2 <= min <= max <= {MAX_GENERATED_POINTS}, got {n_points!r:.60}")
+                    isinstance(x, int) and not isinstance(x, bool) for x in n_points)):
+                raise InvalidInputError(f"{where}: {label}.n_points must be an integer or [min, max], got "
+                                        f"{n_points!r:.60}")
             if "obstacle_radius_m" in g and not g.get("obstacles"):
                 raise InvalidInputError(f"{where}: {label}.obstacle_radius_m is given but obstacles is "
                                         f"{g.get('obstacles', 0)!r}; set obstacles (spheres per task) or remove it")

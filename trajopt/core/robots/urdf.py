@@ -94,6 +94,17 @@ def _bounded(model: pin.Model) -> pin.Model:
     return out
 
 
+def _numbers_of(root, path: Path):
+    """(who, element, attribute, raw text or None) of every number urdfdom reads (``_NUMBERS``)."""
+    for kind, paths in _NUMBERS.items():
+        for owner in root.findall(kind):
+            who = f'URDF {path.name}: {kind} "{owner.get("name")}"'
+            for sub, attrs in paths.items():
+                for el in owner.findall(sub):
+                    for attr in attrs:
+                        yield who, el, attr, el.get(attr)
+
+
 def _check_numbers(path: Path, text: str) -> None:
     """Every number urdfdom reads is finite; masses are >= 0, inertias positive semi-definite, axes non-zero.
 
@@ -104,28 +115,21 @@ def _check_numbers(path: Path, text: str) -> None:
         root = ET.fromstring(text)
     except ET.ParseError as exc:
         raise InvalidInputError(f"cannot read URDF {path}: not XML ({exc})") from None
-    for kind, paths in _NUMBERS.items():
-        for owner in root.findall(kind):
-            who = f'URDF {path.name}: {kind} "{owner.get("name")}"'
-            for sub, attrs in paths.items():
-                for el in owner.findall(sub):
-                    for attr in attrs:
-                        raw = el.get(attr)
-                        if raw is None:
-                            if el.tag == "inertia":
-                                raise InvalidInputError(f"{who}: <inertia> has no {attr}; give all six of ixx, ixy, "
-                                                        "ixz, iyy, iyz, izz")
-                            continue
-                        try:
-                            values = [float(x) for x in raw.split()]
-                        except ValueError:
-                            values = [math.nan]
-                        vector = attr in ("xyz", "rpy")
-                        if len(values) != (3 if vector else 1) or not all(math.isfinite(v) and abs(v) <= MAX_URDF_NUMBER
-                                                                  for v in values):
-                            raise InvalidInputError(f"{who}: <{el.tag} {attr}=\"{raw}\"> is not "
-                                                    + ("three finite numbers" if vector else "a finite number")
-                                                    + f" of magnitude at most {MAX_URDF_NUMBER:g}")
+    for who, el, attr, raw in _numbers_of(root, path):
+        if raw is None:
+            if el.tag == "inertia":
+                raise InvalidInputError(f"{who}: <inertia> has no {attr}; give all six of ixx, ixy, ixz, iyy, iyz, izz")
+            continue
+        try:
+            values = [float(x) for x in raw.split()]
+        except ValueError:
+            values = [math.nan]
+        vector = attr in ("xyz", "rpy")
+        if len(values) != (3 if vector else 1) or not all(math.isfinite(v) and abs(v) <= MAX_URDF_NUMBER
+                                                          for v in values):
+            raise InvalidInputError(f"{who}: <{el.tag} {attr}=\"{raw}\"> is not "
+                                    + ("three finite numbers" if vector else "a finite number")
+                                    + f" of magnitude at most {MAX_URDF_NUMBER:g}")
     for link in root.findall("link"):
         inertial = link.find("inertial")
         if inertial is None:
