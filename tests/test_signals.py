@@ -53,7 +53,6 @@ def _stop(proc, sig) -> tuple[int, float, str]:
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_reproduce_stops_during_a_casadi_row(tmp_path, sig, code):
-    # with figures: ila_a's are drawn by the background figure thread while casadi_free solves
     out = tmp_path / "out"
     proc = _start(["reproduce", "--out", str(out), "--rows", "ila_a,casadi_free"], tmp_path)
     _wait_for(proc, "casadi_free")
@@ -62,6 +61,23 @@ def test_reproduce_stops_during_a_casadi_row(tmp_path, sig, code):
     assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("trajopt: interrupted")
     assert "kept 1 of 2 rows" in err
     assert not (out / "table.csv").exists() and (out / "table.partial.csv").exists()
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp") or ".tmp." in p.name]
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_reproduce_stops_while_drawing_its_figures(tmp_path, sig, code):
+    # the figures are drawn after the rows, in spawned worker processes that ignore SIGINT (trajopt.bench.figures)
+    out = tmp_path / "out"
+    proc = _start(["reproduce", "--out", str(out), "--rows", "ila_a,ila_b,ila_c,ap_a,ap_b,ap_text_a,ap_text_b"],
+                  tmp_path)
+    _wait_for(proc, "drawing 14 figures")
+    rc, elapsed, err = _stop(proc, sig)
+    assert rc == code and elapsed < STOP_WITHIN_S, (rc, elapsed, err)
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("trajopt: interrupted")
+    assert "kept 7 of 7 rows" in err
+    assert not (out / "table.csv").exists() and (out / "table.partial.csv").exists()
+    assert "Not every figure was drawn" in (out / "table.partial.md").read_text()
+    assert len(list((out / "figures").glob("*.png"))) < 14
     assert not [p for p in out.rglob("*") if p.name.endswith(".tmp") or ".tmp." in p.name]
 
 

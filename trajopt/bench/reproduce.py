@@ -29,6 +29,7 @@ from ..core.files import atomic_write_text, prepare_out_dir
 from ..core.result import ConstraintSet, Result
 from ..core.tasks import Command, Task
 from ..core.validation import feasible_duration_s, validate
+from .figures import FigureJob, draw_all
 from .registry import get_method
 from .rows import (
     QUICK_CASADI_CHECKS,
@@ -47,7 +48,6 @@ COLUMNS = ["row", "method", "case", "constraint_set", "compared_in", "expected_v
            "peak_speed_ratio", "peak_acceleration_ratio", "visits_points", "stops_at_points", "max_deviation_cm",
            "compute_time_s", "status", "source_row", "failures", "expected_reason", "thesis_compute_s",
            "thesis_deviation_cm", "thesis_time_s"]
-FIGURE_FINISH_TIMEOUT_S = 2.0  # [s] an interrupted run waits this long for the figure being drawn (about 0.3 s)
 OWNED_OUTPUTS = ("table.csv", "table.md", "table.partial.csv", "table.partial.md", "run.json", "trajectories",
                  "figures", "errors")
 
@@ -269,8 +269,8 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
         ctx.rows = specs
     entries: list[dict] = []
     t_start = time.perf_counter()
-    drawer = _FigureWriter(ctx, out / "figures") if figures else None
-    completed = False
+    figure_jobs: list = []
+    figures_drawn = not figures
     try:
         for n, key in enumerate(keys, 1):
             t0 = time.perf_counter()
@@ -281,11 +281,17 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
                 progress(f" {entry['failures'][:100]}")
                 continue
             entry["_result"].trajectory.to_csv(out / "trajectories" / f"{key}.csv")
-            if drawer is not None:
-                drawer.submit(entry)
+            if figures and entry["_result"].planned:
+                figure_jobs.append(_figure_job(ctx, entry, out / "figures"))
             progress(f" {entry['duration_s']:.4f} s, {entry['verdict']} ({time.perf_counter() - t0:.1f} s)")
         _add_ratios(ctx, entries, progress)
-        completed = True
+        rows_time_s = time.perf_counter() - t_start
+        if figure_jobs:  # after the rows, so that nothing runs beside a row's timed solve (trajopt.bench.figures)
+            t0 = time.perf_counter()
+            progress(f"drawing {2 * len(figure_jobs)} figures ...", end="", flush=True)
+            draw_all(ctx.robot, figure_jobs)
+            progress(f" in {out / 'figures'} ({time.perf_counter() - t0:.1f} s)")
+        figures_drawn = True
     except KeyboardInterrupt:
         done = [e["row"] for e in entries]
         partial = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
@@ -295,21 +301,17 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
             partial.to_csv(tmp, index=False)
         missing = [k for k in keys if k not in done]
         atomic_write_text(out / "table.partial.md", "# Partial table: the run was interrupted\n\nMissing rows: "
-                          + ", ".join(missing) + "\n")
+                          + (", ".join(missing) or "none") + "\n"
+                          + ("" if figures_drawn else "\nNot every figure was drawn.\n"))
         from ..core import interrupts
 
         interrupts.keep(f"kept {len(done)} of {len(keys)} rows in {out / 'table.partial.csv'} (no table.csv)")
         raise
-    finally:
-        if drawer is not None and not completed:  # interrupted or failed: no thread left waiting
-            drawer.cancel()
     df = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
     meta = {"python": sys.version.split()[0], "platform": platform.platform(), "cpu": platform.processor(),
             "robot": ctx.robot.name, "task": ctx.base_task.name, "quick": quick,
-            "casadi_nodes_per_phase": ctx.casadi_nodes, "total_time_s": time.perf_counter() - t_start,
-            "mismatches": mismatches(df), "versions": _versions()}
-    if drawer is not None:
-        drawer.close()
+            "casadi_nodes_per_phase": ctx.casadi_nodes, "rows_time_s": rows_time_s,
+            "total_time_s": time.perf_counter() - t_start, "mismatches": mismatches(df), "versions": _versions()}
     atomic_write_text(out / "table.md", to_markdown(df, ctx))
     atomic_write_text(out / "run.json", json.dumps(meta, indent=2))
     from ..core.files import atomic_path
@@ -372,61 +374,11 @@ def to_markdown(df, ctx: Context | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-class _FigureWriter:
-    """Draws each row's two figures in one background thread while the next rows are computed.
-
-    CasADi releases the GIL while it solves, so the figures (about 0.55 s per row) are drawn during the CasADi rows
-    instead of after them. The thread touches only what is thread-safe: pyplot (used by this thread only while it
-    runs), the vectorised hand positions and the batched dynamics (one Pinocchio pool per thread); the via points
-    are resolved in the caller's thread (they may need the IK, which uses the robot's shared ``pin.Data``). Every
-    file is written atomically (:func:`~trajopt.bench.plotting.save`). :meth:`close` waits for the queue and raises
-    the first drawing error; :meth:`cancel` (on an interrupt) drops what is queued.
-    """
-
-    def __init__(self, ctx: Context, fig_dir: Path):
-        import queue
-        import threading
-
-        self._ctx, self._dir = ctx, fig_dir
-        self._queue: queue.Queue = queue.Queue()
-        self._error: BaseException | None = None
-        self._cancelled = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="reproduce-figures", daemon=True)
-        self._thread.start()
-
-    def submit(self, entry: dict) -> None:
-        """Queue a row's figures (nothing for a row without a trajectory)."""
-        res = entry["_result"]
-        if res is not None and res.planned:
-            via_q = res.via_points_q if res.via_points_q is not None else self._ctx.joint_points
-            self._queue.put((entry, via_q))
-
-    def _run(self) -> None:
-        from .plotting import plot_hand_path, plot_motor_torques, save
-
-        while (item := self._queue.get()) is not None:
-            if self._cancelled.is_set() or self._error is not None:
-                continue
-            e, via_q = item
-            try:
-                res = e["_result"]
-                title = (f"{e['row']}: {e['method']} case {e['case']} ({e['constraint_set']}), "
-                         f"T = {e['duration_s']:.3f} s")
-                save(plot_hand_path(self._ctx.robot, res.trajectory, via_q, title), self._dir / f"path_{e['row']}.png")
-                save(plot_motor_torques(self._ctx.robot, res.trajectory, title),
-                     self._dir / f"torques_{e['row']}.png")
-            except BaseException as exc:  # raised in the main thread by close()
-                self._error = exc
-
-    def close(self) -> None:
-        """Wait until every queued figure is written; raise the first error."""
-        self._queue.put(None)
-        self._thread.join()
-        if self._error is not None:
-            raise self._error
-
-    def cancel(self) -> None:
-        """Drop the queued figures and let the one being drawn finish (no temporary file left behind)."""
-        self._cancelled.set()
-        self._queue.put(None)
-        self._thread.join(timeout=FIGURE_FINISH_TIMEOUT_S)
+def _figure_job(ctx: Context, entry: dict, fig_dir: Path) -> FigureJob:
+    """A planned row's figures (its via points resolved here: they may need the robot's inverse kinematics)."""
+    res = entry["_result"]
+    via_q = res.via_points_q if res.via_points_q is not None else ctx.joint_points
+    title = (f"{entry['row']}: {entry['method']} case {entry['case']} ({entry['constraint_set']}), "
+             f"T = {entry['duration_s']:.3f} s")
+    return FigureJob(res.trajectory, np.asarray(via_q, dtype=float), title, fig_dir / f"path_{entry['row']}.png",
+                     fig_dir / f"torques_{entry['row']}.png")

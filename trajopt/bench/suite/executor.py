@@ -29,6 +29,8 @@ import time
 from multiprocessing.connection import Connection
 from typing import Any
 
+from ...core.interrupts import set_parent_death_signal
+
 _LOCK = threading.Lock()
 # solvers that can stop themselves (IPOPT) get this share of the job's timeout (trajopt.core.budget); the rest is
 # for what follows the solve (the dense validation, the row), so a slow solve ends as its own status, not a kill
@@ -36,19 +38,11 @@ SOLVER_BUDGET_FRACTION = 0.9
 _CHILD: dict[str, Any] = {}
 
 
-def _set_pdeathsig() -> None:
-    with contextlib.suppress(Exception):
-        import ctypes
-
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-
-
 def child_main(argv: list[str]) -> int:
     """Entry point of the child: read jobs from fd ``argv[0]``, write rows to fd ``argv[1]``."""
     r_fd, w_fd, mem_mb, parent = int(argv[0]), int(argv[1]), int(argv[2]), int(argv[3])
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _set_pdeathsig()
+    set_parent_death_signal()
     if os.getppid() != parent:
         return 0
     if mem_mb > 0:

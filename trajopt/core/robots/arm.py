@@ -96,6 +96,20 @@ class Arm:
         # pin 4.1's rneaInParallel keeps the GIL (one shared pool gave bit-identical torques from two threads)
         self._pools = threading.local()
 
+    def __getstate__(self) -> dict:
+        """The state to pickle: all but the per-thread pools and the ``pin.Data``, which loading rebuilds.
+
+        A robot can so be sent to a worker process; its ``pin.Model`` round-trips bit-exactly.
+        """
+        state = dict(self.__dict__)
+        del state["_pools"], state["data"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.data = self.model.createData()
+        self._pools = threading.local()
+
     # ------------------------------------------------------------------ coordinates
     @property
     def gravity_m_s2(self) -> float:
