@@ -51,11 +51,16 @@ def _stop(proc, sig) -> tuple[int, float, str]:
     return proc.returncode, time.monotonic() - t0, err
 
 
-@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_reproduce_stops_during_a_casadi_row(tmp_path, sig, code):
+@pytest.mark.parametrize("sig,code,workers,marker", [
+    (signal.SIGINT, 130, "1", "casadi_free"),  # in this process: IPOPT's callback sees the signal
+    (signal.SIGTERM, 143, "1", "casadi_free"),
+    (signal.SIGINT, 130, "2", "[ 1/2] ila_a"),  # in a row worker (trajopt.bench.row_workers), which is killed
+    (signal.SIGTERM, 143, "2", "[ 1/2] ila_a"),
+])
+def test_reproduce_stops_during_a_casadi_row(tmp_path, sig, code, workers, marker):
     out = tmp_path / "out"
-    proc = _start(["reproduce", "--out", str(out), "--rows", "ila_a,casadi_free"], tmp_path)
-    _wait_for(proc, "casadi_free")
+    proc = _start(["reproduce", "--out", str(out), "--rows", "ila_a,casadi_free", "--workers", workers], tmp_path)
+    _wait_for(proc, marker)
     rc, elapsed, err = _stop(proc, sig)
     assert rc == code and elapsed < STOP_WITHIN_S, (rc, elapsed, err)
     assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("trajopt: interrupted")
@@ -96,8 +101,9 @@ def test_plan_stops_during_casadi(tmp_path):
 
 def test_sigkill_leaves_no_table_and_a_rerun_completes(tmp_path):
     out = tmp_path / "out"
-    proc = _start(["reproduce", "--out", str(out), "--rows", "ila_a,casadi_free", "--no-figures"], tmp_path)
-    _wait_for(proc, "casadi_free")
+    proc = _start(["reproduce", "--out", str(out), "--rows", "ila_a,casadi_free", "--no-figures", "--workers", "2"],
+                  tmp_path)
+    _wait_for(proc, "[ 1/2] ila_a")  # casadi_free is being computed in a row worker, which dies with its parent
     proc.kill()
     proc.wait(timeout=30)
     assert not (out / "table.csv").exists()

@@ -29,8 +29,9 @@ from ..core.files import atomic_write_text, prepare_out_dir
 from ..core.result import ConstraintSet, Result
 from ..core.tasks import Command, Task
 from ..core.validation import feasible_duration_s, validate
-from .figures import FigureJob, draw_all
+from .figures import FigureJob, available_cores, draw_all
 from .registry import get_method
+from .row_workers import run_rows
 from .rows import (
     QUICK_CASADI_CHECKS,
     QUICK_CASADI_MAX_NODES,
@@ -48,6 +49,7 @@ COLUMNS = ["row", "method", "case", "constraint_set", "compared_in", "expected_v
            "peak_speed_ratio", "peak_acceleration_ratio", "visits_points", "stops_at_points", "max_deviation_cm",
            "compute_time_s", "status", "source_row", "failures", "expected_reason", "thesis_compute_s",
            "thesis_deviation_cm", "thesis_time_s"]
+MAX_WORKERS = 64  # row worker processes (each imports the package and holds its own robot and results)
 OWNED_OUTPUTS = ("table.csv", "table.md", "table.partial.csv", "table.partial.md", "run.json", "trajectories",
                  "figures", "errors")
 
@@ -231,7 +233,7 @@ def mismatches(df) -> list[str]:
 def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, quick: bool = False,
                   figures: bool = True, robot=None, task: Task | None = None,
                   row_specs: dict[str, Row] | None = None, planner_acceleration_rad_s2: float | None = None,
-                  progress: Callable[..., Any] = print):
+                  workers: int | None = None, progress: Callable[..., Any] = print):
     """Run the rows, write the table, trajectories and figures into ``out_dir``; return the pandas DataFrame.
 
     Args:
@@ -244,6 +246,8 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
         row_specs: the row definitions (default: :data:`trajopt.bench.rows.ROWS`).
         planner_acceleration_rad_s2: the thesis planner rows' initial acceleration bounds [rad/s^2] (default: the
             robot's acceleration limits).
+        workers: rows computed side by side in this many worker processes (default: one per core; 1: in this
+            process, in table order; :mod:`trajopt.bench.row_workers`).
         progress: where progress lines go (``print``-like).
 
     Returns:
@@ -260,6 +264,10 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
     unknown = [k for k in keys if k not in specs]
     if unknown:
         raise InvalidInputError(f"unknown rows {unknown}; valid rows: {', '.join(specs)}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or not 1 <= workers <= MAX_WORKERS):
+        raise InvalidInputError(f"workers must be an integer in [1, {MAX_WORKERS}] (processes computing rows side by "
+                                f"side), got {workers!r}")
     out = prepare_out_dir(out_dir, OWNED_OUTPUTS)
     thesis = task is None
     ctx = Context(robot if robot is not None else irb6(), task if task is not None else thesis_task(), quick,
@@ -271,19 +279,41 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
     t_start = time.perf_counter()
     figure_jobs: list = []
     figures_drawn = not figures
+    n_workers = min(len(keys), available_cores() if workers is None else int(workers))
+
+    def finished(key: str, entry: dict) -> None:  # a row's entry: kept, its trajectory and figures queued
+        entries.append(entry)
+        if entry["_result"] is not None:
+            ctx.results[key] = entry["_result"]
+        if entry["verdict"] == "error":
+            return
+        entry["_result"].trajectory.to_csv(out / "trajectories" / f"{key}.csv")
+        if figures and entry["_result"].planned:
+            figure_jobs.append(_figure_job(ctx, entry, out / "figures"))
+
+    def outcome(entry: dict) -> str:
+        if entry["verdict"] == "error":
+            return f" {entry['failures'][:100]}"
+        return f" {entry['duration_s']:.4f} s, {entry['verdict']} ({entry['compute_time_s']:.1f} s of compute)"
+
     try:
-        for n, key in enumerate(keys, 1):
-            t0 = time.perf_counter()
-            progress(f"[{n:2d}/{len(keys)}] {key:18s} {specs[key].description} ...", end="", flush=True)
-            entry = evaluate_row(ctx, specs[key])
-            entries.append(entry)
-            if entry["verdict"] == "error":
-                progress(f" {entry['failures'][:100]}")
-                continue
-            entry["_result"].trajectory.to_csv(out / "trajectories" / f"{key}.csv")
-            if figures and entry["_result"].planned:
-                figure_jobs.append(_figure_job(ctx, entry, out / "figures"))
-            progress(f" {entry['duration_s']:.4f} s, {entry['verdict']} ({time.perf_counter() - t0:.1f} s)")
+        if n_workers <= 1:
+            for n, key in enumerate(keys, 1):
+                progress(f"[{n:2d}/{len(keys)}] {key:18s} {specs[key].description} ...", end="", flush=True)
+                finished(key, evaluate_row(ctx, specs[key]))
+                progress(outcome(entries[-1]))
+        else:
+            progress(f"{len(keys)} rows in {n_workers} worker processes, the longest first")
+
+            def report(key: str, entry: dict) -> None:
+                finished(key, entry)
+                progress(f"[{len(entries):2d}/{len(keys)}] {key:18s} {specs[key].description}:{outcome(entry)}")
+
+            settings = {"robot": ctx.robot, "base_task": ctx.base_task, "quick": quick, "thesis": ctx.thesis,
+                        "rows": specs, "planner_acceleration_rad_s2": planner_acceleration_rad_s2}
+            run_rows(settings, sorted(keys, key=lambda k: _cost_class(specs[k])), n_workers, report)
+            order = {k: i for i, k in enumerate(keys)}
+            entries.sort(key=lambda e: order[e["row"]])
         _add_ratios(ctx, entries, progress)
         rows_time_s = time.perf_counter() - t_start
         if figure_jobs:  # after the rows, so that nothing runs beside a row's timed solve (trajopt.bench.figures)
@@ -382,3 +412,10 @@ def _figure_job(ctx: Context, entry: dict, fig_dir: Path) -> FigureJob:
              f"T = {entry['duration_s']:.3f} s")
     return FigureJob(res.trajectory, np.asarray(via_q, dtype=float), title, fig_dir / f"path_{entry['row']}.png",
                      fig_dir / f"torques_{entry['row']}.png")
+
+
+def _cost_class(row: Row) -> int:
+    """Rows sent to the workers first (lower first): the CasADi optima, the other CasADi rows, ap_plus, the rest."""
+    if row.method == "casadi":
+        return 0 if row.optimum else 1
+    return 2 if row.method == "ap_plus" else 3

@@ -28,7 +28,7 @@ def _cmd_reproduce(args) -> int:
     elif task is not None:
         robot = task.build_robot()
     df = run_reproduce(args.out, rows=rows, quick=args.quick, figures=not args.no_figures, robot=robot, task=task,
-                       planner_acceleration_rad_s2=args.planner_acceleration)
+                       planner_acceleration_rad_s2=args.planner_acceleration, workers=args.workers)
     print()
     print(df[["row", "compared_in", "duration_s", "duration_feasible_s", "ratio_to_optimum", "max_deviation_cm",
               "peak_torque_ratio", "expected_verdict", "verdict"]].to_string(index=False))
@@ -55,4 +55,7 @@ def register(subparsers) -> None:
     p.add_argument("--planner-acceleration", type=float, default=None, metavar="RAD_S2",
                    help="initial acceleration bounds of the thesis planner's rows [rad/s^2] (default: the robot's "
                         "acceleration limits; required for a robot without them, such as a URDF arm)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="rows computed side by side in N processes, one thread each (default: one per core; 1: in "
+                        "this process, in table order)")
     p.set_defaults(func=_cmd_reproduce)
