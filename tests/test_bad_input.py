@@ -143,6 +143,14 @@ def test_out_blocked_by_a_file(tmp_path, capsys, where):
     assert main(["reproduce", "--out", str(out), "--rows", "ila_a"]) == 2
 
 
+@pytest.mark.parametrize("workers", ["0", "-2", "65"])
+def test_reproduce_refuses_a_bad_number_of_workers(tmp_path, capsys, workers):
+    assert main(["reproduce", "--out", str(tmp_path / "out"), "--rows", "ila_a", "--workers", workers]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"trajopt: error: --workers must be a number of processes in [1, 64], got {workers}"
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_long_task_that_fails_says_so_in_one_short_line(tmp_path, capsys):
     import numpy as np
 

@@ -10,6 +10,7 @@ from trajopt.bench import reproduce
 from trajopt.bench.reproduce import COLUMNS, mismatches, run_reproduce
 from trajopt.bench.rows import ROWS
 from trajopt.cli import main
+from trajopt.core.errors import InvalidInputError, TrajoptError
 from trajopt.core.trajectory import read_csv
 
 REQUIRED_COLUMNS = ["row", "method", "constraint_set", "expected_verdict", "verdict", "duration_s",
@@ -110,3 +111,19 @@ def test_rerun_replaces_what_it_owns(tmp_path):
     run_reproduce(out, rows=["ila_a"], figures=False, progress=lambda *a, **k: None)
     assert sorted(p.name for p in (out / "trajectories").iterdir()) == ["ila_a.csv"]
     assert (out / "notes.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize("workers", [0, True, 2.0, "2"])
+def test_run_reproduce_refuses_a_bad_number_of_workers(tmp_path, workers):
+    with pytest.raises(InvalidInputError, match=r"workers must be an integer in \[1, 64\]"):
+        run_reproduce(tmp_path / "o", rows=["ila_a"], workers=workers, progress=lambda *a, **k: None)
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_row_worker_that_dies_is_named_with_its_error():
+    from trajopt.bench.row_workers import run_rows
+
+    seen = []
+    with pytest.raises(TrajoptError, match=r"row ila_[ab]: its worker process died \(exit code 1: TypeError: .*bogus"):
+        run_rows({"bogus": 1}, ["ila_a", "ila_b"], 2, lambda key, entry: seen.append(key))
+    assert seen == []

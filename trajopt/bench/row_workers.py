@@ -66,11 +66,18 @@ class _Worker:
         self.out = Connection(job_w, readable=False)
         self.inp = Connection(row_r, writable=False)
         self.key: str | None = None
-        self.out.send(settings)
+        self._send(settings)
 
     def send(self, key: str) -> None:
         self.key = key
-        self.out.send(key)
+        self._send(key)
+
+    def _send(self, message) -> None:
+        try:
+            self.out.send(message)
+        except OSError:  # the worker died (a broken pipe)
+            what = f"row {self.key}" if self.key is not None else "a row worker"
+            raise TrajoptError(f"{what}: its worker process died ({self.failure()})") from None
 
     def failure(self) -> str:
         """What ended the worker: the last line of its stderr, or its exit status."""

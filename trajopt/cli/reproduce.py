@@ -6,7 +6,7 @@ import sys
 
 
 def _cmd_reproduce(args) -> int:
-    from ..bench.reproduce import mismatches, run_reproduce
+    from ..bench.reproduce import MAX_WORKERS, mismatches, run_reproduce
     from ..core.errors import InvalidInputError
     from ..core.files import check_out_dir
     from ..core.robots import make_robot
@@ -19,6 +19,8 @@ def _cmd_reproduce(args) -> int:
         if not rows:
             raise InvalidInputError(f"--rows {args.rows!r} names no row; give row names separated by commas (see "
                                     "`trajopt reproduce --help`), or leave --rows out for every row")
+    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
+        raise InvalidInputError(f"--workers must be a number of processes in [1, {MAX_WORKERS}], got {args.workers}")
     task = load_task(args.task) if args.task else None
     robot = None
     if args.robot:
