@@ -312,8 +312,7 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
             settings = {"robot": ctx.robot, "base_task": ctx.base_task, "quick": quick, "thesis": ctx.thesis,
                         "rows": specs, "planner_acceleration_rad_s2": planner_acceleration_rad_s2}
             run_rows(settings, sorted(keys, key=lambda k: _cost_class(specs[k])), n_workers, report)
-            order = {k: i for i, k in enumerate(keys)}
-            entries.sort(key=lambda e: order[e["row"]])
+            entries.sort(key=lambda e: keys.index(e["row"]))  # table order
         _add_ratios(ctx, entries, progress)
         rows_time_s = time.perf_counter() - t_start
         if figure_jobs:  # after the rows, so that nothing runs beside a row's timed solve (trajopt.bench.figures)
@@ -323,6 +322,8 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
             progress(f" in {out / 'figures'} ({time.perf_counter() - t0:.1f} s)")
         figures_drawn = True
     except KeyboardInterrupt:
+        order = {k: i for i, k in enumerate(keys)}
+        entries.sort(key=lambda e: order[e["row"]])  # row workers finish in any order
         done = [e["row"] for e in entries]
         partial = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
         from ..core.files import atomic_path

@@ -191,10 +191,13 @@ def _start_client(scheduler: str | None, workers: int, memory_limit_mb: int, say
             raise InvalidInputError(f"--scheduler {scheduler}: cannot connect ({exc}); check the address and that "
                                     "`dask scheduler` runs there") from None
         return client, None
+    # the workers' logs at CRITICAL only: a job's failure is its row (the guarded executor, KilledWorker), and at
+    # ERROR a Ctrl-C while the cluster starts could print a worker's heartbeat traceback ("Failed to communicate
+    # with scheduler during heartbeat", once in three full test runs, 2026-12-22) after the one-line exit
     with _children_ignore_sigint():
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                memory_limit=f"{memory_limit_mb + 1500}MiB", dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.ERROR, host="127.0.0.1")
+                               silence_logs=logging.CRITICAL, host="127.0.0.1")
     client = Client(cluster)
     return client, cluster
 
