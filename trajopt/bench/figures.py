@@ -27,10 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import TrajoptError
-from ..core.interrupts import set_parent_death_signal
+from ..core.processes import SINGLE_THREAD_ENV, available_cores, last_line, set_parent_death_signal
 from ..core.trajectory import Trajectory
-
-WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 @dataclass(frozen=True)
@@ -74,14 +72,6 @@ def worker_main() -> int:
     return 0
 
 
-def available_cores() -> int:
-    """Cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
 def draw_all(robot, jobs: list[FigureJob], workers: int | None = None) -> None:
     """Draw every job's figures, in ``workers`` processes (default: one per core; 1: in this process).
 
@@ -93,7 +83,7 @@ def draw_all(robot, jobs: list[FigureJob], workers: int | None = None) -> None:
         for job in jobs:
             draw(robot, job)
         return
-    env = dict(os.environ, **WORKER_ENV)
+    env = dict(os.environ, **SINGLE_THREAD_ENV)
     procs: list[tuple[subprocess.Popen, tempfile._TemporaryFileWrapper]] = []
     try:
         for _ in range(n):
@@ -108,9 +98,7 @@ def draw_all(robot, jobs: list[FigureJob], workers: int | None = None) -> None:
         failures = []
         for proc, err in procs:
             if proc.wait() != 0:
-                err.seek(0)
-                lines = [ln for ln in err.read().decode(errors="replace").splitlines() if ln.strip()]
-                failures.append(lines[-1][:300] if lines else f"exit code {proc.returncode}")
+                failures.append(last_line(err) or f"exit code {proc.returncode}")
         if failures:
             raise TrajoptError(f"drawing the figures failed: {failures[0]}")
     except BaseException:

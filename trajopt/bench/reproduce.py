@@ -26,10 +26,11 @@ import numpy as np
 
 from ..core.errors import InvalidInputError, TrajoptError
 from ..core.files import atomic_write_text, prepare_out_dir
+from ..core.processes import available_cores
 from ..core.result import ConstraintSet, Result
 from ..core.tasks import Command, Task
 from ..core.validation import feasible_duration_s, validate
-from .figures import FigureJob, available_cores, draw_all
+from .figures import FigureJob, draw_all
 from .registry import get_method
 from .row_workers import run_rows
 from .rows import (
@@ -322,8 +323,7 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
             progress(f" in {out / 'figures'} ({time.perf_counter() - t0:.1f} s)")
         figures_drawn = True
     except KeyboardInterrupt:
-        order = {k: i for i, k in enumerate(keys)}
-        entries.sort(key=lambda e: order[e["row"]])  # row workers finish in any order
+        entries.sort(key=lambda e: keys.index(e["row"]))  # row workers finish in any order
         done = [e["row"] for e in entries]
         partial = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
         from ..core.files import atomic_path

@@ -27,9 +27,7 @@ from multiprocessing.connection import Connection, wait
 from typing import Any
 
 from ..core.errors import TrajoptError
-from ..core.interrupts import set_parent_death_signal
-
-WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+from ..core.processes import SINGLE_THREAD_ENV, last_line, set_parent_death_signal
 
 
 def worker_main(argv: list[str]) -> int:
@@ -60,7 +58,7 @@ class _Worker:
         self.stderr = tempfile.TemporaryFile()
         self.proc = subprocess.Popen([sys.executable, "-m", "trajopt.bench.row_workers", str(job_r), str(row_w)],
                                      pass_fds=(job_r, row_w), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                     stderr=self.stderr, env=dict(os.environ, **WORKER_ENV))
+                                     stderr=self.stderr, env=dict(os.environ, **SINGLE_THREAD_ENV))
         os.close(job_r)
         os.close(row_w)
         self.out = Connection(job_w, readable=False)
@@ -81,12 +79,10 @@ class _Worker:
 
     def failure(self) -> str:
         """What ended the worker: the last line of its stderr, or its exit status."""
-        self.proc.wait()
-        self.stderr.seek(0)
-        lines = [ln for ln in self.stderr.read().decode(errors="replace").splitlines() if ln.strip()]
-        code = self.proc.returncode
+        code = self.proc.wait()
         status = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
-        return f"{status}: {lines[-1][:300]}" if lines else status
+        line = last_line(self.stderr)
+        return f"{status}: {line}" if line else status
 
     def close(self, kill: bool) -> None:
         for conn in (self.out, self.inp):

@@ -8,7 +8,6 @@ store) is registered with :func:`keep` and printed by the command line.
 
 from __future__ import annotations
 
-import contextlib
 import signal
 from dataclasses import dataclass, field
 
@@ -71,11 +70,3 @@ def summary() -> str:
     """What was kept, in one line."""
     return "; ".join(STATE.kept) if STATE.kept else "nothing was written"
 
-
-def set_parent_death_signal() -> None:
-    """Ask Linux to kill this (child) process when its parent dies (``PR_SET_PDEATHSIG``); nothing elsewhere."""
-    with contextlib.suppress(Exception):
-        import ctypes
-
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG

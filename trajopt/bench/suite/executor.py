@@ -29,7 +29,7 @@ import time
 from multiprocessing.connection import Connection
 from typing import Any
 
-from ...core.interrupts import set_parent_death_signal
+from ...core.processes import SINGLE_THREAD_ENV, last_line, set_parent_death_signal
 
 _LOCK = threading.Lock()
 # solvers that can stop themselves (IPOPT) get this share of the job's timeout (trajopt.core.budget); the rest is
@@ -70,7 +70,7 @@ class _Child:
         job_r, self.job_w = os.pipe()
         self.row_r, row_w = os.pipe()
         self.stderr = tempfile.TemporaryFile()
-        env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+        env = dict(os.environ, **SINGLE_THREAD_ENV)
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "trajopt.bench.suite.executor", str(job_r), str(row_w), str(memory_limit_mb),
              str(os.getpid())], pass_fds=(job_r, row_w), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
@@ -85,11 +85,7 @@ class _Child:
         return self.proc.poll() is None
 
     def stderr_tail(self) -> str:
-        with contextlib.suppress(Exception):
-            self.stderr.seek(0)
-            lines = [ln for ln in self.stderr.read().decode(errors="replace").splitlines() if ln.strip()]
-            return lines[-1][:300] if lines else ""
-        return ""
+        return last_line(self.stderr)
 
     def close(self) -> None:
         with contextlib.suppress(Exception):
