@@ -268,6 +268,8 @@ BAD_URDFS = {
     "centre of mass of two numbers": (('<origin xyz="0 0.1 0"/>', '<origin xyz="0 0.1"/>'),
                                       'link "l2": <origin xyz="0 0.1"> is not three finite numbers'),
     "zero axis": (('<axis xyz="1 0 0"/>', '<axis xyz="0 0 0"/>'), 'joint "tilt": <axis xyz="0 0 0"> has zero length'),
+    "axis too short to normalise": (('<axis xyz="1 0 0"/>', '<axis xyz="1e-200 0 0"/>'),
+                                    r"joint 'tilt': its axis \(1e-200, 0, 0\) has no direction"),
     "effort nan": (('effort="15"', 'effort="nan"'), 'joint "tilt": <limit effort="nan"> is not a finite number'),
     "revolute without limit": (('<limit effort="15" velocity="3.0" lower="-1.5" upper="1.5"/>', ''),
                                'joint "tilt": a revolute joint needs <limit'),

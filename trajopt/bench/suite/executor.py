@@ -162,5 +162,17 @@ def shutdown() -> None:
         c.close()
 
 
+def kill_child() -> None:
+    """Kill this process's executor child now, from any thread: a job waiting on it returns a ``crashed`` row.
+
+    Only the kill: the pipes are closed by the thread that waits on them (closing a descriptor another thread
+    polls does not wake it).
+    """
+    c = _CHILD.get("child")
+    if c is not None and c.alive():
+        with contextlib.suppress(OSError):
+            c.proc.kill()
+
+
 if __name__ == "__main__":  # pragma: no cover - the child process
     sys.exit(child_main(sys.argv[1:]))

@@ -318,6 +318,11 @@ def _run_pending(config: SuiteConfig, pending: list[Job], store: Store, stop: _S
     n_run = n_failed = 0
     bar = None
     try:
+        if stop.signal is not None:  # the signal came while the cluster started: submit nothing
+            return 0, 0
+        from .worker_plugin import ExecutorTeardown
+
+        client.register_plugin(ExecutorTeardown(), name=ExecutorTeardown.name)
         n_workers = len(client.scheduler_info().get("workers", {}))
         progress(f"dask: {client.scheduler.address}, {n_workers} worker(s); dashboard: "
                  f"{client.dashboard_link or 'unavailable'}")

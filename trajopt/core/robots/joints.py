@@ -20,6 +20,7 @@ _ALIGNED = {"JointModelRX": (REVOLUTE, 0), "JointModelRY": (REVOLUTE, 1), "Joint
             "JointModelPX": (PRISMATIC, 0), "JointModelPY": (PRISMATIC, 1), "JointModelPZ": (PRISMATIC, 2)}
 _UNALIGNED = {"JointModelRevoluteUnaligned": REVOLUTE, "JointModelPrismaticUnaligned": PRISMATIC}
 SUPPORTED_JOINTS = tuple(sorted((*_ALIGNED, *_UNALIGNED)))
+MIN_AXIS_NORM = 1e-12  # a joint axis shorter than this (URDF units) has no direction
 
 
 def _prismatic(robot, i: int) -> bool:
@@ -81,7 +82,11 @@ def joint_axes(model) -> list[JointAxis]:
             axis[k] = 1.0
         elif kind_name in _UNALIGNED:
             kind, axis = _UNALIGNED[kind_name], np.array(jm.extract().axis, dtype=float)
-            axis = axis / np.linalg.norm(axis)
+            norm = float(np.linalg.norm(axis))
+            if not np.isfinite(norm) or norm < MIN_AXIS_NORM:
+                raise InvalidInputError(f"joint {model.names[j]!r}: its axis ({', '.join(f'{a:g}' for a in axis)}) "
+                                        "has no direction; give a non-zero <axis xyz=...> in the URDF")
+            axis = axis / norm
         else:
             raise InvalidInputError(f"joint {model.names[j]!r} is a {kind_name}; supported joints: "
                                     f"{', '.join(SUPPORTED_JOINTS)} (lock it, or make it revolute or prismatic)")
