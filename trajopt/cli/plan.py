@@ -28,20 +28,32 @@ SHORTCUTS = {"variant": "variant", "epsilon": "epsilon", "tolerance": "tolerance
 
 
 def _option_values(args) -> dict[str, Any]:
+    """The method options of the command line: ``-o KEY=VALUE`` and the shortcut flags, each given once.
+
+    An option given twice (``-o epsilon=0.1 -o epsilon=0.2``, or ``--epsilon 0.2 -o epsilon=0.3``) is refused
+    rather than one value silently winning.
+    """
     from ..core.errors import InvalidInputError
 
     values: dict[str, Any] = {}
+    given_as: dict[str, str] = {}
+
+    def put(name: str, value: Any, spelled: str) -> None:
+        if name in values:
+            raise InvalidInputError(f"option {name!r} is given twice ({given_as[name]} and {spelled}); give it once")
+        values[name], given_as[name] = value, spelled
+
     for item in args.option or []:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
             raise InvalidInputError(f"--option expects KEY=VALUE, got {item!r}")
-        values[key.strip()] = value.strip()
+        put(key.strip(), value.strip(), f"-o {item}")
     for flag, name in SHORTCUTS.items():
         v = getattr(args, flag, None)
         if v is not None and v is not False:
-            values[name] = v
+            put(name, v, f"--{flag.replace('_', '-')}" + ("" if v is True else f" {v}"))
     if args.keep_speed_limits:
-        values["constraint_set"] = "torque+speed"
+        put("constraint_set", "torque+speed", "--keep-speed-limits")
     d = getattr(args, "max_deviation_cm", None)
     if d is not None:
         from ..core.validation import MAX_DEVIATION_BOUND_M
@@ -49,7 +61,7 @@ def _option_values(args) -> dict[str, Any]:
         if not (math.isfinite(d) and 0.0 < d <= 100.0 * MAX_DEVIATION_BOUND_M):
             raise InvalidInputError(f"--max-deviation-cm must be a distance in (0, {100.0 * MAX_DEVIATION_BOUND_M:g}] "
                                     f"cm, got {d:g}")
-        values["max_deviation_m"] = d / 100.0
+        put("max_deviation_m", d / 100.0, f"--max-deviation-cm {d:g}")
     return values
 
 
