@@ -120,6 +120,26 @@ def test_run_reproduce_refuses_a_bad_number_of_workers(tmp_path, workers):
     assert not (tmp_path / "o").exists()
 
 
+def test_run_reproduce_refuses_a_row_named_twice(tmp_path):
+    with pytest.raises(InvalidInputError, match="rows named twice: ila_a; name each row once"):
+        run_reproduce(tmp_path / "o", rows=["ila_a", "ap_a", "ila_a"], progress=lambda *a, **k: None)
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_task_out_of_the_robots_reach_is_one_error_before_any_row(tmp_path):
+    """The thesis task's poses on the UR5 (no IK solution): before, each of the 34 rows failed with the same error
+    and a table of error rows was written."""
+    from trajopt.core.errors import UnreachablePoseError
+    from trajopt.core.robots import make_robot
+    from trajopt.core.tasks import thesis_task
+
+    rows: list[str] = []
+    with pytest.raises(UnreachablePoseError, match=r"P1: no inverse-kinematics solution .* out of reach of ur5"):
+        run_reproduce(tmp_path / "o", robot=make_robot("ur5"), task=thesis_task(), workers=1,
+                      progress=lambda *a, **k: rows.append(str(a)))
+    assert not (tmp_path / "o").exists() and rows == []
+
+
 def test_a_row_worker_that_dies_is_named_with_its_error():
     from trajopt.bench.row_workers import run_rows
 

@@ -265,14 +265,20 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
     unknown = [k for k in keys if k not in specs]
     if unknown:
         raise InvalidInputError(f"unknown rows {unknown}; valid rows: {', '.join(specs)}")
+    twice = sorted({k for k in keys if keys.count(k) > 1})
+    if twice:
+        raise InvalidInputError(f"rows named twice: {', '.join(twice)}; name each row once")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or not 1 <= workers <= MAX_WORKERS):
         raise InvalidInputError(f"workers must be an integer in [1, {MAX_WORKERS}] (processes computing rows side by "
                                 f"side), got {workers!r}")
-    out = prepare_out_dir(out_dir, OWNED_OUTPUTS)
     thesis = task is None
     ctx = Context(robot if robot is not None else irb6(), task if task is not None else thesis_task(), quick,
                   thesis=thesis and robot is None, rows=specs, planner_acceleration_rad_s2=planner_acceleration_rad_s2)
+    # the task's via points on this robot (IK, joint limits) before any row or output: an unreachable pose is one
+    # error, not the same error in every row (34 of them with `--task T --robot ur5` on an IRB-6 task file)
+    ctx.joint_points  # noqa: B018 - a cached property: computed (and checked) here, once
+    out = prepare_out_dir(out_dir, OWNED_OUTPUTS)
     if not ctx.thesis:  # the expected verdicts are the thesis task's; elsewhere the table reports, not judges
         specs = {k: replace(r, expected_verdict="", expected_reason="") for k, r in specs.items()}
         ctx.rows = specs
