@@ -119,6 +119,11 @@ def test_bad_construction_sampling_and_csv_raise_the_package_error(tmp_path):
         traj.evaluate([np.nan])
     with pytest.raises(InvalidInputError, match="sample step must be a number > 0 \\[s\\], got 'a'"):
         traj.sample("a")
+    for order in (-1, 1.0, True, "1"):  # -1 gave the positions, as if it were 0
+        with pytest.raises(InvalidInputError, match=r"derivative must be an integer >= 0 .*, got "):
+            traj.evaluate([0.5], order)
+    with pytest.raises(InvalidInputError, match="side must be 'left' or 'right', got 'middle'"):
+        traj.evaluate([0.5], 0, side="middle")
     for name, text, message in (("missing.csv", None, "No such file"), ("empty.csv", "", "not a trajectory CSV"),
                                 ("letters.csv", "t,q1,v1,a1\n0,abc,0,0\n", "could not convert"),
                                 ("short.csv", "t,q1,v1,a1\n0,1\n", "not a trajectory CSV"),

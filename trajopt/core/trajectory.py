@@ -183,8 +183,17 @@ class Trajectory:
     def evaluate(self, t, derivative: int = 0, side: str = "right") -> np.ndarray:
         """Q (derivative 0), q_dot (1) or q_ddot (2) at times t [s]; shape (len(t), n). t is clamped to the ends.
 
-        At a knot the piece starting there is used (``side = "left"``: the piece ending there).
+        At a knot the piece starting there is used (``side = "left"``: the piece ending there). Any derivative order
+        >= 0 is evaluated (zero beyond the pieces' degree); a negative or non-integer order is refused.
+
+        Raises:
+            InvalidInputError: times that are not finite numbers, or a derivative order that is not an integer >= 0.
         """
+        if isinstance(derivative, bool) or not isinstance(derivative, int | np.integer) or derivative < 0:
+            raise InvalidInputError(f"trajectory: derivative must be an integer >= 0 (0: q, 1: q_dot, 2: q_ddot), "
+                                    f"got {derivative!r}")
+        if side not in ("left", "right"):
+            raise InvalidInputError(f"trajectory: side must be 'left' or 'right', got {side!r}")
         try:
             t = np.atleast_1d(np.asarray(t, dtype=float))
         except (TypeError, ValueError):
