@@ -97,3 +97,16 @@ def test_joint_count_checked_against_the_robot(robot):
     task = Task((ViaPoint(q_rad=(0, 1.5, 4.5, 1, 0, 1.5)), ViaPoint(q_rad=(0, 1.5, 4.5, 1, 0), name="short")))
     with pytest.raises(InvalidInputError, match="short: q_rad has 5 values; robot 'irb6' has 6 joints"):
         task.joint_points(robot)
+
+
+def test_api_misuse_raises_the_package_error(robot):
+    """Python API calls a researcher might get wrong (a foreign TypeError, ValueError or AttributeError before)."""
+    with pytest.raises(InvalidInputError, match="unknown command 'MOVEZ'; valid commands: MOVEA, MOVEL"):
+        thesis_task("MOVEZ")
+    with pytest.raises(InvalidInputError, match="unknown command 'movex'"):
+        ViaPoint(q_rad=(0.0,) * 6, command="movex")
+    for path in (None, 3):
+        with pytest.raises(InvalidInputError, match="load_task: give the task file's path, got"):
+            load_task(path)
+    with pytest.raises(InvalidInputError, match="joint_points needs a trajopt robot .*, got NoneType"):
+        thesis_task().joint_points(None)

@@ -157,3 +157,17 @@ def test_bad_arguments_raise_the_package_error(robot):
             Tolerances(torque_ratio=bad)
     with pytest.raises(InvalidInputError, match="Tolerances.obstacle_m must be a finite number >= 0"):
         Tolerances(obstacle_m=np.nan)
+
+
+def test_via_points_that_are_not_finite_are_refused(robot):
+    """NaN via points gave a report (every via check false) instead of an error naming the point."""
+    import pytest
+
+    from trajopt.core.errors import InvalidInputError
+
+    q0 = np.radians([0.0, 97.501, 234.749, 72.75, -90.0, 90.0])
+    q1 = np.radians([10.0, 90.0, 250.0, 70.0, -90.0, 90.0])
+    bad = np.array([q0, q1])
+    bad[1, 2] = np.nan
+    with pytest.raises(InvalidInputError, match=r"validate: via point 2 is not finite \(.*nan"):
+        validate(_rest_to_rest(q0, q1, 3.0), robot, bad)

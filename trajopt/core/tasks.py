@@ -11,6 +11,7 @@ in the segment ending there). The first point's command is ignored.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -27,6 +28,10 @@ class Command(StrEnum):
 
     MOVEA = "MOVEA"
     MOVEL = "MOVEL"
+
+    @classmethod
+    def _missing_(cls, value):
+        raise InvalidInputError(f"unknown command {value!r:.40}; valid commands: {', '.join(m.value for m in cls)}")
 
 
 @dataclass(frozen=True)
@@ -188,6 +193,9 @@ class Task:
 
         Raises InvalidInputError if two consecutive points are the same configuration.
         """
+        if not hasattr(robot, "inverse_kinematics") or not hasattr(robot, "limits"):
+            raise InvalidInputError(f"task {self.name!r}: joint_points needs a trajopt robot (irb6(), "
+                                    f"make_robot(NAME), from_urdf(...)), got {type(robot).__name__}")
         key = id(robot)
         if key not in self._cache:
             qs, q_prev = [], None
@@ -253,6 +261,8 @@ def load_task(path: str | Path) -> Task:
     """
     from .task_file import check_obstacles, check_point, check_top, parse_toml, read_task_text
 
+    if not isinstance(path, str | os.PathLike):
+        raise InvalidInputError(f"load_task: give the task file's path, got {type(path).__name__} {path!r:.40}")
     path = Path(path)
     data = parse_toml(path, read_task_text(path))
     robot_name, urdf, end_effector, raw = check_top(path, data)

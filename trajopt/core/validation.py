@@ -13,7 +13,7 @@ from numbers import Real
 
 import numpy as np
 
-from .errors import InvalidInputError
+from .errors import InvalidInputError, fmt_values
 from .result import ConstraintSet
 from .robots.joints import fmt_joint_change
 from .trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
@@ -181,6 +181,10 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
     if via_points_q.ndim != 2 or via_points_q.shape[1] != robot.nq or trajectory.n_joints != robot.nq:
         raise InvalidInputError(f"validate: via points of shape {via_points_q.shape} and a trajectory of "
                                 f"{trajectory.n_joints} joints for a robot of {robot.nq}")
+    if not np.all(np.isfinite(via_points_q)):
+        k = int(np.flatnonzero(~np.isfinite(via_points_q).all(axis=1))[0])
+        raise InvalidInputError(f"validate: via point {k + 1} is not finite ({fmt_values(via_points_q[k])}); give "
+                                "the task's joint points [rad]")
     failures: list[str] = []
     lim = robot.limits
 
