@@ -103,9 +103,22 @@ def test_bad_sweep_settings_are_refused_before_any_job(tmp_path):
     for kwargs, needle in [({"epsilons": (0.1, 1.5)}, "epsilon must be in [0, 1]"),
                            ({"epsilons": (0.1,), "variant": "x"}, "unknown variant 'x'"),
                            ({"epsilons": (0.1,), "casadi_nodes_per_phase": 0}, "n_nodes_per_phase must be"),
-                           ({"epsilons": ()}, "give 1 to 1000 shape factors")]:
+                           ({"epsilons": ()}, "give 1 to 1000 shape factors"),
+                           # from Python (a TypeError, or accepted and failing later, before)
+                           ({"epsilons": None}, "epsilons must be a sequence of shape factors in [0, 1], got NoneType"),
+                           ({"epsilons": 0.1}, "epsilons must be a sequence of shape factors"),
+                           ({"epsilons": (0.1,), "workers": 0}, "workers must be at least 1"),
+                           ({"epsilons": (0.1,), "workers": "2"}, "workers must be an integer, got '2'"),
+                           ({"epsilons": (0.1,), "casadi_nodes_per_phase": "20"},
+                            "casadi_nodes_per_phase must be an integer, got '20'")]:
         with pytest.raises(InvalidInputError, match=re.escape(needle)):
             SweepConfig(**kwargs)
+    config = SweepConfig(epsilons=(0.1,), frontier=False)
+    for out, needle in [(None, "give the output CSV's path, got None"), ("", "give the output CSV's path"),
+                        (tmp_path, "is a folder; give the CSV file to write")]:  # the folder: after the whole sweep
+        with pytest.raises(InvalidInputError, match=re.escape(needle)):
+            run_epsilon_sweep(config, out)
+    assert not any(tmp_path.iterdir())
     base = "frontier = false\n"
     for text, needle in [("n_epsilon = 100000000", "n_epsilon must be at most 1000"),
                          ("n_epsilon = 2.5", "n_epsilon must be a finite integer"),
@@ -119,3 +132,20 @@ def test_bad_sweep_settings_are_refused_before_any_job(tmp_path):
         p.write_text(text + "\n" + (base if "frontier" not in text else ""))
         with pytest.raises(InvalidInputError, match=re.escape(needle)):
             SweepConfig.from_toml(p)
+
+
+def test_a_script_without_a_main_guard_runs_once(tmp_path):
+    """multiprocessing's spawn re-ran an unguarded calling script in every Dask worker it started: each worker began
+    its own sweep while it bootstrapped, and the caller got Dask's "RuntimeError: Nanny failed to start"."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "sweep_script.py"
+    script.write_text("import sys\nfrom trajopt.bench.sweep import SweepConfig, run_epsilon_sweep\n"
+                      "print('TOP LEVEL', flush=True)\n"
+                      "df = run_epsilon_sweep(SweepConfig(epsilons=(0.1,), frontier=False, workers=1), sys.argv[1])\n"
+                      "print('ROWS', len(df))\n")
+    p = subprocess.run([sys.executable, str(script), str(tmp_path / "sweep.csv")], capture_output=True, text=True,
+                       timeout=600, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.count("TOP LEVEL") == 1 and "ROWS 1" in p.stdout, p.stdout

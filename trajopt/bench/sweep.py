@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import InvalidInputError, fmt_number
-from ..core.files import atomic_path
+from ..core.files import atomic_path, check_out_dir
 
 SWEEP_COLUMNS = ["task", "kind", "variant", "epsilon", "bound_cm", "status", "error", "duration_s",
                  "duration_feasible_s", "max_deviation_cm", "peak_torque_ratio", "peak_speed_ratio", "verdict",
@@ -59,6 +59,9 @@ class SweepConfig:
     initial_acceleration_rad_s2: float | None = None
 
     def __post_init__(self):
+        if isinstance(self.epsilons, str) or not isinstance(self.epsilons, tuple | list | np.ndarray):
+            raise InvalidInputError(f"sweep: epsilons must be a sequence of shape factors in [0, 1], got "
+                                    f"{type(self.epsilons).__name__} {self.epsilons!r:.40}")
         if not 1 <= len(self.epsilons) <= MAX_EPSILONS:
             raise InvalidInputError(f"sweep: give 1 to {MAX_EPSILONS} shape factors, got {len(self.epsilons)}")
         # the methods' own checks, before any job runs (the sweep's suite runs with check_options=False, so a bad
@@ -69,6 +72,15 @@ class SweepConfig:
             make_options("ap", {"variant": self.variant, "epsilon": e})
         if not isinstance(self.frontier, bool):
             raise InvalidInputError(f"sweep: frontier must be true or false, got {self.frontier!r}")
+        for name in ("casadi_nodes_per_phase", "workers"):
+            value = getattr(self, name)
+            if value is None and name == "workers":
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | np.integer):
+                raise InvalidInputError(f"sweep: {name} must be an integer, got {value!r:.40}")
+        if self.workers is not None and self.workers < 1:
+            raise InvalidInputError(f"sweep: workers must be at least 1 (local Dask worker processes), got "
+                                    f"{self.workers}")
         if self.frontier:
             make_options("casadi", {"n_nodes_per_phase": self.casadi_nodes_per_phase, "refine": False})
         if self.task is not None and self.suite is not None:
@@ -199,7 +211,13 @@ def run_epsilon_sweep(config: SweepConfig, out_csv: str | Path, *, progress=prin
     from .suite.runner import run_suite
     from .suite.store import STORE_NAME, Store
 
+    if not isinstance(out_csv, str | Path) or not str(out_csv).strip():
+        raise InvalidInputError(f"sweep: give the output CSV's path, got {out_csv!r:.40}")
     out_csv = Path(out_csv)
+    if out_csv.is_dir():
+        raise InvalidInputError(f"sweep: {out_csv} is a folder; give the CSV file to write (its store goes beside it, "
+                                f"in {out_csv.stem or 'NAME'}_store/)")
+    check_out_dir(out_csv.parent)
     store_dir = out_csv.parent / f"{out_csv.stem}_store"
     for e in config.epsilons:
         if not math.isfinite(float(e)):

@@ -167,6 +167,29 @@ def _children_ignore_sigint():
 
 
 @contextlib.contextmanager
+def _main_module_not_imported_by_workers():
+    """While the local cluster starts, its worker processes do not import the calling script (``__main__``).
+
+    multiprocessing's spawn runs the main module again in every child it starts (as ``__mp_main__``, from its file,
+    or by name after ``python -m``), for the child to find functions defined there. A plain script that calls
+    :func:`run_suite` or the sweep without an ``if __name__ == "__main__":`` guard then ran again in each worker:
+    each started its own sweep and cluster while it bootstrapped, and the caller got Dask's ``RuntimeError: Nanny
+    failed to start`` (2026-12-22). The workers run only this package's functions (the guarded executor), so
+    nothing of the caller's is needed there: its file and spec are hidden from multiprocessing for the few seconds
+    of the start, and put back. Notebooks and the REPL have neither, and nothing changes for them.
+    """
+    main = sys.modules.get("__main__")
+    saved = {name: getattr(main, name) for name in ("__file__", "__spec__") if getattr(main, name, None) is not None}
+    for name in saved:
+        setattr(main, name, None) if name == "__spec__" else delattr(main, name)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            setattr(main, name, value)
+
+
+@contextlib.contextmanager
 def _sigint_ignored_here():
     """SIGINT ignored here while the cluster starts, so that the workers inherit it.
 
@@ -194,7 +217,7 @@ def _start_client(scheduler: str | None, workers: int, memory_limit_mb: int, say
     # the workers' logs at CRITICAL only: a job's failure is its row (the guarded executor, KilledWorker), and at
     # ERROR a Ctrl-C while the cluster starts could print a worker's heartbeat traceback ("Failed to communicate
     # with scheduler during heartbeat", once in three full test runs, 2026-12-22) after the one-line exit
-    with _children_ignore_sigint():
+    with _children_ignore_sigint(), _main_module_not_imported_by_workers():
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                memory_limit=f"{memory_limit_mb + 1500}MiB", dashboard_address="127.0.0.1:0",
                                silence_logs=logging.CRITICAL, host="127.0.0.1")
