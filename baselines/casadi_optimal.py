@@ -44,7 +44,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from trajopt.core import budget
+from trajopt.core import budget, solver_stop
 from trajopt.core import codegen as casadi_codegen
 from trajopt.core.errors import ConvergenceError, InvalidInputError, SolverError, fmt_number
 from trajopt.core.joint_points import check_joint_points
@@ -319,6 +319,11 @@ class TimeOptimalProblem:
             self.solver_options["max_wall_time"] = self.wall_time_budget_s
         if self.solver_name == "ipopt":
             opts = {"ipopt": self.solver_options, "print_time": False, "expand": expand}
+            # SIGINT / SIGTERM stop IPOPT at its next iteration (trajopt.core.solver_stop)
+            # (held by the problem: CasADi keeps no reference to the Python callback object)
+            self._stop_options = solver_stop.stop_options("time_optimal", w.numel(), g.numel(),
+                                                          S.numel() + TI.numel())
+            opts |= self._stop_options
         else:
             opts = {"fatrop": self.solver_options, "print_time": False, "expand": expand,
                     "structure_detection": "auto", "equality": list(self._lbg == self._ubg)}
@@ -460,6 +465,7 @@ class TimeOptimalProblem:
         iters = int(stats.get("iter_count", -1))
         what = (f"casadi time-optimal ({self.constraint_set.value}, N = {self.N}, stop_at_via = {self.stop_at_via}, "
                 f"max_deviation_m = {self.max_deviation_m}, {self.solver_name})")
+        solver_stop.raise_if_interrupted(what)
         if status == WALL_TIME_STATUS:
             raise ConvergenceError(f"{what}: IPOPT stopped at its wall-time limit of "
                                    f"{fmt_number(self.solver_options.get('max_wall_time'))} s (the job's budget, "

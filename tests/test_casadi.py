@@ -170,6 +170,36 @@ def test_a_spent_wall_time_budget_stops_ipopt_with_its_own_status(robot, points)
     assert TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2).wall_time_budget_s is None  # no budget
 
 
+STOP_AFTER_FLAG_S = 2.0  # [s] from the recorded signal to the end of the solve: one IPOPT iteration here (< 0.3 s)
+
+
+def test_a_recorded_signal_stops_ipopt_at_its_next_iteration(robot, points):
+    """CasADi's own Ctrl-C check can land in a line-search evaluation, which IPOPT takes for an evaluation error:
+    the signal was consumed and the solve and its refinement ran on (20 s and more, in CI). Here the flag is set
+    from another thread, with no exception anywhere, as after such a consumed signal: the iteration callback
+    (trajopt.core.solver_stop) must stop IPOPT, and the solve raise KeyboardInterrupt."""
+    import signal
+    import threading
+    import time
+
+    from trajopt.core import interrupts
+
+    problem = TimeOptimalProblem(robot, points, n_nodes_per_phase=40)
+    timer = threading.Timer(0.3, lambda: setattr(interrupts.STATE, "signal_number", signal.SIGINT))
+    try:
+        timer.start()
+        t0 = time.perf_counter()
+        with pytest.raises(KeyboardInterrupt, match="interrupted"):
+            problem.solve()  # about 3-7 s uninterrupted (N = 40, quintic guess)
+        elapsed = time.perf_counter() - t0
+    finally:
+        timer.cancel()
+        interrupts.STATE.signal_number = None
+    assert problem._solver.stats()["return_status"] == "User_Requested_Stop"
+    assert elapsed < 0.3 + STOP_AFTER_FLAG_S, elapsed
+    assert problem.solve().ok  # the flag cleared, the same problem solves
+
+
 COMPILED_SAME_T_REL = 1e-12  # compiled and virtual-machine stage functions: one NLP, the same iterates
 
 

@@ -144,3 +144,24 @@ def test_feasible_scaling_meets_the_torque_rows(robot, searched):
     np.testing.assert_allclose(slow.v, start.v * c, rtol=1e-12)
     np.testing.assert_allclose(slow.a, start.a * c * c, rtol=1e-12)
     assert isinstance(slow, KnotStates)
+
+
+def test_a_recorded_signal_stops_the_programme_before_its_first_iteration(robot, searched):
+    """SIGINT / SIGTERM already received (trajopt.core.interrupts): step 6's IPOPT stops at once (its iteration
+    callback, trajopt.core.solver_stop) and the solve raises KeyboardInterrupt instead of returning a path."""
+    import signal
+
+    from trajopt.core import interrupts
+
+    res, knots, d = searched
+    prog = KnotStateProgramme(robot, knots, ConstraintSet.TORQUE, torque_margin=0.005, free_directions=False,
+                              accelerations=True, code="vm")
+    start = states_on(knots, res.trajectory, knot_times_s(knots, res.trajectory))
+    interrupts.STATE.signal_number = signal.SIGTERM
+    try:
+        with pytest.raises(KeyboardInterrupt, match="ap_plus step 6 .*: interrupted"):
+            prog.solve(start)
+    finally:
+        interrupts.STATE.signal_number = None
+    sol = prog.solve(start)  # the flag cleared: the same programme converges
+    assert sol.solved and sol.iterations > 1, sol.status

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ...core import budget, codegen
+from ...core import budget, codegen, solver_stop
 from ...core.result import ConstraintSet
 from ...core.robots.symbolic import SymbolicRobot
 from ...core.trajectory import Trajectory, quintic_hermite_piece
@@ -341,11 +341,13 @@ class KnotStateProgramme:
             opts["max_wall_time"] = min(float(opts.get("max_wall_time", remaining)), remaining)
         nlp: dict = {"x": y, "f": f, "g": g}
         nlp_options: dict = {"ipopt": opts, "print_time": False, "error_on_fail": False}
+        nlp_options |= solver_stop.stop_options("knot_states", self.nz, g.numel())  # SIGINT / SIGTERM stop it
         solver = ca.nlpsol("knot_states", "ipopt", nlp, nlp_options)
         lbx = np.full(self.nz, -np.inf)
         lbx[self.t_offset:] = MIN_TRANSITION_S / scale[self.t_offset:]
         out = solver(x0=z0 / scale, lbx=lbx, ubx=np.full(self.nz, np.inf), lbg=lbg, ubg=ubg)
         stats = solver.stats()
+        solver_stop.raise_if_interrupted("ap_plus step 6 (the knot-state programme)")
         z = np.asarray(out["x"]).ravel() * scale
         st = self.unpack(z)
         return KnotStateSolve(st, str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0)),
