@@ -181,7 +181,10 @@ def _main_module_not_imported_by_workers():
     main = sys.modules.get("__main__")
     saved = {name: getattr(main, name) for name in ("__file__", "__spec__") if getattr(main, name, None) is not None}
     for name in saved:
-        setattr(main, name, None) if name == "__spec__" else delattr(main, name)
+        if name == "__spec__":
+            main.__spec__ = None
+        else:
+            del main.__file__
     try:
         yield
     finally:
@@ -345,7 +348,11 @@ def _run_pending(config: SuiteConfig, pending: list[Job], store: Store, stop: _S
             return 0, 0
         from .worker_plugin import ExecutorTeardown
 
-        client.register_plugin(ExecutorTeardown(), name=ExecutorTeardown.name)
+        try:  # a closing worker kills its job's process (a fast stop); a worker that cannot load it still runs jobs
+            client.register_plugin(ExecutorTeardown(), name=ExecutorTeardown.name)
+        except Exception as exc:  # noqa: BLE001 - a remote worker's own error, reported, not fatal
+            progress(f"dask: the workers' teardown plugin was not registered ({type(exc).__name__}: "
+                     f"{str(exc)[:80]}); an interrupt may take a few seconds longer")
         n_workers = len(client.scheduler_info().get("workers", {}))
         progress(f"dask: {client.scheduler.address}, {n_workers} worker(s); dashboard: "
                  f"{client.dashboard_link or 'unavailable'}")
