@@ -327,3 +327,58 @@ def test_any_value_anywhere_in_a_suite_file_is_read_or_refused_with_the_package_
                 expand_jobs(config, tasks_of[key])
             except InvalidInputError as exc:
                 assert "\n" not in str(exc), (path, value)
+
+
+def test_casadi_rows_carry_their_resolution(tmp_path, smoke):
+    """A CasADi row holds the nodes per phase of its reported solve and, refined, the gap of its last two levels;
+    the store keeps them, the export writes them, the report tabulates them, and older stores and exports (without
+    the columns) still read."""
+    from trajopt.bench.suite.report import resolution_table
+    from trajopt.bench.suite.store import RESOLUTION_COLUMNS, export, load_jobs, read_csv_rows
+
+    jobs = [j for j in expand_jobs(smoke) if j.task_id == "irb6-0000"]
+    job = next(j for j in jobs if j.entry == "casadi_free")
+    single = jobs_mod._run(job)
+    assert single.row["status"] == "ok"
+    assert single.row["nodes_per_phase"] == 6 and single.row["resolution_gap"] is None  # one solve: no gap
+    refined_job = replace(job, key=job.key + "r", options={**job.options, "refine": True, "max_nodes_per_phase": 12})
+    refined = jobs_mod._run(refined_job)
+    history = refined.result.diagnostics.refinement  # (N, T* [s], iterations, solve time [s]) per level
+    assert [h[0] for h in history] == [6, 12] and refined.row["nodes_per_phase"] == 12
+    assert refined.row["resolution_gap"] == (history[0][1] - history[1][1]) / history[1][1]
+    ap = jobs_mod._run(next(j for j in jobs if j.entry == "ap_listing"))
+    assert not set(RESOLUTION_COLUMNS) & set(ap.row)  # a method without a transcription has neither
+    with Store(tmp_path / "store.sqlite") as s:
+        for j, m in ((job, single), (refined_job, refined)):
+            assert s.add(j, m.row)
+        export(s, tmp_path)
+    df = load_jobs(tmp_path).set_index("job_key")
+    assert df.loc[refined_job.key, "nodes_per_phase"] == 12
+    assert df.loc[refined_job.key, "resolution_gap"] == refined.row["resolution_gap"]
+    assert math.isnan(df.loc[job.key, "resolution_gap"])
+    csv = read_csv_rows(tmp_path / "jobs.csv").set_index("job_key")
+    assert csv.loc[refined_job.key, "resolution_gap"] == pytest.approx(refined.row["resolution_gap"], rel=1e-15)
+    table = resolution_table(df.reset_index()).iloc[0]
+    assert (table["nodes_per_phase"], table["single_solves"], table["refined"]) == ("6, 12", 1, 1)
+    assert table["gap_median"] == pytest.approx(refined.row["resolution_gap"], rel=1e-15)
+    # an export made before the columns reads, with them empty
+    old = pd.read_csv(tmp_path / "jobs.csv").drop(columns=RESOLUTION_COLUMNS)
+    old.to_csv(tmp_path / "old.csv", index=False)
+    assert read_csv_rows(tmp_path / "old.csv")["nodes_per_phase"].isna().all()
+    # a store made before the columns gains them; its rows have them empty, new rows fill them
+    import sqlite3
+
+    from trajopt.bench.suite import store as store_mod
+
+    fields = [f for f in store_mod._FIELDS if f not in RESOLUTION_COLUMNS]
+    db = sqlite3.connect(tmp_path / "old.sqlite")
+    kinds = {f: "TEXT PRIMARY KEY" if f == "job_key" else "REAL" if f in store_mod._REAL else
+             "INTEGER" if f in store_mod._INT else "TEXT" for f in fields}
+    db.execute("CREATE TABLE jobs (" + ", ".join(f"{f} {k}" for f, k in kinds.items()) + ", trajectory BLOB)")
+    db.execute("INSERT INTO jobs (job_key, task, method, status, optimum) VALUES ('k', 't', 'm', 'ok', 0)")
+    db.commit()
+    db.close()
+    with Store(tmp_path / "old.sqlite") as s:
+        assert s.add(refined_job, refined.row)
+        frame = s.frame().set_index("job_key")
+    assert frame.loc[refined_job.key, "nodes_per_phase"] == 12 and pd.isna(frame.loc["k", "nodes_per_phase"])

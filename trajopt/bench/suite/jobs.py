@@ -225,6 +225,7 @@ def _measure(robot, res) -> dict[str, Any]:
 
     row: dict[str, Any] = {"status": res.status.value, "message": res.message,
                            "compute_time_s": res.compute_time_s, "compared_in": res.constraint_set.comparison_set.value}
+    row |= _resolution(res.diagnostics)
     if not res.planned or res.trajectory is None:  # validation_failed: measured too (its trajectory is kept)
         return row
     cs = res.constraint_set.comparison_set
@@ -238,6 +239,18 @@ def _measure(robot, res) -> dict[str, Any]:
             "peak_speed_ratio": float(np.max(rep.peak_speed_ratio)),
             "failures": "; ".join(rep.failures)[:500]}
     return row
+
+
+def _resolution(diagnostics: Any) -> dict[str, Any]:
+    """A transcription's resolution (CasADi's diagnostics): nodes per phase of the reported solve, N-to-2N gap.
+
+    The gap is None for a single solve (nothing to compare it with); both are absent for the other methods.
+    """
+    nodes = getattr(diagnostics, "n_nodes_per_phase", None)
+    if nodes is None:
+        return {}
+    gap = float(getattr(diagnostics, "gap", math.nan))
+    return {"nodes_per_phase": int(nodes), "resolution_gap": gap if math.isfinite(gap) else None}
 
 
 def _options_for(job: Job, src: Measured | None) -> dict[str, Any]:

@@ -95,6 +95,31 @@ def same_deviation_table(df):
     return pd.DataFrame(rows, columns=cols)
 
 
+def resolution_table(df):
+    """Per robot and CasADi entry: the nodes per phase of the reported solves and their relative N-to-2N gaps.
+
+    From the ``nodes_per_phase`` and ``resolution_gap`` columns of the ok rows (stores and exports made before
+    2026-12-22 have neither; the table is then empty). ``gap_median`` / ``gap_max`` are over the refined solves;
+    ``single_solves`` counts the rows solved once (no gap measured).
+    """
+    import pandas as pd
+
+    cols = ["robot", "method", "ok", "nodes_per_phase", "single_solves", "refined", "gap_median", "gap_max"]
+    if "nodes_per_phase" not in df:
+        return pd.DataFrame(columns=cols)
+    ok = df[(df["status"] == "ok") & np.isfinite(pd.to_numeric(df["nodes_per_phase"], errors="coerce"))]
+    rows = []
+    for (robot, method), g in ok.groupby(["robot", "method"], sort=True):
+        nodes = pd.to_numeric(g["nodes_per_phase"], errors="coerce").astype(int)
+        gap = pd.to_numeric(g["resolution_gap"], errors="coerce").to_numpy(dtype=float)
+        values = sorted(set(nodes.tolist()))
+        rows.append({"robot": robot, "method": method, "ok": len(g),
+                     "nodes_per_phase": ", ".join(str(v) for v in values),
+                     "single_solves": int((~np.isfinite(gap)).sum()), "refined": int(np.isfinite(gap).sum()),
+                     "gap_median": _q(gap, 50), "gap_max": _q(gap, 100)})
+    return pd.DataFrame(rows, columns=cols)
+
+
 def _fmt(v) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
@@ -154,6 +179,12 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
               "joint position limit left).", "",
               "## Headline: T/T* per robot and method", "", markdown_table(headline_table(df)), "",
               "## Per robot and method", "", markdown_table(summary_table(df)), ""]
+    resolution = resolution_table(df)
+    if len(resolution):
+        lines += ["## The optima's resolution", "",
+                  "The CasADi entries' transcriptions: the nodes per phase of each reported solve and, for a "
+                  "refined solve, the relative gap (T_N - T_2N) / T_2N of its last two levels (a single solve has no "
+                  "gap: its T* carries the discretisation error of its N).", "", markdown_table(resolution), ""]
     paired = same_deviation_table(df)
     if len(paired):
         lines += ["## Against the optimum at the same deviation", "",

@@ -28,15 +28,19 @@ from .jobs import Job
 STORE_NAME = "store.sqlite"
 CSV_COLUMNS = ["job_key", "robot", "task", "method", "constraint_set", "status", "duration_s", "duration_feasible_s",
                "t_star_s", "ratio_to_optimum", "max_deviation_cm", "compute_time_s", "message"]
+# a transcription's resolution (CasADi): the nodes per phase of the reported solve, and the relative N-to-2N gap of
+# its refinement (empty for a single solve); added on 2026-12-22, so older stores and exports have no such columns
+RESOLUTION_COLUMNS = ["nodes_per_phase", "resolution_gap"]
 EXTRA_COLUMNS = ["method_name", "variant", "compared_in", "verdict", "peak_torque_ratio", "peak_speed_ratio",
-                 "epsilon", "n_points", "optimum", "source_key", "source_use", "wall_time_s", "failures", "options"]
+                 "epsilon", "n_points", "optimum", "source_key", "source_use", "wall_time_s", "failures", "options",
+                 *RESOLUTION_COLUMNS]
 _FIELDS = ["job_key", "robot", "task", "method", "method_name", "variant", "constraint_set", "compared_in", "status",
            "verdict", "duration_s", "duration_feasible_s", "max_deviation_cm", "peak_torque_ratio", "peak_speed_ratio",
            "epsilon", "compute_time_s", "wall_time_s", "n_points", "optimum", "source_key", "source_use", "message",
-           "failures", "options", "finished_at"]
+           "failures", "options", "finished_at", *RESOLUTION_COLUMNS]
 _REAL = {"duration_s", "duration_feasible_s", "max_deviation_cm", "peak_torque_ratio", "peak_speed_ratio", "epsilon",
-         "compute_time_s", "wall_time_s", "finished_at"}
-_INT = {"n_points", "optimum"}
+         "compute_time_s", "wall_time_s", "finished_at", "resolution_gap"}
+_INT = {"n_points", "optimum", "nodes_per_phase"}
 SCHEMA = ("CREATE TABLE IF NOT EXISTS jobs (" + ", ".join(
     f"{f} {'TEXT PRIMARY KEY' if f == 'job_key' else 'REAL' if f in _REAL else 'INTEGER' if f in _INT else 'TEXT'}"
     for f in _FIELDS) + ", trajectory BLOB)")
@@ -61,6 +65,11 @@ class Store:
             self.db.execute("PRAGMA journal_mode=WAL")
             self.db.execute("PRAGMA synchronous=NORMAL")
             self.db.execute(SCHEMA)
+            have = {r[1] for r in self.db.execute("PRAGMA table_info(jobs)")}
+            for column in RESOLUTION_COLUMNS:  # a store written before these columns: its rows have them empty
+                if column not in have:
+                    self.db.execute(f"ALTER TABLE jobs ADD COLUMN {column} "
+                                    f"{'INTEGER' if column in _INT else 'REAL'}")
             self.db.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT)")
         except sqlite3.DatabaseError as exc:  # not an SQLite file (or a damaged one)
             self.db.close()
@@ -147,6 +156,8 @@ class Store:
                                "constraint_set", self.db)
         if keys is not None:
             df = df[df["job_key"].isin(set(keys))]
+        for column in RESOLUTION_COLUMNS:  # a column empty in every row reads as None objects, not as NaN
+            df[column] = pd.to_numeric(df[column])
         return with_ratios(df)
 
 
@@ -192,11 +203,14 @@ def read_csv_rows(csv_path: str | Path):
 
     df = pd.read_csv(csv_path, keep_default_na=False, na_values={c: [""] for c in _REAL | _INT
                                                                  | {"t_star_s", "ratio_to_optimum"}})
-    missing = [c for c in _FIELDS if c not in df.columns and c != "finished_at"]
+    missing = [c for c in _FIELDS if c not in df.columns and c != "finished_at" and c not in RESOLUTION_COLUMNS]
     if missing:
         from ...core.errors import InvalidInputError
 
         raise InvalidInputError(f"{csv_path}: not a suite export (missing columns {', '.join(missing)})")
+    for column in RESOLUTION_COLUMNS:  # an export made before these columns
+        if column not in df.columns:
+            df[column] = float("nan")
     return df
 
 
