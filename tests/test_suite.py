@@ -382,3 +382,31 @@ def test_casadi_rows_carry_their_resolution(tmp_path, smoke):
         assert s.add(refined_job, refined.row)
         frame = s.frame().set_index("job_key")
     assert frame.loc[refined_job.key, "nodes_per_phase"] == 12 and pd.isna(frame.loc["k", "nodes_per_phase"])
+
+
+@pytest.mark.parametrize("column, value", [("duration_s", "abc"), ("compute_time_s", "1,5"), ("n_points", "three"),
+                                           ("resolution_gap", "n/a"), ("nodes_per_phase", "10x")])
+def test_a_damaged_export_is_refused_by_line_and_column(tmp_path, smoke, column, value):
+    """A text where a number belongs in a clone's jobs.csv: one error naming the line and the column, both when the
+    folder is read and when a run imports it into a store (a ValueError traceback before)."""
+    from trajopt.bench.suite.store import export, import_csv, load_jobs
+
+    jobs = [j for j in expand_jobs(smoke) if j.task_id == "irb6-0000"][:3]
+    with Store(tmp_path / "store.sqlite") as s:
+        for j in jobs:
+            s.add(j, {"status": "ok", "duration_s": 1.0, "duration_feasible_s": 1.0, "compute_time_s": 0.1,
+                      "nodes_per_phase": 6})
+        export(s, tmp_path)
+    clone = tmp_path / "clone"
+    clone.mkdir()
+    df = pd.read_csv(tmp_path / "jobs.csv", dtype=str, keep_default_na=False)
+    df.loc[1, column] = value
+    df.to_csv(clone / "jobs.csv", index=False)
+    message = f"line 3, column {column}: {value!r} is not a number"
+    with pytest.raises(InvalidInputError, match=re.escape(message)):
+        load_jobs(clone)
+    with Store(tmp_path / "new.sqlite") as s, pytest.raises(InvalidInputError, match=re.escape(message)):
+        import_csv(s, clone / "jobs.csv", {j.key: j for j in jobs})
+    df.loc[1, column] = pd.read_csv(tmp_path / "jobs.csv", dtype=str, keep_default_na=False).loc[1, column]
+    df.to_csv(clone / "jobs.csv", index=False)
+    assert len(load_jobs(clone)) == 3  # the same file, mended, reads

@@ -211,6 +211,17 @@ def read_csv_rows(csv_path: str | Path):
     for column in RESOLUTION_COLUMNS:  # an export made before these columns
         if column not in df.columns:
             df[column] = float("nan")
+    for column in sorted((_REAL | _INT | {"t_star_s", "ratio_to_optimum"}) & set(df.columns)):
+        values = pd.to_numeric(df[column], errors="coerce")
+        bad = values.isna() & df[column].notna()  # a text where a number belongs (the CSV was edited or damaged)
+        if bad.any():
+            from ...core.errors import InvalidInputError
+
+            i = int(bad.to_numpy().argmax())
+            raise InvalidInputError(f"{csv_path}: line {i + 2}, column {column}: {str(df[column].iloc[i])[:40]!r} "
+                                    "is not a number; restore the file from the suite's export or start over "
+                                    "with --force")
+        df[column] = values
     return df
 
 
