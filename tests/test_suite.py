@@ -291,6 +291,25 @@ def test_bad_folders_and_counts_are_one_line_errors(tmp_path, capsys):
     assert (damaged / "store.sqlite").read_text() == "not a database\n"  # refused, not overwritten
 
 
+@pytest.mark.parametrize("content, needle", [(b"{bad", "is not JSON (Expecting property name"),
+                                             (b"[1, 2]", "is a JSON list, not an object"),
+                                             (b"\xff\xfe", "is not JSON ('utf-8' codec can't decode")])
+def test_a_damaged_suite_json_is_one_line(tmp_path, capsys, content, needle):
+    """``suite-report`` on a folder whose suite.json is damaged: exit 2 and one line naming the file (a
+    JSONDecodeError, UnicodeDecodeError or AttributeError traceback before)."""
+    from trajopt.cli import main
+
+    folder = tmp_path / "irb6"
+    folder.mkdir()
+    (folder / "jobs.csv").write_bytes((SUITES / "irb6" / "jobs.csv").read_bytes())
+    (folder / "suite.json").write_bytes(content)
+    assert main(["suite-report", str(folder), "--no-figures"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{folder / 'suite.json'} {needle}" in err, err
+    (folder / "suite.json").unlink()  # without it the report is written
+    assert main(["suite-report", str(folder), "--no-figures"]) == 0 and (folder / "report.md").exists()
+
+
 def test_any_value_anywhere_in_a_suite_file_is_read_or_refused_with_the_package_error():
     """Fuzzing the smoke suite: each key and each array entry replaced by an odd value, or removed; the suite is
     read and expanded into jobs, or InvalidInputError says why (foreign exceptions found by this: ``generators = 0``

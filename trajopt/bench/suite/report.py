@@ -137,6 +137,23 @@ def markdown_table(df) -> str:
     return "\n".join(lines)
 
 
+def _suite_info(path: Path) -> dict:
+    """The run's ``suite.json`` (name, description, number of jobs), empty without the file."""
+    if not path.exists():
+        return {}
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        info = exc
+    if not isinstance(info, dict):
+        from ...core.errors import InvalidInputError
+
+        what = f"not JSON ({info})" if isinstance(info, Exception) else f"a JSON {type(info).__name__}, not an object"
+        raise InvalidInputError(f"{path} is {what}; run `trajopt suite CONFIG --out {path.parent}` again to "
+                                "rewrite it (the stored jobs are kept), or remove it")
+    return info
+
+
 def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
     """Write ``report.md`` (and figures) for a suite folder; return the report's path."""
     out = Path(suite_dir)
@@ -150,9 +167,7 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
             meta = s.meta()
     else:  # a clone's folder (jobs.csv, no store): the run lines of its report are kept
         meta = runs_of_report(out / "report.md")
-    info = {}
-    if (out / "suite.json").exists():
-        info = json.loads((out / "suite.json").read_text(encoding="utf-8"))
+    info = _suite_info(out / "suite.json")
     name = info.get("name", meta.get("suite", out.name))
     statuses = df["status"].value_counts()
     lines = [f"# Suite `{name}`", ""]
