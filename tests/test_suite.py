@@ -310,6 +310,30 @@ def test_a_damaged_suite_json_is_one_line(tmp_path, capsys, content, needle):
     assert main(["suite-report", str(folder), "--no-figures"]) == 0 and (folder / "report.md").exists()
 
 
+@pytest.mark.parametrize("kind", ["folder", "not utf-8"])
+def test_a_damaged_report_md_of_a_clone_is_one_line(tmp_path, capsys, kind):
+    """A clone's folder keeps its run lines in report.md; a folder or a non-UTF-8 file there: exit 2 and one line
+    naming it, for ``suite-report`` and for a resumed ``suite`` (an IsADirectoryError or UnicodeDecodeError
+    traceback before)."""
+    from trajopt.cli import main
+
+    folder = tmp_path / "irb6"
+    folder.mkdir()
+    (folder / "jobs.csv").write_bytes((SUITES / "irb6" / "jobs.csv").read_bytes())
+    report = folder / "report.md"
+    if kind == "folder":
+        report.mkdir()
+    else:
+        report.write_bytes(b"\xff\xfe - run: x")
+    needle = f"{report} is {'a folder' if kind == 'folder' else 'unreadable'}"
+    for args in (["suite-report", str(folder), "--no-figures"], ["suite", str(SUITES / "irb6.toml"), "--out",
+                                                                  str(folder)]):
+        assert main(args) == 2, args
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and needle in err, (args, err)
+    assert not (folder / "store.sqlite").exists()  # refused before a store is made: the next run imports the CSV
+
+
 def test_any_value_anywhere_in_a_suite_file_is_read_or_refused_with_the_package_error():
     """Fuzzing the smoke suite: each key and each array entry replaced by an odd value, or removed; the suite is
     read and expanded into jobs, or InvalidInputError says why (foreign exceptions found by this: ``generators = 0``
@@ -405,7 +429,7 @@ def test_casadi_rows_carry_their_resolution(tmp_path, smoke):
 
 @pytest.mark.parametrize("column, value", [("duration_s", "abc"), ("compute_time_s", "1,5"), ("n_points", "three"),
                                            ("resolution_gap", "n/a"), ("nodes_per_phase", "10x")])
-def test_a_damaged_export_is_refused_by_line_and_column(tmp_path, smoke, column, value):
+def test_a_damaged_export_is_refused_by_line_and_column(tmp_path, capsys, smoke, column, value):
     """A text where a number belongs in a clone's jobs.csv: one error naming the line and the column, both when the
     folder is read and when a run imports it into a store (a ValueError traceback before)."""
     from trajopt.bench.suite.store import export, import_csv, load_jobs
@@ -426,6 +450,12 @@ def test_a_damaged_export_is_refused_by_line_and_column(tmp_path, smoke, column,
         load_jobs(clone)
     with Store(tmp_path / "new.sqlite") as s, pytest.raises(InvalidInputError, match=re.escape(message)):
         import_csv(s, clone / "jobs.csv", {j.key: j for j in jobs})
+    from trajopt.cli import main
+
+    assert main(["suite", str(SMOKE), "--out", str(clone)]) == 2  # a resumed run: refused before a store is made
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err, err
+    assert not (clone / "store.sqlite").exists()
     df.loc[1, column] = pd.read_csv(tmp_path / "jobs.csv", dtype=str, keep_default_na=False).loc[1, column]
     df.to_csv(clone / "jobs.csv", index=False)
     assert len(load_jobs(clone)) == 3  # the same file, mended, reads

@@ -30,7 +30,7 @@ from ...core.errors import InvalidInputError
 from ...core.files import atomic_write_text
 from .config import SuiteConfig
 from .jobs import Job, expand_jobs, generated_tasks
-from .store import STORE_NAME, Store, export, import_csv
+from .store import STORE_NAME, Store, export, import_csv, read_csv_rows, runs_of_report
 
 OWNED = (STORE_NAME, STORE_NAME + "-wal", STORE_NAME + "-shm", "jobs.csv", "jobs.parquet", "jobs.partial.csv",
          "jobs.partial.parquet", "tasks.json", "suite.json", "report.md", "figures")
@@ -287,6 +287,9 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
     from_csv = resuming and not (out / STORE_NAME).exists()
     if rerun is not None and not rerun.strip():
         raise InvalidInputError("--rerun needs a piece of the messages to match, got an empty text")
+    if from_csv:  # the clone's export and report are checked before a store exists: a refusal leaves the folder as
+        read_csv_rows(out / "jobs.csv")  # it was, and the next run imports them again
+        runs_of_report(out / "report.md")
     stop = _Stop()
     with Store(out / STORE_NAME) as store, _signals(stop):
         if from_csv:  # a clone's folder: its exported rows first (the report keeps its run lines)

@@ -252,7 +252,16 @@ def import_csv(store: Store, csv_path: str | Path, jobs: dict[str, Job], report_
 def runs_of_report(report_path: str | Path) -> dict[str, str]:
     """The run lines of a suite's ``report.md`` as store run records (name -> JSON); empty without the file."""
     path = Path(report_path)
-    lines = path.read_text(encoding="utf-8").splitlines() if path.exists() else []
+    if not path.exists():
+        return {}
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:  # a folder, an unreadable or a non-UTF-8 file where it belongs
+        from ...core.errors import InvalidInputError
+
+        what = "a folder" if path.is_dir() else f"unreadable ({exc})"
+        raise InvalidInputError(f"{path} is {what}, not a suite report; move it away (a new report is written "
+                                "there, and its run lines are read from the old one)") from None
     runs = [m for m in (RUN_LINE.match(ln) for ln in lines) if m]
     return {f"{IMPORTED_RUN_PREFIX}{i:03d}": json.dumps({
         "command": m["command"], "n_run": int(m["n_run"]), "wall_time_s": float(m["wall_time_s"]),
