@@ -459,3 +459,20 @@ def test_a_damaged_export_is_refused_by_line_and_column(tmp_path, capsys, smoke,
     df.loc[1, column] = pd.read_csv(tmp_path / "jobs.csv", dtype=str, keep_default_na=False).loc[1, column]
     df.to_csv(clone / "jobs.csv", index=False)
     assert len(load_jobs(clone)) == 3  # the same file, mended, reads
+
+
+def test_the_resolution_suite_holds_the_suites_first_tasks():
+    """``resolution.toml`` claims the first 8 tasks of each generator of the three suites: its generators are the
+    suites' own but for the number of tasks, and a generator's tasks are a prefix of a longer run of it (they are
+    drawn in turn from one random source)."""
+    from trajopt.bench.suite.generators import task_to_dict
+
+    res = {g.name: g for g in SuiteConfig.from_toml(SUITES / "resolution.toml").generators}
+    suites = {g.name: g for name in ("irb6", "ur5", "panda")
+              for g in SuiteConfig.from_toml(SUITES / f"{name}.toml").generators}
+    assert res.keys() == suites.keys()
+    for name, gen in res.items():
+        assert gen.n_tasks == 8 <= suites[name].n_tasks and replace(gen, n_tasks=suites[name].n_tasks) == suites[name]
+    full = SuiteConfig.from_toml(SUITES / "irb6.toml")
+    short, long = (generated_tasks(replace(full, generators=(replace(res["irb6-cart"], n_tasks=n),))) for n in (2, 4))
+    assert [task_to_dict(t.task) for t in short] == [task_to_dict(t.task) for t in long[:2]]
