@@ -139,18 +139,18 @@ def markdown_table(df) -> str:
 
 def _suite_info(path: Path) -> dict:
     """The run's ``suite.json`` (name, description, number of jobs), empty without the file."""
+    from ...core.errors import InvalidInputError
+
     if not path.exists():
         return {}
+    hint = (f"run `trajopt suite CONFIG --out {path.parent}` again to rewrite it (the stored jobs are kept), or "
+            "remove it")
     try:
         info = json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        info = exc
+        raise InvalidInputError(f"{path} is not JSON ({exc}); {hint}") from None
     if not isinstance(info, dict):
-        from ...core.errors import InvalidInputError
-
-        what = f"not JSON ({info})" if isinstance(info, Exception) else f"a JSON {type(info).__name__}, not an object"
-        raise InvalidInputError(f"{path} is {what}; run `trajopt suite CONFIG --out {path.parent}` again to "
-                                "rewrite it (the stored jobs are kept), or remove it")
+        raise InvalidInputError(f"{path} is a JSON {type(info).__name__}, not an object; {hint}")
     return info
 
 

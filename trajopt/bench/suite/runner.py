@@ -30,7 +30,7 @@ from ...core.errors import InvalidInputError
 from ...core.files import atomic_write_text
 from .config import SuiteConfig
 from .jobs import Job, expand_jobs, generated_tasks
-from .store import STORE_NAME, Store, export, import_csv, read_csv_rows, runs_of_report
+from .store import STORE_NAME, Store, export, import_rows, read_csv_rows, runs_of_report
 
 OWNED = (STORE_NAME, STORE_NAME + "-wal", STORE_NAME + "-shm", "jobs.csv", "jobs.parquet", "jobs.partial.csv",
          "jobs.partial.parquet", "tasks.json", "suite.json", "report.md", "figures")
@@ -287,13 +287,14 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
     from_csv = resuming and not (out / STORE_NAME).exists()
     if rerun is not None and not rerun.strip():
         raise InvalidInputError("--rerun needs a piece of the messages to match, got an empty text")
-    if from_csv:  # the clone's export and report are checked before a store exists: a refusal leaves the folder as
-        read_csv_rows(out / "jobs.csv")  # it was, and the next run imports them again
-        runs_of_report(out / "report.md")
+    # a clone's export and report are read before a store exists: a refusal leaves the folder as it was, to be
+    # imported by the next run
+    clone_rows = read_csv_rows(out / "jobs.csv") if from_csv else None
+    clone_runs = runs_of_report(out / "report.md") if from_csv else {}
     stop = _Stop()
     with Store(out / STORE_NAME) as store, _signals(stop):
         if from_csv:  # a clone's folder: its exported rows first (the report keeps its run lines)
-            n_in, n_skip = import_csv(store, out / "jobs.csv", {j.key: j for j in jobs}, out / "report.md")
+            n_in, n_skip = import_rows(store, clone_rows, {j.key: j for j in jobs}, clone_runs)
             progress(f"suite {config.name}: no store in {out}: {n_in} rows imported from jobs.csv"
                      + (f" ({n_skip} rows of other jobs skipped)" if n_skip else ""))
         _write_inputs(out, config, tasks, jobs, config_text)

@@ -41,9 +41,15 @@ _FIELDS = ["job_key", "robot", "task", "method", "method_name", "variant", "cons
 _REAL = {"duration_s", "duration_feasible_s", "max_deviation_cm", "peak_torque_ratio", "peak_speed_ratio", "epsilon",
          "compute_time_s", "wall_time_s", "finished_at", "resolution_gap"}
 _INT = {"n_points", "optimum", "nodes_per_phase"}
-SCHEMA = ("CREATE TABLE IF NOT EXISTS jobs (" + ", ".join(
-    f"{f} {'TEXT PRIMARY KEY' if f == 'job_key' else 'REAL' if f in _REAL else 'INTEGER' if f in _INT else 'TEXT'}"
-    for f in _FIELDS) + ", trajectory BLOB)")
+
+
+def _sql_type(field: str) -> str:
+    return "TEXT PRIMARY KEY" if field == "job_key" else "REAL" if field in _REAL else \
+        "INTEGER" if field in _INT else "TEXT"
+
+
+SCHEMA = ("CREATE TABLE IF NOT EXISTS jobs (" + ", ".join(f"{f} {_sql_type(f)}" for f in _FIELDS)
+          + ", trajectory BLOB)")
 
 
 def _options_text(options: dict[str, Any]) -> str:
@@ -68,8 +74,7 @@ class Store:
             have = {r[1] for r in self.db.execute("PRAGMA table_info(jobs)")}
             for column in RESOLUTION_COLUMNS:  # a store written before these columns: its rows have them empty
                 if column not in have:
-                    self.db.execute(f"ALTER TABLE jobs ADD COLUMN {column} "
-                                    f"{'INTEGER' if column in _INT else 'REAL'}")
+                    self.db.execute(f"ALTER TABLE jobs ADD COLUMN {column} {_sql_type(column)}")
             self.db.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT)")
         except sqlite3.DatabaseError as exc:  # not an SQLite file (or a damaged one)
             self.db.close()
@@ -234,7 +239,12 @@ def import_csv(store: Store, csv_path: str | Path, jobs: dict[str, Job], report_
     become the store's run records, so a report made after the resume still lists how the rows were made.
     Returns (rows imported, rows skipped).
     """
-    df = read_csv_rows(csv_path)
+    return import_rows(store, read_csv_rows(csv_path), jobs,
+                       runs_of_report(report_path) if report_path is not None else {})
+
+
+def import_rows(store: Store, df, jobs: dict[str, Job], runs: dict[str, str]) -> tuple[int, int]:
+    """:func:`import_csv` of rows already read (:func:`read_csv_rows`) and run records (:func:`runs_of_report`)."""
     n_in = n_skip = 0
     for rec in df.to_dict("records"):
         job = jobs.get(str(rec["job_key"]))
@@ -243,9 +253,8 @@ def import_csv(store: Store, csv_path: str | Path, jobs: dict[str, Job], report_
             continue
         row = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in rec.items()}
         n_in += store.add(job, row)
-    if report_path is not None:
-        for name, value in runs_of_report(report_path).items():
-            store.set_meta(name, value)
+    for name, value in runs.items():
+        store.set_meta(name, value)
     return n_in, n_skip
 
 
