@@ -96,6 +96,36 @@ def test_step6_moves_a_knot_inside_every_movea_transition(robot):
     assert off.duration_s == pytest.approx(fixed["duration_s"], rel=1e-12)
 
 
+def test_a_refinement_round_splits_every_transition_and_is_kept_only_when_faster(robot):
+    """knot_refinements = 1 on case A: from the moving stage's path (3 free knots, 1.0410 s here) the round adds a
+    free knot inside each of its 6 transitions, moves all 9 and is kept (1.0132 s here); the result still passes
+    the validator and visits the via points. On case B the round is slower than the fixed stage's result it starts
+    from, so that result stays the answer, to the bit."""
+    task = thesis_task("MOVEA")
+    base = plan_ap_plus(robot, task)
+    res = plan_ap_plus(robot, task, ApPlusOptions(knot_refinements=1))
+    fixed, moving, round_1 = res.diagnostics.programme["stages"]
+    assert round_1["refinement"] and round_1["kept"] and round_1["moved_knots"] == 9
+    assert res.diagnostics.knot_kinds == ("via", "free", "free", "free") * 3 + ("via",)
+    assert round_1["duration_before_s"] == base.duration_s == moving["duration_s"]
+    assert res.duration_s == round_1["duration_s"] < base.duration_s
+    rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
+    assert rep.passed, rep.failures
+    with pytest.raises(InvalidInputError, match="knot_refinements must be <= 4"):
+        ApPlusOptions(knot_refinements=5)
+    with pytest.raises(InvalidInputError, match="knot_refinements must be >= 0"):
+        ApPlusOptions(knot_refinements=-1)
+
+
+def test_a_refinement_round_that_is_not_faster_leaves_the_result(robot, planned):
+    res = plan_ap_plus(robot, planned["task"], ApPlusOptions(knot_refinements=2))
+    stages = res.diagnostics.programme["stages"]
+    assert len(stages) == 3 and stages[2]["refinement"] and not stages[2]["kept"]  # the first round stops them
+    assert stages[2]["reason"] == "not faster" and stages[2]["duration_s"] > planned["default"].duration_s
+    assert res.duration_s == planned["default"].duration_s
+    assert res.diagnostics.knot_kinds == planned["default"].diagnostics.knot_kinds
+
+
 def test_step6_moving_stage_is_skipped_when_no_knot_can_move(robot):
     """Case A has no rectification point: without free_midpoints the moving stage has nothing to move, so it
     builds no programme (it would be the fixed stage's) and the fixed stage's result is the answer."""

@@ -94,8 +94,9 @@ class ApPlusDiagnostics:
         programme: what step 6 did (None when it did not run): the record of the stage whose result was kept (or
             of the last one): IPOPT's status and iterations, the sampled duration, the exactly timed duration of
             its path, step 5's duration, why it was not kept, the knots it moved, the deviations and bounds per
-            segment [m], its compute time [s]; ``kept`` (either stage's result replaced step 5's) and ``stages``
-            (each stage's record, the fixed one first).
+            segment [m], its compute time [s]; ``kept`` (a stage's result replaced step 5's) and ``stages``
+            (each stage's record, the fixed one first, then those of the ``knot_refinements`` rounds, marked
+            ``refinement``).
         shape: the step-1 :class:`~trajopt.planner.shape.ShapeConstraints`.
         path: the path the final timing parameterised: step 5's in its nominal time s, or step 6's (in the real time
             of its programme) when that one was kept.
@@ -340,15 +341,17 @@ class _Planner:
         best = min(found, key=lambda f: f[:2])[2] if found else None
         return best, targets[0]
 
-    def with_midpoints(self, knots: Knots, traj: Trajectory, times_s: np.ndarray) -> tuple[Knots, np.ndarray]:
-        """The knots with one ``"free"`` knot inside every MOVEA transition, and the knots' times on ``traj``.
+    def with_midpoints(self, knots: Knots, traj: Trajectory, times_s: np.ndarray, every: bool = False
+                       ) -> tuple[Knots, np.ndarray]:
+        """The knots with a ``"free"`` knot inside every MOVEA transition (``every``: all), and their times on ``traj``.
 
         The knot is the trajectory's breakpoint nearest the middle (in time) of the transition, its direction the
-        trajectory's there. A MOVEA segment has no line to keep, so step 6 may move it anywhere in joint space.
+        trajectory's there. A MOVEA segment has no line to keep, so step 6 may move it anywhere in joint space; in
+        a MOVEL segment (``every``) the programme keeps the hand within the segment's bound.
         """
         b = traj.breakpoints_s
         for k in range(knots.n_knots - 2, -1, -1):
-            if self.movel[int(knots.segment[k])]:
+            if self.movel[int(knots.segment[k])] and not every:
                 continue
             inside = b[(b > times_s[k]) & (b < times_s[k + 1])]
             if inside.size == 0:
@@ -362,9 +365,9 @@ class _Planner:
             times_s = np.insert(times_s, k + 1, tm[0])
         return knots, times_s
 
-    def programme(self, knots: Knots, traj: Trajectory, bound_m: np.ndarray | None, movable: bool
-                  ) -> tuple[dict, tuple | None]:
-        """One stage of step 6 from step 5's trajectory.
+    def programme(self, knots: Knots, traj: Trajectory, bound_m: np.ndarray | None, movable: bool,
+                  every_transition: bool = False) -> tuple[dict, tuple | None]:
+        """One stage of step 6 from step 5's trajectory (or, ``every_transition``, a refinement round from a kept one).
 
         Returns (what it did, (trajectory, timing, deviations, path, knots) or None).
 
@@ -374,6 +377,8 @@ class _Planner:
             bound_m: the bound [m] of each MOVEL segment's deviation (None: no deviation rows).
             movable: the stage moves the rectification points (``free_rectification_points``) and, with
                 ``free_midpoints``, a knot added inside every MOVEA transition; False: the knots stay.
+            every_transition: a refinement round (``knot_refinements``): a knot is added inside every transition
+                and moved, whatever ``free_midpoints`` says (``movable`` must be True).
 
         The programme's path replaces ``traj`` only if its exact timing is faster, it keeps the joint position
         limits exactly and every MOVEL segment within ``bound_m`` on 1 ms samples. A programme or a timing that
@@ -382,10 +387,12 @@ class _Planner:
         o = self.options
         t0 = time.perf_counter()
         info: dict = {"kept": False, "moves_knots": movable, "duration_before_s": traj.duration_s}
+        if every_transition:
+            info["refinement"] = True
         try:
             times = knot_times_s(knots, traj)
-            if movable and o.free_midpoints:
-                knots, times = self.with_midpoints(knots, traj, times)
+            if movable and (o.free_midpoints or every_transition):
+                knots, times = self.with_midpoints(knots, traj, times, every=every_transition)
             free = np.array([movable and ((kd == "free") or (kd != "via" and o.free_rectification_points))
                              for kd in knots.kind])
             info["moved_knots"] = int(free.sum())
@@ -440,9 +447,9 @@ class _Planner:
         step 5's trajectory: on the thesis task at 3 cm the moving stage reached 1.1325 s from there and 1.1513 s
         from the fixed stage's result; on 16 UR5 and Panda suite tasks, started from the fixed stage's result it
         was slower on 6 (by 0.6-54 %), faster on 3 and within 0.5 % on 7. With ``fixed_stage = "fallback"`` the
-        moving stage runs first and the fixed one only when the moving stage's result is not kept. Returns (the
-        record of the stage that won, or of the last one, with ``stages`` holding both, the fixed one first; the
-        result or None).
+        moving stage runs first and the fixed one only when the moving stage's result is not kept. Then the
+        ``knot_refinements`` rounds (:meth:`refined`). Returns (the record of the stage or round that won, or of
+        the last one, with ``stages`` holding every record, the fixed stage first; the result or None).
         """
         o, bound = self.options, self.options.max_deviation_m
         n_seg = len(self.movel)
@@ -451,10 +458,12 @@ class _Planner:
         if moving and o.fixed_stage == "fallback":  # the moving stage first, the fixed one only if it is not kept
             info2, other = self.programme(knots, traj, self.shape_bound_m(dev), movable=True)
             if other is not None:
-                return info2 | {"kept": True, "stages": [{"moves_knots": False, "kept": False,
-                                                          "reason": "not run (fixed_stage = fallback)"}, info2]}, other
+                return self.refined(info2 | {"kept": True, "stages": [{"moves_knots": False, "kept": False,
+                                                                       "reason": "not run (fixed_stage = fallback)"},
+                                                                      info2]}, other, dev)
             info, best = self.programme(knots, traj, fixed_bound, movable=False)
-            return (info if best is not None else info2) | {"kept": best is not None, "stages": [info, info2]}, best
+            return self.refined((info if best is not None else info2) | {"kept": best is not None,
+                                                                         "stages": [info, info2]}, best, dev)
         info, best = self.programme(knots, traj, fixed_bound, movable=False)
         stages = [info]
         if moving:
@@ -464,6 +473,26 @@ class _Planner:
                 info, best = info2, other
             elif best is None:
                 info = info2
+        return self.refined(info | {"kept": best is not None, "stages": stages}, best, dev)
+
+    def refined(self, info: dict, best: tuple | None, dev: list) -> tuple[dict, tuple | None]:
+        """Step 6's refinement (``knot_refinements`` rounds) from the stages' result ``best``.
+
+        Each round adds a knot inside every transition of the kept path's knots and moves every non-via knot, the
+        hand within the moving stage's bound of each MOVEL segment (``max_deviation_m``, or step 5's deviation
+        ``dev``); its result must be faster than the one it starts from, and the rounds stop at the first that is
+        not. Returns the record of the last kept stage or round (``stages`` with every record) and the result.
+        """
+        stages = info["stages"]
+        for _ in range(self.options.knot_refinements):
+            if best is None:
+                break
+            traj, _timing, _dev, _path, knots = best
+            info_r, other = self.programme(knots, traj, self.shape_bound_m(dev), movable=True, every_transition=True)
+            stages.append(info_r)
+            if other is None:
+                break
+            info, best = info_r, other
         return info | {"kept": best is not None, "stages": stages}, best
 
     def shape_bound_m(self, dev: list) -> np.ndarray:

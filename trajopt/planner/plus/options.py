@@ -15,6 +15,8 @@ MAX_GRID = 100_000  # TOPP-RA grid intervals (the final timing and the search's)
 # constraint samples per transition of step 6's programme: 6-16 were measured (benchmarks/README.md); 100000 made the
 # NLP's graph too large to build in minutes
 MAX_PROGRAMME_SAMPLES = 200
+# rounds of step 6's refinement: each doubles the transitions, and a round took 5-15 s on UR5 suite tasks
+MAX_KNOT_REFINEMENTS = 4
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,11 @@ class ApPlusOptions:
             points stay where improvement 3 or the thesis's rule put them.
         free_midpoints: the moving stage also adds a knot inside every MOVEA transition (the timed trajectory's
             point halfway in time) and moves it in joint space (a MOVEA segment has no line to keep).
+        knot_refinements: rounds of step 6's refinement after its stages (0: none). Each round starts from the
+            kept result, adds a ``"free"`` knot inside every transition (MOVEL ones too, the hand kept within the
+            moving stage's bound of its segment) and solves the programme again; its path is kept when its exact
+            timing is faster, and the rounds stop at the first one not kept. Measured (``benchmarks/README.md``):
+            UR5 and Panda suite tasks 5-25 % faster at 2-5 times the compute.
         fixed_stage: when step 6's fixed stage runs beside the moving one: ``"always"`` (both run, the faster result
             is kept) or ``"fallback"`` (the moving stage first; the fixed stage only when the moving stage's result
             is not kept). Measured (``benchmarks/README.md``): the same T on 299 of the 300 suite tasks at 0.72-0.73x
@@ -98,6 +105,7 @@ class ApPlusOptions:
     free_rectification_points: bool = True
     free_midpoints: bool = True
     fixed_stage: str = "always"
+    knot_refinements: int = 0
     avoid_obstacles: bool = True
     programme_samples: int = 12
     programme_max_iterations: int = 300
@@ -123,7 +131,8 @@ class ApPlusOptions:
                                     "'torque+speed'")
         for name, low, high in (("n_grid", 10, MAX_GRID), ("n_grid_search", 10, MAX_GRID),
                                 ("max_evaluations", 0, None), ("max_rectification_points", 0, None),
-                                ("programme_samples", 1, MAX_PROGRAMME_SAMPLES), ("programme_max_iterations", 1, None)):
+                                ("programme_samples", 1, MAX_PROGRAMME_SAMPLES), ("programme_max_iterations", 1, None),
+                                ("knot_refinements", 0, MAX_KNOT_REFINEMENTS)):
             if int(getattr(self, name)) < low:
                 raise InvalidInputError(f"{name} must be >= {low}, got {getattr(self, name)!r}")
             if high is not None and int(getattr(self, name)) > high:
