@@ -67,8 +67,9 @@ class ApPlusOptions:
         knot_refinements: rounds of step 6's refinement after its stages (0: none). Each round starts from the
             kept result, adds a ``"free"`` knot inside every transition (MOVEL ones too, the hand kept within the
             moving stage's bound of its segment) and solves the programme again; its path is kept when its exact
-            timing is faster, and the rounds stop at the first one not kept. Measured (``benchmarks/README.md``):
-            UR5 and Panda suite tasks 5-25 % faster at 2-5 times the compute.
+            timing is faster, and the rounds stop at the first one not kept. Measured with 2 rounds on 48 suite
+            tasks (``experiments/suites/README.md``): T 0.978 / 0.913 / 0.898 of the default's (median, IRB-6 /
+            UR5 / Panda), never slower, at 8-10 times the compute.
         fixed_stage: when step 6's fixed stage runs beside the moving one: ``"always"`` (both run, the faster result
             is kept) or ``"fallback"`` (the moving stage first; the fixed stage only when the moving stage's result
             is not kept). Measured (``benchmarks/README.md``): the same T on 299 of the 300 suite tasks at 0.72-0.73x
