@@ -427,6 +427,30 @@ def test_casadi_rows_carry_their_resolution(tmp_path, smoke):
     assert frame.loc[refined_job.key, "nodes_per_phase"] == 12 and pd.isna(frame.loc["k", "nodes_per_phase"])
 
 
+def test_the_best_known_motion_counts_only_rows_through_the_via_points_within_the_limits():
+    """T* over the best known motion: a bounded CasADi row or an ap_plus row shorter than T* counts (and is named);
+    an ILA row (it may cut the via points), a CasADi row failing the validator and one not ok do not; a task whose
+    T* is the shortest has the factor 1."""
+    from trajopt.bench.suite.report import best_known_table
+
+    def row(task, method, name, t, t_star, verdict="pass", status="ok", cs="torque"):
+        return {"robot": "ur5", "compared_in": cs, "task": task, "method": method, "method_name": name,
+                "duration_feasible_s": t, "t_star_s": t_star, "verdict": verdict, "status": status}
+
+    df = pd.DataFrame([row("a", "casadi_free", "casadi", 1.0, 1.0), row("a", "casadi_dev", "casadi", 0.9, 1.0),
+                       row("a", "ila", "ila", 0.5, 1.0), row("a", "casadi_x", "casadi", 0.4, 1.0, verdict="fail"),
+                       row("b", "casadi_free", "casadi", 2.0, 2.0), row("b", "ap_plus", "ap_plus", 1.6, 2.0),
+                       row("b", "casadi_y", "casadi", 0.1, 2.0, status="not_converged"),
+                       row("c", "casadi_free", "casadi", 3.0, 3.0), row("c", "ap_plus", "ap_plus", 3.3, 3.0),
+                       row("d", "casadi_speed", "casadi", 1.0, float("nan"), cs="torque+speed")])
+    table = best_known_table(df)
+    assert len(table) == 1  # the torque+speed task has no T*: no row
+    r = table.iloc[0]
+    assert (r["tasks"], r["t_star_above_best"], r["best_held_by"]) == (3, 2, "ap_plus 1, casadi_dev 1")
+    assert r["t_star_over_best_max"] == pytest.approx(1.25, rel=1e-15)  # task b: 2.0 / 1.6
+    assert r["t_star_over_best_median"] == pytest.approx(1.0 / 0.9, rel=1e-15)  # factors 1/0.9, 1.25, 1
+
+
 @pytest.mark.parametrize("column, value", [("duration_s", "abc"), ("compute_time_s", "1,5"), ("n_points", "three"),
                                            ("resolution_gap", "n/a"), ("nodes_per_phase", "10x")])
 def test_a_damaged_export_is_refused_by_line_and_column(tmp_path, capsys, smoke, column, value):

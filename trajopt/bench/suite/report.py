@@ -95,6 +95,44 @@ def same_deviation_table(df):
     return pd.DataFrame(rows, columns=cols)
 
 
+BEST_KNOWN_METHODS = ("casadi", "ap_plus")  # methods whose ok rows hold their limits and visit every via point
+BEST_KNOWN_REL_TOL = 1e-9  # relative margin below T* that counts as a shorter motion (not T*'s own row again)
+
+
+def best_known_table(df):
+    """Per robot and comparison set: T* against the best known motion of the same task and set.
+
+    The best known motion is the shortest feasible duration among the ok rows of :data:`BEST_KNOWN_METHODS` (any
+    entry: a bounded optimum, one warm-started from another method, ``ap_plus`` itself) that pass the validator as
+    they are. Each is a motion through the task's via points within the set's limits, so it bounds the true optimum
+    from above as T* does; where it is shorter, T* is a local optimum and T/T* understates the gap. Columns: the
+    tasks with a T*, those where a row is shorter than T* by more than :data:`BEST_KNOWN_REL_TOL` (and the
+    entries holding those best motions), and T* over the best known motion (median, p90, max) over the tasks.
+    """
+    import pandas as pd
+
+    cols = ["robot", "compared_in", "tasks", "t_star_above_best", "t_star_over_best_median",
+            "t_star_over_best_p90", "t_star_over_best_max", "best_held_by"]
+    if "method_name" not in df or "t_star_s" not in df:
+        return pd.DataFrame(columns=cols)
+    known = df[(df["status"] == "ok") & (df["verdict"] == "pass") & df["method_name"].isin(BEST_KNOWN_METHODS)]
+    known = known[np.isfinite(pd.to_numeric(known["duration_feasible_s"], errors="coerce"))]
+    rows = []
+    for (robot, cs), g in known.groupby(["robot", "compared_in"], sort=True):
+        g = g[np.isfinite(pd.to_numeric(g["t_star_s"], errors="coerce"))]
+        if g.empty:
+            continue
+        best = g.loc[g.groupby("task")["duration_feasible_s"].idxmin()]
+        over = best["t_star_s"].to_numpy(dtype=float) / best["duration_feasible_s"].to_numpy(dtype=float)
+        below = best[over > 1.0 + BEST_KNOWN_REL_TOL]
+        held = below["method"].value_counts()
+        rows.append({"robot": robot, "compared_in": cs, "tasks": len(best), "t_star_above_best": len(below),
+                     "t_star_over_best_median": _q(over, 50), "t_star_over_best_p90": _q(over, 90),
+                     "t_star_over_best_max": _q(over, 100),
+                     "best_held_by": ", ".join(f"{k} {v}" for k, v in sorted(held.items())) or "-"})
+    return pd.DataFrame(rows, columns=cols)
+
+
 def resolution_table(df):
     """Per robot and CasADi entry: the nodes per phase of the reported solves and their relative N-to-2N gaps.
 
@@ -200,6 +238,14 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
                   "The CasADi entries' transcriptions: the nodes per phase of each reported solve and, for a "
                   "refined solve, the relative gap (T_N - T_2N) / T_2N of its last two levels (a single solve has no "
                   "gap: its T* carries the discretisation error of its N).", "", markdown_table(resolution), ""]
+    best = best_known_table(df)
+    if len(best) and (best["t_star_above_best"] > 0).any():
+        lines += ["## T* against the best known motion", "",
+                  "T* is a local optimum. The best known motion of a task is the shortest feasible duration among "
+                  "its ok rows of " + ", ".join(f"`{m}`" for m in BEST_KNOWN_METHODS) + " that pass the validator "
+                  "as they are (any entry: a bounded optimum, one started from another method); each is a motion "
+                  "through the via points within the set's limits. Where one is shorter than T*, T/T* understates "
+                  "the gap by the factor T*/best.", "", markdown_table(best), ""]
     paired = same_deviation_table(df)
     if len(paired):
         lines += ["## Against the optimum at the same deviation", "",
