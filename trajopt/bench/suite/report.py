@@ -115,13 +115,11 @@ def best_known_table(df):
             "t_star_over_best_p90", "t_star_over_best_max", "best_held_by"]
     if "method_name" not in df or "t_star_s" not in df:
         return pd.DataFrame(columns=cols)
-    known = df[(df["status"] == "ok") & (df["verdict"] == "pass") & df["method_name"].isin(BEST_KNOWN_METHODS)]
-    known = known[np.isfinite(pd.to_numeric(known["duration_feasible_s"], errors="coerce"))]
+    finite = [np.isfinite(pd.to_numeric(df[c], errors="coerce")) for c in ("duration_feasible_s", "t_star_s")]
+    known = df[(df["status"] == "ok") & (df["verdict"] == "pass") & df["method_name"].isin(BEST_KNOWN_METHODS)
+               & finite[0] & finite[1]]
     rows = []
     for (robot, cs), g in known.groupby(["robot", "compared_in"], sort=True):
-        g = g[np.isfinite(pd.to_numeric(g["t_star_s"], errors="coerce"))]
-        if g.empty:
-            continue
         best = g.loc[g.groupby("task")["duration_feasible_s"].idxmin()]
         over = best["t_star_s"].to_numpy(dtype=float) / best["duration_feasible_s"].to_numpy(dtype=float)
         below = best[over > 1.0 + BEST_KNOWN_REL_TOL]
