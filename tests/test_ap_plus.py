@@ -8,7 +8,7 @@ import pytest
 from trajopt.bench.registry import solve
 from trajopt.core.errors import InvalidInputError, TrajoptError
 from trajopt.core.result import ConstraintSet
-from trajopt.core.robots import irb6
+from trajopt.core.robots import irb6, make_robot
 from trajopt.core.tasks import Task, ViaPoint, thesis_task
 from trajopt.core.validation import validate
 from trajopt.planner import PlannerOptions, plan_ap, step1_shape_constraints
@@ -124,6 +124,93 @@ def test_a_refinement_round_that_is_not_faster_leaves_the_result(robot, planned)
     assert stages[2]["reason"] == "not faster" and stages[2]["duration_s"] > planned["default"].duration_s
     assert res.duration_s == planned["default"].duration_s
     assert res.diagnostics.knot_kinds == planned["default"].diagnostics.knot_kinds
+
+
+def test_movel_midpoints_split_every_movel_transition_within_step5s_shape(robot, planned):
+    """movel_midpoints on case B (every segment MOVEL): the moving stage adds a free knot inside each transition
+    between the default's knots, keeps every segment within step 5's deviation, and is faster than the default's
+    fixed stage (1.1224 s against 1.1316 s here); the trajectory passes the validator."""
+    res = plan_ap_plus(robot, planned["task"], ApPlusOptions(movel_midpoints=True))
+    default = planned["default"]
+    fixed, moving = res.diagnostics.programme["stages"]
+    kinds = res.diagnostics.knot_kinds
+    assert kinds[::2] == default.diagnostics.knot_kinds and set(kinds[1::2]) == {"free"}
+    assert fixed["duration_s"] == default.diagnostics.programme["stages"][0]["duration_s"]  # the same fixed stage
+    assert moving["kept"] and res.duration_s == moving["duration_s"] < default.duration_s
+    step5 = planned["search"].diagnostics.deviation_m
+    np.testing.assert_allclose(moving["bound_m"], np.maximum(step5, MIN_SHAPE_BOUND_M), rtol=0, atol=0)
+    assert all(dev <= b for dev, b in zip(moving["deviation_m"], moving["bound_m"], strict=True))
+    rep = validate(res.trajectory, robot, planned["task"].joint_points(robot), constraint_set=res.constraint_set)
+    assert rep.passed, rep.failures
+
+
+# The joint points of the resolution suite's panda-cart-0004 (seed 82; experiments/suites/resolution.toml), whose IK
+# put joint 5 of P2 on its upper limit (2.8973 rad)
+PANDA_ON_A_LIMIT_RAD = [
+    [-0.9015713327240888, -0.4972144236774814, 2.8260581684002264, -1.4274448276560223, 2.8475394144719113,
+     0.8382358542308485, -1.0342634456685034],
+    [2.287246140724115, 0.7744191581163781, 2.1474201847149113, -1.408539639833104, 2.8973, 0.37923143627418276,
+     -0.12189227231952544],
+    [0.7994546430152313, -1.0754947969142112, 0.3828261363235792, -2.201841637771871, -1.2936021171198933,
+     1.1812498372652844, -1.7624615951074365],
+    [1.5014267734294837, -1.1031903845269553, 0.01598772766212257, -0.8590742136891523, 0.03410745970197124,
+     1.605605154776998, -0.8273253417531442],
+    [-1.5567051279671953, -0.9902334970074992, -1.9203151308758826, -2.416385311274278, -2.5824711495839296,
+     3.3771155642998876, -0.45507169727066704]]
+
+
+def test_a_via_point_on_a_joint_limit_rests_that_joint_only():
+    """A via point with a joint on its limit: every speed along step 1's direction crosses it, so step 5 comes to
+    rest (3.40 s here; the knot-by-knot fallback's path, 3.50 s, is slower on this task), and step 6's programme
+    holds that joint at rest there, its acceleration inside the limit, so its path keeps the limit and is kept
+    (1.042 s here). Before, every programme's path crossed the limit by 0.005-0.06 deg and was refused, and the
+    suite's panda-cart-0004 stayed at rest at every knot (3.134 s against an optimum of 0.83 s)."""
+    panda = make_robot("panda")
+    points = tuple(ViaPoint(q_rad=tuple(q), command="MOVEA" if k == 0 else "MOVEL")
+                   for k, q in enumerate(PANDA_ON_A_LIMIT_RAD))
+    task = Task(robot="panda", points=points)
+    assert PANDA_ON_A_LIMIT_RAD[1][4] == panda.limits.q_upper_rad[4]
+    res = plan_ap_plus(panda, task)
+    d = res.diagnostics
+    assert d.position_fallback == 0.0
+    stages = d.programme["stages"]
+    assert all(s["kept"] for s in stages)
+    assert res.duration_s < 0.5 * stages[0]["duration_before_s"]
+    t_p2 = res.trajectory.via_times_s[1]
+    assert res.trajectory.qd(np.array([t_p2]))[0, 4] == pytest.approx(0.0, abs=1e-9)
+    assert res.trajectory.position_range()[1][4] <= panda.limits.q_upper_rad[4] + 1e-9
+    rep = validate(res.trajectory, panda, task.joint_points(panda), constraint_set=res.constraint_set)
+    assert rep.passed, rep.failures
+
+
+# The points of the Panda suite's panda-cart-0028 (seed 82; experiments/suites/panda.toml): position [m], roll-pitch-yaw
+# [deg], command
+PANDA_UNTIMED_LOCAL = [
+    ((-0.17473631838098702, -0.41773878521325336, 0.3590951703137931),
+     (133.56002718566248, -40.8514322777727, -68.69673403184717), "MOVEA"),
+    ((0.511562142467328, 0.15785777761003097, 0.32959620717387006),
+     (177.1726492034059, 23.32731779430935, -78.28710721901858), "MOVEA"),
+    ((0.30207661438365746, -0.5604907151457701, 0.7049876512367597),
+     (-92.65107686447433, 15.267375480300963, -146.70883314114167), "MOVEA"),
+    ((0.8921297427927564, -0.15792749081327, 0.4857437920664097),
+     (88.53946384951146, 55.718232874628846, 85.17367739153073), "MOVEL"),
+    ((-0.7158716973112291, 0.6195478835191004, 0.35666558314332775),
+     (108.87013771006175, -0.8946632326076449, -117.75471997203714), "MOVEA"),
+    ((-0.7564028479972411, 0.24546319733311742, 0.4785600174871796),
+     (128.77441589209886, -11.630792157202313, -142.440725419193), "MOVEL")]
+
+
+def test_a_position_fallback_whose_path_cannot_be_timed_gives_way_to_the_other():
+    """Without improvement 2 the speed search's path of panda-cart-0028 leaves a joint limit; the knot-by-knot
+    fallback's path has no timing within the torque limits, so step 5 takes the global fallback's (every magnitude
+    halved): the plan the suite had before the knot-by-knot fallback (1.4210 s), not an InfeasibleError."""
+    panda = make_robot("panda")
+    task = Task(robot="panda", points=tuple(ViaPoint(position_m=xyz, rpy_deg=rpy, command=c)
+                                            for xyz, rpy, c in PANDA_UNTIMED_LOCAL))
+    res = plan_ap_plus(panda, task, ApPlusOptions(boundary_accelerations=False))
+    assert res.diagnostics.position_fallback == 0.5
+    rep = validate(res.trajectory, panda, task.joint_points(panda), constraint_set=res.constraint_set)
+    assert rep.passed, rep.failures
 
 
 def test_step6_moving_stage_is_skipped_when_no_knot_can_move(robot):

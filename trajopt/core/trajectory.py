@@ -162,8 +162,16 @@ class Trajectory:
         Per piece and joint, the polynomial at both ends of the piece and at the real roots of its derivative
         inside it (no sampling, so nothing between samples is missed).
         """
+        lo, hi = self.piece_position_ranges()
+        return lo.min(axis=0), hi.max(axis=0)
+
+    def piece_position_ranges(self) -> tuple[np.ndarray, np.ndarray]:
+        """Exact (smallest, largest) value of every joint on every piece [rad], each (pieces, n).
+
+        The same roots as :meth:`position_range`, kept per piece.
+        """
         c, h = self.coefficients, np.diff(self.breakpoints_s)
-        lo, hi = np.minimum(c[0, :, 0], np.inf), np.maximum(c[0, :, 0], -np.inf)
+        lo, hi = np.empty(c.shape[:2]), np.empty(c.shape[:2])
         powers = np.arange(c.shape[2])
         for k in range(c.shape[0]):
             for i in range(c.shape[1]):
@@ -177,7 +185,7 @@ class Trajectory:
                         r = r.real[(np.abs(r.imag) <= 1e-12 * max(1.0, float(h[k]))) & (r.real > 0.0) & (r.real < h[k])]
                         ts.extend(r.tolist())
                 v = np.polynomial.polynomial.polyval(np.asarray(ts), coef)
-                lo[i], hi[i] = min(lo[i], float(v.min())), max(hi[i], float(v.max()))
+                lo[k, i], hi[k, i] = float(v.min()), float(v.max())
         return lo, hi
 
     def evaluate(self, t, derivative: int = 0, side: str = "right") -> np.ndarray:

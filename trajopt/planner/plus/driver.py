@@ -15,9 +15,10 @@
    nonlinear programme chooses the knots' speeds (and directions), accelerations and the transition durations
    from the timed path of step 5; its path is timed exactly as in step 5 and replaces step 5's when it is faster,
    keeps the joint limits exactly and, with a bound, keeps the hand within it on the 1 ms samples. A second,
-   moving stage (``free_rectification_points``, ``free_midpoints``), also from step 5's trajectory, moves the
-   rectification points and a knot added inside every MOVEA transition too, the MOVEL segments kept within the
-   bound or, without one, within their step-5 deviation; the faster of the two stages is the result.
+   moving stage (``free_rectification_points``, ``free_midpoints``, ``movel_midpoints``), also from step 5's
+   trajectory, moves the rectification points and a knot added inside every MOVEA transition too (and, with
+   ``movel_midpoints``, inside every MOVEL one), the MOVEL segments kept within the bound or, without one, within
+   their step-5 deviation; the faster of the two stages is the result.
 
 Improvement 4 (``avoid_obstacles``, the task's obstacle spheres): between steps 5 and 6, where the timed trajectory
 takes the hand into a sphere (1 ms samples), a ``"free"`` knot is added at the deepest sample, the hand there moved
@@ -36,7 +37,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ...core.errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError, TrajoptError
+from ...core.errors import (
+    ConvergenceError,
+    InfeasibleError,
+    InvalidInputError,
+    JointLimitError,
+    SolverError,
+    TrajoptError,
+)
 from ...core.result import ConstraintSet, Result, Status
 from ...core.tasks import Command
 from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
@@ -78,7 +86,8 @@ class ApPlusDiagnostics:
         improvements: the switches of the run (dynamic_via_speeds, boundary_accelerations, deviation_bound_m,
             knot_programme: whether step 6 ran, obstacles: the spheres planned around).
         knot_kinds: ``via``, ``thesis`` (eq. 3.17), ``line`` (improvement 3) or ``free`` (step 6's knot inside a
-            MOVEA transition) per knot of the final path, in path order.
+            MOVEA transition, or a MOVEL one with ``movel_midpoints`` or in a refinement round) per knot of the
+            final path, in path order.
         rectification_points: rectification points per segment.
         speed_magnitudes_rad_s: K per knot (the chosen ones) of step 5's knots (the search's).
         heuristic_magnitudes_rad_s: step 2's K per knot on the same knots.
@@ -86,7 +95,8 @@ class ApPlusDiagnostics:
         search_duration_s: the coarse timing's duration with the chosen K [s] (penalties included).
         search_evaluations: timings of the path made by the speed search (every round).
         rounds: planning rounds (rectification rounds of improvement 3 included).
-        position_fallback: factor applied to the magnitudes to keep the joint limits (1: none).
+        position_fallback: the smallest factor applied to a knot's magnitude to keep the joint limits (1: none;
+            :meth:`_Planner.within_position_limits`).
         deviation_m: largest hand distance from each segment's line on the trajectory, 1 ms samples [m].
         via_times_s: via times of the trajectory [s].
         segment_durations_s: durations of the segments [s].
@@ -146,6 +156,13 @@ def _exact_position_excess_rad(robot, path: Trajectory) -> float:
     lo, hi = path.position_range()
     lim = robot.limits
     return float(max(np.max(hi - lim.q_upper_rad), np.max(lim.q_lower_rad - lo), 0.0))
+
+
+def _piece_position_excess_rad(robot, path: Trajectory) -> np.ndarray:
+    """Largest excursion [rad] of a joint beyond its position limits on each piece (transition), exact, (pieces,)."""
+    lo, hi = path.piece_position_ranges()
+    lim = robot.limits
+    return np.maximum(np.maximum(hi - lim.q_upper_rad, lim.q_lower_rad - lo).max(axis=1), 0.0)
 
 
 def _position_excess_rad(robot, path: Trajectory) -> float:
@@ -212,8 +229,9 @@ class _Planner:
         else:
             K, value = K0, objective(K0)
             heuristic = value
-        K, path, factor = self.within_position_limits(knots, K, h)
-        return {"K": K, "K0": K0, "h": h, "path": path, "value": value, "heuristic": heuristic, "factor": factor}
+        K, path, factor, others = self.within_position_limits(knots, K, h)
+        return {"K": K, "K0": K0, "h": h, "path": path, "value": value, "heuristic": heuristic, "factor": factor,
+                "alternatives": others}
 
     def bounded_speeds(self, knots: Knots) -> dict:
         """:meth:`speeds`, with step 2's speeds when the search's path crosses ``max_deviation_m``.
@@ -222,27 +240,97 @@ class _Planner:
         """
         plan = self.speeds(knots)
         if self.options.max_deviation_m is not None and self.over_bound_m(plan["path"]) > 0.0:
-            K, path, factor = self.within_position_limits(knots, plan["K0"], plan["h"])
-            plan |= {"K": K, "path": path, "value": plan["heuristic"], "factor": factor}
+            K, path, factor, others = self.within_position_limits(knots, plan["K0"], plan["h"])
+            plan |= {"K": K, "path": path, "value": plan["heuristic"], "factor": factor, "alternatives": others}
         return plan
 
     def within_position_limits(self, knots: Knots, K: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, Trajectory,
-                                                                                            float]:
-        """(magnitudes, path, factor) keeping the joint position limits exactly.
+                                                                                            float, list]:
+        """(magnitudes, path, factor, the other candidates) keeping the joint position limits exactly.
 
-        K is scaled by the first SPEED_FALLBACK_FACTORS entry whose path keeps them (1: K as given; 0: rest at
-        every knot, zero accelerations).
+        Two candidates when the path of K leaves a limit (``factor``: the smallest factor applied to a knot; 1: K
+        as given):
+
+        - knot by knot (:meth:`local_fallback`): only the knots of the transitions that leave a limit slow down;
+        - all the magnitudes scaled by the first SPEED_FALLBACK_FACTORS entry whose path keeps the limits (0: rest
+          at every knot, zero accelerations), the only one before.
+
+        The first is the global one (the local one when there is none); :meth:`timed_plan` times both exactly and
+        keeps the faster. A via point with a joint on its limit (a Cartesian task whose IK ends there) needs that
+        joint at rest there, and the global fallback stopped the motion at every knot for it (``panda-cart-0004``:
+        3.134 s, against an optimum of 0.83 s).
         """
         path = self.path_of(knots, K, h)
         if _exact_position_excess_rad(self.robot, path) <= POSITION_TOLERANCE_RAD:
-            return K, path, 1.0
+            return K, path, 1.0, []
+        candidates = []
         for factor in SPEED_FALLBACK_FACTORS:
             path = self.path_of(knots, K * factor, h) if factor > 0 else build_path(
                 knots, np.zeros_like(K), np.zeros_like(knots.q), h)
             if _exact_position_excess_rad(self.robot, path) <= POSITION_TOLERANCE_RAD:
-                return K * factor, path, factor
-        raise JointLimitError("ap_plus: the path leaves the joint position limits even at rest at every knot; move "
-                              "the via points or plan the segments with MOVEA")
+                candidates.append((K * factor, path, factor))
+                break
+        local = self.local_fallback(knots, K, h)
+        if local is not None:
+            candidates.append(local)
+        if not candidates:
+            raise JointLimitError("ap_plus: the path leaves the joint position limits even at rest at every knot; "
+                                  "move the via points or plan the segments with MOVEA")
+        return (*candidates[0], candidates[1:])
+
+    def timed_plan(self, plan: dict) -> tuple[dict, Trajectory, TimingInfo, list]:
+        """(plan, trajectory, timing, deviations): :meth:`timed` on the plan's path and on its other candidates.
+
+        The candidates of :meth:`within_position_limits` are all timed exactly, and the plan takes the fastest
+        that has a timing, so step 5 is never slower than with the global fallback alone: the knot-by-knot path
+        can be slower (``irb6-joint-0031`` without step 6: 9 % once timed exactly, though faster on the search's
+        coarse grid) or have no timing at all (``panda-cart-0028`` without improvement 2).
+        """
+        options = [(plan["K"], plan["path"], plan["factor"]), *plan.get("alternatives", [])]
+        best, failure = None, None
+        for K, path, factor in options:
+            try:
+                timed = self.timed(path)
+            except (InfeasibleError, SolverError) as exc:
+                failure = failure or exc
+                continue
+            if best is None or timed[0].duration_s < best[1][0].duration_s:
+                best = ((K, path, factor), timed)
+        if best is None:
+            assert failure is not None
+            raise failure
+        (K, path, factor), timed = best
+        return (plan | {"K": K, "path": path, "factor": factor, "alternatives": []}, *timed)
+
+    def local_fallback(self, knots: Knots, K: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, Trajectory,
+                                                                                   float] | None:
+        """The knot-by-knot candidate of :meth:`within_position_limits`, or None.
+
+        The magnitudes at both ends of every transition that leaves a position limit take the next
+        SPEED_FALLBACK_FACTORS entry (a knot brought to rest also gets a zero acceleration), until no transition
+        leaves one; None when the knots of such a transition are all at rest already.
+        """
+        level = np.zeros(knots.n_knots, dtype=int)  # per knot: 0 = K as given, i = SPEED_FALLBACK_FACTORS[i - 1]
+        factors = np.array((1.0, *SPEED_FALLBACK_FACTORS))
+        interior = np.zeros(knots.n_knots, dtype=bool)
+        interior[knots.interior] = True
+        path = self.path_of(knots, K, h)
+        while True:
+            over = _piece_position_excess_rad(self.robot, path) > POSITION_TOLERANCE_RAD
+            scale = factors[level]
+            if not over.any():
+                return K * scale, path, float(scale.min())
+            ends = np.zeros(knots.n_knots, dtype=bool)
+            ends[:-1] |= over
+            ends[1:] |= over
+            ends &= interior & (level < len(SPEED_FALLBACK_FACTORS))
+            if not ends.any():
+                return None
+            level[ends] += 1
+            scale = factors[level]
+            a = knot_accelerations(knots, K * scale, h, self.options.boundary_accelerations)
+            a[scale == 0.0] = 0.0
+            path = build_path(knots, K * scale, a, h)
 
     def segments_over_bound(self, dev: list, bound_m: np.ndarray | None = None) -> list[int]:
         """The MOVEL segments whose measured deviation (``segment_deviations``) is over their bound.
@@ -341,17 +429,17 @@ class _Planner:
         best = min(found, key=lambda f: f[:2])[2] if found else None
         return best, targets[0]
 
-    def with_midpoints(self, knots: Knots, traj: Trajectory, times_s: np.ndarray, every: bool = False
-                       ) -> tuple[Knots, np.ndarray]:
-        """The knots with a ``"free"`` knot inside every MOVEA transition (``every``: all), and their times on ``traj``.
+    def with_midpoints(self, knots: Knots, traj: Trajectory, times_s: np.ndarray, *, movea: bool = True,
+                       movel: bool = False) -> tuple[Knots, np.ndarray]:
+        """The knots with a ``"free"`` knot inside the MOVEA (``movea``) and MOVEL (``movel``) transitions, and times.
 
-        The knot is the trajectory's breakpoint nearest the middle (in time) of the transition, its direction the
-        trajectory's there. A MOVEA segment has no line to keep, so step 6 may move it anywhere in joint space; in
-        a MOVEL segment (``every``) the programme keeps the hand within the segment's bound.
+        The times are the knots' on ``traj``. A new knot is the trajectory's breakpoint nearest the middle (in time)
+        of the transition, its direction the trajectory's there. A MOVEA segment has no line to keep, so step 6 may
+        move it anywhere in joint space; in a MOVEL segment the programme keeps the hand within the segment's bound.
         """
         b = traj.breakpoints_s
         for k in range(knots.n_knots - 2, -1, -1):
-            if self.movel[int(knots.segment[k])] and not every:
+            if not (movel if self.movel[int(knots.segment[k])] else movea):
                 continue
             inside = b[(b > times_s[k]) & (b < times_s[k + 1])]
             if inside.size == 0:
@@ -376,7 +464,8 @@ class _Planner:
             traj: step 5's timed trajectory, the start.
             bound_m: the bound [m] of each MOVEL segment's deviation (None: no deviation rows).
             movable: the stage moves the rectification points (``free_rectification_points``) and, with
-                ``free_midpoints``, a knot added inside every MOVEA transition; False: the knots stay.
+                ``free_midpoints``, a knot added inside every MOVEA transition (with ``movel_midpoints``, inside every
+                MOVEL one too); False: the knots stay.
             every_transition: a refinement round (``knot_refinements``): a knot is added inside every transition
                 and moved, whatever ``free_midpoints`` says (``movable`` must be True).
 
@@ -391,8 +480,9 @@ class _Planner:
             info["refinement"] = True
         try:
             times = knot_times_s(knots, traj)
-            if movable and (o.free_midpoints or every_transition):
-                knots, times = self.with_midpoints(knots, traj, times, every=every_transition)
+            if movable and (o.free_midpoints or o.movel_midpoints or every_transition):
+                knots, times = self.with_midpoints(knots, traj, times, movea=o.free_midpoints or every_transition,
+                                                   movel=o.movel_midpoints or every_transition)
             free = np.array([movable and ((kd == "free") or (kd != "via" and o.free_rectification_points))
                              for kd in knots.kind])
             info["moved_knots"] = int(free.sum())
@@ -454,7 +544,7 @@ class _Planner:
         o, bound = self.options, self.options.max_deviation_m
         n_seg = len(self.movel)
         fixed_bound = None if bound is None else np.full(n_seg, bound)
-        moving = o.free_rectification_points or o.free_midpoints
+        moving = o.free_rectification_points or o.free_midpoints or o.movel_midpoints
         if moving and o.fixed_stage == "fallback":  # the moving stage first, the fixed one only if it is not kept
             info2, other = self.programme(knots, traj, self.shape_bound_m(dev), movable=True)
             if other is not None:
@@ -616,8 +706,7 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
     final_rounds = 0
     while True:
         rounds += 1
-        plan = planner.bounded_speeds(knots)
-        traj, timing, dev = planner.timed(plan["path"])
+        plan, traj, timing, dev = planner.timed_plan(planner.bounded_speeds(knots))
         if bound is None or final_rounds >= MAX_FINAL_ROUNDS:
             break
         knots, added = bound_rectification(robot, shape, knots, traj, bound, options.rectification_offset,
@@ -638,9 +727,8 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
                                    "free knots; move the obstacle or the via points")
         knots = planner.around_obstacles(knots, traj, hits)
         rounds += 1
-        plan = planner.bounded_speeds(knots)
         try:
-            traj, timing, dev = planner.timed(plan["path"])
+            plan, traj, timing, dev = planner.timed_plan(planner.bounded_speeds(knots))
         except InvalidInputError:
             raise
         except TrajoptError as exc:  # the path around the obstacles could not be timed: say where it came from

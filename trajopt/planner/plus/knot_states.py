@@ -51,6 +51,9 @@ SOLVED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 # the joint position rows keep this fraction of each joint's range from its limits: a quintic can bulge past a
 # limit between samples (seen on the thesis task without a bound), and the caller checks the path exactly
 POSITION_MARGIN_FRACTION = 0.01
+# a fixed knot (a via point) with a joint this close to a position limit [rad] has that joint at rest there, its
+# acceleration pointing inside: any other speed crosses the limit (seen on Cartesian Panda tasks whose IK ends on one)
+LIMIT_CONTACT_RAD = 1e-6
 # the obstacle rows keep the hand this fraction of a sphere's radius outside it at the samples (between them it may
 # come closer; the caller checks the path on 1 ms samples)
 OBSTACLE_MARGIN_FRACTION = 0.1
@@ -314,6 +317,31 @@ class KnotStateProgramme:
         t = path.breakpoints_s[self.sample_tr] + self.sample_theta * states.T[self.sample_tr]
         return path.q(t), path.qd(t), path.evaluate(t, 2)
 
+    def variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds of the unscaled variables: none, but at the joint limits.
+
+        At a fixed knot with a joint on a position limit (within ``LIMIT_CONTACT_RAD``), that joint's speed is zero
+        and its acceleration points inside (with the directions kept, the knot's magnitude is zero when its
+        direction moves that joint).
+        """
+        lbx, ubx = np.full(self.nz, -np.inf), np.full(self.nz, np.inf)
+        for k, (cv, ca_, cq) in self.cols.items():
+            if len(cq):
+                continue  # a moving knot leaves the limit if it must
+            q = self.knots.q[k]
+            at_hi, at_lo = self.q_max - q <= LIMIT_CONTACT_RAD, q - self.q_min <= LIMIT_CONTACT_RAD
+            for i in np.flatnonzero(at_hi | at_lo):
+                if self.free_directions:
+                    lbx[cv[i]] = ubx[cv[i]] = 0.0
+                elif self.knots.direction[k][i] != 0.0:
+                    lbx[cv[0]] = ubx[cv[0]] = 0.0
+                if len(ca_):
+                    if at_hi[i]:
+                        ubx[ca_[i]] = 0.0
+                    else:
+                        lbx[ca_[i]] = 0.0
+        return lbx, ubx
+
     def solve(self, start: KnotStates, ipopt_options: dict | None = None) -> KnotStateSolve:
         """IPOPT from ``start`` (slowed first by :meth:`feasible_scaling`), variables scaled by the start's."""
         start = self.feasible_scaling(start)
@@ -343,9 +371,9 @@ class KnotStateProgramme:
         nlp_options: dict = {"ipopt": opts, "print_time": False, "error_on_fail": False}
         nlp_options |= solver_stop.stop_options("knot_states", self.nz, g.numel())  # SIGINT / SIGTERM stop it
         solver = ca.nlpsol("knot_states", "ipopt", nlp, nlp_options)
-        lbx = np.full(self.nz, -np.inf)
-        lbx[self.t_offset:] = MIN_TRANSITION_S / scale[self.t_offset:]
-        out = solver(x0=z0 / scale, lbx=lbx, ubx=np.full(self.nz, np.inf), lbg=lbg, ubg=ubg)
+        lbx, ubx = self.variable_bounds()
+        lbx[self.t_offset:] = MIN_TRANSITION_S
+        out = solver(x0=np.clip(z0, lbx, ubx) / scale, lbx=lbx / scale, ubx=ubx / scale, lbg=lbg, ubg=ubg)
         stats = solver.stats()
         solver_stop.raise_if_interrupted("ap_plus step 6 (the knot-state programme)")
         z = np.asarray(out["x"]).ravel() * scale

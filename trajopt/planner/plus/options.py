@@ -64,6 +64,11 @@ class ApPlusOptions:
             points stay where improvement 3 or the thesis's rule put them.
         free_midpoints: the moving stage also adds a knot inside every MOVEA transition (the timed trajectory's
             point halfway in time) and moves it in joint space (a MOVEA segment has no line to keep).
+        movel_midpoints: the moving stage also adds a knot inside every MOVEL transition and moves it, the hand kept
+            within the stage's bound of the segment's line (``max_deviation_m``, or step 5's deviation on that
+            segment), as a ``knot_refinements`` round does, but in the stage itself (from step 5's trajectory).
+            Measured on 48 suite tasks and the thesis task in ``benchmarks/README.md`` ("Knots inside the MOVEL
+            transitions").
         knot_refinements: rounds of step 6's refinement after its stages (0: none). Each round starts from the
             kept result, adds a ``"free"`` knot inside every transition (MOVEL ones too, the hand kept within the
             moving stage's bound of its segment) and solves the programme again; its path is kept when its exact
@@ -105,6 +110,7 @@ class ApPlusOptions:
     free_directions: bool = True
     free_rectification_points: bool = True
     free_midpoints: bool = True
+    movel_midpoints: bool = False
     fixed_stage: str = "always"
     knot_refinements: int = 0
     avoid_obstacles: bool = True
