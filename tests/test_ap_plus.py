@@ -400,19 +400,35 @@ def test_suite_tasks_whose_peaks_fell_between_samples_stay_within_the_limits():
         assert np.all(lo >= robot.limits.q_lower_rad - 1e-9) and np.all(hi <= robot.limits.q_upper_rad + 1e-9)
 
 
-def test_a_path_with_a_near_stop_is_infeasible_not_a_memory_blow_up():
+def test_a_path_with_a_near_stop_is_infeasible_not_a_memory_blow_up(monkeypatch):
     """Reliability campaign task irb6-cart-0020 (experiments/reliability/irb6.toml), 5 cm bound: the timed path
     took 17,777 s (a near-stop), and the 1 ms check sampling of it ran out of memory (a crashed job). The timing
-    now refuses it before sampling, with the duration in the message."""
+    now refuses it before sampling, with the duration in the message. That path is the global position fallback's;
+    since step 5 also times the knot-by-knot one, the plan goes on and ends in the bound's own refusal."""
     from trajopt.bench.suite import SuiteConfig
     from trajopt.bench.suite.jobs import generated_tasks
+    from trajopt.planner.plus import driver
 
     cfg = SuiteConfig.from_toml(Path(__file__).resolve().parents[1] / "experiments" / "reliability" / "irb6.toml")
     task = next(g.task for g in generated_tasks(cfg) if g.task_id == "irb6-cart-0020")
+    refused: list[str] = []
+    timed = driver._Planner.timed
+
+    def recording(self, path):
+        try:
+            return timed(self, path)
+        except TrajoptError as exc:
+            refused.append(str(exc))
+            raise
+
+    monkeypatch.setattr(driver._Planner, "timed", recording)
     # with the rectification points' orientation interpolated along the line, as when it was found
     res = solve("ap_plus", irb6(), task, {"max_deviation_m": 0.05, "free_orientation": False})
-    assert res.status.value == "infeasible" and res.trajectory is None
-    assert "the time-optimal timing of the path takes 1.778e+04 s (more than 600 s)" in res.message, res.message
+    assert any("the time-optimal timing of the path takes 1.778e+04 s (more than 600 s)" in m for m in refused), refused
+    assert res.status.value == "not_converged" and res.trajectory is None
+    assert res.message.startswith("ap_plus: segment 2 (P2 -> P3) keeps the hand 19.89 cm from its line, over the 5 cm "
+                                  "bound"), res.message
+    monkeypatch.undo()
     # with the orientation free (the default) the same task plans within the bound: steps 1-5 (step 6, which keeps the
     # bound too, is tested on the thesis task; here its moving stage takes 10 s of the 11)
     res = solve("ap_plus", irb6(), task, {"max_deviation_m": 0.05, "knot_programme": False})

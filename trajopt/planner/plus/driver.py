@@ -287,18 +287,17 @@ class _Planner:
         coarse grid) or have no timing at all (``panda-cart-0028`` without improvement 2).
         """
         options = [(plan["K"], plan["path"], plan["factor"]), *plan.get("alternatives", [])]
-        best, failure = None, None
+        best, failures = None, []
         for K, path, factor in options:
             try:
                 timed = self.timed(path)
             except (InfeasibleError, SolverError) as exc:
-                failure = failure or exc
+                failures.append(exc)
                 continue
             if best is None or timed[0].duration_s < best[1][0].duration_s:
                 best = ((K, path, factor), timed)
         if best is None:
-            assert failure is not None
-            raise failure
+            raise failures[0]  # the plan's own path's reason
         (K, path, factor), timed = best
         return (plan | {"K": K, "path": path, "factor": factor, "alternatives": []}, *timed)
 
