@@ -151,18 +151,16 @@ def _check_rest_gravity(robot, q_pts: np.ndarray) -> None:
                                   f"its limit {tau_max[i]:g} N m; raise the torque limit or move the point")
 
 
-def _exact_position_excess_rad(robot, path: Trajectory) -> float:
-    """Largest excursion [rad] of a joint beyond its position limits, exact (:meth:`Trajectory.position_range`)."""
-    lo, hi = path.position_range()
-    lim = robot.limits
-    return float(max(np.max(hi - lim.q_upper_rad), np.max(lim.q_lower_rad - lo), 0.0))
-
-
 def _piece_position_excess_rad(robot, path: Trajectory) -> np.ndarray:
     """Largest excursion [rad] of a joint beyond its position limits on each piece (transition), exact, (pieces,)."""
     lo, hi = path.piece_position_ranges()
     lim = robot.limits
     return np.maximum(np.maximum(hi - lim.q_upper_rad, lim.q_lower_rad - lo).max(axis=1), 0.0)
+
+
+def _exact_position_excess_rad(robot, path: Trajectory) -> float:
+    """Largest excursion [rad] of a joint beyond its position limits, exact (:meth:`Trajectory.position_range`)."""
+    return float(_piece_position_excess_rad(robot, path).max())
 
 
 def _position_excess_rad(robot, path: Trajectory) -> float:
@@ -260,9 +258,9 @@ class _Planner:
         joint at rest there, and the global fallback stopped the motion at every knot for it (``panda-cart-0004``:
         3.134 s, against an optimum of 0.83 s).
         """
-        path = self.path_of(knots, K, h)
-        if _exact_position_excess_rad(self.robot, path) <= POSITION_TOLERANCE_RAD:
-            return K, path, 1.0, []
+        first = self.path_of(knots, K, h)
+        if _exact_position_excess_rad(self.robot, first) <= POSITION_TOLERANCE_RAD:
+            return K, first, 1.0, []
         candidates = []
         for factor in SPEED_FALLBACK_FACTORS:
             path = self.path_of(knots, K * factor, h) if factor > 0 else build_path(
@@ -270,7 +268,7 @@ class _Planner:
             if _exact_position_excess_rad(self.robot, path) <= POSITION_TOLERANCE_RAD:
                 candidates.append((K * factor, path, factor))
                 break
-        local = self.local_fallback(knots, K, h)
+        local = self.local_fallback(knots, K, h, first)
         if local is not None:
             candidates.append(local)
         if not candidates:
@@ -301,9 +299,9 @@ class _Planner:
         (K, path, factor), timed = best
         return (plan | {"K": K, "path": path, "factor": factor, "alternatives": []}, *timed)
 
-    def local_fallback(self, knots: Knots, K: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, Trajectory,
-                                                                                   float] | None:
-        """The knot-by-knot candidate of :meth:`within_position_limits`, or None.
+    def local_fallback(self, knots: Knots, K: np.ndarray, h: np.ndarray, path: Trajectory
+                       ) -> tuple[np.ndarray, Trajectory, float] | None:
+        """The knot-by-knot candidate of :meth:`within_position_limits` from the path of K, or None.
 
         The magnitudes at both ends of every transition that leaves a position limit take the next
         SPEED_FALLBACK_FACTORS entry (a knot brought to rest also gets a zero acceleration), until no transition
@@ -313,11 +311,10 @@ class _Planner:
         factors = np.array((1.0, *SPEED_FALLBACK_FACTORS))
         interior = np.zeros(knots.n_knots, dtype=bool)
         interior[knots.interior] = True
-        path = self.path_of(knots, K, h)
         while True:
             over = _piece_position_excess_rad(self.robot, path) > POSITION_TOLERANCE_RAD
-            scale = factors[level]
             if not over.any():
+                scale = factors[level]
                 return K * scale, path, float(scale.min())
             ends = np.zeros(knots.n_knots, dtype=bool)
             ends[:-1] |= over
