@@ -52,7 +52,7 @@ from ...core.validation import segment_deviation_m
 from ..shape import ShapeConstraints, step1_shape_constraints
 from .accelerations import knot_accelerations
 from .deviation import bound_rectification, knot_times_s, position_ik, segment_deviations, thesis_rectification
-from .knot_states import KnotStateProgramme, states_on
+from .knot_states import KnotStateProgramme, path_states, states_on
 from .options import ApPlusOptions
 from .path import Knots, build_path, nominal_durations_s
 from .timing import TimingInfo, profile_duration_s, time_grid, time_optimal, topp_profile
@@ -450,7 +450,8 @@ class _Planner:
         return knots, times_s
 
     def programme(self, knots: Knots, traj: Trajectory, bound_m: np.ndarray | None, movable: bool,
-                  every_transition: bool = False) -> tuple[dict, tuple | None]:
+                  every_transition: bool = False, path: tuple[Trajectory, int] | None = None
+                  ) -> tuple[dict, tuple | None]:
         """One stage of step 6 from step 5's trajectory (or, ``every_transition``, a refinement round from a kept one).
 
         Returns (what it did, (trajectory, timing, deviations, path, knots) or None).
@@ -464,6 +465,9 @@ class _Planner:
                 MOVEL one too); False: the knots stay.
             every_transition: a refinement round (``knot_refinements``): a knot is added inside every transition
                 and moved, whatever ``free_midpoints`` says (``movable`` must be True).
+            path: (step 5's path, the refinements of its timing): the programme starts on that path, its nominal
+                states at the knots (:func:`.knot_states.path_states`), instead of at the states ``traj`` passes
+                the knots with (None).
 
         The programme's path replaces ``traj`` only if its exact timing is faster, it keeps the joint position
         limits exactly and every MOVEL segment within ``bound_m`` on 1 ms samples. A programme or a timing that
@@ -471,7 +475,8 @@ class _Planner:
         """
         o = self.options
         t0 = time.perf_counter()
-        info: dict = {"kept": False, "moves_knots": movable, "duration_before_s": traj.duration_s}
+        info: dict = {"kept": False, "moves_knots": movable, "duration_before_s": traj.duration_s,
+                      "start": "timed" if path is None else "path"}
         if every_transition:
             info["refinement"] = True
         try:
@@ -485,7 +490,10 @@ class _Planner:
             if movable and not free.any():  # nothing to move: the fixed stage's programme
                 info["reason"] = "no knot can move (no rectification point, no MOVEA transition to split)"
                 return info | {"solve_time_s": time.perf_counter() - t0}, None
-            start = states_on(knots, traj, times)
+            if path is None:
+                start = states_on(knots, traj, times)
+            else:
+                start = path_states(knots, path[0], traj, times, time_grid(path[0], o.n_grid * 2 ** path[1]))
             samples = o.programme_samples
             for attempt in range(PROGRAMME_ATTEMPTS):
                 prog = KnotStateProgramme(
@@ -525,41 +533,63 @@ class _Planner:
         moved = replace(knots, q=sol.states.q.copy())
         return info, (new, timing, new_dev, path, moved)
 
-    def step6(self, knots: Knots, traj: Trajectory, dev: list) -> tuple[dict, tuple | None]:
+    def step6(self, knots: Knots, traj: Trajectory, dev: list, path: tuple[Trajectory, int] | None = None
+              ) -> tuple[dict, tuple | None]:
         """Step 6: the fixed stage (the knots stay) and, if any knot may move, the moving stage, both from step 5.
 
         The moving stage keeps every MOVEL segment within the bound or, without one, within step 5's deviation on
         that segment (moving the points never widens the shape). The faster kept result wins. Both start from
         step 5's trajectory: on the thesis task at 3 cm the moving stage reached 1.1325 s from there and 1.1513 s
         from the fixed stage's result; on 16 UR5 and Panda suite tasks, started from the fixed stage's result it
-        was slower on 6 (by 0.6-54 %), faster on 3 and within 0.5 % on 7. With ``fixed_stage = "fallback"`` the
-        moving stage runs first and the fixed one only when the moving stage's result is not kept. Then the
-        ``knot_refinements`` rounds (:meth:`refined`). Returns (the record of the stage or round that won, or of
-        the last one, with ``stages`` holding every record, the fixed stage first; the result or None).
+        was slower on 6 (by 0.6-54 %), faster on 3 and within 0.5 % on 7. With ``path_start`` (and ``path``, step
+        5's path and its timing's refinements) the moving stage runs from two starts (:meth:`moving_stage`). With
+        ``fixed_stage = "fallback"`` the moving stage runs first and the fixed one only when the moving stage's
+        result is not kept. Then the ``knot_refinements`` rounds (:meth:`refined`). Returns (the record of the
+        stage or round that won, or of the last one, with ``stages`` holding every record, the fixed stage first;
+        the result or None).
         """
         o, bound = self.options, self.options.max_deviation_m
         n_seg = len(self.movel)
         fixed_bound = None if bound is None else np.full(n_seg, bound)
         moving = o.free_rectification_points or o.free_midpoints or o.movel_midpoints
         if moving and o.fixed_stage == "fallback":  # the moving stage first, the fixed one only if it is not kept
-            info2, other = self.programme(knots, traj, self.shape_bound_m(dev), movable=True)
+            info2, other, records = self.moving_stage(knots, traj, dev, path)
             if other is not None:
                 return self.refined(info2 | {"kept": True, "stages": [{"moves_knots": False, "kept": False,
                                                                        "reason": "not run (fixed_stage = fallback)"},
-                                                                      info2]}, other, dev)
+                                                                      *records]}, other, dev)
             info, best = self.programme(knots, traj, fixed_bound, movable=False)
             return self.refined((info if best is not None else info2) | {"kept": best is not None,
-                                                                         "stages": [info, info2]}, best, dev)
+                                                                         "stages": [info, *records]}, best, dev)
         info, best = self.programme(knots, traj, fixed_bound, movable=False)
         stages = [info]
         if moving:
-            info2, other = self.programme(knots, traj, self.shape_bound_m(dev), movable=True)
-            stages.append(info2)
+            info2, other, records = self.moving_stage(knots, traj, dev, path)
+            stages.extend(records)
             if other is not None and (best is None or other[0].duration_s < best[0].duration_s):
                 info, best = info2, other
             elif best is None:
                 info = info2
         return self.refined(info | {"kept": best is not None, "stages": stages}, best, dev)
+
+    def moving_stage(self, knots: Knots, traj: Trajectory, dev: list, path: tuple[Trajectory, int] | None
+                     ) -> tuple[dict, tuple | None, list[dict]]:
+        """The moving stage from step 5's timed states and, with ``path_start``, from step 5's path too.
+
+        Returns (the record of the faster kept start, or of the last; its result or None; both records). The two
+        starts reach different local optima (``benchmarks/README.md``, "Two starts for the moving stage"): the
+        timed states carry the timing's transition durations, the path start keeps the path's geometry.
+        """
+        bound = self.shape_bound_m(dev)
+        info, best = self.programme(knots, traj, bound, movable=True)
+        records = [info]
+        if path is None or not self.options.path_start or info.get("moved_knots") == 0:
+            return info, best, records  # no second start, or no knot to move
+        info_p, other = self.programme(knots, traj, bound, movable=True, path=path)
+        records.append(info_p)
+        if other is not None and (best is None or other[0].duration_s < best[0].duration_s):
+            return info_p, other, records
+        return (info if best is not None else info_p), best, records
 
     def refined(self, info: dict, best: tuple | None, dev: list) -> tuple[dict, tuple | None]:
         """Step 6's refinement (``knot_refinements`` rounds) from the stages' result ``best``.
@@ -737,7 +767,7 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
     # step 6 is for speed: a result step 5 left over the bound is refused below (on the UR5 reliability tasks such
     # a programme took 134 s to fail; it can bring some within, e.g. the thesis task with no rectification point)
     if options.knot_programme and options.dynamic_via_speeds and not planner.segments_over_bound(dev):
-        programme, better = planner.step6(knots, traj, dev)
+        programme, better = planner.step6(knots, traj, dev, path=(plan["path"], timing.refinements))
         if better is not None:
             traj, timing, dev, path, knots = better
             plan = plan | {"path": path}

@@ -342,17 +342,37 @@ class KnotStateProgramme:
                         lbx[ca_[i]] = 0.0
         return lbx, ubx
 
+    def position_row_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds [rad], (S, n), of the joint position rows at the samples.
+
+        The limits less the margin band (``POSITION_MARGIN_FRACTION`` of the range), except in a transition one of
+        whose fixed knots (a via point, or a knot this programme does not move) lies inside the band: there that
+        joint's rows reach down (or up) to the knot's own position, never beyond the limit, so the path can leave the
+        knot. Before, the rows were widened to the start's samples wherever those entered the band, up to the limit
+        itself; a start whose real-time quintics swing past a limit (``panda-joint-0001``: 52 deg beyond joint 4's,
+        between via points 22-55 deg inside it) then let every converged path touch the limit at its samples and
+        cross it between them (by 0.002-0.4 deg at 12 and 24 samples per transition), and step 6 kept nothing.
+        """
+        K1 = self.knots.n_knots
+        fixed = np.ones(K1, dtype=bool)
+        for k, (_cv, _ca, cq) in self.cols.items():
+            fixed[k] = len(cq) == 0
+        lo = np.tile(self.q_lo, (self.n_tr, 1))
+        hi = np.tile(self.q_hi, (self.n_tr, 1))
+        for k in range(self.n_tr):
+            for j in (k, k + 1):
+                if fixed[j]:
+                    lo[k] = np.minimum(lo[k], np.maximum(self.knots.q[j], self.q_min))
+                    hi[k] = np.maximum(hi[k], np.minimum(self.knots.q[j], self.q_max))
+        return lo[self.sample_tr], hi[self.sample_tr]
+
     def solve(self, start: KnotStates, ipopt_options: dict | None = None) -> KnotStateSolve:
         """IPOPT from ``start`` (slowed first by :meth:`feasible_scaling`), variables scaled by the start's."""
         start = self.feasible_scaling(start)
         z0 = self.pack(start)
-        # a sample of the start inside the margin band (a via point near its limit) bounds itself: the rows stay
-        # feasible at the start, and never beyond the limit itself
-        pos0 = self.sample_states(start)[0].ravel()
         lbg, ubg = self._lbg.copy(), self._ubg.copy()
-        rows = self._position_rows
-        lbg[rows] = np.minimum(lbg[rows], np.maximum(pos0, np.tile(self.q_min, len(self.sample_tr))))
-        ubg[rows] = np.maximum(ubg[rows], np.minimum(pos0, np.tile(self.q_max, len(self.sample_tr))))
+        lo, hi = self.position_row_bounds()
+        lbg[self._position_rows], ubg[self._position_rows] = lo.ravel(), hi.ravel()
         scale = np.ones(self.nz)
         for cv, ca_, _ in self.cols.values():
             scale[cv] = max(SPEED_SCALE_FLOOR, float(np.max(np.abs(z0[cv]))))
@@ -389,3 +409,31 @@ def states_on(knots: Knots, trajectory: Trajectory, times_s: np.ndarray) -> Knot
     v[[0, -1]] = 0.0
     a[[0, -1]] = 0.0
     return KnotStates(v, a, np.diff(times_s), knots.q.copy())
+
+
+def path_states(knots: Knots, path: Trajectory, timed: Trajectory, times_s: np.ndarray,
+                grid: np.ndarray) -> KnotStates:
+    """The knots' states on ``path`` itself, in its nominal time (a start on the path's own geometry).
+
+    ``timed`` is ``path`` timed on ``grid`` (its breakpoints are the grid's points: :func:`.timing.reconstruct`),
+    passing the knots at ``times_s``, which are among its breakpoints. The states are the path's speeds and
+    accelerations at the knots' nominal times, the durations the nominal ones: the quintics through them are
+    ``path``'s pieces (split at any knot added inside a piece), so the start keeps every position limit the path
+    keeps, and :meth:`KnotStateProgramme.solve` slows it uniformly until its samples keep the torque limits.
+
+    :func:`states_on` (the other start) takes the timed trajectory's states at the knots: the transitions keep the
+    timing's durations, but its quintics in real time are not the path and can swing far from it (52 deg past a
+    joint limit on ``panda-joint-0001``, whose path keeps it).
+    """
+    b = timed.breakpoints_s
+    if len(b) != len(grid):
+        raise ValueError(f"the timed trajectory has {len(b)} breakpoints, its grid {len(grid)} points")
+    idx = np.searchsorted(b, times_s)
+    idx = np.clip(idx, 0, len(b) - 1)
+    if not np.allclose(b[idx], times_s, rtol=0.0, atol=1e-12):
+        raise ValueError("the knots' times are not breakpoints of the timed trajectory")
+    sigma = grid[idx]
+    v, a = path.qd(sigma), path.evaluate(sigma, 2)
+    v[[0, -1]] = 0.0
+    a[[0, -1]] = 0.0
+    return KnotStates(v, a, np.diff(sigma), knots.q.copy())

@@ -75,6 +75,9 @@ class ApPlusOptions:
             timing is faster, and the rounds stop at the first one not kept. Measured with 2 rounds on 48 suite
             tasks (``experiments/suites/README.md``): T 0.978 / 0.913 / 0.898 of the default's (median, IRB-6 /
             UR5 / Panda), never slower, at 8-10 times the compute.
+        path_start: step 6's moving stage runs from a second start, step 5's path itself (its nominal states at the
+            knots, slowed uniformly until the samples keep the torque limits), beside step 5's timed states; the
+            faster kept result is taken. Measured in ``benchmarks/README.md`` ("Two starts for the moving stage").
         fixed_stage: when step 6's fixed stage runs beside the moving one: ``"always"`` (both run, the faster result
             is kept) or ``"fallback"`` (the moving stage first; the fixed stage only when the moving stage's result
             is not kept). Measured (``benchmarks/README.md``): the same T on 299 of the 300 suite tasks at 0.72-0.73x
@@ -111,6 +114,7 @@ class ApPlusOptions:
     free_rectification_points: bool = True
     free_midpoints: bool = True
     movel_midpoints: bool = False
+    path_start: bool = True
     fixed_stage: str = "always"
     knot_refinements: int = 0
     avoid_obstacles: bool = True
