@@ -450,7 +450,7 @@ class _Planner:
         return knots, times_s
 
     def programme(self, knots: Knots, traj: Trajectory, bound_m: np.ndarray | None, movable: bool,
-                  every_transition: bool = False, path: tuple[Trajectory, int] | None = None
+                  every_transition: bool = False, start_path: tuple[Trajectory, int] | None = None
                   ) -> tuple[dict, tuple | None]:
         """One stage of step 6 from step 5's trajectory (or, ``every_transition``, a refinement round from a kept one).
 
@@ -465,7 +465,7 @@ class _Planner:
                 MOVEL one too); False: the knots stay.
             every_transition: a refinement round (``knot_refinements``): a knot is added inside every transition
                 and moved, whatever ``free_midpoints`` says (``movable`` must be True).
-            path: (step 5's path, the refinements of its timing): the programme starts on that path, its nominal
+            start_path: (step 5's path, the refinements of its timing): the programme starts on that path, its nominal
                 states at the knots (:func:`.knot_states.path_states`), instead of at the states ``traj`` passes
                 the knots with (None).
 
@@ -476,7 +476,7 @@ class _Planner:
         o = self.options
         t0 = time.perf_counter()
         info: dict = {"kept": False, "moves_knots": movable, "duration_before_s": traj.duration_s,
-                      "start": "timed" if path is None else "path"}
+                      "start": "timed" if start_path is None else "path"}
         if every_transition:
             info["refinement"] = True
         try:
@@ -490,10 +490,11 @@ class _Planner:
             if movable and not free.any():  # nothing to move: the fixed stage's programme
                 info["reason"] = "no knot can move (no rectification point, no MOVEA transition to split)"
                 return info | {"solve_time_s": time.perf_counter() - t0}, None
-            if path is None:
+            if start_path is None:
                 start = states_on(knots, traj, times)
             else:
-                start = path_states(knots, path[0], traj, times, time_grid(path[0], o.n_grid * 2 ** path[1]))
+                p5, refinements = start_path
+                start = path_states(knots, p5, traj, times, time_grid(p5, o.n_grid * 2 ** refinements))
             samples = o.programme_samples
             for attempt in range(PROGRAMME_ATTEMPTS):
                 prog = KnotStateProgramme(
@@ -585,7 +586,7 @@ class _Planner:
         records = [info]
         if path is None or not self.options.path_start or info.get("moved_knots") == 0:
             return info, best, records  # no second start, or no knot to move
-        info_p, other = self.programme(knots, traj, bound, movable=True, path=path)
+        info_p, other = self.programme(knots, traj, bound, movable=True, start_path=path)
         records.append(info_p)
         if other is not None and (best is None or other[0].duration_s < best[0].duration_s):
             return info_p, other, records
