@@ -68,14 +68,17 @@ def test_deviation_bound_holds_on_the_trajectory(robot, planned):
 
 def test_step6_moving_stage_never_widens_the_shape(planned):
     """Without a bound, step 6's moving stage keeps every MOVEL segment within step 5's own deviation (case B: its
-    result is kept, and the faster fixed stage's is the answer)."""
+    result is kept from both of its starts, and the faster fixed stage's is the answer)."""
     d = planned["default"].diagnostics
-    fixed, moving = d.programme["stages"]
-    assert not fixed["moves_knots"] and moving["moves_knots"] and moving["kept"]
+    fixed, *moving = d.programme["stages"]
+    assert [m["start"] for m in moving] == ["timed", "path"] and fixed["start"] == "timed"
+    assert not fixed["moves_knots"]
     step5 = planned["search"].diagnostics.deviation_m
-    np.testing.assert_allclose(moving["bound_m"], np.maximum(step5, MIN_SHAPE_BOUND_M), rtol=0, atol=0)
-    assert all(dev <= b for dev, b in zip(moving["deviation_m"], moving["bound_m"], strict=True))
-    assert planned["default"].duration_s == min(fixed["duration_s"], moving["duration_s"])
+    for m in moving:
+        assert m["moves_knots"] and m["kept"]
+        np.testing.assert_allclose(m["bound_m"], np.maximum(step5, MIN_SHAPE_BOUND_M), rtol=0, atol=0)
+        assert all(dev <= b for dev, b in zip(m["deviation_m"], m["bound_m"], strict=True))
+    assert planned["default"].duration_s == min(s["duration_s"] for s in d.programme["stages"]) == fixed["duration_s"]
 
 
 def test_step6_moves_a_knot_inside_every_movea_transition(robot):
@@ -84,10 +87,10 @@ def test_step6_moves_a_knot_inside_every_movea_transition(robot):
     task = thesis_task("MOVEA")
     res = plan_ap_plus(robot, task)
     d = res.diagnostics
-    fixed, moving = d.programme["stages"]
-    assert moving["moved_knots"] == 3 and d.knot_kinds == ("via", "free") * 3 + ("via",)
+    fixed, *moving = d.programme["stages"]
+    assert [m["moved_knots"] for m in moving] == [3, 3] and d.knot_kinds == ("via", "free") * 3 + ("via",)
     assert d.rectification_points == [0, 0, 0]  # a free knot is not a rectification point
-    assert res.duration_s == moving["duration_s"] < fixed["duration_s"]
+    assert res.duration_s == min(m["duration_s"] for m in moving) < fixed["duration_s"]
     rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
     assert rep.passed, rep.failures
     # with both switches off, step 6 is its fixed stage alone (the ablation entry ap_plus_fixed_knots)
@@ -104,10 +107,10 @@ def test_a_refinement_round_splits_every_transition_and_is_kept_only_when_faster
     task = thesis_task("MOVEA")
     base = plan_ap_plus(robot, task)
     res = plan_ap_plus(robot, task, ApPlusOptions(knot_refinements=1))
-    fixed, moving, round_1 = res.diagnostics.programme["stages"]
+    fixed, moving, moving_path, round_1 = res.diagnostics.programme["stages"]
     assert round_1["refinement"] and round_1["kept"] and round_1["moved_knots"] == 9
     assert res.diagnostics.knot_kinds == ("via", "free", "free", "free") * 3 + ("via",)
-    assert round_1["duration_before_s"] == base.duration_s == moving["duration_s"]
+    assert round_1["duration_before_s"] == base.duration_s == min(moving["duration_s"], moving_path["duration_s"])
     assert res.duration_s == round_1["duration_s"] < base.duration_s
     rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
     assert rep.passed, rep.failures
@@ -120,8 +123,8 @@ def test_a_refinement_round_splits_every_transition_and_is_kept_only_when_faster
 def test_a_refinement_round_that_is_not_faster_leaves_the_result(robot, planned):
     res = plan_ap_plus(robot, planned["task"], ApPlusOptions(knot_refinements=2))
     stages = res.diagnostics.programme["stages"]
-    assert len(stages) == 3 and stages[2]["refinement"] and not stages[2]["kept"]  # the first round stops them
-    assert stages[2]["reason"] == "not faster" and stages[2]["duration_s"] > planned["default"].duration_s
+    assert len(stages) == 4 and stages[3]["refinement"] and not stages[3]["kept"]  # the first round stops them
+    assert stages[3]["reason"] == "not faster" and stages[3]["duration_s"] > planned["default"].duration_s
     assert res.duration_s == planned["default"].duration_s
     assert res.diagnostics.knot_kinds == planned["default"].diagnostics.knot_kinds
 
@@ -132,11 +135,12 @@ def test_movel_midpoints_split_every_movel_transition_within_step5s_shape(robot,
     fixed stage (1.1224 s against 1.1316 s here); the trajectory passes the validator."""
     res = plan_ap_plus(robot, planned["task"], ApPlusOptions(movel_midpoints=True))
     default = planned["default"]
-    fixed, moving = res.diagnostics.programme["stages"]
+    fixed, moving, moving_path = res.diagnostics.programme["stages"]
     kinds = res.diagnostics.knot_kinds
     assert kinds[::2] == default.diagnostics.knot_kinds and set(kinds[1::2]) == {"free"}
     assert fixed["duration_s"] == default.diagnostics.programme["stages"][0]["duration_s"]  # the same fixed stage
     assert moving["kept"] and res.duration_s == moving["duration_s"] < default.duration_s
+    assert moving_path["start"] == "path" and moving_path["duration_s"] > moving["duration_s"]
     step5 = planned["search"].diagnostics.deviation_m
     np.testing.assert_allclose(moving["bound_m"], np.maximum(step5, MIN_SHAPE_BOUND_M), rtol=0, atol=0)
     assert all(dev <= b for dev, b in zip(moving["deviation_m"], moving["bound_m"], strict=True))
@@ -163,7 +167,7 @@ def test_a_via_point_on_a_joint_limit_rests_that_joint_only():
     """A via point with a joint on its limit: every speed along step 1's direction crosses it, so step 5 comes to
     rest (3.40 s here; the knot-by-knot fallback's path, 3.50 s, is slower on this task), and step 6's programme
     holds that joint at rest there, its acceleration inside the limit, so its path keeps the limit and is kept
-    (1.042 s here). Before, every programme's path crossed the limit by 0.005-0.06 deg and was refused, and the
+    (1.042 s here, the moving stage's from step 5's path). Before, every programme's path crossed the limit by 0.005-0.06 deg and was refused, and the
     suite's panda-cart-0004 stayed at rest at every knot (3.134 s against an optimum of 0.83 s)."""
     panda = make_robot("panda")
     points = tuple(ViaPoint(q_rad=tuple(q), command="MOVEA" if k == 0 else "MOVEL")
@@ -174,11 +178,50 @@ def test_a_via_point_on_a_joint_limit_rests_that_joint_only():
     d = res.diagnostics
     assert d.position_fallback == 0.0
     stages = d.programme["stages"]
-    assert all(s["kept"] for s in stages)
+    # the fixed stage is kept, and a moving one (here from step 5's path: the timed states' quintics swing 20-30 deg
+    # past a limit, and that start's iterate ends past it)
+    assert stages[0]["kept"] and any(s["kept"] for s in stages[1:])
     assert res.duration_s < 0.5 * stages[0]["duration_before_s"]
     t_p2 = res.trajectory.via_times_s[1]
     assert res.trajectory.qd(np.array([t_p2]))[0, 4] == pytest.approx(0.0, abs=1e-9)
     assert res.trajectory.position_range()[1][4] <= panda.limits.q_upper_rad[4] + 1e-9
+    rep = validate(res.trajectory, panda, task.joint_points(panda), constraint_set=res.constraint_set)
+    assert rep.passed, rep.failures
+
+
+# The joint points of the Panda suite's panda-joint-0001 (seed 82; experiments/suites/panda.toml): MOVEA, MOVEL, MOVEA,
+# MOVEA
+PANDA_START_PAST_A_LIMIT_RAD = [
+    [1.8998667116273595, -1.290434094772787, 2.226638251663243, -2.692771586508775, 1.9382077868700383,
+     1.0103250783056053, 1.1802123009385643],
+    [-1.8007073681899852, 1.1935072787853445, -1.0106071490468975, -2.1138570872817786, -0.7975399366963596,
+     3.272712496276223, -1.5450503671982434],
+    [-1.755433449024526, -0.5393032823061775, -1.7477363157974812, -0.9414109076244705, 2.023465205094761,
+     2.6704224452982643, 2.030837445376237],
+    [-1.6601924534615333, -0.5952146141346755, -1.1452792904419515, -0.9351478957017121, -0.9503988342733665,
+     0.7906357790058638, -2.229378322685411]]
+
+
+def test_a_start_swinging_past_a_limit_leaves_step6_its_results():
+    """panda-joint-0001: the quintics of step 5's timed states at the knots swing 52 deg past joint 4's limit in
+    transition 2 (the path itself keeps it, 8-23 deg inside). The programme's position rows used to widen to such a
+    start up to the limit itself, so both stages' converged paths touched the limit at their samples and crossed it
+    between them (by 0.04 and 0.002 deg), and step 6 kept nothing (1.650 s, 2.1 x the suite's T*). Now the rows keep
+    the band there: the fixed stage is kept (0.922 s here); the moving stage from the timed states still ends past
+    the limit (it stops at its iteration cap), and the one from step 5's path is kept and faster (0.848 s here)."""
+    panda = make_robot("panda")
+    points = tuple(ViaPoint(q_rad=tuple(q), command=c)
+                   for q, c in zip(PANDA_START_PAST_A_LIMIT_RAD, ("MOVEA", "MOVEL", "MOVEA", "MOVEA"), strict=True))
+    task = Task(robot="panda", points=points)
+    res = plan_ap_plus(panda, task)
+    fixed, moving, moving_path = res.diagnostics.programme["stages"]
+    step5 = fixed["duration_before_s"]
+    assert fixed["kept"] and fixed["duration_s"] < 0.6 * step5
+    assert not moving["kept"] and "leaves a joint position limit" in moving["reason"]
+    assert moving_path["start"] == "path" and moving_path["kept"]
+    assert res.duration_s == moving_path["duration_s"] < fixed["duration_s"]
+    lo, hi = res.trajectory.position_range()
+    assert np.all(lo >= np.asarray(panda.limits.q_lower_rad)) and np.all(hi <= np.asarray(panda.limits.q_upper_rad))
     rep = validate(res.trajectory, panda, task.joint_points(panda), constraint_set=res.constraint_set)
     assert rep.passed, rep.failures
 
@@ -217,7 +260,7 @@ def test_step6_moving_stage_is_skipped_when_no_knot_can_move(robot):
     """Case A has no rectification point: without free_midpoints the moving stage has nothing to move, so it
     builds no programme (it would be the fixed stage's) and the fixed stage's result is the answer."""
     res = plan_ap_plus(robot, thesis_task("MOVEA"), ApPlusOptions(free_midpoints=False))
-    fixed, moving = res.diagnostics.programme["stages"]
+    fixed, moving = res.diagnostics.programme["stages"]  # no second start either
     assert moving["moves_knots"] and moving["moved_knots"] == 0 and "iterations" not in moving
     assert moving["reason"].startswith("no knot can move")
     assert fixed["kept"] and res.duration_s == fixed["duration_s"]
@@ -229,10 +272,11 @@ def test_fixed_stage_fallback_keeps_the_moving_stage_and_runs_the_fixed_one_only
     the moving stage has nothing to move, the fixed stage runs and its result is the answer."""
     task = planned["task"]
     res = plan_ap_plus(robot, task, ApPlusOptions(fixed_stage="fallback"))
-    fixed, moving = res.diagnostics.programme["stages"]
-    assert fixed["reason"].startswith("not run") and "iterations" not in fixed and moving["kept"]
-    default_moving = planned["default"].diagnostics.programme["stages"][1]
-    assert res.duration_s == moving["duration_s"] == default_moving["duration_s"]
+    fixed, *moving = res.diagnostics.programme["stages"]
+    assert fixed["reason"].startswith("not run") and "iterations" not in fixed and all(m["kept"] for m in moving)
+    default_moving = planned["default"].diagnostics.programme["stages"][1:]
+    assert [m["duration_s"] for m in moving] == [m["duration_s"] for m in default_moving]
+    assert res.duration_s == min(m["duration_s"] for m in moving)
     assert res.duration_s >= planned["default"].duration_s
     rep = validate(res.trajectory, robot, task.joint_points(robot), constraint_set=res.constraint_set)
     assert rep.passed, rep.failures

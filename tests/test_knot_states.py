@@ -15,16 +15,19 @@ from trajopt.planner.plus.knot_states import (
     KnotStates,
     displacement_basis,
     hermite_basis,
+    path_states,
     sample_function,
     states_on,
 )
 from trajopt.planner.plus.path import Knots
+from trajopt.planner.plus.timing import time_grid
 
 BASIS_TOL = 1e-12  # the basis against the piece's monomial coefficients (round-off)
 DYNAMICS_TOL_NM = 1e-9  # [N m] symbolic RNEA against pinocchio.rnea (round-off)
 SOLUTION_TOL = 1e-6  # IPOPT's constraint violation at a converged solution (its tol is 1e-6)
 BOUND_M = 0.03
 ORTHOGONAL_TOL = 1e-12  # a free point's move along its direction, relative to its largest move (round-off)
+PATH_TOL = 1e-12  # [rad, rad/s] the quintics through path_states against the path's own pieces (round-off)
 
 
 @pytest.fixture(scope="module")
@@ -165,3 +168,69 @@ def test_a_recorded_signal_stops_the_programme_before_its_first_iteration(robot,
         interrupts.STATE.signal_number = None
     sol = prog.solve(start)  # the flag cleared: the same programme converges
     assert sol.solved and sol.iterations > 1, sol.status
+
+
+def test_path_states_are_the_paths_own_pieces(robot, searched):
+    """The path start: the quintics through the path's nominal states at its knots are its pieces, and with a knot
+    added inside a transition (at a breakpoint of the timed trajectory, as the moving stage adds one) the two
+    quintics either side are that piece split, so the start keeps the path's geometry; but for the first and last
+    transitions, since the programme's ends are at rest with zero acceleration (the path's are not: 23 and 29
+    rad/s^2 here)."""
+    res, knots, d = searched
+    timed = res.trajectory
+    grid = time_grid(d.path, ApPlusOptions().n_grid * 2 ** d.timing.refinements)
+    times = knot_times_s(knots, timed)
+    b = timed.breakpoints_s
+    t_mid = b[(b > times[1]) & (b < times[2])][3]
+    q_mid = timed.q(np.array([t_mid]))[0]
+    split = knots.insert(1, q_mid, knots.direction[1], np.zeros(6), "free")
+    for kn, ts in ((knots, times), (split, np.insert(times, 2, t_mid))):
+        st = path_states(kn, d.path, timed, ts, grid)
+        own = st.path(kn)
+        np.testing.assert_allclose(own.breakpoints_s[[0, -1]], d.path.breakpoints_s[[0, -1]], rtol=0, atol=1e-12)
+        inner = d.path.breakpoints_s[[1, -2]]  # the interior transitions
+        tau = np.linspace(inner[0], inner[1], 2001)
+        np.testing.assert_allclose(own.q(tau), d.path.q(tau), rtol=0, atol=PATH_TOL)
+        np.testing.assert_allclose(own.qd(tau), d.path.qd(tau), rtol=0, atol=PATH_TOL)
+    # the other start, the timed trajectory's states at the knots, is not the path: its quintics leave it
+    timed_start = states_on(knots, timed, times).path(knots)
+    u = np.linspace(0.0, 1.0, 201)[1:-1]
+    k = 1  # the second transition, compared at the same fraction of each one's duration
+    on_timed = timed_start.q(timed_start.breakpoints_s[k] + u * np.diff(timed_start.breakpoints_s)[k])
+    on_path = d.path.q(d.path.breakpoints_s[k] + u * np.diff(d.path.breakpoints_s)[k])
+    assert np.abs(on_timed - on_path).max() > 1e3 * PATH_TOL
+    with pytest.raises(ValueError, match="not breakpoints"):
+        path_states(knots, d.path, timed, times + 1e-6, grid)
+
+
+def test_position_rows_keep_the_band_except_near_a_fixed_knot_inside_it(robot, searched):
+    """The joint position rows keep the margin band, except in the transitions of a fixed knot lying inside it, where
+    that joint's rows reach the knot's own position (never past the limit); a knot the programme moves relaxes
+    nothing (it can leave the band)."""
+    from dataclasses import replace
+
+    res, knots, d = searched
+    q = knots.q.copy()
+    via = int(np.flatnonzero(knots.is_via)[1])  # P2, an interior via point
+    rect = int(np.flatnonzero(~knots.is_via)[0])  # a rectification point
+    lo_lim, hi_lim = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    band = 0.01 * (hi_lim - lo_lim)
+    q[via, 0] = hi_lim[0] - 0.25 * band[0]
+    q[rect, 1] = lo_lim[1] + 0.5 * band[1]
+    near = replace(knots, q=q)
+    for free in (False, True):
+        prog = KnotStateProgramme(robot, near, ConstraintSet.TORQUE, torque_margin=0.005, free_directions=True,
+                                  accelerations=True, free_positions=free, code="vm")
+        lo, hi = prog.position_row_bounds()
+        assert lo.shape == hi.shape == (len(prog.sample_tr), robot.nq)
+        touches = lambda k: (prog.sample_tr == k - 1) | (prog.sample_tr == k)  # noqa: E731 (samples of k's transitions)
+        at_via = touches(via)
+        assert np.all(hi[at_via, 0] == q[via, 0]) and np.all(hi[~at_via, 0] == prog.q_hi[0])
+        at_rect = touches(rect)
+        relaxed = at_rect if not free else np.zeros_like(at_rect)  # a moving knot relaxes nothing
+        assert np.all(lo[relaxed, 1] == q[rect, 1]) and np.all(lo[~relaxed, 1] == prog.q_lo[1])
+        assert np.all(lo >= lo_lim) and np.all(hi <= hi_lim)
+    prog = KnotStateProgramme(robot, knots, ConstraintSet.TORQUE, torque_margin=0.005, free_directions=True,
+                              accelerations=True, code="vm")
+    lo, hi = prog.position_row_bounds()  # the thesis task's knots are all outside the band: the band everywhere
+    assert np.all(lo == prog.q_lo) and np.all(hi == prog.q_hi)

@@ -63,7 +63,11 @@ POSITION_SAMPLES_PER_TRANSITION = 20  # nominal-time samples per transition for 
 POSITION_TOLERANCE_RAD = 1e-9  # [rad] excursion beyond a joint limit that counts as leaving it
 SPEED_FALLBACK_FACTORS = (0.5, 0.25, 0.0)  # magnitudes tried, times the chosen ones, when a joint leaves its limits
 MAX_FINAL_ROUNDS = 3  # extra rounds when the trajectory's own deviation (1 ms samples) is over the bound
-PROGRAMME_ATTEMPTS = 2  # step 6 solves again, with twice the samples, when its converged path leaves a position limit
+# step 6 solves again (from its solution) when its converged path leaves a position limit between its samples, the
+# rows of the transitions and joints that do moved inside by REPAIR_FACTOR x the excess; before, it doubled the samples,
+# which shrank the excess (0.04 -> 0.002 deg on panda-joint-0001) but did not remove it
+PROGRAMME_ATTEMPTS = 3
+REPAIR_FACTOR = 2.0
 REST_HAND_SPEED_M_S = 1e-9  # [m/s] (and [m] for the radial fallback) below it a direction is taken as zero
 MIN_SHAPE_BOUND_M = 1e-3  # [m] floor of a segment's bound in step 6's moving stage without max_deviation_m
 # improvement 4: a knot added where the hand goes deepest into an obstacle is put this far outside its sphere
@@ -495,23 +499,29 @@ class _Planner:
             else:
                 p5, refinements = start_path
                 start = path_states(knots, p5, traj, times, time_grid(p5, o.n_grid * 2 ** refinements))
-            samples = o.programme_samples
+            prog = KnotStateProgramme(
+                self.robot, knots, self.cs, torque_margin=o.torque_margin, free_directions=o.free_directions,
+                accelerations=o.boundary_accelerations, free_positions=free,
+                bound_m=None if bound_m is None else bound_m * o.programme_bound_fraction,
+                via_xyz=self.shape.poses[:, :3], movel=self.movel, samples_per_transition=o.programme_samples,
+                obstacles=self.obstacles)
+            tighten, state = None, start
             for attempt in range(PROGRAMME_ATTEMPTS):
-                prog = KnotStateProgramme(
-                    self.robot, knots, self.cs, torque_margin=o.torque_margin, free_directions=o.free_directions,
-                    accelerations=o.boundary_accelerations, free_positions=free,
-                    bound_m=None if bound_m is None else bound_m * o.programme_bound_fraction,
-                    via_xyz=self.shape.poses[:, :3], movel=self.movel, samples_per_transition=samples,
-                    obstacles=self.obstacles)
-                sol = prog.solve(start, {"max_iter": int(o.programme_max_iterations),
-                                         "max_wall_time": float(o.programme_max_time_s)})
-                info |= {"status": sol.status, "iterations": sol.iterations, "sampled_duration_s": sol.duration_s,
-                         "samples_per_transition": samples, "attempts": attempt + 1}
+                sol = prog.solve(state, {"max_iter": int(o.programme_max_iterations),
+                                         "max_wall_time": float(o.programme_max_time_s)}, tighten_rad=tighten)
+                info |= {"status": sol.status, "iterations": info.get("iterations", 0) + sol.iterations,
+                         "sampled_duration_s": sol.duration_s, "samples_per_transition": o.programme_samples,
+                         "attempts": attempt + 1}
                 path = sol.states.path(knots)
-                excess = _exact_position_excess_rad(self.robot, path)
+                below, above = prog.limit_excess_rad(path)
+                excess = float(max(below.max(), above.max()))
                 if excess <= POSITION_TOLERANCE_RAD or not sol.solved:
                     break
-                samples *= 2  # the quintics bulged past a limit between the samples: sample them twice as densely
+                # the quintics bulged past a limit between the samples: the rows of those transitions and joints move
+                # inside by REPAIR_FACTOR x the excess, and the programme is solved again from its solution
+                below, above = REPAIR_FACTOR * below, REPAIR_FACTOR * above
+                tighten = (below, above) if tighten is None else (tighten[0] + below, tighten[1] + above)
+                state = sol.states
             if excess > POSITION_TOLERANCE_RAD:
                 info["reason"] = f"its path leaves a joint position limit by {np.degrees(excess):.3g} deg"
                 return info | {"solve_time_s": time.perf_counter() - t0}, None

@@ -342,36 +342,56 @@ class KnotStateProgramme:
                         lbx[ca_[i]] = 0.0
         return lbx, ubx
 
-    def position_row_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lower, upper) bounds [rad], (S, n), of the joint position rows at the samples.
+    def position_row_bounds(self, start: KnotStates) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds [rad], (S, n), of the joint position rows at the samples, for a solve from ``start``.
 
-        The limits less the margin band (``POSITION_MARGIN_FRACTION`` of the range), except in a transition one of
-        whose fixed knots (a via point, or a knot this programme does not move) lies inside the band: there that
-        joint's rows reach down (or up) to the knot's own position, never beyond the limit, so the path can leave the
-        knot. Before, the rows were widened to the start's samples wherever those entered the band, up to the limit
-        itself; a start whose real-time quintics swing past a limit (``panda-joint-0001``: 52 deg beyond joint 4's,
-        between via points 22-55 deg inside it) then let every converged path touch the limit at its samples and
-        cross it between them (by 0.002-0.4 deg at 12 and 24 samples per transition), and step 6 kept nothing.
+        The limits less the margin band (``POSITION_MARGIN_FRACTION`` of the range), except where the start's own
+        sample lies inside the band but within the limits (a via point near its limit, and the path leaving it):
+        there the row reaches the start's position, so the rows hold at the start. A start sample past a limit gets
+        the band: the rows used to widen to the limit itself there, and a start whose real-time quintics swing past
+        a limit (``panda-joint-0001``: 52 deg past joint 4's, between via points 22-55 deg inside it) then let every
+        converged path touch the limit at its samples and cross it between them (by 0.002-0.4 deg at 12 and 24
+        samples per transition), so that step 6 kept nothing.
         """
-        K1 = self.knots.n_knots
-        fixed = np.ones(K1, dtype=bool)
-        for k, (_cv, _ca, cq) in self.cols.items():
-            fixed[k] = len(cq) == 0
-        lo = np.tile(self.q_lo, (self.n_tr, 1))
-        hi = np.tile(self.q_hi, (self.n_tr, 1))
-        for k in range(self.n_tr):
-            for j in (k, k + 1):
-                if fixed[j]:
-                    lo[k] = np.minimum(lo[k], np.maximum(self.knots.q[j], self.q_min))
-                    hi[k] = np.maximum(hi[k], np.minimum(self.knots.q[j], self.q_max))
-        return lo[self.sample_tr], hi[self.sample_tr]
+        S = len(self.sample_tr)
+        pos0 = self.sample_states(start)[0]  # (S, n)
+        lo, hi = np.tile(self.q_lo, (S, 1)), np.tile(self.q_hi, (S, 1))
+        inside = (pos0 >= self.q_min) & (pos0 <= self.q_max)
+        lo = np.where(inside, np.minimum(lo, pos0), lo)
+        hi = np.where(inside, np.maximum(hi, pos0), hi)
+        return lo, hi
 
-    def solve(self, start: KnotStates, ipopt_options: dict | None = None) -> KnotStateSolve:
-        """IPOPT from ``start`` (slowed first by :meth:`feasible_scaling`), variables scaled by the start's."""
+    def limit_excess_rad(self, path: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+        """(below the lower limits, above the upper ones) [rad], each (transitions, n), of a path of these knots.
+
+        Exact (:meth:`~trajopt.core.trajectory.Trajectory.piece_position_ranges`); 0 where a transition keeps the limit.
+        """
+        lo, hi = path.piece_position_ranges()
+        return np.maximum(self.q_min - lo, 0.0), np.maximum(hi - self.q_max, 0.0)
+
+    def fixed_knot_samples(self) -> np.ndarray:
+        """(S,) True at the samples that are a knot this programme does not move (their position rows are constant)."""
+        at_knot = np.concatenate([self.sample_theta[:-1] == 0.0, [True]])
+        knot = np.where(at_knot, self.sample_tr + (np.arange(len(self.sample_tr)) == len(self.sample_tr) - 1), -1)
+        moving = {k for k, (_cv, _ca, cq) in self.cols.items() if len(cq)}
+        return at_knot & ~np.isin(knot, list(moving))
+
+    def solve(self, start: KnotStates, ipopt_options: dict | None = None,
+              tighten_rad: tuple[np.ndarray, np.ndarray] | None = None) -> KnotStateSolve:
+        """IPOPT from ``start`` (slowed first by :meth:`feasible_scaling`), variables scaled by the start's.
+
+        ``tighten_rad``: (lower, upper), each (transitions, n) [rad], by which the position rows of every sample in
+        a transition are moved inside (the lower bound up, the upper one down), except at the knots it does not move
+        (a repair after a path that crossed a limit between its samples, :meth:`limit_excess_rad`).
+        """
         start = self.feasible_scaling(start)
         z0 = self.pack(start)
         lbg, ubg = self._lbg.copy(), self._ubg.copy()
-        lo, hi = self.position_row_bounds()
+        lo, hi = self.position_row_bounds(start)
+        if tighten_rad is not None:
+            keep = self.fixed_knot_samples()[:, None]
+            lo = np.where(keep, lo, np.minimum(lo + np.asarray(tighten_rad[0])[self.sample_tr], self.q_max))
+            hi = np.where(keep, hi, np.maximum(hi - np.asarray(tighten_rad[1])[self.sample_tr], self.q_min))
         lbg[self._position_rows], ubg[self._position_rows] = lo.ravel(), hi.ravel()
         scale = np.ones(self.nz)
         for cv, ca_, _ in self.cols.values():
@@ -418,8 +438,10 @@ def path_states(knots: Knots, path: Trajectory, timed: Trajectory, times_s: np.n
     ``timed`` is ``path`` timed on ``grid`` (its breakpoints are the grid's points: :func:`.timing.reconstruct`),
     passing the knots at ``times_s``, which are among its breakpoints. The states are the path's speeds and
     accelerations at the knots' nominal times, the durations the nominal ones: the quintics through them are
-    ``path``'s pieces (split at any knot added inside a piece), so the start keeps every position limit the path
-    keeps, and :meth:`KnotStateProgramme.solve` slows it uniformly until its samples keep the torque limits.
+    ``path``'s pieces (split at any knot added inside a piece), but for the first and last transitions, whose rest
+    ends have zero acceleration in the programme (the path's end accelerations are not zero). The start keeps the
+    path's geometry, and :meth:`KnotStateProgramme.solve` slows it uniformly until its samples keep the torque
+    limits.
 
     :func:`states_on` (the other start) takes the timed trajectory's states at the knots: the transitions keep the
     timing's durations, but its quintics in real time are not the path and can swing far from it (52 deg past a
