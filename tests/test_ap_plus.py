@@ -167,8 +167,9 @@ def test_a_via_point_on_a_joint_limit_rests_that_joint_only():
     """A via point with a joint on its limit: every speed along step 1's direction crosses it, so step 5 comes to
     rest (3.40 s here; the knot-by-knot fallback's path, 3.50 s, is slower on this task), and step 6's programme
     holds that joint at rest there, its acceleration inside the limit, so its path keeps the limit and is kept
-    (1.042 s here, the moving stage's from step 5's path). Before, every programme's path crossed the limit by 0.005-0.06 deg and was refused, and the
-    suite's panda-cart-0004 stayed at rest at every knot (3.134 s against an optimum of 0.83 s)."""
+    (1.042 s from step 5's timed states, 1.036 s from its path). Before, every programme's path crossed the limit by
+    0.005-0.06 deg and was refused, and the suite's panda-cart-0004 stayed at rest at every knot (3.134 s against an
+    optimum of 0.83 s)."""
     panda = make_robot("panda")
     points = tuple(ViaPoint(q_rad=tuple(q), command="MOVEA" if k == 0 else "MOVEL")
                    for k, q in enumerate(PANDA_ON_A_LIMIT_RAD))
@@ -178,9 +179,7 @@ def test_a_via_point_on_a_joint_limit_rests_that_joint_only():
     d = res.diagnostics
     assert d.position_fallback == 0.0
     stages = d.programme["stages"]
-    # the fixed stage is kept, and a moving one (here from step 5's path: the timed states' quintics swing 20-30 deg
-    # past a limit, and that start's iterate ends past it)
-    assert stages[0]["kept"] and any(s["kept"] for s in stages[1:])
+    assert stages[0]["kept"] and any(s["kept"] for s in stages[1:])  # the fixed stage and a moving one
     assert res.duration_s < 0.5 * stages[0]["duration_before_s"]
     t_p2 = res.trajectory.via_times_s[1]
     assert res.trajectory.qd(np.array([t_p2]))[0, 4] == pytest.approx(0.0, abs=1e-9)
@@ -207,8 +206,9 @@ def test_a_start_swinging_past_a_limit_leaves_step6_its_results():
     transition 2 (the path itself keeps it, 8-23 deg inside). The programme's position rows used to widen to such a
     start up to the limit itself, so both stages' converged paths touched the limit at their samples and crossed it
     between them (by 0.04 and 0.002 deg), and step 6 kept nothing (1.650 s, 2.1 x the suite's T*). Now the rows keep
-    the band there: the fixed stage is kept (0.922 s here); the moving stage from the timed states still ends past
-    the limit (it stops at its iteration cap), and the one from step 5's path is kept and faster (0.848 s here)."""
+    the band where the start is past the limit: the fixed stage is kept (0.922 s here); the moving stage from the
+    timed states follows the round-off (with 1 MUMPS thread it stops at its iteration cap, its last iterate past the
+    limit; with 2 it converged once), and the one from step 5's path is kept and faster (0.797 s here)."""
     panda = make_robot("panda")
     points = tuple(ViaPoint(q_rad=tuple(q), command=c)
                    for q, c in zip(PANDA_START_PAST_A_LIMIT_RAD, ("MOVEA", "MOVEL", "MOVEA", "MOVEA"), strict=True))
@@ -217,9 +217,39 @@ def test_a_start_swinging_past_a_limit_leaves_step6_its_results():
     fixed, moving, moving_path = res.diagnostics.programme["stages"]
     step5 = fixed["duration_before_s"]
     assert fixed["kept"] and fixed["duration_s"] < 0.6 * step5
-    assert not moving["kept"] and "leaves a joint position limit" in moving["reason"]
+    assert moving["start"] == "timed"  # its outcome follows the round-off (see above): not asserted
     assert moving_path["start"] == "path" and moving_path["kept"]
-    assert res.duration_s == moving_path["duration_s"] < fixed["duration_s"]
+    kept = [s["duration_s"] for s in (fixed, moving, moving_path) if s["kept"]]
+    assert res.duration_s == min(kept) <= moving_path["duration_s"] < fixed["duration_s"]
+    lo, hi = res.trajectory.position_range()
+    assert np.all(lo >= np.asarray(panda.limits.q_lower_rad)) and np.all(hi <= np.asarray(panda.limits.q_upper_rad))
+    rep = validate(res.trajectory, panda, task.joint_points(panda), constraint_set=res.constraint_set)
+    assert rep.passed, rep.failures
+
+
+# The joint points of the Panda suite's panda-joint-0012: MOVEA, MOVEL, MOVEL
+PANDA_BULGE_RAD = [
+    [0.9527377488858413, -0.3992112703878856, -0.24445211997249627, -1.5983993972777946, -0.7983898325949044,
+     1.6956305532526261, 0.8352640061740422],
+    [1.0160340747416976, 0.01418273212791532, -0.5901964441473055, -2.168591497947025, -2.050406663392234,
+     1.4481624791616865, -2.0834265199025084],
+    [1.5493936136394093, -0.9030776337760749, -2.2261372857768977, -2.172840042461582, 1.3424631455924083,
+     3.169718212821365, -2.128893415901829]]
+
+
+def test_a_path_past_a_limit_between_samples_is_repaired():
+    """panda-joint-0012: both moving stages converge to paths that cross a joint limit between their samples (by 0.41
+    and 0.23 deg); the rows of those transitions and joints move inside by twice the excess and the programme is solved
+    again from its solution, once here, and its path keeps the limits (0.501 s here, against the fixed stage's 0.831
+    s, which the plan was before: 2.1 x the suite's T*)."""
+    panda = make_robot("panda")
+    task = Task(robot="panda", points=tuple(ViaPoint(q_rad=tuple(q), command=c) for q, c in
+                                            zip(PANDA_BULGE_RAD, ("MOVEA", "MOVEL", "MOVEL"), strict=True)))
+    res = plan_ap_plus(panda, task)
+    fixed, *moving = res.diagnostics.programme["stages"]
+    assert fixed["attempts"] == 1 and fixed["kept"]
+    assert all(m["kept"] and m["attempts"] == 2 for m in moving)
+    assert res.duration_s == min(m["duration_s"] for m in moving) < 0.65 * fixed["duration_s"]
     lo, hi = res.trajectory.position_range()
     assert np.all(lo >= np.asarray(panda.limits.q_lower_rad)) and np.all(hi <= np.asarray(panda.limits.q_upper_rad))
     rep = validate(res.trajectory, panda, task.joint_points(panda), constraint_set=res.constraint_set)

@@ -203,34 +203,25 @@ def test_path_states_are_the_paths_own_pieces(robot, searched):
         path_states(knots, d.path, timed, times + 1e-6, grid)
 
 
-def test_position_rows_keep_the_band_except_near_a_fixed_knot_inside_it(robot, searched):
-    """The joint position rows keep the margin band, except in the transitions of a fixed knot lying inside it, where
-    that joint's rows reach the knot's own position (never past the limit); a knot the programme moves relaxes
-    nothing (it can leave the band)."""
-    from dataclasses import replace
-
+def test_position_rows_keep_the_band_but_where_the_start_is_in_it_within_the_limits(robot, searched):
+    """The joint position rows keep the margin band, except at a sample where the start lies inside the band and
+    within the limits (there the row reaches the start's own position); at a sample where the start is past a limit
+    the row keeps the band (it used to reach the limit itself)."""
     res, knots, d = searched
-    q = knots.q.copy()
-    via = int(np.flatnonzero(knots.is_via)[1])  # P2, an interior via point
-    rect = int(np.flatnonzero(~knots.is_via)[0])  # a rectification point
-    lo_lim, hi_lim = robot.limits.q_lower_rad, robot.limits.q_upper_rad
-    band = 0.01 * (hi_lim - lo_lim)
-    q[via, 0] = hi_lim[0] - 0.25 * band[0]
-    q[rect, 1] = lo_lim[1] + 0.5 * band[1]
-    near = replace(knots, q=q)
-    for free in (False, True):
-        prog = KnotStateProgramme(robot, near, ConstraintSet.TORQUE, torque_margin=0.005, free_directions=True,
-                                  accelerations=True, free_positions=free, code="vm")
-        lo, hi = prog.position_row_bounds()
-        assert lo.shape == hi.shape == (len(prog.sample_tr), robot.nq)
-        touches = lambda k: (prog.sample_tr == k - 1) | (prog.sample_tr == k)  # noqa: E731 (samples of k's transitions)
-        at_via = touches(via)
-        assert np.all(hi[at_via, 0] == q[via, 0]) and np.all(hi[~at_via, 0] == prog.q_hi[0])
-        at_rect = touches(rect)
-        relaxed = at_rect if not free else np.zeros_like(at_rect)  # a moving knot relaxes nothing
-        assert np.all(lo[relaxed, 1] == q[rect, 1]) and np.all(lo[~relaxed, 1] == prog.q_lo[1])
-        assert np.all(lo >= lo_lim) and np.all(hi <= hi_lim)
     prog = KnotStateProgramme(robot, knots, ConstraintSet.TORQUE, torque_margin=0.005, free_directions=True,
                               accelerations=True, code="vm")
-    lo, hi = prog.position_row_bounds()  # the thesis task's knots are all outside the band: the band everywhere
-    assert np.all(lo == prog.q_lo) and np.all(hi == prog.q_hi)
+    start = states_on(knots, res.trajectory, knot_times_s(knots, res.trajectory))
+    lo, hi = prog.position_row_bounds(start)
+    assert lo.shape == hi.shape == (len(prog.sample_tr), robot.nq)
+    assert np.all(lo == prog.q_lo) and np.all(hi == prog.q_hi)  # the thesis task's start keeps out of the band
+    # the same knots' states with the accelerations 30 times larger: the quintics swing into the band and past it
+    swing = KnotStates(start.v, 30.0 * start.a, start.T, start.q)
+    pos = prog.sample_states(swing)[0]
+    past_hi, past_lo = pos > prog.q_max, pos < prog.q_min
+    in_hi, in_lo = (pos > prog.q_hi) & ~past_hi, (pos < prog.q_lo) & ~past_lo
+    assert past_hi.any() and past_lo.any() and (in_hi | in_lo).any()
+    lo, hi = prog.position_row_bounds(swing)
+    np.testing.assert_array_equal(hi[in_hi], pos[in_hi])
+    np.testing.assert_array_equal(lo[in_lo], pos[in_lo])
+    assert np.all(hi[~in_hi] == np.broadcast_to(prog.q_hi, hi.shape)[~in_hi])
+    assert np.all(lo[~in_lo] == np.broadcast_to(prog.q_lo, lo.shape)[~in_lo])
