@@ -474,7 +474,9 @@ class _Planner:
                 the knots with (None).
 
         The programme's path replaces ``traj`` only if its exact timing is faster, it keeps the joint position
-        limits exactly and every MOVEL segment within ``bound_m`` on 1 ms samples. A programme or a timing that
+        limits exactly and every MOVEL segment within ``bound_m`` on 1 ms samples. A converged path that crosses a
+        position limit between the samples is repaired first (up to ``PROGRAMME_ATTEMPTS`` solves; the record's
+        ``iterations`` are their sum). A programme or a timing that
         fails leaves ``traj``.
         """
         o = self.options
@@ -588,7 +590,7 @@ class _Planner:
         """The moving stage from step 5's timed states and, with ``path_start``, from step 5's path too.
 
         Returns (the record of the faster kept start, or of the last; its result or None; both records). The two
-        starts reach different local optima (``benchmarks/README.md``, "Two starts for the moving stage"): the
+        starts reach different local optima (``benchmarks/README.md``, "Step 6's start and its position rows"): the
         timed states carry the timing's transition durations, the path start keeps the path's geometry.
         """
         bound = self.shape_bound_m(dev)

@@ -77,7 +77,7 @@ class ApPlusOptions:
             UR5 / Panda), never slower, at 8-10 times the compute.
         path_start: step 6's moving stage runs from a second start, step 5's path itself (its nominal states at the
             knots, slowed uniformly until the samples keep the torque limits), beside step 5's timed states; the
-            faster kept result is taken. Measured in ``benchmarks/README.md`` ("Two starts for the moving stage").
+            faster kept result is taken. Measured in ``benchmarks/README.md`` ("Step 6's start and its position rows").
         fixed_stage: when step 6's fixed stage runs beside the moving one: ``"always"`` (both run, the faster result
             is kept) or ``"fallback"`` (the moving stage first; the fixed stage only when the moving stage's result
             is not kept). Measured (``benchmarks/README.md``): the same T on 299 of the 300 suite tasks at 0.72-0.73x
