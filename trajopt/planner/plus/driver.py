@@ -155,11 +155,20 @@ def _check_rest_gravity(robot, q_pts: np.ndarray) -> None:
                                   f"its limit {tau_max[i]:g} N m; raise the torque limit or move the point")
 
 
-def _piece_position_excess_rad(robot, path: Trajectory) -> np.ndarray:
-    """Largest excursion [rad] of a joint beyond its position limits on each piece (transition), exact, (pieces,)."""
+def _limit_excess_rad(robot, path: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """(below the lower limits, above the upper ones) [rad], each (pieces, n), of every joint on every piece.
+
+    Exact (:meth:`Trajectory.piece_position_ranges`); 0 where the piece keeps the limit.
+    """
     lo, hi = path.piece_position_ranges()
     lim = robot.limits
-    return np.maximum(np.maximum(hi - lim.q_upper_rad, lim.q_lower_rad - lo).max(axis=1), 0.0)
+    return np.maximum(lim.q_lower_rad - lo, 0.0), np.maximum(hi - lim.q_upper_rad, 0.0)
+
+
+def _piece_position_excess_rad(robot, path: Trajectory) -> np.ndarray:
+    """Largest excursion [rad] of a joint beyond its position limits on each piece (transition), exact, (pieces,)."""
+    below, above = _limit_excess_rad(robot, path)
+    return np.maximum(below, above).max(axis=1)
 
 
 def _exact_position_excess_rad(robot, path: Trajectory) -> float:
@@ -515,7 +524,7 @@ class _Planner:
                          "sampled_duration_s": sol.duration_s, "samples_per_transition": o.programme_samples,
                          "attempts": attempt + 1}
                 path = sol.states.path(knots)
-                below, above = prog.limit_excess_rad(path)
+                below, above = _limit_excess_rad(self.robot, path)
                 excess = float(max(below.max(), above.max()))
                 if excess <= POSITION_TOLERANCE_RAD or not sol.solved:
                     break

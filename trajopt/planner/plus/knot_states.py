@@ -361,14 +361,6 @@ class KnotStateProgramme:
         hi = np.where(inside, np.maximum(hi, pos0), hi)
         return lo, hi
 
-    def limit_excess_rad(self, path: Trajectory) -> tuple[np.ndarray, np.ndarray]:
-        """(below the lower limits, above the upper ones) [rad], each (transitions, n), of a path of these knots.
-
-        Exact (:meth:`~trajopt.core.trajectory.Trajectory.piece_position_ranges`); 0 where a transition keeps the limit.
-        """
-        lo, hi = path.piece_position_ranges()
-        return np.maximum(self.q_min - lo, 0.0), np.maximum(hi - self.q_max, 0.0)
-
     def fixed_knot_samples(self) -> np.ndarray:
         """(S,) True at the samples that are a knot this programme does not move (their position rows are constant)."""
         at_knot = np.concatenate([self.sample_theta[:-1] == 0.0, [True]])
@@ -382,7 +374,7 @@ class KnotStateProgramme:
 
         ``tighten_rad``: (lower, upper), each (transitions, n) [rad], by which the position rows of every sample in
         a transition are moved inside (the lower bound up, the upper one down), except at the knots it does not move
-        (a repair after a path that crossed a limit between its samples, :meth:`limit_excess_rad`).
+        (a repair after a path that crossed a limit between its samples).
         """
         start = self.feasible_scaling(start)
         z0 = self.pack(start)
