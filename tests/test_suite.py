@@ -407,7 +407,16 @@ def test_casadi_rows_carry_their_resolution(tmp_path, smoke):
     # an export made before the columns reads, with them empty
     old = pd.read_csv(tmp_path / "jobs.csv").drop(columns=RESOLUTION_COLUMNS)
     old.to_csv(tmp_path / "old.csv", index=False)
-    assert read_csv_rows(tmp_path / "old.csv")["nodes_per_phase"].isna().all()
+    old_rows = read_csv_rows(tmp_path / "old.csv")
+    assert old_rows["nodes_per_phase"].isna().all()
+    # the report lists an old export's CasADi rows as unrecorded, and a folder resumed from one (old rows beside new
+    # ones of another entry) lists every CasADi entry, not only the new one
+    (unrec,) = resolution_table(old_rows).to_dict("records")
+    assert (unrec["method"], unrec["ok"], unrec["nodes_per_phase"], unrec["unrecorded"]) == ("casadi_free", 2, "-", 2)
+    mixed = pd.concat([old_rows, df.reset_index().assign(method="casadi_new")], ignore_index=True)
+    by_method = resolution_table(mixed).set_index("method")
+    assert by_method.loc["casadi_free", "unrecorded"] == 2 and by_method.loc["casadi_new", "unrecorded"] == 0
+    assert by_method.loc["casadi_new", "nodes_per_phase"] == "6, 12"
     # a store made before the columns gains them; its rows have them empty, new rows fill them
     import sqlite3
 

@@ -134,25 +134,31 @@ def best_known_table(df):
 def resolution_table(df):
     """Per robot and CasADi entry: the nodes per phase of the reported solves and their relative N-to-2N gaps.
 
-    From the ``nodes_per_phase`` and ``resolution_gap`` columns of the ok rows (stores and exports made before
-    2026-12-22 have neither; the table is then empty). ``gap_median`` / ``gap_max`` are over the refined solves;
-    ``single_solves`` counts the rows solved once (no gap measured).
+    From the ``nodes_per_phase`` and ``resolution_gap`` columns of the ok rows. Stores and exports made before
+    2026-12-22 have neither: such CasADi rows (``method_name`` casadi) are counted in ``unrecorded``, so a folder
+    resumed from an old export lists every CasADi entry, not only those run since (it had listed only those).
+    ``gap_median`` / ``gap_max`` are over the refined solves; ``single_solves`` counts the rows solved once (no gap
+    measured).
     """
     import pandas as pd
 
-    cols = ["robot", "method", "ok", "nodes_per_phase", "single_solves", "refined", "gap_median", "gap_max"]
-    if "nodes_per_phase" not in df:
-        return pd.DataFrame(columns=cols)
-    ok = df[(df["status"] == "ok") & np.isfinite(pd.to_numeric(df["nodes_per_phase"], errors="coerce"))]
+    cols = ["robot", "method", "ok", "nodes_per_phase", "single_solves", "refined", "unrecorded", "gap_median",
+            "gap_max"]
+    df = df.assign(**{c: df[c] if c in df else np.nan for c in ("nodes_per_phase", "resolution_gap", "method_name")})
+    nodes = pd.to_numeric(df["nodes_per_phase"], errors="coerce").to_numpy(dtype=float)
+    gaps = pd.to_numeric(df["resolution_gap"], errors="coerce").to_numpy(dtype=float)
+    recorded = np.isfinite(nodes)
+    keep = (df["status"] == "ok").to_numpy() & (recorded | (df["method_name"] == "casadi").to_numpy())
     rows = []
-    for (robot, method), g in ok.groupby(["robot", "method"], sort=True):
-        nodes = pd.to_numeric(g["nodes_per_phase"], errors="coerce").astype(int)
-        gap = pd.to_numeric(g["resolution_gap"], errors="coerce").to_numpy(dtype=float)
-        values = sorted(set(nodes.tolist()))
-        rows.append({"robot": robot, "method": method, "ok": len(g),
-                     "nodes_per_phase": ", ".join(str(v) for v in values),
+    for (robot, method), idx in df[keep].groupby(["robot", "method"], sort=True).indices.items():
+        at = np.flatnonzero(keep)[idx]
+        has = recorded[at]
+        gap = gaps[at][has]
+        rows.append({"robot": robot, "method": method, "ok": len(at),
+                     "nodes_per_phase": ", ".join(str(v) for v in sorted(set(nodes[at][has].astype(int).tolist())))
+                     or "-",
                      "single_solves": int((~np.isfinite(gap)).sum()), "refined": int(np.isfinite(gap).sum()),
-                     "gap_median": _q(gap, 50), "gap_max": _q(gap, 100)})
+                     "unrecorded": int((~has).sum()), "gap_median": _q(gap, 50), "gap_max": _q(gap, 100)})
     return pd.DataFrame(rows, columns=cols)
 
 
@@ -235,7 +241,9 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
         lines += ["## The optima's resolution", "",
                   "The CasADi entries' transcriptions: the nodes per phase of each reported solve and, for a "
                   "refined solve, the relative gap (T_N - T_2N) / T_2N of its last two levels (a single solve has no "
-                  "gap: its T* carries the discretisation error of its N).", "", markdown_table(resolution), ""]
+                  "gap: its T* carries the discretisation error of its N). `unrecorded`: ok rows stored before the "
+                  "resolution was recorded (2026-12-22; their suite file gives the nodes they were run at).", "",
+                  markdown_table(resolution), ""]
     best = best_known_table(df)
     if len(best) and (best["t_star_above_best"] > 0).any():
         lines += ["## T* against the best known motion", "",
