@@ -119,6 +119,7 @@ class CasadiDiagnostics:
         objective: final objective (duration plus regularisation) [s].
         regularization_term: objective minus duration [s].
         warm_start: what the first solve started from.
+        warm_first_solve: the first solve ran with IPOPT's warm-start settings (``WARM_IPOPT``).
         knot_jump: largest gap of (q, q_dot, q_ddot) between consecutive pieces (solver round-off).
         knot_jump_relative: the same gaps over each state row's scale (at least 1), the consistency check's
             measure (``KNOT_JUMP_TOLERANCE``).
@@ -149,6 +150,7 @@ class CasadiDiagnostics:
     objective: float = float("nan")
     regularization_term: float = float("nan")
     warm_start: str = ""
+    warm_first_solve: bool = False
     knot_jump: float = 0.0
     knot_jump_relative: float = 0.0
     peak_speed_over_qd_max: float = float("nan")
@@ -626,7 +628,8 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
                 n_nodes_per_phase: int = DEFAULT_NODES_PER_PHASE, max_deviation_m: float | None = None,
                 stop_at_via: bool = False, warm_start: Trajectory | None = None, refine: bool = False,
                 gap_target: float = DEFAULT_GAP_TARGET, max_nodes_per_phase: int = DEFAULT_MAX_NODES_PER_PHASE,
-                warm_refinement: bool = True, verify_rounds: int = DEFAULT_VERIFY_ROUNDS, **options) -> Result:
+                warm_refinement: bool = True, warm_first_solve: bool = False,
+                verify_rounds: int = DEFAULT_VERIFY_ROUNDS, **options) -> Result:
     """Fastest trajectory through ``joint_points`` [rad] under the limits, refined to a converged N.
 
     Args:
@@ -643,6 +646,11 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         gap_target: relative gap (T_N - T_2N) / T_2N at which refinement stops.
         max_nodes_per_phase: largest N solved.
         warm_refinement: start the refined IPOPT solves with a small barrier parameter (``WARM_IPOPT``).
+        warm_first_solve: start the first IPOPT solve from ``warm_start`` with the same settings, so that it
+            stays near the start. A trajectory sampled at the nodes is not one of the transcription's (a jerky
+            ``ap_plus`` path on ``ur5-cart-0040``: node gaps of 0.30 rad and 17 rad/s), and IPOPT's default
+            barrier then carried the solve far from it: 1.2713 s from ``ap_plus``'s 0.6791 s, against 0.6127 s
+            with this (see ``benchmarks/README.md``). Ignored without ``warm_start`` or with ``fatrop``.
         verify_rounds: the reported trajectory is checked by the shared validator (dense sampling, the common
             1 % tolerance) in its constraint set; where a motor's torque bulges past its limit between the check
             points, that motor's limit is tightened in the transcription by the excess (aiming the dense peak at
@@ -662,17 +670,19 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
     """
     check_refinement(n_nodes_per_phase, refine, gap_target, max_nodes_per_phase, verify_rounds)
     kw = dict(constraint_set=constraint_set, max_deviation_m=max_deviation_m, stop_at_via=stop_at_via, **options)
-    problem = TimeOptimalProblem(robot, joint_points, n_nodes_per_phase=n_nodes_per_phase, **kw)
-    kw["symbolic"] = problem._sym
+    warm_kw = dict(kw)
+    if options.get("solver", "ipopt") == "ipopt":
+        warm_kw["solver_options"] = {**WARM_IPOPT, **(kw.get("solver_options") or {})}
+    first_kw = warm_kw if warm_first_solve and warm_start is not None else kw
+    problem = TimeOptimalProblem(robot, joint_points, n_nodes_per_phase=n_nodes_per_phase, **first_kw)
+    kw["symbolic"] = warm_kw["symbolic"] = problem._sym
     res = problem.solve(warm_start)
     build, solve, history = problem.build_time_s, res.solve_time_s, list(res.diagnostics.refinement)
     warm = res.diagnostics.warm_start
     previous = res
-    warm_kw = dict(kw)
-    if problem.solver_name == "ipopt" and warm_refinement:
-        warm_kw["solver_options"] = {**WARM_IPOPT, **(kw.get("solver_options") or {})}
+    refine_kw = warm_kw if warm_refinement else kw
     while refine and 2 * problem.N <= max_nodes_per_phase:
-        fine = TimeOptimalProblem(robot, joint_points, n_nodes_per_phase=2 * problem.N, **warm_kw)
+        fine = TimeOptimalProblem(robot, joint_points, n_nodes_per_phase=2 * problem.N, **refine_kw)
         res = fine.solve(fine.refine_from(problem, *previous.diagnostics.node_states))
         build, solve = build + fine.build_time_s, solve + res.solve_time_s
         history += res.diagnostics.refinement
@@ -685,6 +695,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
             break
     res, solve, history = _verified(problem, res, int(verify_rounds), solve, history)
     res.diagnostics.refinement, res.diagnostics.warm_start = history, warm
+    res.diagnostics.warm_first_solve = first_kw is warm_kw and problem.solver_name == "ipopt"
     res.build_time_s, res.solve_time_s = build, solve
     return res
 

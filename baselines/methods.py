@@ -180,6 +180,10 @@ class CasadiOptions:
         stop_at_via_points: zero joint speed at every via point.
         via_velocities_rad_s: joint speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends.
         warm_start: a trajectory through the same via points to start from; None: ``initial_guess``.
+        warm_first_solve: start IPOPT's first solve from ``warm_start`` with a small barrier parameter and bound
+            pushes (``baselines.casadi_optimal.WARM_IPOPT``, as the refined solves), so that it stays near the
+            start; False: IPOPT's defaults, which can carry it far from a start that is not one of the
+            transcription's trajectories.
         initial_guess: without ``warm_start``: ``quintic`` (default: rest-to-rest quintics per segment) or
             ``toppra`` (the TOPP-RA re-timing of the limit-aware spline, feasible by construction; measured on the
             thesis task at N = 10: same T*, 107 IPOPT iterations against 24, see benchmarks/README.md).
@@ -201,6 +205,7 @@ class CasadiOptions:
     stop_at_via_points: bool = False
     via_velocities_rad_s: Any = None
     warm_start: Trajectory | None = None
+    warm_first_solve: bool = False
     initial_guess: str = "quintic"
     stage_code: str = "auto"
 
@@ -231,7 +236,8 @@ def solve_casadi(robot, task, options: CasadiOptions) -> Result:
                       hessian=options.hessian, checks_per_interval=options.checks_per_interval,
                       torque_margin=options.torque_margin, max_deviation_m=options.max_deviation_m,
                       stop_at_via=options.stop_at_via_points, warm_start=warm,
-                      verify_rounds=options.verify_rounds, stage_code=options.stage_code, **extra)
+                      warm_first_solve=options.warm_first_solve, verify_rounds=options.verify_rounds,
+                      stage_code=options.stage_code, **extra)
     res.via_points_q, res.options = q, options
     return res
 

@@ -126,6 +126,19 @@ def test_warm_start_reaches_the_same_optimum(robot, points, free_speed):
                                                       np.array([0.0, 1.0])))
 
 
+def test_warm_first_solve_stays_at_its_start(robot, points, free_speed):
+    """Started at an optimum of the same transcription, the first solve with IPOPT's warm-start settings ends
+    there (never worse) and passes the validator; without a start the option changes nothing."""
+    common = dict(constraint_set="torque+speed", n_nodes_per_phase=N_TEST, warm_start=free_speed.trajectory)
+    plain = plan_casadi(robot, points, **common)
+    near = plan_casadi(robot, points, warm_first_solve=True, **common)
+    assert near.diagnostics.warm_first_solve and not plain.diagnostics.warm_first_solve
+    assert near.duration_s <= free_speed.duration_s + SAME_OPTIMUM_S
+    assert validate(near.trajectory, robot, points, constraint_set="torque+speed").passed
+    cold = plan_casadi(robot, points, constraint_set="torque+speed", n_nodes_per_phase=N_TEST, warm_first_solve=True)
+    assert not cold.diagnostics.warm_first_solve  # nothing to stay near: IPOPT's defaults
+
+
 def test_bad_input_raises(robot, points):
     with pytest.raises(InvalidInputError, match="shape"):
         plan_casadi(robot, points[:, :5])
