@@ -144,19 +144,18 @@ def resolution_table(df):
 
     cols = ["robot", "method", "ok", "nodes_per_phase", "single_solves", "refined", "unrecorded", "gap_median",
             "gap_max"]
-    df = df.assign(**{c: df[c] if c in df else np.nan for c in ("nodes_per_phase", "resolution_gap", "method_name")})
-    nodes = pd.to_numeric(df["nodes_per_phase"], errors="coerce").to_numpy(dtype=float)
-    gaps = pd.to_numeric(df["resolution_gap"], errors="coerce").to_numpy(dtype=float)
-    recorded = np.isfinite(nodes)
-    keep = (df["status"] == "ok").to_numpy() & (recorded | (df["method_name"] == "casadi").to_numpy())
+    column = {c: df[c] if c in df else np.nan for c in ("nodes_per_phase", "resolution_gap", "method_name")}
+    df = df.assign(_nodes=pd.to_numeric(column["nodes_per_phase"], errors="coerce"),
+                   _gap=pd.to_numeric(column["resolution_gap"], errors="coerce"), _name=column["method_name"])
+    recorded = np.isfinite(df["_nodes"].to_numpy(dtype=float))
+    keep = (df["status"] == "ok").to_numpy() & (recorded | (df["_name"] == "casadi").to_numpy())
     rows = []
-    for (robot, method), idx in df[keep].groupby(["robot", "method"], sort=True).indices.items():
-        at = np.flatnonzero(keep)[idx]
-        has = recorded[at]
-        gap = gaps[at][has]
-        rows.append({"robot": robot, "method": method, "ok": len(at),
-                     "nodes_per_phase": ", ".join(str(v) for v in sorted(set(nodes[at][has].astype(int).tolist())))
-                     or "-",
+    for (robot, method), g in df[keep].groupby(["robot", "method"], sort=True):
+        nodes = g["_nodes"].to_numpy(dtype=float)
+        has = np.isfinite(nodes)
+        gap = g["_gap"].to_numpy(dtype=float)[has]
+        rows.append({"robot": robot, "method": method, "ok": len(g),
+                     "nodes_per_phase": ", ".join(str(v) for v in sorted(set(nodes[has].astype(int).tolist()))) or "-",
                      "single_solves": int((~np.isfinite(gap)).sum()), "refined": int(np.isfinite(gap).sum()),
                      "unrecorded": int((~has).sum()), "gap_median": _q(gap, 50), "gap_max": _q(gap, 100)})
     return pd.DataFrame(rows, columns=cols)
