@@ -63,6 +63,17 @@ DEFAULT_TORQUE_MARGIN = 0.005  # limits tightened 0.5 %: the cubic bulges up to 
 DEFAULT_VERIFY_ROUNDS = 0
 VERIFY_TARGET_RATIO = 0.998  # a re-solve aims the dense peak torque / limit of each offending motor here
 MAX_VERIFY_MARGIN = 0.5  # largest tightening of a torque limit by the verification
+# Local margins (``local_margin_rounds``): the torque rows of an interval whose torque bulges past its limit between
+# the check points are tightened, that interval and motor only, and the problem is solved again from its solution.
+# Measured on the thesis task (torque set, N = 80, margin 0): T* 0.97329 s with a peak of 1.0092 at 0.2 ms; two
+# rounds gave 0.97389 s at 1.0000 (1087 of 1446 interval-motor pairs tightened); the uniform 0.5 % margin gives
+# 0.97577 s at 1.0031 (benchmarks/README.md, "Local torque margins").
+LOCAL_MARGIN_STEP_S = 2e-4  # [s] sampling of the local check (issue 13's "feasible at 0.2 ms")
+LOCAL_MARGIN_MIN_SAMPLES = 8  # at least this many sample steps per interval
+LOCAL_TARGET_RATIO = 0.998  # an offending interval's rows are tightened to aim its peak here
+LOCAL_ACCEPT_RATIO = 1.0  # the rounds stop when every interval's peak |torque| / limit is at most this
+MAX_LOCAL_MARGIN = 0.5  # largest local tightening of an interval's rows
+MAX_LOCAL_MARGIN_ROUNDS = 10
 DEFAULT_CHECKS_PER_INTERVAL = 4  # torque / deviation check points per interval (start included; 3 leaves 2.2 % bulges)
 # largest transcription accepted: N = 160 took 163 s per solve on the thesis task (benchmarks/README.md), so 1000 is
 # hours; more than 32 checks per interval make the stage function's code too large to compile in reasonable time
@@ -132,6 +143,12 @@ class CasadiDiagnostics:
             sampling.
         time_scale: factor by which the solution was slowed uniformly to pass the validator after the re-solves
             (1: it passed as solved).
+        local_margin_rounds: re-solves with local margins (``local_margin_rounds`` of :func:`plan_casadi`) done.
+        local_peak_torque_ratio: peak |motor torque| / limit at ``LOCAL_MARGIN_STEP_S`` sampling of the solution
+            before the local rounds, then after them (NaN, NaN without them).
+        local_margin_pairs: (interval, motor) pairs whose torque rows the local rounds tightened.
+        local_margin_max: the largest local tightening [fraction of the limit].
+        local_margin_solve_s: compute time of the local rounds' re-solves [s] (in ``solve_time_s`` too).
         decision_vector: the solver's final (scaled) decision vector.
         node_states: physical (X (nx, K + 1), U (nu, K)) of the solution, for refinement and warm starts.
         stage_code: how the stage function ran: ``compiled`` (:mod:`trajopt.core.codegen`) or ``vm``.
@@ -165,6 +182,12 @@ class CasadiDiagnostics:
     dense_peak_torque_ratio: float = float("nan")
     time_scale: float = 1.0
     stage_code: str = "vm"
+    local_margin_rounds: int = 0
+    local_peak_torque_ratio: tuple = (float("nan"), float("nan"))
+    local_margin_pairs: int = 0
+    local_margin_max: float = 0.0
+    local_margin_solve_s: float = 0.0
+    _duals: tuple | None = None  # (variable scale, lam_x, lam_g) of the solve, for a warm re-solve
 
 
 class TimeOptimalProblem:
@@ -434,11 +457,31 @@ class TimeOptimalProblem:
         return S
 
     # ------------------------------------------------------------------ solve
-    def solve(self, warm_start: Trajectory | tuple | None = None, torque_margins=None) -> Result:
+    def torque_rows(self) -> np.ndarray:
+        """Indices (K + 1, checks, n) of the motor torque rows in the constraint vector.
+
+        ``[k, c, i]`` is motor i at check point c of interval k; k = K is the final node (its one row repeated over c).
+        """
+        n, K = self.n, self.K
+        block = len(self._stage_bounds()[0])  # rows per interval: the gaps, then the path rows
+        first = self.nx + 2 * n + (n if self.constraint_set is ConstraintSet.TORQUE_SPEED else 0)
+        per_check = n + (1 if self.max_deviation_m is not None else 0)
+        rows = np.empty((K + 1, self.n_checks, n), dtype=int)
+        c = np.arange(self.n_checks)[:, None] * per_check + np.arange(n)[None, :]
+        rows[:K] = np.arange(K)[:, None, None] * block + first + c[None]
+        rows[K] = K * block + np.arange(n)[None, :]
+        return rows
+
+    def solve(self, warm_start: Trajectory | tuple | None = None, torque_margins=None, *,
+              interval_margins: np.ndarray | None = None, duals: tuple | None = None) -> Result:
         """Solve from the default guess, a Trajectory, or physical (X, U); raise SolverError on failure.
 
         ``torque_margins``: per-motor fractions (n,) by which the torque limits are tightened in this solve
         (default: ``torque_margin`` for every motor); a parameter of the NLP, so no rebuild.
+        ``interval_margins``: fractions (K + 1, n) by which the torque rows of each interval (all its check points;
+        the last row is the final node) are tightened further, motor by motor (the local margins).
+        ``duals``: the ``_duals`` of a previous solve's diagnostics (its variable scale and multipliers), reused as
+        IPOPT's warm start; used with IPOPT's ``warm_start_init_point`` (``WARM_IPOPT``).
         """
         margins = np.broadcast_to(np.asarray(self.torque_margin if torque_margins is None else torque_margins,
                                              dtype=float), (self.n,)).copy()
@@ -457,10 +500,20 @@ class TimeOptimalProblem:
                                         f"{(self.nu, self.K)}, got {X0.shape} and {U0.shape}")
         (Xl, Xu), (Ul, Uu) = self._x_bounds, self._u_bounds
         X0, U0 = np.clip(X0, Xl, Xu), np.clip(U0, Ul, Uu)
-        S = self.scale_of(X0, U0)
+        S = self.scale_of(X0, U0) if duals is None else np.asarray(duals[0], dtype=float)
         lbx, ubx, x0 = self.pack(Xl, Ul, S), self.pack(Xu, Uu, S), self.pack(X0, U0, S)
+        lbg, ubg = self._lbg, self._ubg
+        if interval_margins is not None:
+            m = np.asarray(interval_margins, dtype=float)
+            if m.shape != (self.K + 1, self.n) or not np.all((m >= 0.0) & (m < 1.0)):
+                raise InvalidInputError(f"interval margins must have shape {(self.K + 1, self.n)} and lie in [0, 1)")
+            rows = self.torque_rows()
+            factor = np.broadcast_to((1.0 - m)[:, None, :], rows.shape)
+            lbg, ubg = lbg.copy(), ubg.copy()
+            lbg[rows], ubg[rows] = self._lbg[rows] * factor, self._ubg[rows] * factor
+        warm: dict = {} if duals is None else {"lam_x0": duals[1], "lam_g0": duals[2]}
         t0 = time.perf_counter()
-        sol = self._solver(x0=x0, p=np.concatenate([S, tau_inv]), lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg)
+        sol = self._solver(x0=x0, p=np.concatenate([S, tau_inv]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
         solve_time = time.perf_counter() - t0
         stats = self._solver.stats()
         status = str(stats.get("return_status", "unknown"))
@@ -505,6 +558,7 @@ class TimeOptimalProblem:
             regularization=self.regularization, max_deviation_m=self.max_deviation_m, decision_vector=w,
             torque_margins=margins.tolist(), stage_code=self.stage_code)
         diag.node_states = (X, U)
+        diag._duals = (S, np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
         return Result("casadi", traj, self.constraint_set, Status.OK, self.build_time_s, solve_time,
                       visits_via_points=True, diagnostics=diag)
 
@@ -565,7 +619,8 @@ def check_transcription(n_nodes_per_phase, checks_per_interval, max_deviation_m,
         raise InvalidInputError(f"hessian must be one of {list(HESSIANS)}, got {hessian!r}")
 
 
-def check_refinement(n_nodes_per_phase, refine: bool, gap_target, max_nodes_per_phase, verify_rounds) -> None:
+def check_refinement(n_nodes_per_phase, refine: bool, gap_target, max_nodes_per_phase, verify_rounds,
+                     local_margin_rounds: int = 0) -> None:
     """The refinement's settings (:func:`plan_casadi`; the registry checks them before a plan starts)."""
     _check_nodes(n_nodes_per_phase)
     if not (np.isfinite(gap_target) and gap_target > 0):
@@ -578,6 +633,9 @@ def check_refinement(n_nodes_per_phase, refine: bool, gap_target, max_nodes_per_
                                 f"N = {n_nodes_per_phase}; give at least {2 * n_nodes_per_phase} or refine=False")
     if verify_rounds < 0:
         raise InvalidInputError(f"verify_rounds must be >= 0, got {fmt_number(verify_rounds)}")
+    if not 0 <= local_margin_rounds <= MAX_LOCAL_MARGIN_ROUNDS:
+        raise InvalidInputError(f"local_margin_rounds must be in [0, {MAX_LOCAL_MARGIN_ROUNDS}], got "
+                                f"{fmt_number(local_margin_rounds)}")
 
 
 def _check_via_velocities(via_velocities_rad_s, points: np.ndarray, stop_at_via: bool) -> np.ndarray | None:
@@ -629,7 +687,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
                 stop_at_via: bool = False, warm_start: Trajectory | None = None, refine: bool = False,
                 gap_target: float = DEFAULT_GAP_TARGET, max_nodes_per_phase: int = DEFAULT_MAX_NODES_PER_PHASE,
                 warm_refinement: bool = True, warm_first_solve: bool = False,
-                verify_rounds: int = DEFAULT_VERIFY_ROUNDS, **options) -> Result:
+                verify_rounds: int = DEFAULT_VERIFY_ROUNDS, local_margin_rounds: int = 0, **options) -> Result:
     """Fastest trajectory through ``joint_points`` [rad] under the limits, refined to a converged N.
 
     Args:
@@ -657,6 +715,13 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
             ``VERIFY_TARGET_RATIO``) and the problem is solved again from the solution, up to this many times;
             if it still fails, it is slowed uniformly until it passes (``time_scale`` in the diagnostics). The
             result always passes the validator.
+        local_margin_rounds: before that check, up to this many re-solves of the finest N with local margins: the
+            torque rows of each (interval, motor) whose torque, sampled every ``LOCAL_MARGIN_STEP_S``, bulges past
+            its limit between the check points are tightened by the excess (aimed at ``LOCAL_TARGET_RATIO``), the
+            others left as they are, and the problem is solved again from the solution and its multipliers, until
+            every peak is within ``LOCAL_ACCEPT_RATIO`` (the diagnostics' ``local_*`` fields). With
+            ``torque_margin = 0`` this replaces the uniform margin by one only where the cubic bulges. The reported
+            N-to-2N gap is the refinement's, before these rounds.
         **options: ``checks_per_interval``, ``torque_margin``, ``regularization``, ``speed_cap_factor``,
             ``solver`` (``ipopt`` / ``fatrop``), ``hessian`` (``exact`` / ``limited-memory``),
             ``solver_options`` / ``ipopt_options`` (override the defaults), ``via_velocities_rad_s`` (joint
@@ -668,7 +733,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         InvalidInputError: bad arguments. SolverError: the NLP solver did not succeed (its status is attached).
         ConvergenceError: IPOPT reached the wall-time budget of a suite job (:mod:`trajopt.core.budget`).
     """
-    check_refinement(n_nodes_per_phase, refine, gap_target, max_nodes_per_phase, verify_rounds)
+    check_refinement(n_nodes_per_phase, refine, gap_target, max_nodes_per_phase, verify_rounds, local_margin_rounds)
     kw = dict(constraint_set=constraint_set, max_deviation_m=max_deviation_m, stop_at_via=stop_at_via, **options)
     warm_kw = dict(kw)
     if options.get("solver", "ipopt") == "ipopt":
@@ -693,11 +758,78 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         problem, previous = fine, res
         if d.converged:
             break
+    if local_margin_rounds:
+        if problem.solver_name == "ipopt" and problem.solver_options.get("warm_start_init_point") != "yes":
+            # the re-solves start at the solution with its multipliers: IPOPT's warm-start settings keep them there
+            problem = TimeOptimalProblem(robot, joint_points, n_nodes_per_phase=problem.N, **warm_kw)
+            build += problem.build_time_s
+        res, local_s, history = _locally_tightened(problem, res, int(local_margin_rounds), history)
+        solve += local_s
     res, solve, history = _verified(problem, res, int(verify_rounds), solve, history)
     res.diagnostics.refinement, res.diagnostics.warm_start = history, warm
     res.diagnostics.warm_first_solve = first_kw is warm_kw and problem.solver_name == "ipopt"
     res.build_time_s, res.solve_time_s = build, solve
     return res
+
+
+def interval_peak_ratios(trajectory: Trajectory, robot, step_s: float = LOCAL_MARGIN_STEP_S) -> np.ndarray:
+    """Peak |motor torque| / limit (K + 1, n) of each piece of ``trajectory``, its ends included.
+
+    Each piece is sampled at most ``step_s`` apart (at least ``LOCAL_MARGIN_MIN_SAMPLES`` steps); the last row is the
+    final instant.
+    """
+    b = trajectory.breakpoints_s
+    h = np.diff(b)
+    m = max(LOCAL_MARGIN_MIN_SAMPLES, int(np.ceil(float(np.max(h)) / step_s)))
+    t = (b[:-1, None] + (np.arange(m + 1) / m)[None, :] * h[:, None]).ravel()
+    t = np.minimum(t, b[-1])
+    tau = np.abs(robot.inverse_dynamics_batch(trajectory.q(t), trajectory.qd(t), trajectory.evaluate(t, 2)))
+    ratio = (tau / np.asarray(robot.limits.tau_max_nm, dtype=float)).reshape(len(h), m + 1, -1)
+    return np.vstack([ratio.max(axis=1), ratio[-1, -1][None, :]])
+
+
+def _locally_tightened(problem: TimeOptimalProblem, res: Result, rounds: int,
+                       history: list) -> tuple[Result, float, list]:
+    """Local margins: up to ``rounds`` re-solves of the torque rows tightened where the cubic bulges.
+
+    Each round tightens the rows of every (interval, motor) whose peak between the check points
+    (:func:`interval_peak_ratios`) exceeds ``LOCAL_TARGET_RATIO`` to aim it there, and solves again warm from the
+    previous solution and its multipliers.
+
+    The rounds stop when every peak is within ``LOCAL_ACCEPT_RATIO``. A re-solve that fails (an IPOPT status, not
+    an input error) ends them and leaves the last solution, which the shared validator then checks
+    (:func:`_verified`). Returns (result, the re-solves' compute time [s], refinement history).
+    """
+    assert res.trajectory is not None
+    margins = np.zeros((problem.K + 1, problem.n))
+    peak = interval_peak_ratios(res.trajectory, problem.robot)
+    first_peak, spent, done = float(np.max(peak)), 0.0, 0
+    for _ in range(rounds):
+        if float(np.max(peak)) <= LOCAL_ACCEPT_RATIO:
+            break
+        over = peak > LOCAL_TARGET_RATIO  # the pairs near the limit too: tightened alone, the others bulged next
+        margins = np.where(over, 1.0 - (1.0 - margins) * LOCAL_TARGET_RATIO / peak, margins)
+        margins = np.minimum(margins, MAX_LOCAL_MARGIN)
+        d = res.diagnostics
+        try:
+            new = problem.solve(d.node_states, interval_margins=margins, duals=d._duals)
+        except (SolverError, ConvergenceError):
+            break
+        spent += new.solve_time_s
+        history = history + new.diagnostics.refinement
+        done += 1
+        for name in ("t_star_n_s", "gap", "converged"):
+            setattr(new.diagnostics, name, getattr(d, name))
+        res = new
+        assert res.trajectory is not None
+        peak = interval_peak_ratios(res.trajectory, problem.robot)
+    d = res.diagnostics
+    d.local_margin_rounds, d.local_peak_torque_ratio = done, (first_peak, float(np.max(peak)))
+    d.local_margin_pairs, d.local_margin_max = int(np.count_nonzero(margins)), float(np.max(margins))
+    d.local_margin_solve_s = spent
+    if done:
+        d.t_star_2n_s = res.duration_s
+    return res, spent, history
 
 
 def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: float,

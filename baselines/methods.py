@@ -176,6 +176,9 @@ class CasadiOptions:
             problem is solved again from the solution, up to this many times; if it still fails, the solution is
             slowed uniformly until it passes (the factor is ``time_scale`` in the diagnostics). An ``ok`` result
             always passes the validator (0: no re-solve, only the scaling).
+        local_margin_rounds: before that check, up to this many re-solves of the finest N with the torque rows
+            tightened only in the (interval, motor) pairs whose torque bulges past the limit between the check
+            points (sampled every 0.2 ms), until none does (0: off; see ``baselines.casadi_optimal.plan_casadi``).
         max_deviation_m: bound on the hand's distance from the straight lines between via points [m]; None: free.
         stop_at_via_points: zero joint speed at every via point.
         via_velocities_rad_s: joint speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends.
@@ -201,6 +204,7 @@ class CasadiOptions:
     checks_per_interval: int = DEFAULT_CHECKS_PER_INTERVAL
     torque_margin: float = DEFAULT_TORQUE_MARGIN
     verify_rounds: int = DEFAULT_VERIFY_ROUNDS
+    local_margin_rounds: int = 0
     max_deviation_m: float | None = None
     stop_at_via_points: bool = False
     via_velocities_rad_s: Any = None
@@ -220,7 +224,7 @@ class CasadiOptions:
         check_transcription(self.n_nodes_per_phase, self.checks_per_interval, self.max_deviation_m,
                             self.torque_margin, self.solver, self.hessian)
         check_refinement(self.n_nodes_per_phase, self.refine, self.gap_target, self.max_nodes_per_phase,
-                         self.verify_rounds)
+                         self.verify_rounds, self.local_margin_rounds)
 
 
 def solve_casadi(robot, task, options: CasadiOptions) -> Result:
@@ -237,7 +241,7 @@ def solve_casadi(robot, task, options: CasadiOptions) -> Result:
                       torque_margin=options.torque_margin, max_deviation_m=options.max_deviation_m,
                       stop_at_via=options.stop_at_via_points, warm_start=warm,
                       warm_first_solve=options.warm_first_solve, verify_rounds=options.verify_rounds,
-                      stage_code=options.stage_code, **extra)
+                      local_margin_rounds=options.local_margin_rounds, stage_code=options.stage_code, **extra)
     res.via_points_q, res.options = q, options
     return res
 

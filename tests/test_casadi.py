@@ -2,7 +2,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from baselines.casadi_optimal import TimeOptimalProblem, plan_casadi
+from baselines.casadi_optimal import (
+    LOCAL_ACCEPT_RATIO,
+    MAX_LOCAL_MARGIN_ROUNDS,
+    TimeOptimalProblem,
+    interval_peak_ratios,
+    plan_casadi,
+)
 from trajopt.core.errors import ConvergenceError, InvalidInputError, SolverError
 from trajopt.core.robots import irb6
 from trajopt.core.robots.symbolic import SymbolicRobot, rnea_tree_expr
@@ -17,6 +23,7 @@ SAME_OPTIMUM_S = 1e-5  # [s] two solves of one NLP from different guesses
 N_TEST = 10  # nodes per phase in the tests (the tables use more; see benchmarks/bench_casadi.py)
 ROUND_OFF = 1e-12  # [rad, rad/s] q and q_dot of consecutive Hermite pieces at a node
 KNOT_JUMP_RAD = 1e-7  # gap of (q, q_dot, q_ddot) between consecutive cubic pieces (IPOPT constraint tolerance)
+ROW_ROUND_OFF = 1e-12  # a torque row of the NLP against Pinocchio's torque / limit at the same state
 
 
 @pytest.fixture(scope="module")
@@ -319,3 +326,50 @@ def test_coarse_solution_is_verified_by_the_shared_validator(robot, points):
     resolved = plan_casadi(robot, points, verify_rounds=2, **coarse)
     assert resolved.diagnostics.verify_rounds >= 1 and max(resolved.diagnostics.torque_margins) > 0.005
     assert validate(resolved.trajectory, robot, points, constraint_set="torque").passed
+
+
+@pytest.mark.parametrize("constraint_set, max_deviation_m",
+                         [("torque", None), ("torque+speed", None), ("torque", 0.05)])
+def test_torque_rows_are_the_motor_torques_at_the_check_points(robot, points, constraint_set, max_deviation_m):
+    """The rows the local margins tighten (``torque_rows``) are, in the NLP's constraint vector, motor i's torque
+    over its limit at check point c of interval k of the jerk cubic (and at the final node), to round-off."""
+    p = TimeOptimalProblem(robot, points, n_nodes_per_phase=4, constraint_set=constraint_set,
+                           max_deviation_m=max_deviation_m)
+    X, U = p.default_guess()
+    S = p.scale_of(X, U)
+    tau_inv = 1.0 / np.asarray(robot.limits.tau_max_nm)
+    g = np.asarray(p._solver.get_function("nlp_g")(p.pack(X, U, S), np.concatenate([S, tau_inv]))).ravel()
+    n = p.n
+    q, v, a, h, j = X[:n, :-1], X[n:2 * n, :-1], X[2 * n:3 * n, :-1], X[3 * n, :-1], U[:n]
+    expected = np.empty(p.torque_rows().shape)
+    for c in range(p.n_checks):
+        s = c / p.n_checks * h
+        qs, vs, acc = q + s * v + s * s / 2 * a + s ** 3 / 6 * j, v + s * a + s * s / 2 * j, a + s * j
+        expected[:-1, c] = robot.inverse_dynamics_batch(qs.T, vs.T, acc.T) * tau_inv
+    expected[-1, :] = robot.inverse_dynamics_batch(X[:n, -1:].T, X[n:2 * n, -1:].T, X[2 * n:3 * n, -1:].T) * tau_inv
+    assert np.max(np.abs(expected)) > 0.1  # the guess moves: the rows are not all zero
+    np.testing.assert_allclose(g[p.torque_rows()], expected, rtol=0, atol=ROW_ROUND_OFF)
+
+
+def test_local_margins_keep_the_torque_within_its_limit_between_the_checks(robot, points):
+    """With no uniform margin the cubic's torque bulges past its limit between the check points; the local rounds
+    tighten the offending intervals only, until no interval's peak (0.2 ms sampling) exceeds the limit."""
+    common = dict(constraint_set="torque", n_nodes_per_phase=N_TEST, torque_margin=0.0)
+    plain = plan_casadi(robot, points, **common)
+    assert float(np.max(interval_peak_ratios(plain.trajectory, robot))) > LOCAL_ACCEPT_RATIO  # the check can fail
+    assert np.isnan(plain.diagnostics.local_peak_torque_ratio).all() and plain.diagnostics.local_margin_rounds == 0
+    local = plan_casadi(robot, points, local_margin_rounds=MAX_LOCAL_MARGIN_ROUNDS, **common)
+    d = local.diagnostics
+    peak = interval_peak_ratios(local.trajectory, robot)
+    assert 1 <= d.local_margin_rounds <= MAX_LOCAL_MARGIN_ROUNDS
+    assert float(np.max(peak)) <= LOCAL_ACCEPT_RATIO
+    assert d.local_peak_torque_ratio[1] == pytest.approx(float(np.max(peak)), rel=1e-12)
+    assert 0 < d.local_margin_pairs < peak.size  # local: not every interval and motor
+    assert d.time_scale == 1.0 and d.t_star_2n_s == local.duration_s
+    rep = validate(local.trajectory, robot, points, constraint_set="torque", step_s=2e-4)
+    assert rep.passed and float(np.max(rep.peak_torque_ratio)) <= LOCAL_ACCEPT_RATIO
+    with pytest.raises(InvalidInputError, match="local_margin_rounds"):
+        plan_casadi(robot, points, local_margin_rounds=MAX_LOCAL_MARGIN_ROUNDS + 1, **common)
+    problem = TimeOptimalProblem(robot, points, n_nodes_per_phase=4)
+    with pytest.raises(InvalidInputError, match="interval margins"):
+        problem.solve(interval_margins=np.zeros((problem.K, problem.n)))

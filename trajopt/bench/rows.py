@@ -22,6 +22,13 @@ QUICK_CASADI_MAX_NODES = 20  # the quick T* rows: N = 10 and 20
 QUICK_CASADI_CHECKS = 8  # torque checks per interval at the quick N (at 4, AP B's via speeds left 1.023 x between)
 TABLE_CASADI_NODES = 20  # nodes per phase of the full table's CasADi rows (the T* rows' first solve)
 TABLE_CASADI_MAX_NODES = 80  # the full table's T* rows refine 20 -> 40 -> 80 until the gap is below 0.2 %
+# The CasADi rows keep the torque limits without a uniform margin: local margins tighten the rows of the intervals
+# whose torque bulges past a limit between the check points, until none does at 0.2 ms sampling
+# (``local_margin_rounds`` of baselines.casadi_optimal.plan_casadi). Measured on the thesis task, T* (torque, N = 80):
+# 0.97435 s at a peak of 0.9991, against 0.97577 s at 1.0031 with the method's default uniform 0.5 % (the default of
+# the suites' rows); benchmarks/README.md, "Local torque margins".
+TABLE_CASADI_TORQUE_MARGIN = 0.0
+TABLE_CASADI_LOCAL_ROUNDS = 4
 TOPP_GRID = 400  # TOPP grid intervals (150 lets ILA B's re-timed speeds exceed their limits by 3 % between nodes)
 SOURCE_USES = ("retime", "via_speeds", "warm_start", "rectification_point")
 VERDICTS = ("pass", "fail")
@@ -114,7 +121,9 @@ def _topp(key, method, source, constraint_set, description) -> Row:
 
 def _casadi(key, description, constraint_set=TORQUE, source="ap_a", use="warm_start", optimum=False,
             **options) -> Row:
-    return Row(key, "casadi", description, options={"constraint_set": constraint_set, **options},
+    return Row(key, "casadi", description, options={"constraint_set": constraint_set,
+                                                    "torque_margin": TABLE_CASADI_TORQUE_MARGIN,
+                                                    "local_margin_rounds": TABLE_CASADI_LOCAL_ROUNDS, **options},
                source_row=source, source_use=use, optimum=optimum)
 
 
