@@ -1,7 +1,8 @@
 """One command measuring every method side by side in one run; writes ``benchmarks/results.md`` and a plot.
 
 1. The thesis task (torque set): each registered method (AP, ILA, TOPP-RA, convex TOPP, CasADi refined to an
-   N-to-2N gap below 0.2 %), plus the ``toppra`` library on the same rows: duration, median compute time per
+   N-to-2N gap below 0.2 %, with local torque margins as in ``trajopt reproduce`` and with the method's default
+   uniform margin), plus the ``toppra`` library on the same rows: duration, median compute time per
    solve, per via point and per grid point, the peak torque ratio on 0.2 ms sampling.
 2. TOPP-RA on the 400-interval grid: closed form including the batched constraint coefficients, against the
    ``toppra`` library's solve alone with the same coefficients precomputed (same run, same grid).
@@ -27,6 +28,7 @@ from baselines.path import JointPath
 from baselines.topp import spline_toppra
 from baselines.toppra_baseline import TOPPRA_PARAMETER_SCALE, ToppraPath, toppra_constraints
 from trajopt.bench.registry import solve
+from trajopt.bench.rows import TABLE_CASADI_LOCAL_ROUNDS, TABLE_CASADI_TORQUE_MARGIN
 from trajopt.core.errors import TrajoptError
 from trajopt.core.result import ConstraintSet
 from trajopt.core.robots import irb6
@@ -42,6 +44,8 @@ TOPP_GRID = 400
 GROWTH_COUNTS = (3, 5, 10, 20)
 GROWTH_CASADI_NODES = 10
 GROWTH_SEED = 13
+# the CasADi rows as trajopt reproduce runs them: local torque margins instead of the method's uniform one
+LOCAL = {"torque_margin": TABLE_CASADI_TORQUE_MARGIN, "local_margin_rounds": TABLE_CASADI_LOCAL_ROUNDS}
 
 
 def median_time(fn, repeat: int):
@@ -60,9 +64,11 @@ def side_by_side(robot, repeat: int, casadi_repeat: int) -> list[dict]:
     points = task.joint_points(robot)
     runs = [("ap", "ap", None, repeat), ("ila", "ila", None, repeat),
             ("toppra", "toppra", ToppOptions(), repeat), ("convex_topp", "convex_topp", ToppOptions(), repeat),
-            ("casadi", "casadi", CasadiOptions(), casadi_repeat),
-            ("casadi, torque+speed", "casadi", CasadiOptions(constraint_set=ConstraintSet.TORQUE_SPEED), casadi_repeat),
-            ("casadi, deviation <= 3 cm", "casadi", CasadiOptions(max_deviation_m=0.03), casadi_repeat)]
+            ("casadi", "casadi", CasadiOptions(**LOCAL), casadi_repeat),
+            ("casadi, uniform 0.5 % margin (the method's default)", "casadi", CasadiOptions(), casadi_repeat),
+            ("casadi, torque+speed", "casadi", CasadiOptions(constraint_set=ConstraintSet.TORQUE_SPEED, **LOCAL),
+             casadi_repeat),
+            ("casadi, deviation <= 3 cm", "casadi", CasadiOptions(max_deviation_m=0.03, **LOCAL), casadi_repeat)]
     rows = []
     for label, name, options, r in runs:
         res, t = median_time(lambda name=name, options=options: solve(name, robot, task, options), r)
@@ -80,7 +86,8 @@ def _row(label, res, t, points, robot, repeat) -> dict:
     if hasattr(d, "n_intervals"):
         row["per_grid_point_us"] = 1e6 * t / d.n_intervals
     if hasattr(d, "gap"):
-        row.update(N=d.n_nodes_per_phase, T_N_s=d.t_star_n_s, gap=d.gap, iterations=d.iterations)
+        row.update(N=d.n_nodes_per_phase, T_N_s=d.t_star_n_s, gap=d.gap, iterations=d.iterations,
+                   local_rounds=d.local_margin_rounds)
     if res.ok:
         cs = res.constraint_set.comparison_set
         rep = validate(res.trajectory, robot, points, constraint_set=cs, step_s=DENSE_STEP_S,
@@ -203,7 +210,9 @@ def main(argv=None) -> None:
             "## Methods side by side on the thesis task", "",
             f"Median of {args.repeat} runs ({args.casadi_repeat} for CasADi); torque ratio on "
             f"{DENSE_STEP_S * 1e3:g} ms sampling; CasADi refined from N = 10 until the N-to-2N gap is below 0.2 % "
-            "(N is the finest solved).", "",
+            "(N is the finest solved), with no uniform torque margin but local ones (`local_rounds` re-solves of "
+            "the finest N, the intervals whose torque bulges past a limit between the check points tightened), as "
+            "`trajopt reproduce` runs it, except the row with the method's default uniform 0.5 % margin.", "",
             _table(side), "", f"## TOPP-RA on the {topp['n_intervals']}-interval grid (thesis spline)", "",
             "`ours_total_ms`: closed-form TOPP-RA with the batched coefficients and the reconstruction; "
             "`library_solve_only_ms`: toppra's `compute_parameterization` alone, coefficients precomputed.", "",

@@ -18,7 +18,7 @@ from trajopt.planner.plus.path import cubic_end_accelerations
 from trajopt.planner.plus.timing import reconstruct, time_grid, topp_profile
 
 BOUND_M = 0.03
-THREE_CM_TARGET_S = 1.228  # [s] issue 15: the 3 cm row at most 1.10 x 1.1141 s (casadi_dev3cm)
+THREE_CM_TARGET_S = 1.228  # [s] issue 15: the 3 cm row at most 1.10 x the 3 cm optimum the issue names (1.116 s)
 QUICK = dict(max_evaluations=20)  # a short speed search for the random tasks
 ACTIVE_RATIO = 0.99  # a time-optimal timing saturates some limit: its peak ratio is at least this
 COMPOSITION_TOL_RAD = 1e-10  # q(s(t)) against the path at the grid points
@@ -56,7 +56,7 @@ def test_thesis_task_passes_the_validator_without_scaling(robot, planned, key):
 
 def test_deviation_bound_holds_on_the_trajectory(robot, planned):
     res = planned["3cm"]
-    # issue 15's target: at most 1.10 x the optimum bounded at 3 cm (casadi_dev3cm, 1.1141 s in trajopt reproduce)
+    # issue 15's target: at most 1.10 x the optimum bounded at 3 cm (casadi_dev3cm: 1.1125 s in trajopt reproduce)
     assert res.duration_s <= THREE_CM_TARGET_S
     rep = validate(res.trajectory, robot, planned["task"].joint_points(robot), step_s=2e-4)
     assert rep.max_deviation_cm <= 100 * BOUND_M
