@@ -188,6 +188,7 @@ class CasadiDiagnostics:
     local_margin_max: float = 0.0
     local_margin_solve_s: float = 0.0
     _duals: tuple | None = None  # (variable scale, lam_x, lam_g) of the solve, for a warm re-solve
+    _interval_margins: np.ndarray | None = None  # the local margins (K + 1, n) the solve ran with
 
 
 class TimeOptimalProblem:
@@ -801,18 +802,18 @@ def _locally_tightened(problem: TimeOptimalProblem, res: Result, rounds: int,
     (:func:`_verified`). Returns (result, the re-solves' compute time [s], refinement history).
     """
     assert res.trajectory is not None
-    margins = np.zeros((problem.K + 1, problem.n))
+    margins = np.zeros((problem.K + 1, problem.n))  # those of the solve ``res`` holds
     peak = interval_peak_ratios(res.trajectory, problem.robot)
     first_peak, spent, done = float(np.max(peak)), 0.0, 0
     for _ in range(rounds):
         if float(np.max(peak)) <= LOCAL_ACCEPT_RATIO:
             break
         over = peak > LOCAL_TARGET_RATIO  # the pairs near the limit too: tightened alone, the others bulged next
-        margins = np.where(over, 1.0 - (1.0 - margins) * LOCAL_TARGET_RATIO / peak, margins)
-        margins = np.minimum(margins, MAX_LOCAL_MARGIN)
+        tighter = np.where(over, 1.0 - (1.0 - margins) * LOCAL_TARGET_RATIO / peak, margins)
+        tighter = np.minimum(tighter, MAX_LOCAL_MARGIN)
         d = res.diagnostics
         try:
-            new = problem.solve(d.node_states, interval_margins=margins, duals=d._duals)
+            new = problem.solve(d.node_states, interval_margins=tighter, duals=d._duals)
         except (SolverError, ConvergenceError):
             break
         spent += new.solve_time_s
@@ -820,13 +821,13 @@ def _locally_tightened(problem: TimeOptimalProblem, res: Result, rounds: int,
         done += 1
         for name in ("t_star_n_s", "gap", "converged"):
             setattr(new.diagnostics, name, getattr(d, name))
-        res = new
+        res, margins = new, tighter
         assert res.trajectory is not None
         peak = interval_peak_ratios(res.trajectory, problem.robot)
     d = res.diagnostics
     d.local_margin_rounds, d.local_peak_torque_ratio = done, (first_peak, float(np.max(peak)))
     d.local_margin_pairs, d.local_margin_max = int(np.count_nonzero(margins)), float(np.max(margins))
-    d.local_margin_solve_s = spent
+    d.local_margin_solve_s, d._interval_margins = spent, (margins if done else None)
     if done:
         d.t_star_2n_s = res.duration_s
     return res, spent, history
@@ -858,7 +859,8 @@ def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: fl
         peak = rep.peak_torque_ratio
         margins = np.where(peak > VERIFY_TARGET_RATIO, 1.0 - (1.0 - margins) * VERIFY_TARGET_RATIO / peak, margins)
         margins = np.minimum(margins, MAX_VERIFY_MARGIN)
-        res = problem.solve(d.node_states, torque_margins=margins)
+        res = problem.solve(d.node_states, torque_margins=margins, interval_margins=d._interval_margins)
+        res.diagnostics._interval_margins = d._interval_margins
         solve_s += res.solve_time_s
         history = history + res.diagnostics.refinement
     what = f"casadi time-optimal ({problem.constraint_set.value}, N = {problem.N})"

@@ -39,14 +39,19 @@ def test_default_suites_read_and_expand(smoke):
         keys = {m.key for m in cfg.methods}
         assert {"ap_listing", "ap_text", "ila", "toppra_spline", "toppra_ap", "convex_topp_ap", "casadi_free",
                 "casadi_dev_ap"} <= keys
-        # T* is the best of three free-path solves: from CasADi's own start, and from ap_plus's trajectory with
-        # IPOPT's default and warm-start settings
+        # T* is the best of four free-path solves: from CasADi's own start, and from ap_plus's trajectory with
+        # IPOPT's default and warm-start settings (all three with the uniform torque margin), and from CasADi's own
+        # start with local margins
         assert [m.key for m in cfg.methods if m.optimum] == ["casadi_free", "casadi_free_from_ap_plus",
-                                                             "casadi_free_near_ap_plus"]
+                                                             "casadi_free_near_ap_plus", "casadi_free_local"]
         for key, near in (("casadi_free_from_ap_plus", False), ("casadi_free_near_ap_plus", True)):
             again = next(m for m in cfg.methods if m.key == key)
             assert (again.source, again.use, again.method) == ("ap_plus", "warm_start", "casadi")
             assert again.options.get("warm_first_solve", False) is near
+        for key, source in (("casadi_free_local", None), ("casadi_dev_ap_plus_local", "ap_plus")):
+            local = next(m for m in cfg.methods if m.key == key)
+            assert (local.source, local.method) == (source, "casadi")
+            assert local.options["torque_margin"] == 0.0 and local.options["local_margin_rounds"] > 0
     jobs = expand_jobs(smoke)
     assert len(jobs) == 3 * 6 and len({j.key for j in jobs}) == len(jobs)
     derived = [j for j in jobs if j.source is not None]
