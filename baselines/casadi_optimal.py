@@ -65,9 +65,10 @@ VERIFY_TARGET_RATIO = 0.998  # a re-solve aims the dense peak torque / limit of 
 MAX_VERIFY_MARGIN = 0.5  # largest tightening of a torque limit by the verification
 # Local margins (``local_margin_rounds``): the torque rows of an interval whose torque bulges past its limit between
 # the check points are tightened, that interval and motor only, and the problem is solved again from its solution.
-# Measured on the thesis task (torque set, N = 80, margin 0): T* 0.97329 s with a peak of 1.0092 at 0.2 ms; two
-# rounds gave 0.97389 s at 1.0000 (1087 of 1446 interval-motor pairs tightened); the uniform 0.5 % margin gives
-# 0.97577 s at 1.0031 (benchmarks/README.md, "Local torque margins").
+# Measured on the thesis task (torque set, refined to N = 80 from AP case A, margin 0): T* 0.97329 s with a peak of
+# 1.0092 at 0.2 ms; one round aimed at 0.998 gave 0.97435 s at 0.9991 (1098 of 1446 interval-motor pairs
+# tightened; aimed at 0.999, four rounds and 0.97387 s); the uniform 0.5 % margin gives 0.97577 s at 1.0031
+# (benchmarks/README.md, "local torque margins").
 LOCAL_MARGIN_STEP_S = 2e-4  # [s] sampling of the local check (issue 13's "feasible at 0.2 ms")
 LOCAL_MARGIN_MIN_SAMPLES = 8  # at least this many sample steps per interval
 LOCAL_TARGET_RATIO = 0.998  # an offending interval's rows are tightened to aim its peak here

@@ -518,3 +518,31 @@ def test_the_resolution_suite_holds_the_suites_first_tasks():
     full = SuiteConfig.from_toml(SUITES / "irb6.toml")
     short, long = (generated_tasks(replace(full, generators=(replace(res["irb6-cart"], n_tasks=n),))) for n in (2, 4))
     assert [task_to_dict(t.task) for t in short] == [task_to_dict(t.task) for t in long[:2]]
+
+
+def test_the_pairing_at_the_same_deviation_divides_by_each_bounded_entry_and_by_the_best_of_them():
+    """Each bounded entry is paired with its own source job; with two bounded entries of one source, a further row
+    divides by the shorter ok one per task (a task with one ok counts; a failed source counts nowhere)."""
+    from trajopt.bench.suite.report import same_deviation_table
+
+    def row(key, task, method, t, status="ok", source=None):
+        return {"job_key": key, "robot": "ur5", "task": task, "method": method, "status": status,
+                "duration_feasible_s": t, "max_deviation_cm": 2.0, "source_key": source,
+                "source_use": "deviation_bound" if source else None}
+
+    df = pd.DataFrame([row("s1", "a", "ap_plus", 1.2), row("s2", "b", "ap_plus", 2.2), row("s3", "c", "ap_plus", 3.0),
+                       row("s4", "d", "ap_plus", float("nan"), status="solver_failed"),
+                       row("u1", "a", "dev", 1.0, source="s1"), row("u2", "b", "dev", 2.0, source="s2"),
+                       row("u3", "c", "dev", 1.0, status="not_converged", source="s3"),
+                       row("u4", "d", "dev", 1.0, source="s4"),
+                       row("v1", "a", "dev_local", 1.1, source="s1"), row("v2", "b", "dev_local", 1.6, source="s2"),
+                       row("v3", "c", "dev_local", 2.5, source="s3"),
+                       row("v4", "d", "dev_local", 1.0, source="s4")])
+    table = same_deviation_table(df).set_index("bounded_optimum")
+    assert list(table.index) == ["dev", "dev_local", "best of dev, dev_local"]
+    assert table.loc["dev", "pairs"] == 2 and table.loc["dev", "ratio_max"] == pytest.approx(1.2, rel=1e-15)
+    assert table.loc["dev_local", "pairs"] == 3
+    best = table.loc["best of dev, dev_local"]
+    assert best["pairs"] == 3 and best["source"] == "ap_plus"  # a: 1.2 / 1.0, b: 2.2 / 1.6, c: 3.0 / 2.5
+    assert best["ratio_median"] == pytest.approx(1.2, rel=1e-15)
+    assert best["ratio_max"] == pytest.approx(2.2 / 1.6, rel=1e-15)

@@ -69,7 +69,9 @@ def same_deviation_table(df):
 
     Each job of an entry whose source use is ``deviation_bound`` (CasADi with the hand kept within the source's
     measured deviation) is paired with its own source job (``source_key``); a pair counts when both are ok with a
-    feasible duration. ``ratio`` = T_source / T_bounded-optimum on the feasible durations, per task.
+    feasible duration. ``ratio`` = T_source / T_bounded-optimum on the feasible durations, per task. Where a source
+    job has several such entries (two local solves of the same bounded problem), a further row ``best of ...``
+    divides by the shortest of them on each task (any one ok counts), as T* is the best of its optimum entries.
     """
     import pandas as pd
 
@@ -80,7 +82,8 @@ def same_deviation_table(df):
     by_key = df.set_index("job_key")
     rows = []
     bounded = df[df["source_use"] == "deviation_bound"]
-    for (robot, entry), g in bounded.groupby(["robot", "method"], sort=True):
+
+    def row(robot, entry, g):
         src = by_key.reindex(g["source_key"])
         ok = (g["status"].to_numpy() == "ok") & (src["status"].to_numpy() == "ok")
         t_src = src["duration_feasible_s"].to_numpy(dtype=float)
@@ -88,10 +91,24 @@ def same_deviation_table(df):
         ok &= np.isfinite(t_src) & np.isfinite(t_opt)
         ratio = t_src[ok] / t_opt[ok]
         names = src["method"].dropna().unique()
-        rows.append({"robot": robot, "source": ", ".join(sorted(names)) or "-", "bounded_optimum": entry,
-                     "pairs": int(ok.sum()), "ratio_median": _q(ratio, 50), "ratio_p90": _q(ratio, 90),
-                     "ratio_max": _q(ratio, 100),
-                     "deviation_median_cm": _q(src["max_deviation_cm"].to_numpy(dtype=float)[ok], 50)})
+        return {"robot": robot, "source": ", ".join(sorted(names)) or "-", "bounded_optimum": entry,
+                "pairs": int(ok.sum()), "ratio_median": _q(ratio, 50), "ratio_p90": _q(ratio, 90),
+                "ratio_max": _q(ratio, 100),
+                "deviation_median_cm": _q(src["max_deviation_cm"].to_numpy(dtype=float)[ok], 50)}
+
+    for (robot, entry), g in bounded.groupby(["robot", "method"], sort=True):
+        rows.append(row(robot, entry, g))
+    for robot, g in bounded.groupby("robot", sort=True):
+        src_method = by_key.reindex(g["source_key"])["method"].to_numpy()
+        for source in sorted({m for m in src_method if isinstance(m, str)}):
+            mine = g[src_method == source]
+            entries = sorted(mine["method"].unique())
+            if len(entries) < 2:
+                continue
+            t = pd.to_numeric(mine["duration_feasible_s"], errors="coerce").where(mine["status"] == "ok")
+            best = mine.assign(duration_feasible_s=t).dropna(subset=["duration_feasible_s"])
+            best = best.loc[best.groupby("source_key")["duration_feasible_s"].idxmin()]
+            rows.append(row(robot, "best of " + ", ".join(entries), best))
     return pd.DataFrame(rows, columns=cols)
 
 
