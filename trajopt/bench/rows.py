@@ -24,9 +24,9 @@ TABLE_CASADI_NODES = 20  # nodes per phase of the full table's CasADi rows (the 
 TABLE_CASADI_MAX_NODES = 80  # the full table's T* rows refine 20 -> 40 -> 80 until the gap is below 0.2 %
 # The CasADi rows keep the torque limits without a uniform margin: local margins tighten the rows of the intervals
 # whose torque bulges past a limit between the check points, until none does at 0.2 ms sampling
-# (``local_margin_rounds`` of baselines.casadi_optimal.plan_casadi). Measured on the thesis task, T* (torque, N = 80):
-# 0.97435 s at a peak of 0.9991, against 0.97577 s at 1.0031 with the method's default uniform 0.5 % (the default of
-# the suites' rows); benchmarks/README.md, "Local torque margins".
+# (``local_margin_rounds`` of baselines.casadi_optimal.plan_casadi). Measured in this table, T* (torque, refined
+# 20 -> 80): 0.97488 s at a peak of 0.99996 at 0.2 ms, against 0.97577 s at 1.0031 with the method's default uniform
+# 0.5 % (the default of the suites' older CasADi entries); benchmarks/README.md, "local torque margins".
 TABLE_CASADI_TORQUE_MARGIN = 0.0
 TABLE_CASADI_LOCAL_ROUNDS = 4
 TOPP_GRID = 400  # TOPP grid intervals (150 lets ILA B's re-timed speeds exceed their limits by 3 % between nodes)
