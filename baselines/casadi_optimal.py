@@ -774,6 +774,15 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
     return res
 
 
+def _tightened(margins: np.ndarray, peak: np.ndarray, target: float, cap: float) -> np.ndarray:
+    """Margins [fraction of the limit] tightened where the peak |torque| / limit exceeds ``target``.
+
+    There the same torque would reach ``target`` of the tightened limit (the margin at most ``cap``); the other
+    margins stay as they are.
+    """
+    return np.minimum(np.where(peak > target, 1.0 - (1.0 - margins) * target / peak, margins), cap)
+
+
 def interval_peak_ratios(trajectory: Trajectory, robot, step_s: float = LOCAL_MARGIN_STEP_S) -> np.ndarray:
     """Peak |motor torque| / limit (K + 1, n) of each piece of ``trajectory``, its ends included.
 
@@ -809,9 +818,8 @@ def _locally_tightened(problem: TimeOptimalProblem, res: Result, rounds: int,
     for _ in range(rounds):
         if float(np.max(peak)) <= LOCAL_ACCEPT_RATIO:
             break
-        over = peak > LOCAL_TARGET_RATIO  # the pairs near the limit too: tightened alone, the others bulged next
-        tighter = np.where(over, 1.0 - (1.0 - margins) * LOCAL_TARGET_RATIO / peak, margins)
-        tighter = np.minimum(tighter, MAX_LOCAL_MARGIN)
+        # the pairs near the limit too (above the target, not only above 1): tightened alone, the others bulged next
+        tighter = _tightened(margins, peak, LOCAL_TARGET_RATIO, MAX_LOCAL_MARGIN)
         d = res.diagnostics
         try:
             new = problem.solve(d.node_states, interval_margins=tighter, duals=d._duals)
@@ -858,8 +866,7 @@ def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: fl
         if rep.passed or not rep.limits_failed or r == rounds:
             break
         peak = rep.peak_torque_ratio
-        margins = np.where(peak > VERIFY_TARGET_RATIO, 1.0 - (1.0 - margins) * VERIFY_TARGET_RATIO / peak, margins)
-        margins = np.minimum(margins, MAX_VERIFY_MARGIN)
+        margins = _tightened(margins, peak, VERIFY_TARGET_RATIO, MAX_VERIFY_MARGIN)
         res = problem.solve(d.node_states, torque_margins=margins, interval_margins=d._interval_margins)
         res.diagnostics._interval_margins = d._interval_margins
         solve_s += res.solve_time_s
