@@ -39,11 +39,15 @@ def test_default_suites_read_and_expand(smoke):
         keys = {m.key for m in cfg.methods}
         assert {"ap_listing", "ap_text", "ila", "toppra_spline", "toppra_ap", "convex_topp_ap", "casadi_free",
                 "casadi_dev_ap"} <= keys
-        # T* is the best of four free-path solves: from CasADi's own start, and from ap_plus's trajectory with
-        # IPOPT's default and warm-start settings (all three with the uniform torque margin), and from CasADi's own
-        # start with local margins
+        # T* is the best of five free-path solves: from CasADi's own start, and from ap_plus's trajectory with
+        # IPOPT's default and warm-start settings (all three with the uniform torque margin), from CasADi's own
+        # start with local margins, and from the local-margin optimum at ap_plus's deviation
         assert [m.key for m in cfg.methods if m.optimum] == ["casadi_free", "casadi_free_from_ap_plus",
-                                                             "casadi_free_near_ap_plus", "casadi_free_local"]
+                                                             "casadi_free_near_ap_plus", "casadi_free_local",
+                                                             "casadi_free_from_dev_local"]
+        chained = next(m for m in cfg.methods if m.key == "casadi_free_from_dev_local")
+        assert (chained.source, chained.use, chained.options["warm_first_solve"]) == (
+            "casadi_dev_ap_plus_local", "warm_start", True)
         for key, near in (("casadi_free_from_ap_plus", False), ("casadi_free_near_ap_plus", True)):
             again = next(m for m in cfg.methods if m.key == key)
             assert (again.source, again.use, again.method) == ("ap_plus", "warm_start", "casadi")
