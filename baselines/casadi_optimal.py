@@ -51,7 +51,7 @@ from trajopt.core.joint_points import check_joint_points
 from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.robots.symbolic import SymbolicRobot
 from trajopt.core.trajectory import Trajectory
-from trajopt.core.validation import MAX_DEVIATION_BOUND_M
+from trajopt.core.validation import MAX_DEVIATION_BOUND_M, segment_deviation_m
 
 DEFAULT_NODES_PER_PHASE = 10  # first N of the refinement (the 10 -> 20 gap is the first one measured)
 DEFAULT_GAP_TARGET = 2e-3  # relative N-to-2N gap at which refinement stops
@@ -71,6 +71,9 @@ MAX_VERIFY_MARGIN = 0.5  # largest tightening of a torque limit by the verificat
 # (benchmarks/README.md, "local torque margins").
 LOCAL_MARGIN_STEP_S = 2e-4  # [s] sampling of the local check (issue 13's "feasible at 0.2 ms")
 LOCAL_MARGIN_MIN_SAMPLES = 8  # at least this many sample steps per interval
+# With ``local_deviation_margins`` the same rounds tighten the deviation rows of an interval whose hand distance from
+# its segment, sampled as the torque, bulges past the bound between the check points (the distance aimed at
+# LOCAL_TARGET_RATIO of the bound; the rows bound the squared distance, so their bound is (1 - margin)^2).
 LOCAL_TARGET_RATIO = 0.998  # an offending interval's rows are tightened to aim its peak here
 LOCAL_ACCEPT_RATIO = 1.0  # the rounds stop when every interval's peak |torque| / limit is at most this
 MAX_LOCAL_MARGIN = 0.5  # largest local tightening of an interval's rows
@@ -150,6 +153,9 @@ class CasadiDiagnostics:
         local_margin_pairs: (interval, motor) pairs whose torque rows the local rounds tightened.
         local_margin_max: the largest local tightening [fraction of the limit].
         local_margin_solve_s: compute time of the local rounds' re-solves [s] (in ``solve_time_s`` too).
+        local_peak_deviation_ratio: with ``local_deviation_margins``, the peak hand distance from its segment / the
+            bound at ``LOCAL_MARGIN_STEP_S`` sampling before the local rounds, then after them (NaN, NaN otherwise).
+        local_deviation_intervals: intervals whose deviation rows the local rounds tightened.
         decision_vector: the solver's final (scaled) decision vector.
         node_states: physical (X (nx, K + 1), U (nu, K)) of the solution, for refinement and warm starts.
         stage_code: how the stage function ran: ``compiled`` (:mod:`trajopt.core.codegen`) or ``vm``.
@@ -188,8 +194,11 @@ class CasadiDiagnostics:
     local_margin_pairs: int = 0
     local_margin_max: float = 0.0
     local_margin_solve_s: float = 0.0
+    local_peak_deviation_ratio: tuple = (float("nan"), float("nan"))
+    local_deviation_intervals: int = 0
     _duals: tuple | None = None  # (variable scale, lam_x, lam_g) of the solve, for a warm re-solve
     _interval_margins: np.ndarray | None = None  # the local margins (K + 1, n) the solve ran with
+    _deviation_margins: np.ndarray | None = None  # the local deviation margins (K,) the solve ran with
 
 
 class TimeOptimalProblem:
@@ -474,14 +483,47 @@ class TimeOptimalProblem:
         rows[K] = K * block + np.arange(n)[None, :]
         return rows
 
+    def deviation_rows(self) -> np.ndarray:
+        """Indices (K, checks) of the deviation rows (squared hand distance / bound^2) in the constraint vector.
+
+        ``[k, c]`` is check point c of interval k. Raises InvalidInputError without a deviation bound.
+        """
+        if self.max_deviation_m is None:
+            raise InvalidInputError("deviation rows need max_deviation_m")
+        return self.torque_rows()[:self.K, :, 0] + self.n
+
+    def interval_deviation_ratios(self, trajectory: Trajectory, step_s: float = LOCAL_MARGIN_STEP_S) -> np.ndarray:
+        """Peak hand distance from its segment / ``max_deviation_m``, (K,), of each piece of ``trajectory``.
+
+        Sampled as :func:`interval_peak_ratios`; piece k belongs to segment k // N (the transcription's phases).
+        """
+        if self.max_deviation_m is None:
+            raise InvalidInputError("deviation ratios need max_deviation_m")
+        t, m = _piece_samples(trajectory, step_s)
+        xyz = self.robot.hand_positions(trajectory.q(t)).reshape(self.K, m + 1, 3)
+        ends = self.robot.hand_positions(self.points)
+        out = np.empty(self.K)
+        for p in range(self.P):
+            pieces = xyz[p * self.N:(p + 1) * self.N].reshape(-1, 3)
+            dist = segment_deviation_m(pieces, ends[p], ends[p + 1]).reshape(self.N, m + 1)
+            out[p * self.N:(p + 1) * self.N] = dist.max(axis=1) / self.max_deviation_m
+        return out
+
     def solve(self, warm_start: Trajectory | tuple | None = None, torque_margins=None, *,
-              interval_margins: np.ndarray | None = None, duals: tuple | None = None) -> Result:
+              interval_margins: np.ndarray | None = None, duals: tuple | None = None,
+              deviation_margins: np.ndarray | None = None) -> Result:
         """Solve from the default guess, a Trajectory, or physical (X, U); raise SolverError on failure.
 
         ``torque_margins``: per-motor fractions (n,) by which the torque limits are tightened in this solve
         (default: ``torque_margin`` for every motor); a parameter of the NLP, so no rebuild.
         ``interval_margins``: fractions (K + 1, n) by which the torque rows of each interval (all its check points;
         the last row is the final node) are tightened further, motor by motor (the local margins).
+        ``deviation_margins``: fractions (K,) of the deviation bound by which the hand distance of each interval's
+        check points and of its end node (the next interval's first check point) is kept further inside it (the
+        rows, the squared distance over the bound's square, then have the bound (1 - margin)^2; a node shared by
+        two intervals takes the larger margin). The hand's distance bulges most between an interval's last check
+        point and its end node (at 0.89-0.91 of the interval on the thesis task at N = 10, 3 cm), where the
+        interval's own check points hold it poorly: tightened alone, the peak fell by 0.2-0.5 of the margin added.
         ``duals``: the ``_duals`` of a previous solve's diagnostics (its variable scale and multipliers), reused as
         IPOPT's warm start; used with IPOPT's ``warm_start_init_point`` (``WARM_IPOPT``).
         """
@@ -513,6 +555,17 @@ class TimeOptimalProblem:
             factor = np.broadcast_to((1.0 - m)[:, None, :], rows.shape)
             lbg, ubg = lbg.copy(), ubg.copy()
             lbg[rows], ubg[rows] = self._lbg[rows] * factor, self._ubg[rows] * factor
+        if deviation_margins is not None:
+            dm = np.asarray(deviation_margins, dtype=float)
+            if self.max_deviation_m is None:
+                raise InvalidInputError("deviation margins need max_deviation_m")
+            if dm.shape != (self.K,) or not np.all((dm >= 0.0) & (dm < 1.0)):
+                raise InvalidInputError(f"deviation margins must have shape {(self.K,)} and lie in [0, 1)")
+            rows = self.deviation_rows()
+            per_check = np.repeat(dm[:, None], self.n_checks, axis=1)
+            per_check[1:, 0] = np.maximum(dm[1:], dm[:-1])  # the node that ends interval k - 1 and starts k
+            ubg = ubg.copy()
+            ubg[rows] = self._ubg[rows] * (1.0 - per_check) ** 2
         warm: dict = {} if duals is None else {"lam_x0": duals[1], "lam_g0": duals[2]}
         t0 = time.perf_counter()
         sol = self._solver(x0=x0, p=np.concatenate([S, tau_inv]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
@@ -640,6 +693,15 @@ def check_refinement(n_nodes_per_phase, refine: bool, gap_target, max_nodes_per_
                                 f"{fmt_number(local_margin_rounds)}")
 
 
+def check_local_deviation(local_deviation_margins, max_deviation_m, local_margin_rounds) -> None:
+    """``local_deviation_margins`` is a bool, and True only with a deviation bound and local rounds."""
+    if not isinstance(local_deviation_margins, (bool, np.bool_)):
+        raise InvalidInputError(f"local_deviation_margins must be true or false, got {local_deviation_margins!r}")
+    if local_deviation_margins and (max_deviation_m is None or not local_margin_rounds):
+        raise InvalidInputError("local_deviation_margins needs a deviation bound (max_deviation_m) and "
+                                "local_margin_rounds > 0")
+
+
 def _check_via_velocities(via_velocities_rad_s, points: np.ndarray, stop_at_via: bool) -> np.ndarray | None:
     """Validate imposed via-point joint speeds [rad/s], shape (n_points, nq), zero at both ends."""
     if via_velocities_rad_s is None:
@@ -689,7 +751,8 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
                 stop_at_via: bool = False, warm_start: Trajectory | None = None, refine: bool = False,
                 gap_target: float = DEFAULT_GAP_TARGET, max_nodes_per_phase: int = DEFAULT_MAX_NODES_PER_PHASE,
                 warm_refinement: bool = True, warm_first_solve: bool = False,
-                verify_rounds: int = DEFAULT_VERIFY_ROUNDS, local_margin_rounds: int = 0, **options) -> Result:
+                verify_rounds: int = DEFAULT_VERIFY_ROUNDS, local_margin_rounds: int = 0,
+                local_deviation_margins: bool = False, **options) -> Result:
     """Fastest trajectory through ``joint_points`` [rad] under the limits, refined to a converged N.
 
     Args:
@@ -724,6 +787,10 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
             every peak is within ``LOCAL_ACCEPT_RATIO`` (the diagnostics' ``local_*`` fields). With
             ``torque_margin = 0`` this replaces the uniform margin by one only where the cubic bulges. The reported
             N-to-2N gap is the refinement's, before these rounds.
+        local_deviation_margins: with ``max_deviation_m`` and ``local_margin_rounds``, the rounds also tighten the
+            deviation rows of each interval whose hand distance from its segment, sampled as the torque, bulges past
+            the bound between the check points, until none does (``local_peak_deviation_ratio`` in the
+            diagnostics); False: the bound holds at the check points only.
         **options: ``checks_per_interval``, ``torque_margin``, ``regularization``, ``speed_cap_factor``,
             ``solver`` (``ipopt`` / ``fatrop``), ``hessian`` (``exact`` / ``limited-memory``),
             ``solver_options`` / ``ipopt_options`` (override the defaults), ``via_velocities_rad_s`` (joint
@@ -736,6 +803,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         ConvergenceError: IPOPT reached the wall-time budget of a suite job (:mod:`trajopt.core.budget`).
     """
     check_refinement(n_nodes_per_phase, refine, gap_target, max_nodes_per_phase, verify_rounds, local_margin_rounds)
+    check_local_deviation(local_deviation_margins, max_deviation_m, local_margin_rounds)
     kw = dict(constraint_set=constraint_set, max_deviation_m=max_deviation_m, stop_at_via=stop_at_via, **options)
     warm_kw = dict(kw)
     if options.get("solver", "ipopt") == "ipopt":
@@ -765,7 +833,8 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
             # the re-solves start at the solution with its multipliers: IPOPT's warm-start settings keep them there
             problem = TimeOptimalProblem(robot, joint_points, n_nodes_per_phase=problem.N, **warm_kw)
             build += problem.build_time_s
-        res, local_s, history = _locally_tightened(problem, res, int(local_margin_rounds), history)
+        res, local_s, history = _locally_tightened(problem, res, int(local_margin_rounds), history,
+                                                   deviation=bool(local_deviation_margins))
         solve += local_s
     res, solve, history = _verified(problem, res, int(verify_rounds), solve, history)
     res.diagnostics.refinement, res.diagnostics.warm_start = history, warm
@@ -783,29 +852,36 @@ def _tightened(margins: np.ndarray, peak: np.ndarray, target: float, cap: float)
     return np.minimum(np.where(peak > target, 1.0 - (1.0 - margins) * target / peak, margins), cap)
 
 
+def _piece_samples(trajectory: Trajectory, step_s: float) -> tuple[np.ndarray, int]:
+    """Times (pieces * (m + 1),) sampling every piece, its ends included, at most ``step_s`` apart, and m."""
+    b = trajectory.breakpoints_s
+    h = np.diff(b)
+    m = max(LOCAL_MARGIN_MIN_SAMPLES, int(np.ceil(float(np.max(h)) / step_s)))
+    t = (b[:-1, None] + (np.arange(m + 1) / m)[None, :] * h[:, None]).ravel()
+    return np.minimum(t, b[-1]), m
+
+
 def interval_peak_ratios(trajectory: Trajectory, robot, step_s: float = LOCAL_MARGIN_STEP_S) -> np.ndarray:
     """Peak |motor torque| / limit (K + 1, n) of each piece of ``trajectory``, its ends included.
 
     Each piece is sampled at most ``step_s`` apart (at least ``LOCAL_MARGIN_MIN_SAMPLES`` steps); the last row is the
     final instant.
     """
-    b = trajectory.breakpoints_s
-    h = np.diff(b)
-    m = max(LOCAL_MARGIN_MIN_SAMPLES, int(np.ceil(float(np.max(h)) / step_s)))
-    t = (b[:-1, None] + (np.arange(m + 1) / m)[None, :] * h[:, None]).ravel()
-    t = np.minimum(t, b[-1])
+    t, m = _piece_samples(trajectory, step_s)
+    h = np.diff(trajectory.breakpoints_s)
     tau = np.abs(robot.inverse_dynamics_batch(trajectory.q(t), trajectory.qd(t), trajectory.evaluate(t, 2)))
     ratio = (tau / np.asarray(robot.limits.tau_max_nm, dtype=float)).reshape(len(h), m + 1, -1)
     return np.vstack([ratio.max(axis=1), ratio[-1, -1][None, :]])
 
 
 def _locally_tightened(problem: TimeOptimalProblem, res: Result, rounds: int,
-                       history: list) -> tuple[Result, float, list]:
+                       history: list, *, deviation: bool = False) -> tuple[Result, float, list]:
     """Local margins: up to ``rounds`` re-solves of the torque rows tightened where the cubic bulges.
 
     Each round tightens the rows of every (interval, motor) whose peak between the check points
     (:func:`interval_peak_ratios`) exceeds ``LOCAL_TARGET_RATIO`` to aim it there, and solves again warm from the
-    previous solution and its multipliers.
+    previous solution and its multipliers. With ``deviation``, the deviation rows of every interval whose peak hand
+    distance over the bound (:meth:`TimeOptimalProblem.interval_deviation_ratios`) exceeds it are tightened too.
 
     The rounds stop when every peak is within ``LOCAL_ACCEPT_RATIO``. A re-solve that fails (an IPOPT status, not
     an input error) ends them and leaves the last solution, which the shared validator then checks
@@ -813,16 +889,21 @@ def _locally_tightened(problem: TimeOptimalProblem, res: Result, rounds: int,
     """
     assert res.trajectory is not None
     margins = np.zeros((problem.K + 1, problem.n))  # those of the solve ``res`` holds
+    dev_margins = np.zeros(problem.K) if deviation else None
     peak = interval_peak_ratios(res.trajectory, problem.robot)
-    first_peak, spent, done = float(np.max(peak)), 0.0, 0
+    dev = problem.interval_deviation_ratios(res.trajectory) if deviation else np.zeros(1)
+    first_peak, first_dev, spent, done = float(np.max(peak)), float(np.max(dev)), 0.0, 0
     for _ in range(rounds):
-        if float(np.max(peak)) <= LOCAL_ACCEPT_RATIO:
+        if float(np.max(peak)) <= LOCAL_ACCEPT_RATIO and float(np.max(dev)) <= LOCAL_ACCEPT_RATIO:
             break
         # the pairs near the limit too (above the target, not only above 1): tightened alone, the others bulged next
         tighter = _tightened(margins, peak, LOCAL_TARGET_RATIO, MAX_LOCAL_MARGIN)
+        dev_tighter = None if dev_margins is None else _tightened(dev_margins, dev, LOCAL_TARGET_RATIO,
+                                                                  MAX_LOCAL_MARGIN)
         d = res.diagnostics
         try:
-            new = problem.solve(d.node_states, interval_margins=tighter, duals=d._duals)
+            new = problem.solve(d.node_states, interval_margins=tighter, duals=d._duals,
+                                deviation_margins=dev_tighter)
         except (SolverError, ConvergenceError):
             break
         spent += new.solve_time_s
@@ -830,13 +911,20 @@ def _locally_tightened(problem: TimeOptimalProblem, res: Result, rounds: int,
         done += 1
         for name in ("t_star_n_s", "gap", "converged"):
             setattr(new.diagnostics, name, getattr(d, name))
-        res, margins = new, tighter
+        res, margins, dev_margins = new, tighter, dev_tighter
         assert res.trajectory is not None
         peak = interval_peak_ratios(res.trajectory, problem.robot)
+        if deviation:
+            dev = problem.interval_deviation_ratios(res.trajectory)
     d = res.diagnostics
     d.local_margin_rounds, d.local_peak_torque_ratio = done, (first_peak, float(np.max(peak)))
     d.local_margin_pairs, d.local_margin_max = int(np.count_nonzero(margins)), float(np.max(margins))
     d.local_margin_solve_s, d._interval_margins = spent, (margins if done else None)
+    if deviation:
+        assert dev_margins is not None
+        d.local_peak_deviation_ratio = (first_dev, float(np.max(dev)))
+        d.local_deviation_intervals = int(np.count_nonzero(dev_margins))
+        d._deviation_margins = dev_margins if done else None
     if done:
         d.t_star_2n_s = res.duration_s
     return res, spent, history
@@ -867,8 +955,10 @@ def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: fl
             break
         peak = rep.peak_torque_ratio
         margins = _tightened(margins, peak, VERIFY_TARGET_RATIO, MAX_VERIFY_MARGIN)
-        res = problem.solve(d.node_states, torque_margins=margins, interval_margins=d._interval_margins)
+        res = problem.solve(d.node_states, torque_margins=margins, interval_margins=d._interval_margins,
+                            deviation_margins=d._deviation_margins)
         res.diagnostics._interval_margins = d._interval_margins
+        res.diagnostics._deviation_margins = d._deviation_margins
         solve_s += res.solve_time_s
         history = history + res.diagnostics.refinement
     what = f"casadi time-optimal ({problem.constraint_set.value}, N = {problem.N})"

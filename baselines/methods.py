@@ -27,6 +27,7 @@ from .casadi_optimal import (
     DEFAULT_NODES_PER_PHASE,
     DEFAULT_TORQUE_MARGIN,
     DEFAULT_VERIFY_ROUNDS,
+    check_local_deviation,
     check_refinement,
     check_transcription,
     plan_casadi,
@@ -179,6 +180,9 @@ class CasadiOptions:
         local_margin_rounds: before that check, up to this many re-solves of the finest N with the torque rows
             tightened only in the (interval, motor) pairs whose torque bulges past the limit between the check
             points (sampled every 0.2 ms), until none does (0: off; see ``baselines.casadi_optimal.plan_casadi``).
+        local_deviation_margins: with ``max_deviation_m`` and ``local_margin_rounds``, the same rounds keep the hand
+            within the bound between the check points too: the deviation rows of each interval whose distance from
+            its segment bulges past the bound (sampled every 0.2 ms) are tightened, until none does.
         max_deviation_m: bound on the hand's distance from the straight lines between via points [m]; None: free.
         stop_at_via_points: zero joint speed at every via point.
         via_velocities_rad_s: joint speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends.
@@ -205,6 +209,7 @@ class CasadiOptions:
     torque_margin: float = DEFAULT_TORQUE_MARGIN
     verify_rounds: int = DEFAULT_VERIFY_ROUNDS
     local_margin_rounds: int = 0
+    local_deviation_margins: bool = False
     max_deviation_m: float | None = None
     stop_at_via_points: bool = False
     via_velocities_rad_s: Any = None
@@ -225,6 +230,7 @@ class CasadiOptions:
                             self.torque_margin, self.solver, self.hessian)
         check_refinement(self.n_nodes_per_phase, self.refine, self.gap_target, self.max_nodes_per_phase,
                          self.verify_rounds, self.local_margin_rounds)
+        check_local_deviation(self.local_deviation_margins, self.max_deviation_m, self.local_margin_rounds)
 
 
 def solve_casadi(robot, task, options: CasadiOptions) -> Result:
@@ -241,7 +247,8 @@ def solve_casadi(robot, task, options: CasadiOptions) -> Result:
                       torque_margin=options.torque_margin, max_deviation_m=options.max_deviation_m,
                       stop_at_via=options.stop_at_via_points, warm_start=warm,
                       warm_first_solve=options.warm_first_solve, verify_rounds=options.verify_rounds,
-                      local_margin_rounds=options.local_margin_rounds, stage_code=options.stage_code, **extra)
+                      local_margin_rounds=options.local_margin_rounds,
+                      local_deviation_margins=options.local_deviation_margins, stage_code=options.stage_code, **extra)
     res.via_points_q, res.options = q, options
     return res
 

@@ -13,7 +13,7 @@ from trajopt.core.errors import ConvergenceError, InvalidInputError, SolverError
 from trajopt.core.robots import irb6
 from trajopt.core.robots.symbolic import SymbolicRobot, rnea_tree_expr
 from trajopt.core.tasks import thesis_task
-from trajopt.core.validation import Tolerances, validate
+from trajopt.core.validation import Tolerances, segment_deviation_m, validate
 
 RNEA_TOLERANCE_NM = 1e-9  # [N m] symbolic vs Pinocchio motor torques
 FK_TOLERANCE_M = 1e-12  # [m] symbolic vs Pinocchio hand position
@@ -349,6 +349,21 @@ def test_torque_rows_are_the_motor_torques_at_the_check_points(robot, points, co
     expected[-1, :] = robot.inverse_dynamics_batch(X[:n, -1:].T, X[n:2 * n, -1:].T, X[2 * n:3 * n, -1:].T) * tau_inv
     assert np.max(np.abs(expected)) > 0.1  # the guess moves: the rows are not all zero
     np.testing.assert_allclose(g[p.torque_rows()], expected, rtol=0, atol=ROW_ROUND_OFF)
+    if max_deviation_m is None:
+        with pytest.raises(InvalidInputError, match="max_deviation_m"):
+            p.deviation_rows()
+        return
+    # the deviation rows: the hand's squared distance from its segment over the bound's square, at the same checks
+    ends = robot.hand_positions(points)
+    dist = np.empty(p.deviation_rows().shape)
+    for c in range(p.n_checks):
+        s = c / p.n_checks * h
+        qs = q + s * v + s * s / 2 * a + s ** 3 / 6 * j
+        xyz = robot.hand_positions(qs.T)
+        for k in range(p.K):
+            dist[k, c] = segment_deviation_m(xyz[k:k + 1], ends[k // p.N], ends[k // p.N + 1])[0]
+    assert np.max(dist) > 0.1 * max_deviation_m
+    np.testing.assert_allclose(g[p.deviation_rows()], (dist / max_deviation_m) ** 2, rtol=0, atol=ROW_ROUND_OFF)
 
 
 def test_local_margins_keep_the_torque_within_its_limit_between_the_checks(robot, points):
@@ -373,3 +388,37 @@ def test_local_margins_keep_the_torque_within_its_limit_between_the_checks(robot
     problem = TimeOptimalProblem(robot, points, n_nodes_per_phase=4)
     with pytest.raises(InvalidInputError, match="interval margins"):
         problem.solve(interval_margins=np.zeros((problem.K, problem.n)))
+
+
+def test_local_deviation_margins_keep_the_hand_within_its_bound_between_the_checks(robot, points):
+    """With a 3 cm bound the hand's distance from its segment bulges past it between the check points (near an
+    interval's end node); with ``local_deviation_margins`` the local rounds tighten the offending intervals' deviation
+    rows (and their end nodes') until no interval's peak, sampled every 0.2 ms, exceeds the bound."""
+    bound = 0.03
+    common = dict(constraint_set="torque", n_nodes_per_phase=N_TEST, torque_margin=0.0, max_deviation_m=bound,
+                  local_margin_rounds=MAX_LOCAL_MARGIN_ROUNDS)
+    plain = plan_casadi(robot, points, **common)
+    problem = TimeOptimalProblem(robot, points, n_nodes_per_phase=N_TEST, max_deviation_m=bound)
+    assert float(np.max(problem.interval_deviation_ratios(plain.trajectory))) > LOCAL_ACCEPT_RATIO  # it can fail
+    assert np.isnan(plain.diagnostics.local_peak_deviation_ratio).all()
+    local = plan_casadi(robot, points, local_deviation_margins=True, **common)
+    d = local.diagnostics
+    ratio = problem.interval_deviation_ratios(local.trajectory)
+    assert float(np.max(ratio)) <= LOCAL_ACCEPT_RATIO
+    assert d.local_peak_deviation_ratio[1] == pytest.approx(float(np.max(ratio)), rel=1e-12)
+    assert 0 < d.local_deviation_intervals < problem.K  # local: not every interval
+    assert float(np.max(interval_peak_ratios(local.trajectory, robot))) <= LOCAL_ACCEPT_RATIO
+    rep = validate(local.trajectory, robot, points, constraint_set="torque", step_s=2e-4)
+    assert rep.passed and rep.max_deviation_cm <= 100 * bound
+    assert d.time_scale == 1.0
+    # the bound costs time: never faster than the solve that let the hand bulge past it
+    assert local.duration_s >= plain.duration_s * (1.0 - 1e-9)
+    for bad in (dict(local_deviation_margins=True, max_deviation_m=None),
+                dict(local_deviation_margins=True, local_margin_rounds=0),
+                dict(local_deviation_margins="yes")):
+        with pytest.raises(InvalidInputError, match="local_deviation_margins"):
+            plan_casadi(robot, points, **(common | bad))
+    with pytest.raises(InvalidInputError, match="deviation margins"):
+        problem.solve(deviation_margins=np.zeros(problem.K + 1))
+    with pytest.raises(InvalidInputError, match="deviation margins need"):
+        TimeOptimalProblem(robot, points, n_nodes_per_phase=4).solve(deviation_margins=np.zeros(12))
