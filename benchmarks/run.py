@@ -68,7 +68,8 @@ def side_by_side(robot, repeat: int, casadi_repeat: int) -> list[dict]:
             ("casadi, uniform 0.5 % margin (the method's default)", "casadi", CasadiOptions(), casadi_repeat),
             ("casadi, torque+speed", "casadi", CasadiOptions(constraint_set=ConstraintSet.TORQUE_SPEED, **LOCAL),
              casadi_repeat),
-            ("casadi, deviation <= 3 cm", "casadi", CasadiOptions(max_deviation_m=0.03, **LOCAL), casadi_repeat)]
+            ("casadi, deviation <= 3 cm", "casadi",
+             CasadiOptions(max_deviation_m=0.03, local_deviation_margins=True, **LOCAL), casadi_repeat)]
     rows = []
     for label, name, options, r in runs:
         res, t = median_time(lambda name=name, options=options: solve(name, robot, task, options), r)
