@@ -11,6 +11,7 @@ import pytest
 
 from trajopt.bench.suite import GeneratorConfig, Store, SuiteConfig, expand_jobs, generate_tasks, generated_tasks
 from trajopt.bench.suite import jobs as jobs_mod
+from trajopt.bench.suite.config import MethodEntry
 from trajopt.bench.suite.executor import run_guarded, shutdown
 from trajopt.bench.suite.store import with_ratios
 from trajopt.core.errors import InvalidInputError
@@ -103,6 +104,21 @@ def test_bad_options_are_refused_before_running(smoke):
     entry = replace(smoke.methods[0], options={"colour": "red"})
     with pytest.raises(InvalidInputError, match="has no option 'colour'"):
         expand_jobs(replace(smoke, methods=(entry, *smoke.methods[1:])))
+
+
+def test_a_deviation_bound_entry_is_checked_with_the_bound_its_source_gives(smoke):
+    """``local_deviation_margins`` needs a bound, which a ``deviation_bound`` entry gets from its source at run time:
+    the check before running accepts it there, and refuses it on an entry without a bound."""
+    src = next(m for m in smoke.methods if m.method == "ap")
+    local = {"refine": False, "local_margin_rounds": 2, "local_deviation_margins": True}
+    bounded = MethodEntry("casadi_dev_local", "casadi", options=local, constraint_sets=("torque",),
+                          source=src.key, use="deviation_bound")
+    jobs = [j for j in expand_jobs(replace(smoke, methods=(*smoke.methods, bounded))) if j.entry == bounded.key]
+    assert jobs and all(j.options["local_deviation_margins"] is True and "max_deviation_m" not in j.options
+                        for j in jobs)
+    free = MethodEntry("casadi_free_local_dev", "casadi", options=local, constraint_sets=("torque",))
+    with pytest.raises(InvalidInputError, match="local_deviation_margins needs a deviation bound"):
+        expand_jobs(replace(smoke, methods=(*smoke.methods, free)))
 
 
 @pytest.mark.parametrize("space", ["joint", "cartesian"])

@@ -36,6 +36,7 @@ from .generators import GeneratedTask, generate_tasks, task_from_dict, task_to_d
 KEY_DIGITS = 20
 # statuses a row can have besides trajopt.core.result.Status's
 RUNNER_STATUSES = ("timeout", "crashed", "source_failed")
+PROBE_DEVIATION_M = 0.01  # [m] the bound a ``deviation_bound`` entry's options are checked with before any run
 
 
 def package_version() -> str:
@@ -170,8 +171,11 @@ def expand_jobs(config: SuiteConfig, tasks: list[GeneratedTask] | None = None, *
     if check_options:
         for entry in config.methods:
             spec = get_method(entry.method)
+            # a ``deviation_bound`` entry gets its bound from its source's result at run time: checked with a
+            # placeholder bound, so that options needing one (``local_deviation_margins``) are checked too
+            bound = {"max_deviation_m": PROBE_DEVIATION_M} if entry.use == "deviation_bound" else {}
             for values in entry.variants():
-                spec.make_options({**entry.options, **values})
+                spec.make_options({**entry.options, **values, **bound})
     jobs: list[Job] = []
     for gt in tasks:
         data = task_to_dict(gt.task)
