@@ -44,6 +44,17 @@ def test_batch_dynamics_equals_single(robot, rng):
     np.testing.assert_allclose(robot.gravity_torque_batch(Q), [robot.gravity_torque(x) for x in Q], atol=1e-12)
 
 
+@pytest.mark.parametrize("n", [1, 7, 33])
+def test_split_batch_is_the_two_batches_bit_for_bit(robot, rng, n):
+    # the planner's step 6 takes (G, M a + C v) from one call of 2N samples: the same numbers as the two calls,
+    # so its plans (exact against the listing's oracle) do not move
+    Q, V, A = (np.array(x) for x in zip(*[random_state(rng, robot) for _ in range(n)], strict=True))
+    g, rest = robot.inverse_dynamics_split_batch(Q, V, A)
+    g_ref = robot.gravity_torque_batch(Q)
+    assert np.array_equal(g, g_ref)
+    assert np.array_equal(rest, robot.inverse_dynamics_batch(Q, V, A) - g_ref)
+
+
 def _smooth_trajectory(rng, robot):
     lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
     mid, amp = (lo + hi) / 2, (hi - lo) / 6

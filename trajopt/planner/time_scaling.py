@@ -111,9 +111,7 @@ def admissible_scale(tau_gravity: np.ndarray, tau_rest: np.ndarray, tau_max: np.
 
 def split_dynamics(robot, q, qd, qdd):
     """(G(q), M q_ddot + C q_dot) motor torques [N m] for stacked states, each (N, nq)."""
-    tau = robot.inverse_dynamics_batch(q, qd, qdd)
-    g = robot.gravity_torque_batch(q)
-    return g, tau - g
+    return robot.inverse_dynamics_split_batch(q, qd, qdd)
 
 
 def _update_bounds(model: SegmentModel, j: int, flags: list, tolerance: float, jerk: float,

@@ -209,6 +209,21 @@ class Arm:
         zero = np.zeros_like(Qt)
         return self._rnea_batch(Qt, zero, zero) @ self.coupling.motor_torque_from_tree.T
 
+    def inverse_dynamics_split_batch(self, Q, V, A) -> tuple[np.ndarray, np.ndarray]:
+        """Motor torques split as (G(q), M(q) a + C(q, v) v) [N m] for stacked states (N, nq), each (N, nq).
+
+        One call of ``rneaInParallel`` on the 2N tree states (the N samples, then the same configurations at
+        rest): the same numbers as :meth:`gravity_torque_batch` and :meth:`inverse_dynamics_batch` less it, at
+        one call's cost.
+        """
+        Qt, Vt, At = self._tree_batch(Q, V, A)
+        n = Qt.shape[0]
+        zero = np.zeros_like(Vt)
+        both = self._rnea_batch(np.concatenate([Qt, Qt]), np.concatenate([Vt, zero]), np.concatenate([At, zero]))
+        both = both @ self.coupling.motor_torque_from_tree.T
+        gravity = both[n:]
+        return gravity, both[:n] - gravity
+
     def mechanical_energy(self, q, v) -> float:
         """Kinetic plus potential energy [J] (potential zero at base height)."""
         qt, vt, _ = self.tree_state(np.asarray(q, float), np.asarray(v, float), np.zeros(self.nq))

@@ -116,6 +116,10 @@ class SerialRobot(Protocol):
         """Gravity motor torques [N m] for stacked configurations, shape (N, nq)."""
         ...
 
+    def inverse_dynamics_split_batch(self, Q, V, A) -> tuple[np.ndarray, np.ndarray]:
+        """Motor torques for stacked states split as (G(q), M(q) a + C(q, v) v) [N m], each (N, nq)."""
+        ...
+
     def forward_kinematics(self, q) -> np.ndarray:
         """Hand pose in the base frame, 4x4 homogeneous matrix [m]."""
         ...

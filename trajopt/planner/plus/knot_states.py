@@ -300,9 +300,7 @@ class KnotStateProgramme:
         form. The position and deviation rows do not depend on c.
         """
         pos, vel, acc = self.sample_states(states)
-        tau = self.robot.inverse_dynamics_batch(pos, vel, acc)
-        grav = self.robot.gravity_torque_batch(pos)
-        w = tau - grav
+        grav, w = self.robot.inverse_dynamics_split_batch(pos, vel, acc)
         room = np.maximum(self.tau_bound - np.sign(w) * grav, 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):
             c2 = float(np.min(np.where(np.abs(w) > 0, room / np.abs(w), np.inf)))
