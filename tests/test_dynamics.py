@@ -7,6 +7,7 @@ import pytest
 from conftest import random_state
 
 from tests.reference.thesis_newton_euler import thesis_motor_torques
+from trajopt.core.robots import make_robot
 from trajopt.core.robots.irb6 import GRAVITY_M_S2
 
 TORQUE_AGREEMENT_NM = 1e-9  # [N m] Pinocchio tree + coupling vs NEWTON/CHAINE/INIT2 port (both float64)
@@ -44,11 +45,15 @@ def test_batch_dynamics_equals_single(robot, rng):
     np.testing.assert_allclose(robot.gravity_torque_batch(Q), [robot.gravity_torque(x) for x in Q], atol=1e-12)
 
 
+@pytest.mark.parametrize("name", ["irb6", "ur5", "panda"])
 @pytest.mark.parametrize("n", [1, 7, 33])
-def test_split_batch_is_the_two_batches_bit_for_bit(robot, rng, n):
+def test_split_batch_is_the_two_batches_bit_for_bit(name, n, rng):
     # the planner's step 6 takes (G, M a + C v) from one call of 2N samples: the same numbers as the two calls,
     # so its plans (exact against the listing's oracle) do not move
-    Q, V, A = (np.array(x) for x in zip(*[random_state(rng, robot) for _ in range(n)], strict=True))
+    robot = make_robot(name)
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    Q = lo + (hi - lo) * rng.uniform(0.05, 0.95, size=(n, robot.nq))
+    V, A = rng.uniform(-3.0, 3.0, (n, robot.nq)), rng.uniform(-10.0, 10.0, (n, robot.nq))
     g, rest = robot.inverse_dynamics_split_batch(Q, V, A)
     g_ref = robot.gravity_torque_batch(Q)
     assert np.array_equal(g, g_ref)
