@@ -220,9 +220,11 @@ class Arm:
         n = Qt.shape[0]
         zero = np.zeros_like(Vt)
         both = self._rnea_batch(np.concatenate([Qt, Qt]), np.concatenate([Vt, zero]), np.concatenate([At, zero]))
-        both = both @ self.coupling.motor_torque_from_tree.T
-        gravity = both[n:]
-        return gravity, both[:n] - gravity
+        # each half mapped to the motors on its own: one (2N, nt) product rounds some rows differently from the
+        # two (N, nt) products (the BLAS kernel's blocking follows the row count; seen at N = 7 and 33)
+        to_motor = self.coupling.motor_torque_from_tree.T
+        gravity = both[n:] @ to_motor
+        return gravity, both[:n] @ to_motor - gravity
 
     def mechanical_energy(self, q, v) -> float:
         """Kinetic plus potential energy [J] (potential zero at base height)."""
