@@ -31,7 +31,7 @@ from .options import PlannerOptions
 from .rectification import deviation_from_line, mid_time_state, step5_add_rectification_point
 from .segment import SegmentModel, to_trajectory
 from .shape import ShapeConstraints, listing_joint_points, step1_shape_constraints, whole_turns_into_limits
-from .time_scaling import admissible_scale, scale_table, split_dynamics, step6_time_scaling
+from .time_scaling import admissible_scale, scale_table, step6_time_scaling
 from .via_speed import step2_decouple, step2_via_speed
 
 POSITION_CHECK_STEP_S = 1e-3  # [s] sampling of the position-limit check (the validator's default step)
@@ -274,7 +274,7 @@ def uniform_torque_rescale(robot, traj, ratio: float):
     included): with q(t) -> q(k t), tau = G + k^2 (M q_ddot + C q_dot) stays within the limits at every sample.
     """
     t, q, qd, qdd = traj.sample(POSITION_CHECK_STEP_S)
-    g, rest = split_dynamics(robot, q, qd, qdd)
+    g, rest = robot.inverse_dynamics_split_batch(q, qd, qdd)
     tau_max = np.asarray(robot.limits.tau_max_nm, float)
     if np.max(np.abs(g + rest) / tau_max) <= ratio:
         return traj, 1.0

@@ -109,11 +109,6 @@ def admissible_scale(tau_gravity: np.ndarray, tau_rest: np.ndarray, tau_max: np.
     return np.minimum(k2, UNBOUNDED_SCALE)
 
 
-def split_dynamics(robot, q, qd, qdd):
-    """(G(q), M q_ddot + C q_dot) motor torques [N m] for stacked states, each (N, nq)."""
-    return robot.inverse_dynamics_split_batch(q, qd, qdd)
-
-
 def _update_bounds(model: SegmentModel, j: int, flags: list, tolerance: float, jerk: float,
                    speed_cap, monotone: bool = False) -> bool:
     """Scale the bounds of the finalised sub-segments; True when one changed by more than the tolerance.
@@ -209,7 +204,7 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
                               "move its via points")
     ts = sample_times(model, j, tolerance * duration_s)
     q, qd, qdd, kt = evaluate_segment(model, j, ts)
-    g, rest = split_dynamics(robot, q, qd, qdd)
+    g, rest = robot.inverse_dynamics_split_batch(q, qd, qdd)
     k2 = admissible_scale(g, rest, np.asarray(robot.limits.tau_max_nm, float), ts, f"segment {j + 1}")
     N = len(ts)
     # the runs of equal sub-segment index, joint by joint (every joint's first sample starts a run, so no run

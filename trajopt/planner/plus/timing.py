@@ -81,9 +81,8 @@ class _MotorTorqueConstraint(LinearConstraint):
         """Toppra's canonical rows (a, b, c, F, g) and the x bounds (rest knots, speed limits)."""
         s = np.asarray(gridpoints, dtype=float)
         q, dq, ddq = (path.path.evaluate(s, k) for k in range(3))
-        g = self.robot.gravity_torque_batch(q)
+        g, b = self.robot.inverse_dynamics_split_batch(q, dq, ddq)
         a = self.robot.inverse_dynamics_batch(q, np.zeros_like(q), dq) - g
-        b = self.robot.inverse_dynamics_batch(q, dq, ddq) - g
         n = self.dof
         F = np.vstack([np.eye(n), -np.eye(n)])
         h = np.concatenate([self.tau, self.tau])
