@@ -279,6 +279,33 @@ def test_ratios_use_the_optimum_of_the_same_task_and_set():
     assert r["b"] == 2.0 and r["d"] == 1.25 and math.isnan(r["e"])
 
 
+def test_t_star_counts_every_ok_casadi_motion_and_names_its_entry():
+    """A bounded CasADi optimum shorter than the free-path solve is T* (a motion of the free-path problem too), an
+    equal one is not named; an ap_plus row, a CasADi row that is not ok and one without a feasible duration are not
+    candidates."""
+    rows = [("a", "casadi_free", "casadi", 1, "ok", 2.0), ("a", "casadi_dev", "casadi", 0, "ok", 1.6),
+            ("a", "ap_plus", "ap_plus", 0, "ok", 1.5), ("a", "casadi_x", "casadi", 0, "not_converged", 0.5),
+            ("a", "casadi_y", "casadi", 0, "ok", float("nan")),
+            ("b", "casadi_free", "casadi", 1, "ok", 3.0), ("b", "casadi_dev", "casadi", 0, "ok", 3.3),
+            ("b", "ap_plus", "ap_plus", 0, "ok", 3.6),
+            ("c", "casadi_dev", "casadi", 0, "ok", 2.5), ("c", "casadi_free", "casadi", 1, "ok", 2.5)]
+    df = pd.DataFrame([{"job_key": f"{t}-{m}", "robot": "r", "task": t, "method": m, "method_name": name,
+                        "optimum": opt, "constraint_set": "torque", "compared_in": "torque", "status": st,
+                        "duration_s": d, "duration_feasible_s": d, "max_deviation_cm": 0.0, "compute_time_s": 0.0,
+                        "message": ""} for t, m, name, opt, st, d in rows])
+    out = with_ratios(df).set_index("job_key")
+    assert out.loc["a-ap_plus", "t_star_s"] == 1.6 and out.loc["a-ap_plus", "t_star_method"] == "casadi_dev"
+    assert out.loc["a-ap_plus", "ratio_to_optimum"] == 1.5 / 1.6
+    assert out.loc["b-ap_plus", "t_star_s"] == 3.0 and out.loc["b-ap_plus", "t_star_method"] == "casadi_free"
+    assert out.loc["b-casadi_dev", "ratio_to_optimum"] == 3.3 / 3.0
+    assert out.loc["c-casadi_dev", "t_star_method"] == "casadi_free"  # equal: the free-path solve holds T*
+    assert with_ratios(out.reset_index()).equals(out.reset_index())  # joined again: the same frame
+
+    from trajopt.bench.suite.report import t_star_table
+    table = t_star_table(out.reset_index())
+    assert table.iloc[0][["tasks", "bounded", "held_by"]].tolist() == [3, 1, "casadi_dev 1, casadi_free 2"]
+
+
 def test_generated_tasks_of_a_suite_are_reproducible(smoke):
     a, b = generated_tasks(smoke), generated_tasks(smoke)
     assert [t.task for t in a] == [t.task for t in b] and len(a) == 3

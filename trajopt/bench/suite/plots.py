@@ -32,7 +32,7 @@ def plot_ratio_vs_deviation(df, title: str = ""):
         ax.scatter(g["max_deviation_cm"], g["ratio_to_optimum"], s=12, alpha=0.7, label=_label(method, cs))
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     ax.set_xlabel("max hand deviation from the straight segments [cm]")
-    ax.set_ylabel("T / T* (feasible duration over the free-path optimum)")
+    ax.set_ylabel("T / T* (feasible duration over the shortest CasADi motion)")
     ax.set_yscale("log")
     _plain_log_ticks(ax.yaxis)
     ax.grid(alpha=0.3, which="both")

@@ -2,7 +2,8 @@
 
 Every number is computed from the store (:func:`~.store.load_jobs`). T/T* is ``ratio_to_optimum`` on
 ``duration_feasible_s`` (the duration after the smallest uniform time scaling keeping every limit of the
-comparison set), over T* of the same task and set; a method's refusals (any status but ``ok``) are counted per
+comparison set), over T* of the same task and set (the shortest of its CasADi motions, free-path or bounded:
+:func:`~.store.with_ratios`); a method's refusals (any status but ``ok``) are counted per
 status and leave no ratio. Writes ``DIR/report.md`` and ``DIR/figures/*.png``.
 """
 
@@ -71,7 +72,7 @@ def same_deviation_table(df):
     measured deviation) is paired with its own source job (``source_key``); a pair counts when both are ok with a
     feasible duration. ``ratio`` = T_source / T_bounded-optimum on the feasible durations, per task. Where a source
     job has several such entries (two local solves of the same bounded problem), a further row ``best of ...``
-    divides by the shortest of them on each task (any one ok counts), as T* is the best of its optimum entries.
+    divides by the shortest of them on each task (any one ok counts), as T* is the shortest of its candidates.
     """
     import pandas as pd
 
@@ -112,6 +113,29 @@ def same_deviation_table(df):
     return pd.DataFrame(rows, columns=cols)
 
 
+def t_star_table(df):
+    """Per robot and comparison set: the tasks with a T*, and the entries holding it (``t_star_method``), counted.
+
+    ``bounded`` counts the tasks whose T* is held by an entry that is not an optimum one (a CasADi optimum bounded at
+    a source's deviation, shorter than every free-path solve of the task).
+    """
+    import pandas as pd
+
+    cols = ["robot", "compared_in", "tasks", "bounded", "held_by"]
+    if "t_star_method" not in df:
+        return pd.DataFrame(columns=cols)
+    has = df[np.isfinite(pd.to_numeric(df["t_star_s"], errors="coerce"))]
+    rows = []
+    for (robot, cs), g in has.groupby(["robot", "compared_in"], sort=True):
+        per_task = g.drop_duplicates("task")
+        optimum = set(g.loc[g["optimum"] == 1, "method"]) if "optimum" in g else set()
+        held = per_task["t_star_method"].value_counts()
+        rows.append({"robot": robot, "compared_in": cs, "tasks": len(per_task),
+                     "bounded": int((~per_task["t_star_method"].isin(optimum)).sum()),
+                     "held_by": ", ".join(f"{k} {v}" for k, v in sorted(held.items()))})
+    return pd.DataFrame(rows, columns=cols)
+
+
 BEST_KNOWN_METHODS = ("casadi", "ap_plus")  # methods whose ok rows hold their limits and visit every via point
 BEST_KNOWN_REL_TOL = 1e-9  # relative margin below T* that counts as a shorter motion (not T*'s own row again)
 
@@ -122,7 +146,8 @@ def best_known_table(df):
     The best known motion is the shortest feasible duration among the ok rows of :data:`BEST_KNOWN_METHODS` (any
     entry: a bounded optimum, one warm-started from another method, ``ap_plus`` itself) that pass the validator as
     they are. Each is a motion through the task's via points within the set's limits, so it bounds the true optimum
-    from above as T* does; where it is shorter, T* is a local optimum and T/T* understates the gap. Columns: the
+    from above as T* does; where it is shorter, T* is a local optimum and T/T* understates the gap (T* counts every
+    CasADi motion, so only an ``ap_plus`` row can be shorter since 2026-12-24). Columns: the
     tasks with a T*, those where a row is shorter than T* by more than :data:`BEST_KNOWN_REL_TOL` (and the
     entries holding those best motions), and T* over the best known motion (median, p90, max) over the tasks.
     """
@@ -240,7 +265,9 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
                      f"on {r.get('workers', '?')} worker(s){' (interrupted)' if r.get('interrupted_by') else ''}")
     lines += ["", "T/T* is `ratio_to_optimum`: the feasible duration (after the smallest uniform time scaling that "
               "keeps every limit of the comparison set within the validator's 1 % tolerance) over T*, the "
-              "free-path CasADi optimum of the same task and set (its own feasible duration). A method's "
+              "shortest CasADi motion of the same task and set: the free-path solves from their several starts and "
+              "the optima bounded at a source's deviation, each a motion through the via points within the set's "
+              "limits, so a motion of the free-path problem too (their own feasible durations). A method's "
               "refusals (statuses other than ok) have no ratio and are listed per status: `validation_failed` is "
               "a trajectory the method boundary refused (for AP and ILA, one that leaves a joint position limit, "
               "which no time scaling mends); an ok trajectory without a feasible duration has no ratio either "
@@ -251,6 +278,10 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
               "the methods compared after the uniform scaling (AP, ILA), ok rows that no scaling makes pass (a "
               "joint position limit left).", "",
               "## Headline: T/T* per robot and method", "", markdown_table(headline_table(df)), "",
+              "## Where T* comes from", "",
+              "The entries holding T*, counted over the tasks; `bounded`: the tasks where an optimum bounded at a "
+              "source's deviation is shorter than every free-path solve (those stopped in poorer local optima).", "",
+              markdown_table(t_star_table(df)), "",
               "## Per robot and method", "", markdown_table(summary_table(df)), ""]
     resolution = resolution_table(df)
     if len(resolution):
@@ -265,7 +296,7 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
         lines += ["## T* against the best known motion", "",
                   "T* is a local optimum. The best known motion of a task is the shortest feasible duration among "
                   "its ok rows of " + ", ".join(f"`{m}`" for m in BEST_KNOWN_METHODS) + " that pass the validator "
-                  "as they are (any entry: a bounded optimum, one started from another method); each is a motion "
+                  "as they are (T* counts every CasADi motion, so a shorter one is an `ap_plus` row); each is a motion "
                   "through the via points within the set's limits. Where one is shorter than T*, T/T* understates "
                   "the gap by the factor T*/best.", "", markdown_table(best), ""]
     paired = same_deviation_table(df)

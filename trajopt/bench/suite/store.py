@@ -6,9 +6,12 @@ once; ``--resume`` runs only the jobs of the suite that the store does not hold.
 
 :func:`export` writes ``jobs.csv`` and ``jobs.parquet`` (atomically, through
 :func:`trajopt.core.files.atomic_path`) with :data:`CSV_COLUMNS` first; T* and ``ratio_to_optimum`` are joined
-there: T* of a job is the smallest ``duration_feasible_s`` of the ok optimum jobs (entries with ``optimum = true``:
-the free-path CasADi solves, from different starts) of the same task in the same comparison set, and
-``ratio_to_optimum = duration_feasible_s / T*``.
+there: T* of a job is the smallest ``duration_feasible_s`` of the ok T* candidates of the same task in the same
+comparison set, ``t_star_method`` the entry that holds it, and ``ratio_to_optimum = duration_feasible_s / T*``. The
+candidates are the optimum jobs (entries with ``optimum = true``: the free-path CasADi solves, from different starts)
+and every other ok job of :data:`T_STAR_METHODS` (the CasADi optima bounded at a source's deviation): each of those is
+a motion through the task's via points within the set's limits, so a motion of the free-path problem too, and
+where one is shorter than every free-path solve, those stopped in poorer local optima.
 """
 
 from __future__ import annotations
@@ -41,6 +44,10 @@ _FIELDS = ["job_key", "robot", "task", "method", "method_name", "variant", "cons
 _REAL = {"duration_s", "duration_feasible_s", "max_deviation_cm", "peak_torque_ratio", "peak_speed_ratio", "epsilon",
          "compute_time_s", "wall_time_s", "finished_at", "resolution_gap"}
 _INT = {"n_points", "optimum", "nodes_per_phase"}
+JOINED_COLUMNS = ["t_star_s", "ratio_to_optimum", "t_star_method"]  # computed at export (with_ratios), never stored
+# methods whose every ok job is a T* candidate (see the module docstring); an entry of another method is one only
+# with ``optimum = true``
+T_STAR_METHODS = ("casadi",)
 
 
 def _sql_type(field: str) -> str:
@@ -166,17 +173,31 @@ class Store:
         return with_ratios(df)
 
 
+def t_star_candidates(df):
+    """The rows that are T* candidates (a boolean Series): ok, and an optimum entry's or of :data:`T_STAR_METHODS`."""
+    ok = df["status"] == "ok"
+    optimum = df["optimum"] == 1 if "optimum" in df else False
+    of_method = df["method_name"].isin(T_STAR_METHODS) if "method_name" in df else False
+    return ok & (optimum | of_method)
+
+
 def with_ratios(df):
-    """Add ``t_star_s`` and ``ratio_to_optimum`` (T*: the best ok optimum job of the same task and comparison set)."""
+    """Add ``t_star_s``, ``t_star_method`` and ``ratio_to_optimum``.
+
+    T* is the shortest T* candidate (:func:`t_star_candidates`) of the same task and comparison set.
+    """
     import pandas as pd
 
-    df = df.copy()
-    opt = df[(df["optimum"] == 1) & (df["status"] == "ok")][["task", "compared_in", "duration_feasible_s"]]
-    opt = opt.groupby(["task", "compared_in"], as_index=False)["duration_feasible_s"].min()
-    opt = opt.rename(columns={"duration_feasible_s": "t_star_s"})
-    df = df.merge(opt, on=["task", "compared_in"], how="left")
+    df = df.drop(columns=JOINED_COLUMNS, errors="ignore")
+    cand = df[t_star_candidates(df)].assign(
+        _t=lambda d: pd.to_numeric(d["duration_feasible_s"], errors="coerce"),
+        _other=lambda d: d["optimum"] != 1 if "optimum" in d else True).dropna(subset=["_t"])
+    # the shortest per task and set; of equal ones, an optimum entry's (a free-path solve ending at its bounded start)
+    best = cand.sort_values(["_t", "_other"], kind="stable").drop_duplicates(["task", "compared_in"])
+    best = best[["task", "compared_in", "_t", "method"]].rename(columns={"_t": "t_star_s", "method": "t_star_method"})
+    df = df.merge(best, on=["task", "compared_in"], how="left")
     df["ratio_to_optimum"] = pd.to_numeric(df["duration_feasible_s"], errors="coerce") / df["t_star_s"]
-    return df[CSV_COLUMNS + [c for c in EXTRA_COLUMNS if c in df.columns]]
+    return df[CSV_COLUMNS + [c for c in EXTRA_COLUMNS if c in df.columns] + ["t_star_method"]]
 
 
 def export(store: Store, out_dir: str | Path, keys: Iterable[str] | None = None, *, partial: bool = False) -> Path:
@@ -286,8 +307,7 @@ def load_jobs(path: str | Path):
     db = path / STORE_NAME if path.is_dir() else path
     if not db.exists():
         if path.is_dir() and (path / "jobs.csv").exists():
-            df = read_csv_rows(path / "jobs.csv").drop(columns=["t_star_s", "ratio_to_optimum"], errors="ignore")
-            return with_ratios(df)
+            return with_ratios(read_csv_rows(path / "jobs.csv"))
         from ...core.errors import InvalidInputError
 
         raise InvalidInputError(f"{path}: no suite store ({STORE_NAME}) and no jobs.csv; run "
