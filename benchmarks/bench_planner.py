@@ -1,11 +1,14 @@
 """Plan time of the thesis planner (method ap) on the thesis task, cases A and B, both variants.
 
-    python benchmarks/bench_planner.py [--repeat N] [--oracle DIR] [--profile]
+    python benchmarks/bench_planner.py [--repeat N] [--oracle DIR] [--threads N] [--profile]
 
 ``--oracle DIR``: the oracle folder (tetreault_asea.F, halo_stubs.f, run.sh's inputs); if gfortran is on the
 PATH the Fortran is built there (in a temporary directory) and timed side by side: one run of the program plans
 a case through its menus, samples 200 points and writes its outputs (the thesis needed 150 s / 474 s on a 20 MHz
-386). Without gfortran or --oracle only the Python side is timed. ``--profile`` prints where the time goes.
+386). Each repeat times one plan and one program run back to back, in alternating order (before 2026-12-24, twentieth
+session, all plans were timed first and then all program runs, so a change in the machine's state between the two
+blocks moved the ratio). Without gfortran or --oracle only the Python side is timed. ``--profile`` prints where the
+time goes.
 """
 
 from __future__ import annotations
@@ -28,49 +31,68 @@ ORACLE_INPUT = {"A": "1\n3\no\n1\n1\n1\n2\n1\n3\n1\n4\n3\nn\nn\n16\n2\n3\n", "B"
 FFLAGS = ["-std=legacy", "-O0", "-fno-automatic", "-finit-local-zero"]
 
 
-def time_python(repeat: int) -> dict:
-    """Median plan time [s] per (variant, case), with the build/solve split of the last run."""
-    robot = irb6()
-    out = {}
-    for variant in ("listing", "text"):
-        for case, cmd in (("A", "MOVEA"), ("B", "MOVEL")):
-            task = thesis_task(cmd)
-            plan_ap(robot, task, PlannerOptions(variant=variant))  # warm-up (imports, caches)
-            times = []
-            for _ in range(repeat):
-                t0 = time.perf_counter()
-                res = plan_ap(robot, task, PlannerOptions(variant=variant))
-                times.append(time.perf_counter() - t0)
-            times.sort()
-            out[(variant, case)] = (times[len(times) // 2], res)
-    return out
+CASES = (("listing", "A", "MOVEA"), ("listing", "B", "MOVEL"), ("text", "A", "MOVEA"), ("text", "B", "MOVEL"))
 
 
-def time_oracle(oracle: Path, repeat: int) -> dict | None:
-    """Median wall time [s] of one run of the compiled Fortran per (variant, case), or None without gfortran."""
+def _median(x: list[float]) -> float:
+    x = sorted(x)
+    return x[len(x) // 2] if len(x) % 2 else 0.5 * (x[len(x) // 2 - 1] + x[len(x) // 2])
+
+
+def build_oracle(oracle: Path, tmp: Path) -> dict[str, Path] | None:
+    """The compiled Fortran per variant (listing, text: eq. 3.13 via -DVECT_FIX), or None without gfortran."""
     if shutil.which("gfortran") is None or not (oracle / "tetreault_asea.F").exists():
         return None
+    exes = {}
+    for variant, flags in (("listing", []), ("text", ["-DVECT_FIX"])):
+        exe = tmp / f"asea_{variant}"
+        objs = []
+        for src in ("tetreault_asea.F", "halo_stubs.f"):
+            obj = tmp / f"{variant}_{src}.o"
+            subprocess.run(["gfortran", *FFLAGS, *flags, "-c", str(oracle / src), "-o", str(obj)], check=True)
+            objs.append(str(obj))
+        subprocess.run(["gfortran", "-o", str(exe), *objs], check=True)
+        exes[variant] = exe
+    return exes
+
+
+def _run_fortran(exe: Path, case: str, run_dir: Path) -> float:
+    """Wall time [s] of one run of the program on a case (its menu inputs)."""
+    t0 = time.perf_counter()
+    subprocess.run([str(exe)], input=ORACLE_INPUT[case], text=True, cwd=run_dir, capture_output=True, check=True)
+    return time.perf_counter() - t0
+
+
+def time_cases(repeat: int, exes: dict[str, Path] | None, tmp: Path, threads: int = 1) -> dict:
+    """Per (variant, case): the Python plan times [s], the Fortran run times [s] (empty without it), the last result.
+
+    With the Fortran, each repeat times one plan and one program run back to back, in alternating order, so that
+    the two see the same state of a shared machine; the ratio is read per pair. ``threads``: the threads of the
+    batched inverse dynamics (``Arm.batch_threads``; the plans are the same to the last bit).
+    """
+    robot = irb6()
+    robot.batch_threads = threads
     out = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        for variant, flags in (("listing", []), ("text", ["-DVECT_FIX"])):
-            exe = tmp / f"asea_{variant}"
-            objs = []
-            for src in ("tetreault_asea.F", "halo_stubs.f"):
-                obj = tmp / f"{variant}_{src}.o"
-                subprocess.run(["gfortran", *FFLAGS, *flags, "-c", str(oracle / src), "-o", str(obj)], check=True)
-                objs.append(str(obj))
-            subprocess.run(["gfortran", "-o", str(exe), *objs], check=True)
-            for case, inp in ORACLE_INPUT.items():
-                run_dir = tmp / f"{variant}{case}"
-                run_dir.mkdir()
-                times = []
-                for _ in range(repeat):
-                    t0 = time.perf_counter()
-                    subprocess.run([str(exe)], input=inp, text=True, cwd=run_dir, capture_output=True, check=True)
-                    times.append(time.perf_counter() - t0)
-                times.sort()
-                out[(variant, case)] = times[len(times) // 2]
+    for variant, case, cmd in CASES:
+        task = thesis_task(cmd)
+        opts = PlannerOptions(variant=variant)
+        run_dir = tmp / f"{variant}{case}"
+        run_dir.mkdir(exist_ok=True)
+
+        exe = exes[variant] if exes else None
+        res = plan_ap(robot, task, opts)  # warm-up (imports, caches)
+        if exe:
+            _run_fortran(exe, case, run_dir)
+        py, fo = [], []
+        for i in range(repeat):
+            if exe and i % 2:
+                fo.append(_run_fortran(exe, case, run_dir))
+            t0 = time.perf_counter()
+            res = plan_ap(robot, task, opts)
+            py.append(time.perf_counter() - t0)
+            if exe and not i % 2:
+                fo.append(_run_fortran(exe, case, run_dir))
+        out[(variant, case)] = (py, fo, res)
     return out
 
 
@@ -79,20 +101,31 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--oracle", type=Path, default=None, help="the oracle folder (optional, needs gfortran)")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="threads of the batched inverse dynamics (default 1, as in the suites' worker processes)")
     ap.add_argument("--profile", action="store_true")
     args = ap.parse_args()
-    py = time_python(args.repeat)
-    fo = time_oracle(args.oracle, args.repeat) if args.oracle else None
+    with tempfile.TemporaryDirectory() as tmp:
+        exes = build_oracle(args.oracle, Path(tmp)) if args.oracle else None
+        timed = time_cases(args.repeat, exes, Path(tmp), args.threads)
+    print(f"batched dynamics on {args.threads} thread(s)")
     print(f"{'variant':8s} {'case':4s} {'motion [s]':>10s} {'iter':>8s} {'python [ms]':>12s} {'build':>7s} "
-          f"{'solve':>7s} {'fortran [ms]':>13s} {'ratio':>6s}")
-    for key, (t, res) in py.items():
+          f"{'solve':>7s} {'fortran [ms]':>13s} {'ratio':>6s} {'pairs: median, range':>22s}")
+    for key, (py, fo, res) in timed.items():
         it = res.diagnostics.iterations
-        f = fo.get(key) if fo else None
-        print(f"{key[0]:8s} {key[1]:4s} {res.duration_s:10.4f} {it['phase1']:>3d}+{it['phase2']:<4d} {t * 1e3:12.1f} "
-              f"{res.build_time_s * 1e3:7.1f} {res.solve_time_s * 1e3:7.1f} "
-              + (f"{f * 1e3:13.1f} {t / f:6.2f}" if f else f"{'-':>13s} {'-':>6s}"))
+        t = _median(py)
+        line = (f"{key[0]:8s} {key[1]:4s} {res.duration_s:10.4f} {it['phase1']:>3d}+{it['phase2']:<4d} {t * 1e3:12.1f} "
+                f"{res.build_time_s * 1e3:7.1f} {res.solve_time_s * 1e3:7.1f} ")
+        if fo:
+            pairs = [a / b for a, b in zip(py, fo, strict=True)]
+            line += (f"{_median(fo) * 1e3:13.1f} {t / _median(fo):6.2f} "
+                     f"{_median(pairs):10.2f}, {min(pairs):.2f}-{max(pairs):.2f}")
+        else:
+            line += f"{'-':>13s} {'-':>6s}"
+        print(line)
     print("Table 4.2 of the thesis: case A 1.71 s, case B 1.60 s (listing). Fortran time: one whole program run "
-          "(plan, 200 samples, dynamics, output files).")
+          "(plan, 200 samples, dynamics, output files), timed back to back with a plan, in alternating order; "
+          "`ratio` is the medians', `pairs` the ratio of each plan to its program run.")
     if args.profile:
         robot, task = irb6(), thesis_task("MOVEL")
         prof = cProfile.Profile()
