@@ -17,6 +17,7 @@ import argparse
 import cProfile
 import pstats
 import shutil
+import statistics
 import subprocess
 import tempfile
 import time
@@ -32,11 +33,6 @@ FFLAGS = ["-std=legacy", "-O0", "-fno-automatic", "-finit-local-zero"]
 
 
 CASES = (("listing", "A", "MOVEA"), ("listing", "B", "MOVEL"), ("text", "A", "MOVEA"), ("text", "B", "MOVEL"))
-
-
-def _median(x: list[float]) -> float:
-    x = sorted(x)
-    return x[len(x) // 2] if len(x) % 2 else 0.5 * (x[len(x) // 2 - 1] + x[len(x) // 2])
 
 
 def build_oracle(oracle: Path, tmp: Path) -> dict[str, Path] | None:
@@ -113,13 +109,13 @@ def main() -> None:
           f"{'solve':>7s} {'fortran [ms]':>13s} {'ratio':>6s} {'pairs: median, range':>22s}")
     for key, (py, fo, res) in timed.items():
         it = res.diagnostics.iterations
-        t = _median(py)
+        t = statistics.median(py)
         line = (f"{key[0]:8s} {key[1]:4s} {res.duration_s:10.4f} {it['phase1']:>3d}+{it['phase2']:<4d} {t * 1e3:12.1f} "
                 f"{res.build_time_s * 1e3:7.1f} {res.solve_time_s * 1e3:7.1f} ")
         if fo:
             pairs = [a / b for a, b in zip(py, fo, strict=True)]
-            line += (f"{_median(fo) * 1e3:13.1f} {t / _median(fo):6.2f} "
-                     f"{_median(pairs):10.2f}, {min(pairs):.2f}-{max(pairs):.2f}")
+            line += (f"{statistics.median(fo) * 1e3:13.1f} {t / statistics.median(fo):6.2f} "
+                     f"{statistics.median(pairs):10.2f}, {min(pairs):.2f}-{max(pairs):.2f}")
         else:
             line += f"{'-':>13s} {'-':>6s}"
         print(line)
