@@ -43,13 +43,13 @@ def test_default_suites_read_and_expand(smoke):
         # T* is the best of six free-path solves (and of the bounded ones): from CasADi's own start, and from
         # ap_plus's trajectory with IPOPT's default and warm-start settings (all three with the uniform torque
         # margin), from CasADi's own start with local margins, from the local-margin optimum at ap_plus's deviation,
-        # and from CasADi's own start refined (torque set)
+        # and from CasADi's own start refined (both sets)
         assert [m.key for m in cfg.methods if m.optimum] == ["casadi_free", "casadi_free_from_ap_plus",
                                                              "casadi_free_near_ap_plus", "casadi_free_local",
                                                              "casadi_free_from_dev_local", "casadi_free_refined"]
         refined = cfg.entry("casadi_free_refined")
         assert (refined.source, refined.constraint_sets, refined.options) == (
-            None, ("torque",), {"n_nodes_per_phase": 10, "refine": True})
+            None, None, {"n_nodes_per_phase": 10, "refine": True})
         chained = next(m for m in cfg.methods if m.key == "casadi_free_from_dev_local")
         assert (chained.source, chained.use, chained.options["warm_first_solve"]) == (
             "casadi_dev_ap_plus_local", "warm_start", True)
