@@ -50,11 +50,10 @@ def test_default_suites_read_and_expand(smoke):
         refined = cfg.entry("casadi_free_refined")
         assert (refined.source, refined.constraint_sets, refined.options) == (
             None, None, {"n_nodes_per_phase": 10, "refine": True})
-        # the optimum at ap_plus's deviation, refined likewise (issue 15's paired ratio; UR5 and Panda)
-        if name != "irb6":
-            bounded = cfg.entry("casadi_dev_ap_plus_refined")
-            assert (bounded.source, bounded.use, bounded.optimum, bounded.options) == (
-                "ap_plus", "deviation_bound", False, {"n_nodes_per_phase": 10, "refine": True})
+        # the optimum at ap_plus's deviation, refined likewise (issue 15's paired ratio), torque set
+        bounded = cfg.entry("casadi_dev_ap_plus_refined")
+        assert (bounded.source, bounded.use, bounded.optimum, bounded.options, bounded.constraint_sets) == (
+            "ap_plus", "deviation_bound", False, {"n_nodes_per_phase": 10, "refine": True}, ("torque",))
         chained = next(m for m in cfg.methods if m.key == "casadi_free_from_dev_local")
         assert (chained.source, chained.use, chained.options["warm_first_solve"]) == (
             "casadi_dev_ap_plus_local", "warm_start", True)
