@@ -228,6 +228,23 @@ def test_job_keys_hash_every_input_and_the_version(smoke, monkeypatch):
     assert jobs_mod.job_key(**base) != j.key
 
 
+@pytest.mark.parametrize("name", ["irb6", "ur5", "panda"])
+def test_the_committed_suites_keys_are_generated_again_on_this_machine(name):
+    # the Cartesian tasks generated here give the keys of the committed rows, so a re-run imports them instead of
+    # planning them again: a key hashes its task's numbers to the last bit. With numpy's arctan2 in these tasks'
+    # roll-pitch-yaw, 10 / 9 / 11 of the first 12 IRB-6 / UR5 / Panda Cartesian tasks got other keys on a CPU with
+    # AVX-512 (numpy's SIMD loop differs there in the last bit; twenty-third session). The first 12 tasks of each
+    # Cartesian generator (the same seed, so the same tasks) and one entry keep the test short.
+    cfg = SuiteConfig.from_toml(SUITES / f"{name}.toml")
+    cart = [replace(g, n_tasks=12) for g in cfg.generators if g.space == "cartesian"]
+    assert len(cart) == 1
+    jobs = expand_jobs(replace(cfg, generators=tuple(cart), methods=(cfg.entry("ap_listing"),)), check_options=False)
+    rows = pd.read_csv(SUITES / name / "jobs.csv", usecols=["job_key", "method"])
+    stored = set(rows.loc[rows["method"] == "ap_listing", "job_key"])
+    missing = [j.task_id for j in jobs if j.key not in stored]
+    assert len(jobs) == 12 and not missing, f"{len(missing)} of 12 tasks have other keys: {missing}"
+
+
 def test_a_derived_job_runs_its_source_and_measures_in_its_comparison_set(smoke):
     jobs = {(j.task_id, j.entry): j for j in expand_jobs(smoke)}
     tid = sorted({t for t, _ in jobs})[0]
