@@ -20,6 +20,7 @@ from trajopt.planner.plus.timing import reconstruct, time_grid, topp_profile
 BOUND_M = 0.03
 THREE_CM_TARGET_S = 1.228  # [s] issue 15: the 3 cm row at most 1.10 x the 3 cm optimum the issue names (1.116 s)
 QUICK = dict(max_evaluations=20)  # a short speed search for the random tasks
+UNCAPPED_PROGRAMME_S = 3600.0  # [s] a wall-time cap no programme here reaches (their iteration caps stop them)
 ACTIVE_RATIO = 0.99  # a time-optimal timing saturates some limit: its peak ratio is at least this
 COMPOSITION_TOL_RAD = 1e-10  # q(s(t)) against the path at the grid points
 PARALLEL_TOL = 1e-9  # |v - (v . e) e| at the via points
@@ -105,8 +106,11 @@ def test_a_refinement_round_splits_every_transition_and_is_kept_only_when_faster
     the validator and visits the via points. On case B the round is slower than the fixed stage's result it starts
     from, so that result stays the answer, to the bit."""
     task = thesis_task("MOVEA")
-    base = plan_ap_plus(robot, task)
-    res = plan_ap_plus(robot, task, ApPlusOptions(knot_refinements=1))
+    # the programmes without their 30-s wall-time cap, so that the test does not depend on the machine's load: beside
+    # another test file on a 2-core machine the round stopped at that cap after 81 iterations, which take about 4 s
+    # idle, and was not kept (twenty-third session, in CI's command)
+    base = plan_ap_plus(robot, task, ApPlusOptions(programme_max_time_s=UNCAPPED_PROGRAMME_S))
+    res = plan_ap_plus(robot, task, ApPlusOptions(knot_refinements=1, programme_max_time_s=UNCAPPED_PROGRAMME_S))
     fixed, moving, moving_path, round_1 = res.diagnostics.programme["stages"]
     assert round_1["refinement"] and round_1["kept"] and round_1["moved_knots"] == 9
     assert res.diagnostics.knot_kinds == ("via", "free", "free", "free") * 3 + ("via",)
