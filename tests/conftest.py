@@ -1,8 +1,18 @@
 import os
 from pathlib import Path
 
-import numpy as np
-import pytest
+from trajopt.core.processes import SINGLE_THREAD_ENV
+
+# One thread of OpenMP / BLAS per test process, as the package's own workers run (reproduce's rows, the suites' jobs),
+# set before numpy, Pinocchio or CasADi's IPOPT/MUMPS load. xdist runs one test process per core, and MUMPS's
+# OpenMP threads on top of that made two threads per core spin against each other: on 2 cores, from a clean cache,
+# 415 s for the test command (user 653 s, sys 153 s) against 369 s with one thread (user 672 s, sys 39 s); the
+# ap_plus tests took 1.4-2.8x as long. A variable the caller sets is kept.
+for _name, _value in SINGLE_THREAD_ENV.items():
+    os.environ.setdefault(_name, _value)
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 # CasADi's stage functions are compiled as they are for users (where a C compiler is found), but at -O0 (10-50 s per
 # robot and transcription instead of 1-3 min) into the test run's own cache, shared by the xdist workers and
@@ -11,7 +21,7 @@ import pytest
 os.environ.setdefault("TRAJOPT_CASADI_OPT_LEVEL", "0")
 os.environ.setdefault("TRAJOPT_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "trajopt"))
 
-from trajopt.core.robots import irb6
+from trajopt.core.robots import irb6  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -58,8 +58,11 @@ def test_plan_command_bad_method(tmp_path, capsys):
 
 
 # ap_plus, thesis task case B, 3 cm bound (the table's row ap_plus_b_3cm; 1.331 s before the rectification points
-# left the orientation free, 1.3222 s before step 6's knot-state programme, 1.2291 s before its moving stage)
-AP_PLUS_B_3CM_S = 1.1325
+# left the orientation free, 1.3222 s before step 6's knot-state programme, 1.2291 s before its moving stage).
+# Step 6's moving stage ends in a local optimum that follows the round-off of the linear algebra: with one
+# OpenMP / BLAS thread (as tests/conftest.py and the package's workers run) 1.13394 s from this file, 1.1325 s
+# with OpenBLAS on two threads (2026-12-24, twenty-fourth session).
+AP_PLUS_B_3CM_S = 1.1339
 
 
 def test_plan_ap_plus_with_a_deviation_bound(tmp_path):

@@ -34,7 +34,6 @@ from .figures import FigureJob, draw_all
 from .registry import get_method
 from .row_workers import run_rows
 from .rows import (
-    QUICK_CASADI_CHECKS,
     QUICK_CASADI_MAX_NODES,
     QUICK_CASADI_NODES,
     ROWS,
@@ -102,8 +101,6 @@ class Context:
             values.setdefault("n_nodes_per_phase", self.casadi_nodes)
             # T* rows refine N -> 2N until the gap is below 0.2 % (capped); the restricted optima solve once
             values.setdefault("refine", row.optimum)
-            if self.quick:  # coarse intervals: more torque checks keep the cubic within 1 % between them
-                values.setdefault("checks_per_interval", QUICK_CASADI_CHECKS)
             if row.optimum:
                 values.setdefault("max_nodes_per_phase", self.casadi_max_nodes)
         if row.source_use == "rectification_point":

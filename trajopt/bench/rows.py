@@ -19,7 +19,11 @@ from ..core.result import ConstraintSet
 TORQUE, TORQUE_SPEED = ConstraintSet.TORQUE.value, ConstraintSet.TORQUE_SPEED.value
 QUICK_CASADI_NODES = 10  # nodes per phase in the quick configuration (tests, notebooks)
 QUICK_CASADI_MAX_NODES = 20  # the quick T* rows: N = 10 and 20
-QUICK_CASADI_CHECKS = 8  # torque checks per interval at the quick N (at 4, AP B's via speeds left 1.023 x between)
+# The quick rows keep the method's 4 torque checks per interval: the local margin rounds below hold the torque
+# between them at N = 10 as well (every quick CasADi row passes, at a peak torque of at most 1.00054 x its
+# limit), and the rows share their compiled stage with the other 4-check solves. Before the local rounds they ran
+# 8 checks (at 4, AP B's via speeds left 1.023 x between), three more libraries to compile: the quick table took
+# 43 s, 30 s at 4 (libraries cached, idle, 2026-12-24).
 TABLE_CASADI_NODES = 20  # nodes per phase of the full table's CasADi rows (the T* rows' first solve)
 TABLE_CASADI_MAX_NODES = 80  # the full table's T* rows refine 20 -> 40 -> 80 until the gap is below 0.2 %
 # The CasADi rows keep the torque limits without a uniform margin: local margins tighten the rows of the intervals
