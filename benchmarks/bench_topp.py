@@ -78,7 +78,7 @@ def main(argv=None) -> None:
             rep = [validate(r.trajectory, robot, points, constraint_set=cs, require_via=require_via, tolerances=DENSE)
                    for r in (ra, cv)]
             ratio = f"{ra.duration_s / T_src:8.4f}" if T_src else f"{'-':>8s}"
-            print(f"{label:8s} {cs.value:13s} {ra.diagnostics['n_intervals']:5d} {ra.duration_s:9.5f} "
+            print(f"{label:8s} {cs.value:13s} {ra.diagnostics.n_intervals:5d} {ra.duration_s:9.5f} "
                   f"{cv.duration_s:9.5f} {cv.duration_s / ra.duration_s - 1:9.2e} "
                   f"{max(r.peak_torque_ratio.max() for r in rep):7.4f} "
                   f"{max(r.peak_speed_ratio.max() for r in rep):6.3f} "
