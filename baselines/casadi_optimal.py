@@ -46,7 +46,7 @@ import numpy as np
 
 from trajopt.core import budget, solver_stop
 from trajopt.core import codegen as casadi_codegen
-from trajopt.core.errors import ConvergenceError, InvalidInputError, SolverError, fmt_number
+from trajopt.core.errors import BudgetSpentError, ConvergenceError, InvalidInputError, SolverError, fmt_number
 from trajopt.core.joint_points import check_joint_points
 from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.robots.symbolic import SymbolicRobot
@@ -128,7 +128,9 @@ class CasadiDiagnostics:
         t_star_n_s: T* at N / 2 nodes per phase [s] (NaN without refinement).
         t_star_2n_s: T* at N nodes per phase [s] (the reported duration).
         gap: (t_star_n_s - t_star_2n_s) / t_star_2n_s (NaN without refinement).
-        converged: gap below the target (False when refinement stopped at the cap or is off).
+        converged: gap below the target (False when refinement stopped at the cap, by the budget, or is off).
+        refinement_stopped: why the refinement stopped before its gap target and its cap (the wall-time budget of a
+            suite job ran out at the finer level: the reported solve is the coarser one), else "".
         refinement: (N, T* [s], iterations, solve time [s]) of every solve in order.
         phase_durations_s: segment durations of the reported trajectory [s].
         objective: final objective (duration plus regularisation) [s].
@@ -169,6 +171,7 @@ class CasadiDiagnostics:
     t_star_2n_s: float
     gap: float
     converged: bool
+    refinement_stopped: str = ""
     refinement: list = field(default_factory=list)
     phase_durations_s: list = field(default_factory=list)
     objective: float = float("nan")
@@ -577,7 +580,7 @@ class TimeOptimalProblem:
                 f"max_deviation_m = {self.max_deviation_m}, {self.solver_name})")
         solver_stop.raise_if_interrupted(what)
         if status == WALL_TIME_STATUS:
-            raise ConvergenceError(f"{what}: IPOPT stopped at its wall-time limit of "
+            raise BudgetSpentError(f"{what}: IPOPT stopped at its wall-time limit of "
                                    f"{fmt_number(self.solver_options.get('max_wall_time'))} s (the job's budget, "
                                    f"settings.timeout_s) after {iters} iterations; give the job more time or fewer "
                                    "nodes per phase")
@@ -800,7 +803,9 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
 
     Raises:
         InvalidInputError: bad arguments. SolverError: the NLP solver did not succeed (its status is attached).
-        ConvergenceError: IPOPT reached the wall-time budget of a suite job (:mod:`trajopt.core.budget`).
+        BudgetSpentError (a ConvergenceError): IPOPT reached the wall-time budget of a suite job
+            (:mod:`trajopt.core.budget`) in the first solve. At a finer level the coarser solution is returned
+            instead, unconverged, with the reason in ``diagnostics.refinement_stopped`` and ``message``.
     """
     check_refinement(n_nodes_per_phase, refine, gap_target, max_nodes_per_phase, verify_rounds, local_margin_rounds)
     check_local_deviation(local_deviation_margins, max_deviation_m, local_margin_rounds)
@@ -816,9 +821,17 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
     warm = res.diagnostics.warm_start
     previous = res
     refine_kw = warm_kw if warm_refinement else kw
+    stopped = ""
     while refine and 2 * problem.N <= max_nodes_per_phase:
         fine = TimeOptimalProblem(robot, joint_points, n_nodes_per_phase=2 * problem.N, **refine_kw)
-        res = fine.solve(fine.refine_from(problem, *previous.diagnostics.node_states))
+        try:
+            res = fine.solve(fine.refine_from(problem, *previous.diagnostics.node_states))
+        except BudgetSpentError as exc:
+            # a suite job's budget ran out at the finer level: the coarser solution stands (checked below as any
+            # solve is), reported unconverged with the reason, rather than no result at all
+            build, stopped = build + fine.build_time_s, f"refinement stopped at N = {problem.N}: {exc}"
+            res = previous
+            break
         build, solve = build + fine.build_time_s, solve + res.solve_time_s
         history += res.diagnostics.refinement
         t_n, t_2n = previous.duration_s, res.duration_s
@@ -828,7 +841,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         problem, previous = fine, res
         if d.converged:
             break
-    if local_margin_rounds:
+    if local_margin_rounds and not stopped:  # no budget is left for their re-solves
         if problem.solver_name == "ipopt" and problem.solver_options.get("warm_start_init_point") != "yes":
             # the re-solves start at the solution with its multipliers: IPOPT's warm-start settings keep them there
             problem = TimeOptimalProblem(robot, joint_points, n_nodes_per_phase=problem.N, **warm_kw)
@@ -836,8 +849,9 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
         res, local_s, history = _locally_tightened(problem, res, int(local_margin_rounds), history,
                                                    deviation=bool(local_deviation_margins))
         solve += local_s
-    res, solve, history = _verified(problem, res, int(verify_rounds), solve, history)
+    res, solve, history = _verified(problem, res, 0 if stopped else int(verify_rounds), solve, history)
     res.diagnostics.refinement, res.diagnostics.warm_start = history, warm
+    res.diagnostics.refinement_stopped, res.message = stopped, stopped
     res.diagnostics.warm_first_solve = first_kw is warm_kw and problem.solver_name == "ipopt"
     res.build_time_s, res.solve_time_s = build, solve
     return res

@@ -190,6 +190,32 @@ def test_a_spent_wall_time_budget_stops_ipopt_with_its_own_status(robot, points)
     assert TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2).wall_time_budget_s is None  # no budget
 
 
+def test_a_budget_spent_at_a_finer_level_keeps_the_coarser_solution(robot, points, monkeypatch):
+    """A refined solve whose budget runs out at N = 2 N_TEST returns the N_TEST solution, unconverged and saying why
+    (before, the job lost the solution it had: three Panda suite rows were not_converged so)."""
+    from trajopt.core import budget
+    from trajopt.core.budget import MIN_SOLVER_TIME_S
+
+    alone = plan_casadi(robot, points, n_nodes_per_phase=2 * N_TEST)
+    builds: list[float | None] = []
+
+    def remaining_s() -> float | None:
+        """No budget when the first level is built, the least one (MIN_SOLVER_TIME_S) at the next: its
+        N = 4 N_TEST solve from the split takes several times that (66 iterations, 3.8 s, benchmarks/README.md)."""
+        builds.append(None if not builds else MIN_SOLVER_TIME_S)
+        return builds[-1]
+
+    monkeypatch.setattr(budget, "remaining_s", remaining_s)
+    res = plan_casadi(robot, points, n_nodes_per_phase=2 * N_TEST, refine=True, max_nodes_per_phase=4 * N_TEST)
+    d = res.diagnostics
+    assert res.ok and d.n_nodes_per_phase == 2 * N_TEST and not d.converged
+    assert res.duration_s == pytest.approx(alone.duration_s, rel=1e-12)  # the same first solve, checked the same way
+    assert d.refinement_stopped == res.message and res.message.startswith(f"refinement stopped at N = {2 * N_TEST}: ")
+    assert "wall-time limit of 1 s" in res.message
+    assert [n for n, *_ in d.refinement] == [2 * N_TEST] and builds == [None, MIN_SOLVER_TIME_S]
+    assert validate(res.trajectory, robot, points, constraint_set="torque").passed
+
+
 STOP_AFTER_FLAG_S = 2.0  # [s] from the recorded signal to the end of the solve: one IPOPT iteration here (< 0.3 s)
 
 

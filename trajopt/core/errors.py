@@ -27,6 +27,10 @@ class ConvergenceError(TrajoptError):
     """An iterative method did not converge within its iteration cap."""
 
 
+class BudgetSpentError(ConvergenceError):
+    """A solver stopped at the wall-time budget of the work in progress (:mod:`trajopt.core.budget`)."""
+
+
 class SolverError(TrajoptError):
     """An external solver (IPOPT, TOPP-RA, a conic solver) failed; the message carries its status."""
 

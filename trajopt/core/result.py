@@ -75,7 +75,8 @@ class Result:
             trajectory's via times (ILA without stops does not); the validator then requires it. What the
             trajectory actually does is measured by :func:`trajopt.core.validation.validate`.
         diagnostics: a method-specific dataclass (iterations, limiting joints, solver statistics...).
-        message: why the method did not succeed (empty when ok).
+        message: why the method did not succeed; when ok, what it stopped short of (a CasADi refinement stopped
+            by its wall-time budget), else empty.
         via_points_q: the joint points [rad] (n_points, nq) the trajectory refers to (the task's).
         options: the options the method ran with.
         validation: the shared validator's report in ``constraint_set``, when the method boundary checked it
