@@ -42,10 +42,12 @@ def random_state(rng, robot):
 
 
 # The longest files first (``--no-loadscope-reorder`` keeps this order; xdist would order by number of tests), so
-# that no long file starts last on a worker while the other idles. Measured 2026-12-18 on 2 workers from a clean
-# cache: reproduce's quick table 124 s (its libraries compiled in it), the any-robot check 91 s, test_casadi about
-# 80 s, test_suite_dask about 75 s, each notebook 9-19 s; every other file under 15 s.
-LONGEST_FIRST = ("test_reproduce", "test_any_robot", "test_casadi", "test_suite_dask", "test_notebooks")
+# that no long file starts last on a worker while the other idles. Measured 2026-12-24 (twenty-fourth session) on 2
+# workers in a clean clone, one thread per process: test_ap_plus 142 s, reproduce's quick table 79 s (the IRB-6's
+# 4-check libraries compiled in it), test_casadi 72 s, test_suite_dask 68 s, the any-robot check 48 s, the notebooks
+# 6-27 s each (99 s in all); every other file under 30 s.
+LONGEST_FIRST = ("test_ap_plus", "test_reproduce", "test_casadi", "test_suite_dask", "test_any_robot",
+                 "test_notebooks")
 
 
 @pytest.hookimpl(tryfirst=True)
