@@ -260,7 +260,9 @@ def test_compiled_stage_is_the_same_nlp_and_is_cached(robot, points, tmp_path, m
     # MUMPS's automatic ordering (7): identical iterates from identical function values. Under the default QAMD
     # ordering (6) the last-bit differences of compiled against interpreted arithmetic change the iteration count
     # by one (27 / 26 at N = 10, T* 3e-9 apart, inside IPOPT's tolerance), which would hide what is tested here.
-    same = {"solver_options": {"mumps_pivot_order": 7}}
+    # One torque check per interval: a stage a quarter the size of the default's, which compiles in a fraction of its
+    # 10 s at -O0; what is tested does not depend on the check count.
+    same = {"solver_options": {"mumps_pivot_order": 7}, "checks_per_interval": 1}
     vm = TimeOptimalProblem(robot, points, n_nodes_per_phase=N_TEST, stage_code="vm", **same)
     first = TimeOptimalProblem(robot, points, n_nodes_per_phase=N_TEST, stage_code="compiled", **same)
     assert vm.stage_code == "vm" and first.stage_code == "compiled" and first.stage_compiled_now
@@ -272,11 +274,11 @@ def test_compiled_stage_is_the_same_nlp_and_is_cached(robot, points, tmp_path, m
     # another N and other torque limits: the same stage function, so the same library, not compiled again
     weak = irb6()
     weak.limits = weak.limits.with_torque(0.9 * np.asarray(robot.limits.tau_max_nm))
-    again = TimeOptimalProblem(weak, points, n_nodes_per_phase=N_TEST + 2, stage_code="compiled")
+    again = TimeOptimalProblem(weak, points, n_nodes_per_phase=N_TEST + 2, stage_code="compiled", checks_per_interval=1)
     assert not again.stage_compiled_now and again.stage_library == first.stage_library
     assert again.solve().duration_s > b.duration_s  # lower limits, slower: the limits are the NLP's, not baked in
     monkeypatch.setenv("TRAJOPT_CASADI_STAGE_CODE", "compiled")  # what "auto" means comes from the environment
-    assert TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2).stage_code == "compiled"
+    assert TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2, checks_per_interval=1).stage_code == "compiled"
     monkeypatch.setenv("TRAJOPT_CASADI_STAGE_CODE", "fast")
     with pytest.raises(InvalidInputError, match="TRAJOPT_CASADI_STAGE_CODE must be 'compiled' or 'vm'"):
         TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=2)
