@@ -1,6 +1,6 @@
 """Plan time of the thesis planner (method ap) on the thesis task, cases A and B, both variants.
 
-    python benchmarks/bench_planner.py [--repeat N] [--oracle DIR] [--threads N] [--profile]
+    python benchmarks/bench_planner.py [--repeat N] [--oracle DIR] [--threads N] [--profile] [--growth]
 
 ``--oracle DIR``: the oracle folder (tetreault_asea.F, halo_stubs.f, run.sh's inputs); if gfortran is on the
 PATH the Fortran is built there (in a temporary directory) and timed side by side: one run of the program plans
@@ -8,7 +8,8 @@ a case through its menus, samples 200 points and writes its outputs (the thesis 
 386). Each repeat times one plan and one program run back to back, in alternating order (before 2026-12-24, twentieth
 session, all plans were timed first and then all program runs, so a change in the machine's state between the two
 blocks moved the ratio). Without gfortran or --oracle only the Python side is timed. ``--profile`` prints where the
-time goes.
+time goes. ``--growth`` times the listing on random-walk joint tasks of 3 to 80 via points instead (6 per count, one
+plan each): time per segment, and per segment and step-6 pass (a pass is one sweep over every segment).
 """
 
 from __future__ import annotations
@@ -23,8 +24,11 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
+from trajopt.core.errors import TrajoptError
 from trajopt.core.robots import irb6
-from trajopt.core.tasks import thesis_task
+from trajopt.core.tasks import Task, ViaPoint, thesis_task
 from trajopt.planner import PlannerOptions, plan_ap
 
 # run.sh's menu inputs: case A (MOVEA x4, via PARAME option 3) and case B (BLOCK DATA default)
@@ -92,6 +96,54 @@ def time_cases(repeat: int, exes: dict[str, Path] | None, tmp: Path, threads: in
     return out
 
 
+GROWTH_COUNTS = (3, 5, 10, 20, 40, 80)  # via points per task
+GROWTH_TASKS = 6  # tasks per count
+GROWTH_SEED = 2024
+GROWTH_STEP_RAD = 0.6  # largest joint step between consecutive via points [rad]
+GROWTH_MIN_STEP_RAD = 0.2  # smallest largest-joint step (distinct points) [rad]
+
+
+def random_walk_task(robot, rng: np.random.Generator, count: int) -> Task:
+    """``count`` via points (case A), a random walk in the middle half of every joint's range."""
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    mid, half = 0.5 * (lo + hi), 0.25 * (hi - lo)
+    q = [mid + half * rng.uniform(-1.0, 1.0, robot.nq)]
+    while len(q) < count:
+        nxt = np.clip(q[-1] + rng.uniform(-GROWTH_STEP_RAD, GROWTH_STEP_RAD, robot.nq), mid - half, mid + half)
+        if np.max(np.abs(nxt - q[-1])) > GROWTH_MIN_STEP_RAD:
+            q.append(nxt)
+    return Task(tuple(ViaPoint(q_rad=tuple(p), command="MOVEA", name=f"P{i + 1}") for i, p in enumerate(q)),
+                name=f"walk {count}")
+
+
+def growth() -> None:
+    """Print the listing's plan time per segment, and per segment and pass, against the number of via points."""
+    robot, rng = irb6(), np.random.default_rng(GROWTH_SEED)
+    plan_ap(robot, thesis_task())  # warm-up
+    print(f"{'points':>6s} {'planned':>8s} {'per segment [ms]: median (range)':>34s} {'passes':>18s} "
+          f"{'per segment and pass [us]: median (range)':>44s}")
+    for count in GROWTH_COUNTS:
+        per, per_pass, passes = [], [], []
+        for _ in range(GROWTH_TASKS):
+            task = random_walk_task(robot, rng, count)
+            t0 = time.perf_counter()
+            try:
+                res = plan_ap(robot, task, PlannerOptions(variant="listing"))
+            except TrajoptError:
+                continue
+            t = time.perf_counter() - t0
+            n = sum(res.diagnostics.iterations.values())
+            per.append(t / (count - 1))
+            per_pass.append(t / (count - 1) / n)
+            passes.append(n)
+        if not per:
+            print(f"{count:6d} {0:>5d}/{GROWTH_TASKS}")
+            continue
+        print(f"{count:6d} {len(per):>5d}/{GROWTH_TASKS} {statistics.median(per) * 1e3:17.2f} "
+              f"({min(per) * 1e3:.2f}-{max(per) * 1e3:.2f}) {min(passes):>10d}-{max(passes):<4d} "
+              f"{statistics.median(per_pass) * 1e6:22.0f} ({min(per_pass) * 1e6:.0f}-{max(per_pass) * 1e6:.0f})")
+
+
 def main() -> None:
     """Print the table (and the profile)."""
     ap = argparse.ArgumentParser(description=__doc__)
@@ -100,7 +152,11 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1,
                     help="threads of the batched inverse dynamics (default 1, as in the suites' worker processes)")
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--growth", action="store_true", help="plan time against the number of via points instead")
     args = ap.parse_args()
+    if args.growth:
+        growth()
+        return
     with tempfile.TemporaryDirectory() as tmp:
         exes = build_oracle(args.oracle, Path(tmp)) if args.oracle else None
         timed = time_cases(args.repeat, exes, Path(tmp), args.threads)
