@@ -84,7 +84,7 @@ def test_step6_moving_stage_never_widens_the_shape(planned):
 
 def test_step6_moves_a_knot_inside_every_movea_transition(robot):
     """Case A (all MOVEA): the moving stage adds a free knot inside each of the 3 transitions and moves it; it is
-    faster than the fixed stage (1.0410 s against 1.1749 s here) and its trajectory still visits the via points."""
+    faster than the fixed stage (1.0379 s against 1.1749 s here) and its trajectory still visits the via points."""
     task = thesis_task("MOVEA")
     res = plan_ap_plus(robot, task)
     d = res.diagnostics
@@ -101,8 +101,8 @@ def test_step6_moves_a_knot_inside_every_movea_transition(robot):
 
 
 def test_a_refinement_round_splits_every_transition_and_is_kept_only_when_faster(robot):
-    """knot_refinements = 1 on case A: from the moving stage's path (3 free knots, 1.0410 s here) the round adds a
-    free knot inside each of its 6 transitions, moves all 9 and is kept (1.0132 s here); the result still passes
+    """knot_refinements = 1 on case A: from the moving stage's path (3 free knots, 1.0379 s here) the round adds a
+    free knot inside each of its 6 transitions, moves all 9 and is kept (1.0102 s here); the result still passes
     the validator and visits the via points. On case B the round is slower than the fixed stage's result it starts
     from, so that result stays the answer, to the bit."""
     task = thesis_task("MOVEA")
@@ -136,18 +136,22 @@ def test_a_refinement_round_that_is_not_faster_leaves_the_result(robot, planned)
 def test_movel_midpoints_split_every_movel_transition_within_step5s_shape(robot, planned):
     """movel_midpoints on case B (every segment MOVEL): the moving stage adds a free knot inside each transition
     between the default's knots, keeps every segment within step 5's deviation, and is faster than the default's
-    fixed stage (1.1224 s against 1.1316 s here); the trajectory passes the validator."""
+    fixed stage (1.1227 s from step 5's path, 1.1241 s from its timed states, against 1.1316 s here; which start
+    wins follows the round-off: the timed one did, at 1.1224 s, before the programme's Hessian was assembled
+    through the samples' states); the trajectory passes the validator."""
     res = plan_ap_plus(robot, planned["task"], ApPlusOptions(movel_midpoints=True))
     default = planned["default"]
     fixed, moving, moving_path = res.diagnostics.programme["stages"]
     kinds = res.diagnostics.knot_kinds
     assert kinds[::2] == default.diagnostics.knot_kinds and set(kinds[1::2]) == {"free"}
     assert fixed["duration_s"] == default.diagnostics.programme["stages"][0]["duration_s"]  # the same fixed stage
-    assert moving["kept"] and res.duration_s == moving["duration_s"] < default.duration_s
-    assert moving_path["start"] == "path" and moving_path["duration_s"] > moving["duration_s"]
+    assert moving_path["start"] == "path" and moving["start"] == "timed"
+    assert moving["kept"] and moving_path["kept"]
+    assert res.duration_s == min(moving["duration_s"], moving_path["duration_s"]) < default.duration_s
     step5 = planned["search"].diagnostics.deviation_m
-    np.testing.assert_allclose(moving["bound_m"], np.maximum(step5, MIN_SHAPE_BOUND_M), rtol=0, atol=0)
-    assert all(dev <= b for dev, b in zip(moving["deviation_m"], moving["bound_m"], strict=True))
+    for stage in (moving, moving_path):
+        np.testing.assert_allclose(stage["bound_m"], np.maximum(step5, MIN_SHAPE_BOUND_M), rtol=0, atol=0)
+        assert all(dev <= b for dev, b in zip(stage["deviation_m"], stage["bound_m"], strict=True))
     rep = validate(res.trajectory, robot, planned["task"].joint_points(robot), constraint_set=res.constraint_set)
     assert rep.passed, rep.failures
 

@@ -6,7 +6,7 @@ import pytest
 
 from trajopt.core.result import ConstraintSet
 from trajopt.core.robots import irb6
-from trajopt.core.tasks import thesis_task
+from trajopt.core.tasks import Obstacle, thesis_task
 from trajopt.core.trajectory import quintic_hermite_piece
 from trajopt.planner.plus import ApPlusOptions, plan_ap_plus
 from trajopt.planner.plus.deviation import knot_times_s
@@ -28,6 +28,7 @@ SOLUTION_TOL = 1e-6  # IPOPT's constraint violation at a converged solution (its
 BOUND_M = 0.03
 ORTHOGONAL_TOL = 1e-12  # a free point's move along its direction, relative to its largest move (round-off)
 PATH_TOL = 1e-12  # [rad, rad/s] the quintics through path_states against the path's own pieces (round-off)
+HESSIAN_TOL = 1e-13  # the structured Hessian against CasADi's own, relative to its largest entry (round-off)
 
 
 @pytest.fixture(scope="module")
@@ -104,6 +105,33 @@ def test_a_converged_programme_keeps_its_rows_at_its_samples(robot, searched):
     # rest at both ends, the knots where they were (positions are not variables here)
     assert np.all(sol.states.v[[0, -1]] == 0.0) and np.all(sol.states.a[[0, -1]] == 0.0)
     np.testing.assert_array_equal(sol.states.q, knots.q)
+
+
+@pytest.mark.parametrize("constraint_set", [ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED])
+def test_the_structured_hessian_is_casadis_own(robot, searched, constraint_set):
+    """J' H_w J + mu . Hess P (KnotStateProgramme._hessian) against CasADi's Hessian of lam' g, on every kind of row
+    (torque, position, speed, deviation, obstacle) with moving knots, at a random point with random multipliers."""
+    import casadi as ca
+
+    res, knots, d = searched
+    shape = d.shape
+    prog = KnotStateProgramme(robot, knots, constraint_set, torque_margin=0.005, free_directions=True,
+                              accelerations=True, free_positions=True, bound_m=BOUND_M, via_xyz=shape.poses[:, :3],
+                              movel=np.ones(len(shape.poses) - 1, dtype=bool), code="vm",
+                              obstacles=(Obstacle((0.9, 0.1, 0.8), 0.1),))
+    rng = np.random.default_rng(5)
+    scale = rng.uniform(0.5, 2.0, prog.nz)
+    y = ca.MX.sym("y", prog.nz)
+    g = ca.substitute([prog._g], [prog._z], [y * ca.DM(scale)])[0]
+    lam = ca.MX.sym("lam", g.numel())
+    own = ca.Function("own", [y, lam], [ca.triu(ca.hessian(ca.dot(lam, g), y)[0])])
+    mine = prog._hessian(y, scale)
+    yv, lv = rng.uniform(0.5, 1.5, prog.nz), rng.normal(size=g.numel())
+    a = np.asarray(ca.densify(own(yv, lv)))
+    b = np.asarray(ca.densify(mine(yv, [], 1.0, lv)))
+    assert np.abs(a).max() > 0.0
+    assert np.abs(a - b).max() <= HESSIAN_TOL * np.abs(a).max()
+    assert mine.sparsity_out(0) == own.sparsity_out(0)
 
 
 def test_free_positions_move_the_rectification_points_only(robot, searched):

@@ -61,8 +61,9 @@ def test_plan_command_bad_method(tmp_path, capsys):
 # left the orientation free, 1.3222 s before step 6's knot-state programme, 1.2291 s before its moving stage).
 # Step 6's moving stage ends in a local optimum that follows the round-off of the linear algebra: with one
 # OpenMP / BLAS thread (as tests/conftest.py and the package's workers run) 1.13394 s from this file, 1.1325 s
-# with OpenBLAS on two threads (2026-12-24, twenty-fourth session).
-AP_PLUS_B_3CM_S = 1.1339
+# with OpenBLAS on two threads (2026-12-24, twenty-fourth session); 1.13245 s on one thread since the programme's
+# Hessian is assembled through the samples' states (the same matrix to round-off; twenty-fifth session).
+AP_PLUS_B_3CM_S = 1.1325
 
 
 def test_plan_ap_plus_with_a_deviation_bound(tmp_path):

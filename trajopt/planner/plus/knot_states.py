@@ -19,8 +19,9 @@ programme on the path's own structure and solves it with exact derivatives:
   SymbolicRobot`) within the limits tightened by the margin, the joint positions within their limits, the joint
   speeds under ``torque+speed``, with a deviation bound, the hand within the (tightened) bound of its MOVEL
   segment's straight line, and the hand outside every obstacle of the task (improvement 4);
-- IPOPT with the exact Hessian (CasADi's algorithmic differentiation), started from the path of the speed
-  search slowed uniformly until its samples keep the torque limits.
+- IPOPT with the exact Hessian (CasADi's algorithmic differentiation, assembled through the samples' states:
+  :meth:`KnotStateProgramme._hessian`), started from the path of the speed search slowed uniformly until its
+  samples keep the torque limits.
 
 The constraints hold at the samples only: the caller times the resulting path exactly (TOPP-RA, :mod:`.timing`),
 measures its deviation on dense sampling, and keeps it only if it is faster than the path it started from.
@@ -57,6 +58,12 @@ LIMIT_CONTACT_RAD = 1e-6
 # the obstacle rows keep the hand this fraction of a sphere's radius outside it at the samples (between them it may
 # come closer; the caller checks the path on 1 ms samples)
 OBSTACLE_MARGIN_FRACTION = 0.1
+
+
+def _sparse_dm(M: np.ndarray) -> ca.DM:
+    """A DM with the structural non-zeros of M only (listed column by column, the order of CasADi's storage)."""
+    c, r = np.nonzero(M.T)
+    return ca.DM(ca.Sparsity.triplet(M.shape[0], M.shape[1], r.tolist(), c.tolist()), M[r, c].tolist())
 
 
 def hermite_basis(theta: np.ndarray) -> np.ndarray:
@@ -231,28 +238,43 @@ class KnotStateProgramme:
         return q, v, a
 
     # ------------------------------------------------------------------ the programme
+    def _sample_states(self, z, H, dH, ddH):
+        """q, q_dot, q_ddot (n, S) at the samples, as expressions of the variables z.
+
+        The knots' states in (n, K + 1) matrices, each basis function's weights per sample in a sparse (K + 1, S)
+        matrix (a sample depends on its transition's two knots only), so that the graph holds a few matrix
+        products whatever the number of transitions. Before (2026-12-24), one set of products per transition:
+        the same values to 2e-15, 11.1 ms against 8.4 ms per Hessian of the thesis task's moving stage, 5-12 %
+        of the plan (``benchmarks/README.md``).
+        """
+        n, K1, S = self.n, self.knots.n_knots, len(self.sample_tr)
+        knots = [self._knot_expr(z, k) for k in range(K1)]
+        KQ, KV, KA = (ca.horzcat(*[kn[i] for kn in knots]) for i in range(3))  # (n, K + 1)
+        s = np.arange(S)
+        first, second, of_tr = np.zeros((K1, S)), np.zeros((K1, S)), np.zeros((self.n_tr, S))
+        first[self.sample_tr, s] = second[self.sample_tr + 1, s] = of_tr[self.sample_tr, s] = 1.0
+        T = ca.repmat(ca.mtimes(z[self.t_offset:].T, _sparse_dm(of_tr)), n, 1)  # each sample's duration, (n, S)
+        powers = {-2: lambda x: x / T ** 2, -1: lambda x: x / T, 0: lambda x: x, 1: lambda x: x * T,
+                  2: lambda x: x * T ** 2}
+        out = []
+        for B, shift in ((H, 0), (dH, -1), (ddH, -2)):  # d^r/dt^r of T^p H(t / T) carries T^(p - r)
+            terms = [powers[p + shift](ca.mtimes(X, _sparse_dm(first * B[i][None, :] + second * B[i + 3][None, :])))
+                     for p, (X, i) in enumerate(((KQ, 0), (KV, 1), (KA, 2)))]
+            out.append(terms[0] + terms[1] + terms[2])
+        return tuple(out)
+
     def _build(self, via_xyz, movel) -> None:
+        """The constraints g(z) = G(P(z)): P the samples' states (the quintics), G every row from the states.
+
+        Kept apart for the Hessian of the Lagrangian (:meth:`_hessian`). The rows of G at a sample depend on that
+        sample's states only, so the Hessian of lam' G is block diagonal in the states.
+        """
         z = ca.MX.sym("z", self.nz)
+        S, n = len(self.sample_tr), self.n
         H, dH, ddH = hermite_basis(self.sample_theta)  # (6, S)
-        knots = [self._knot_expr(z, k) for k in range(self.knots.n_knots)]
-        cols_q, cols_v, cols_a = [], [], []
-        for k in range(self.n_tr):
-            sel = np.flatnonzero(self.sample_tr == k)
-            (q0, v0, a0), (q1, v1, a1) = knots[k], knots[k + 1]
-            T = z[self.t_offset + k]
-            row = [[ca.DM(r).T for r in b] for b in (H[:, sel], dH[:, sel], ddH[:, sel])]  # 1 x s rows of H_i
-            q_s = (ca.mtimes(q0, row[0][0]) + ca.mtimes(q1, row[0][3]) + T * (ca.mtimes(v0, row[0][1])
-                   + ca.mtimes(v1, row[0][4])) + T ** 2 * (ca.mtimes(a0, row[0][2]) + ca.mtimes(a1, row[0][5])))
-            v_s = ((ca.mtimes(q0, row[1][0]) + ca.mtimes(q1, row[1][3])) / T + ca.mtimes(v0, row[1][1])
-                   + ca.mtimes(v1, row[1][4]) + T * (ca.mtimes(a0, row[1][2]) + ca.mtimes(a1, row[1][5])))
-            a_s = ((ca.mtimes(q0, row[2][0]) + ca.mtimes(q1, row[2][3])) / T ** 2 + (ca.mtimes(v0, row[2][1])
-                   + ca.mtimes(v1, row[2][4])) / T + ca.mtimes(a0, row[2][2]) + ca.mtimes(a1, row[2][5]))
-            cols_q.append(q_s)
-            cols_v.append(v_s)
-            cols_a.append(a_s)
-        Q, V, A = ca.horzcat(*cols_q), ca.horzcat(*cols_v), ca.horzcat(*cols_a)  # (n, S)
-        S = len(self.sample_tr)
-        n = self.n
+        states = ca.vertcat(*(ca.vec(x) for x in self._sample_states(z, H, dH, ddH)))  # (3 n S,): q, q_dot, q_ddot
+        w = ca.MX.sym("w", 3 * n * S)
+        Q, V, A = (ca.reshape(w[i * n * S:(i + 1) * n * S], n, S) for i in range(3))
         out = sample_function(self.robot, self.code).map(S)(Q, V, A)  # (n + 3, S)
         tau, hand_xyz = out[:n, :], out[n:, :]
         self._position_rows = slice(n * S, 2 * n * S)
@@ -283,10 +305,40 @@ class KnotStateProgramme:
             g.append(ca.sum1((hand_xyz - c) ** 2).T / r ** 2)
             lbg.append(np.ones(S))
             ubg.append(np.full(S, np.inf))
-        self._z = z
-        self._g = ca.vertcat(*g)
+        g_w = ca.vertcat(*g)
         self._lbg, self._ubg = np.concatenate(lbg), np.concatenate(ubg)
+        lam_rows = ca.MX.sym("lam", g_w.numel())
+        hess_w, grad_w = ca.hessian(ca.dot(lam_rows, g_w), w)
+        mu = ca.MX.sym("mu", states.numel())
+        self._states = ca.Function("knot_sample_states", [z], [states])
+        self._rows = ca.Function("knot_rows", [w], [g_w])
+        self._rows_hessian = ca.Function("knot_rows_hessian", [w, lam_rows], [hess_w, grad_w])
+        self._states_jacobian = ca.Function("knot_states_jacobian", [z], [ca.jacobian(states, z)])
+        self._states_hessian = ca.Function("knot_states_hessian", [z, mu], [ca.hessian(ca.dot(mu, states), z)[0]])
+        self._z = z
+        self._g = self._rows(self._states(z))
         self._constraints = ca.Function("knot_constraints", [z], [self._g])
+
+    def _hessian(self, y, scale: np.ndarray) -> ca.Function:
+        """IPOPT's Hessian of the Lagrangian in the scaled variables y (z = scale * y), upper triangle.
+
+        With g = G(P(z)) and the objective linear: J' H_w J + sum_j mu_j Hess P_j, where J = dP/dz, H_w the Hessian
+        of lam' G in the states (block diagonal, one block per sample) and mu its gradient there. The same matrix
+        as CasADi's own Hessian of lam' g to round-off, with the same sparsity (tested); that one, by
+        forward-over-reverse sweeps through the quintics and the samples' dynamics together, took 14-19 ms per
+        call on the thesis task's programmes at 3 cm against 6.7-8.3 ms for this one, and made each ``nlpsol``
+        0.15 s to build instead of 0.04 s (``benchmarks/README.md``).
+        """
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self._lbg.size)
+        z = y * ca.DM(scale)
+        P = self._states(z)
+        hess_w, grad_w = self._rows_hessian(P, lam_g)
+        J = self._states_jacobian(z)
+        hz = ca.mtimes(J.T, ca.mtimes(hess_w, J)) + self._states_hessian(z, grad_w)
+        D = ca.diag(ca.DM(scale))
+        hy = ca.triu(ca.mtimes(D, ca.mtimes(hz, D)))
+        return ca.Function("nlp_hess_l", [y, ca.MX.sym("p", 0), lam_f, lam_g], [hy], ["x", "p", "lam_f", "lam_g"],
+                           ["triu_hess_gamma_x_x"])
 
     def violation(self, states: KnotStates) -> float:
         """Largest violation of the programme's constraints by the states (in their scaled units)."""
@@ -399,6 +451,7 @@ class KnotStateProgramme:
             opts["max_wall_time"] = min(float(opts.get("max_wall_time", remaining)), remaining)
         nlp: dict = {"x": y, "f": f, "g": g}
         nlp_options: dict = {"ipopt": opts, "print_time": False, "error_on_fail": False}
+        nlp_options["hess_lag"] = self._hessian(y, scale)
         nlp_options |= solver_stop.stop_options("knot_states", self.nz, g.numel())  # SIGINT / SIGTERM stop it
         solver = ca.nlpsol("knot_states", "ipopt", nlp, nlp_options)
         lbx, ubx = self.variable_bounds()
