@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+from scipy import sparse
 
 from ...core import budget, codegen, solver_stop
 from ...core.result import ConstraintSet
@@ -58,12 +59,6 @@ LIMIT_CONTACT_RAD = 1e-6
 # the obstacle rows keep the hand this fraction of a sphere's radius outside it at the samples (between them it may
 # come closer; the caller checks the path on 1 ms samples)
 OBSTACLE_MARGIN_FRACTION = 0.1
-
-
-def _sparse_dm(M: np.ndarray) -> ca.DM:
-    """A DM with the structural non-zeros of M only (listed column by column, the order of CasADi's storage)."""
-    c, r = np.nonzero(M.T)
-    return ca.DM(ca.Sparsity.triplet(M.shape[0], M.shape[1], r.tolist(), c.tolist()), M[r, c].tolist())
 
 
 def hermite_basis(theta: np.ndarray) -> np.ndarray:
@@ -250,16 +245,19 @@ class KnotStateProgramme:
         n, K1, S = self.n, self.knots.n_knots, len(self.sample_tr)
         knots = [self._knot_expr(z, k) for k in range(K1)]
         KQ, KV, KA = (ca.horzcat(*[kn[i] for kn in knots]) for i in range(3))  # (n, K + 1)
-        s = np.arange(S)
-        first, second, of_tr = np.zeros((K1, S)), np.zeros((K1, S)), np.zeros((self.n_tr, S))
-        first[self.sample_tr, s] = second[self.sample_tr + 1, s] = of_tr[self.sample_tr, s] = 1.0
-        T = ca.repmat(ca.mtimes(z[self.t_offset:].T, _sparse_dm(of_tr)), n, 1)  # each sample's duration, (n, S)
+        s, ones = np.arange(S), np.ones(S)
+        first, second = (sparse.csc_matrix((ones, (self.sample_tr + j, s)), shape=(K1, S)) for j in (0, 1))
+        of_tr = ca.DM(sparse.csc_matrix((ones, (self.sample_tr, s)), shape=(self.n_tr, S)))
+        T = ca.repmat(ca.mtimes(z[self.t_offset:].T, of_tr), n, 1)  # each sample's duration, (n, S)
         powers = {-2: lambda x: x / T ** 2, -1: lambda x: x / T, 0: lambda x: x, 1: lambda x: x * T,
                   2: lambda x: x * T ** 2}
         out = []
         for B, shift in ((H, 0), (dH, -1), (ddH, -2)):  # d^r/dt^r of T^p H(t / T) carries T^(p - r)
-            terms = [powers[p + shift](ca.mtimes(X, _sparse_dm(first * B[i][None, :] + second * B[i + 3][None, :])))
-                     for p, (X, i) in enumerate(((KQ, 0), (KV, 1), (KA, 2)))]
+            terms = []
+            for p, (X, i) in enumerate(((KQ, 0), (KV, 1), (KA, 2))):  # weights of knot k (H_i) and k + 1 (H_i+3)
+                weights = sparse.csc_matrix(first.multiply(B[i][None, :]) + second.multiply(B[i + 3][None, :]))
+                weights.eliminate_zeros()  # a basis function that is 0 at a sample is no entry (fewer Jacobian ones)
+                terms.append(powers[p + shift](ca.mtimes(X, ca.DM(weights))))
             out.append(terms[0] + terms[1] + terms[2])
         return tuple(out)
 
