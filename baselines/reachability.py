@@ -7,8 +7,9 @@ for u gives lines: upper bounds u <= p x + q (rows with A != 0, one side) and lo
 - the largest x at which stage i admits any u (the "maximum velocity curve") is the smallest crossing of a lower
   and an upper line, computed for all stages at once (numpy, shape (N, rows, rows));
 - the backward pass (controllable sets, upper ends beta_i): the largest x with some admissible u and
-  x + 2 h_i u <= beta_{i+1} is the smallest, over the lower lines of positive slope in x + 2 h_i u, of their
-  crossing with beta_{i+1}; a scalar recursion;
+  0 <= x + 2 h_i u <= beta_{i+1} is the smallest, over the lower lines of positive slope in x + 2 h_i u, of their
+  crossing with beta_{i+1}, and over the upper lines of negative slope, of their crossing with 0
+  (:func:`stopping_bound`); a scalar recursion;
 - the forward pass (greedy): x_{i+1} = min(beta_{i+1}, x_i + 2 h_i min_upper(p x_i + q)).
 
 Both passes are short loops over precomputed coefficient lists. These are exactly TOPP-RA's two LPs per
@@ -81,6 +82,22 @@ def max_velocity_curve(p_up, q_up, p_lo, q_lo) -> np.ndarray:
     return bound.min(axis=0)
 
 
+def stopping_bound(p_up, q_up, h: np.ndarray) -> np.ndarray:
+    """Largest x per stage from which the next stage's x_(i+1) = x + 2 h u >= 0 is within the upper lines, (N,).
+
+    The next controllable set's lower end is 0 (rest is admissible everywhere), so a stage's x needs some u with
+    u >= -x / 2 h, below every upper line: p x + q >= -x / 2 h. A line with p + 1 / 2 h < 0 (the torque grows
+    with x faster than a stop within the interval can relieve, as near a stationary point of the path, where
+    m = M q' is small and c is not) bounds x by -q / (p + 1 / 2 h); the others never do (q >= 0, x = 0 being
+    admissible). Without it the forward pass reached such a stage too fast and clipped x_(i+1) at 0, over the
+    limits (``tests/test_topp.py``).
+    """
+    slope = p_up + 1.0 / (2.0 * h[:, None])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = np.where(slope < 0.0, -q_up / np.where(slope < 0.0, slope, -1.0), np.inf)
+    return bound.min(axis=1) if bound.shape[1] else np.full(len(h), np.inf)
+
+
 def toppra_profile(dyn: PathDynamics, tau_lim_nm: np.ndarray, x_max: np.ndarray, name: str = "path") -> np.ndarray:
     """The TOPP-RA squared path speed x (N + 1,) on the grid of ``dyn``, rest at both ends.
 
@@ -97,6 +114,7 @@ def toppra_profile(dyn: PathDynamics, tau_lim_nm: np.ndarray, x_max: np.ndarray,
     p_up, q_up, p_lo, q_lo, cap = stage_lines(dyn, tau_lim_nm)
     N = len(h)
     mvc = np.minimum(np.minimum(max_velocity_curve(p_up, q_up, p_lo, q_lo), cap), x_max[:-1])
+    mvc = np.minimum(mvc, stopping_bound(p_up, q_up, h))
     # backward pass: beta_i = max x <= mvc_i with some lower line admissible: p' x + q' <= (beta_{i+1} - x) / 2h
     s_lo = p_lo + 1.0 / (2.0 * h[:, None])  # slope of (lower line + x / 2h); crossing at (beta / 2h - q') / s
     beta = np.empty(N + 1)

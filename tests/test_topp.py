@@ -2,12 +2,15 @@
 
 import numpy as np
 import pytest
-from toppra.constraint import DiscretizationType, JointTorqueConstraint
+import toppra.algorithm
+from toppra.constraint import DiscretizationType, JointTorqueConstraint, LinearConstraint
+from toppra.interpolator import AbstractGeometricPath
 
 from baselines.convex_topp import solve_convex_topp
 from baselines.path import JointPath
+from baselines.reachability import toppra_profile
 from baselines.topp import retime_path, retime_trajectory, spline_toppra
-from baselines.topp_common import path_dynamics, reconstruct, speed_bounds
+from baselines.topp_common import PathDynamics, path_dynamics, reconstruct, speed_bounds
 from baselines.toppra_baseline import SampledJointTorqueConstraint, ToppraPath, solve_toppra, solve_toppra_library
 from trajopt.core.errors import InfeasibleError, InvalidInputError, JointLimitError
 from trajopt.core.result import ConstraintSet
@@ -18,6 +21,7 @@ from trajopt.core.validation import Tolerances, validate
 
 SOLVER_AGREEMENT_REL = 1e-6  # closed-form TOPP-RA vs the convex optimum of the same rows (measured ~2e-9)
 RETIMING_AGREEMENT_REL = 5e-5  # same on stop-and-go paths, graded grids near the stops (measured 8e-6)
+TOPPRA_AGREEMENT = 1e-6  # relative: toppra's seidel solver against the closed form on the same rows
 ROW_FEASIBILITY_NM = 1e-9  # [N m] closed-form TOPP-RA profile against its own torque rows
 LIBRARY_AGREEMENT_REL = 1e-4  # toppra (rest bound 1e-9, greedy on coupled rows) vs the convex optimum (~4e-5)
 DENSE_TOLERANCES = Tolerances(torque_ratio=1.01)  # issue 5: torque ratio at most 1.01 on 1 ms sampling
@@ -165,6 +169,80 @@ def test_closed_form_profile_meets_its_rows_and_is_maximal(robot, spline, constr
         bound = speed_bounds(robot, dyn.dq, 0.0)
         active |= (x[:-1] >= bound[:-1] * (1 - 1e-9)) | (x[1:] >= bound[1:] * (1 - 1e-9))
     assert np.mean(active) > 0.9
+
+
+def _stage_rows(K: np.ndarray, C: np.ndarray, h: float, x_max: np.ndarray):
+    """Closed-form profile of one-joint rows u + K x + C within +-1 on a uniform grid, and the rows' values."""
+    N = len(K)
+    grid = np.arange(N + 1) * h
+    A, B = np.ones((N, 1, 1)), K.reshape(N, 1, 1)
+    x = toppra_profile(PathDynamics(grid, np.array([0.0]), A, B, C.reshape(N, 1, 1), np.ones((N + 1, 1))),
+                       np.array([1.0]), x_max)
+    return x, np.diff(x) / (2 * h) + K * x[:-1] + C
+
+
+def test_closed_form_stops_where_the_torque_grows_faster_with_speed_than_a_stop_relieves():
+    # rows u + K x within +-1, h = 0.1: where K > 1 / 2h = 5, x_(i+1) = x + 2 h u >= 0 needs u + K x <= 1 at
+    # u >= -x / 2h, so x <= 1 / (K - 5) = 0.2 at K = 10 (near a stationary point of a path, where m = M q' is small
+    # and c is not). The backward pass used to ignore it: it returned x = 0.6 at the first K = 10 stage, then
+    # clipped x_(i+1) at 0, the row there at 3 x its limit. By hand: accelerate (u = 1) to the largest x from which
+    # stage 3 is entered at x <= 0.2, i.e. x_2 = 0.4 (u_2 = -1), then stop and start within the K = 10 stages.
+    x_max = np.full(7, 50.0)
+    x_max[[0, -1]] = 0.0
+    x, rows = _stage_rows(np.array([0.0, 0.0, 0.0, 10.0, 10.0, 10.0]), np.zeros(6), 0.1, x_max)
+    assert np.allclose(x, [0.0, 0.2, 0.4, 0.2, 0.0, 0.2, 0.0], rtol=0.0, atol=1e-12)
+    assert np.max(np.abs(rows)) <= 1.0 + 1e-12
+
+
+class _StageRows(LinearConstraint):
+    """The one-joint rows u + K x + C within +-1 at each grid point, for the toppra library (collocation)."""
+
+    def __init__(self, K: np.ndarray, C: np.ndarray, x_max: np.ndarray):
+        super().__init__()
+        self.K, self.C, self.x_max = K, C, x_max
+        self.discretization_type = DiscretizationType.Collocation
+        self.identical, self.dof = True, 1
+
+    def compute_constraint_params(self, path, gridpoints):
+        ones = np.ones((len(gridpoints), 1))
+        K, C = np.append(self.K, 0.0)[:, None], np.append(self.C, 0.0)[:, None]  # the end point: no row
+        xbound = np.column_stack([np.zeros(len(gridpoints)), self.x_max])
+        return ones, K, C, np.array([[1.0], [-1.0]]), np.array([1.0, 1.0]), None, xbound
+
+
+class _UnitPath(AbstractGeometricPath):
+    """A one-joint path on [0, 1] (toppra asks for its interval; the rows above do not use it)."""
+
+    def __call__(self, s, order: int = 0):
+        return np.zeros((np.size(s), 1))
+
+    @property
+    def dof(self) -> int:
+        return 1
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([0.0, 1.0])
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_closed_form_agrees_with_toppra_on_random_stage_rows(seed):
+    # random one-joint rows with speed terms on both sides of 1 / 2h and offsets: the closed form holds every row
+    # and gives toppra's profile (its LPs compute both ends of every controllable set)
+    rng = np.random.default_rng(seed)
+    N = 40
+    h = 1.0 / N
+    K = np.where(rng.random(N) < 0.5, rng.uniform(-5.0, 5.0, N), rng.uniform(25.0, 80.0, N))
+    C = rng.uniform(-0.5, 0.5, N)
+    x_max = rng.uniform(0.05, 0.5, N + 1)
+    x_max[[0, -1]] = 0.0
+    x, rows = _stage_rows(K, C, h, x_max)
+    assert np.max(np.abs(rows)) <= 1.0 + 1e-12
+    assert np.all(x >= 0.0) and np.all(x <= x_max)
+    inst = toppra.algorithm.TOPPRA([_StageRows(K, C, x_max)], _UnitPath(), gridpoints=np.linspace(0.0, 1.0, N + 1),
+                                   solver_wrapper="seidel")
+    _, sd, _ = inst.compute_parameterization(0.0, 0.0)
+    assert np.max(np.abs(x - sd ** 2)) <= TOPPRA_AGREEMENT * np.max(x)
 
 
 def test_speed_limits_never_shorten_the_motion(robot, points):
