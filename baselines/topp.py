@@ -6,7 +6,11 @@ problem on the same grid (:mod:`baselines.topp_common`): torque rows at both end
 the midpoint of every interval (``n_sub = 2``), s_dot = 0 at the ends and at stationary points of the path.
 Measured (``tests/test_topp.py``): the closed form and the convex optimum agree within 2e-9 relative on the
 thesis spline and 1e-5 on stop-and-go paths (the conic solver's tolerance near the graded stops); the ``toppra``
-library is up to 1e-4 above them (its rest bound is 1e-9 rather than 0).
+library is up to 1e-4 above them (its rest bound is 1e-9 rather than 0). The two TOPP-RA engines are greedy: where
+the torque grows with the path speed faster than a stop within one interval relieves it (near the stationary
+points of AP's paths on the URDF arms), going slower at one stage lets the next go faster, and the convex optimum
+is shorter (profiles on AP's paths of the suites: UR5 median 3e-4, up to 1.4 %; IRB-6 median 3e-5, up to 0.23 %;
+2026-12-24).
 
 Grid (``DEFAULT_N_GRID`` and :meth:`JointPath.grid`): about 400 intervals, every path knot and via parameter
 included, shared between spans by the mean of their shares of joint-space length, of s and of tangent turning
