@@ -20,6 +20,7 @@ import pstats
 import shutil
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -28,8 +29,11 @@ import numpy as np
 
 from trajopt.core.errors import TrajoptError
 from trajopt.core.robots import irb6
-from trajopt.core.tasks import Task, ViaPoint, thesis_task
+from trajopt.core.tasks import thesis_task
 from trajopt.planner import PlannerOptions, plan_ap
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from random_tasks import random_walk_task  # noqa: E402
 
 # run.sh's menu inputs: case A (MOVEA x4, via PARAME option 3) and case B (BLOCK DATA default)
 ORACLE_INPUT = {"A": "1\n3\no\n1\n1\n1\n2\n1\n3\n1\n4\n3\nn\nn\n16\n2\n3\n", "B": "2\n3\n"}
@@ -99,23 +103,6 @@ def time_cases(repeat: int, exes: dict[str, Path] | None, tmp: Path, threads: in
 GROWTH_COUNTS = (3, 5, 10, 20, 40, 80)  # via points per task
 GROWTH_TASKS = 6  # tasks per count
 GROWTH_SEED = 2024
-GROWTH_STEP_RAD = 0.6  # largest joint step between consecutive via points [rad]
-GROWTH_MIN_STEP_RAD = 0.2  # smallest largest-joint step (distinct points) [rad]
-
-
-def random_walk_task(robot, rng: np.random.Generator, count: int) -> Task:
-    """``count`` via points (case A), a random walk in the middle half of every joint's range."""
-    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
-    mid, half = 0.5 * (lo + hi), 0.25 * (hi - lo)
-    q = [mid + half * rng.uniform(-1.0, 1.0, robot.nq)]
-    while len(q) < count:
-        nxt = np.clip(q[-1] + rng.uniform(-GROWTH_STEP_RAD, GROWTH_STEP_RAD, robot.nq), mid - half, mid + half)
-        if np.max(np.abs(nxt - q[-1])) > GROWTH_MIN_STEP_RAD:
-            q.append(nxt)
-    return Task(tuple(ViaPoint(q_rad=tuple(p), command="MOVEA", name=f"P{i + 1}") for i, p in enumerate(q)),
-                name=f"walk {count}")
-
-
 def growth() -> None:
     """Print the listing's plan time per segment, and per segment and pass, against the number of via points."""
     robot, rng = irb6(), np.random.default_rng(GROWTH_SEED)
