@@ -15,7 +15,7 @@ from trajopt.planner import PlannerOptions, plan_ap, step1_shape_constraints
 from trajopt.planner.plus import ApPlusOptions, plan_ap_plus
 from trajopt.planner.plus.driver import MIN_SHAPE_BOUND_M
 from trajopt.planner.plus.path import cubic_end_accelerations
-from trajopt.planner.plus.timing import reconstruct, time_grid, topp_profile
+from trajopt.planner.plus.timing import profile_duration_s, reconstruct, time_grid, topp_profile
 
 BOUND_M = 0.03
 THREE_CM_TARGET_S = 1.228  # [s] issue 15: the 3 cm row at most 1.10 x the 3 cm optimum the issue names (1.116 s)
@@ -24,6 +24,7 @@ UNCAPPED_PROGRAMME_S = 3600.0  # [s] a wall-time cap no programme here reaches (
 ACTIVE_RATIO = 0.99  # a time-optimal timing saturates some limit: its peak ratio is at least this
 COMPOSITION_TOL_RAD = 1e-10  # q(s(t)) against the path at the grid points
 PARALLEL_TOL = 1e-9  # |v - (v . e) e| at the via points
+MIDPOINT_ROW_TOL = 1e-7  # relative: a torque at a midpoint row over its limit (toppra's LPs; measured 4.4e-8)
 AP_ROBUST = dict(keep_position_limits=True, rescale_torque_ratio=1.0, phase2_time_convergence=True)
 
 
@@ -358,6 +359,29 @@ def test_timing_composes_the_path_exactly(robot, planned):
     sd = np.sqrt(x)
     assert np.abs(traj.qd(traj.breakpoints_s[1:-1]) - path.qd(grid[1:-1]) * sd[1:-1, None]).max() < 1e-9
     assert np.allclose(traj.q(traj.via_times_s), path.q(path.via_times_s), atol=COMPOSITION_TOL_RAD)
+
+
+def _midpoint_torque_ratio(robot, path, grid, x) -> float:
+    """Largest |motor torque| / limit at the grid intervals' midpoints of a profile (x linear in s per interval)."""
+    h = np.diff(grid)
+    s = grid[:-1] + 0.5 * h
+    u = np.diff(x) / (2.0 * h)  # s_ddot, constant per interval
+    xm = 0.5 * (x[:-1] + x[1:])
+    q, dq, ddq = (path.evaluate(s, k) for k in range(3))
+    tau = robot.inverse_dynamics_batch(q, dq * np.sqrt(xm)[:, None], ddq * xm[:, None] + dq * u[:, None])
+    return float(np.max(np.abs(tau) / robot.limits.tau_max_nm))
+
+
+def test_timing_midpoint_rows_hold_the_torque_at_every_interval_midpoint(robot, planned):
+    # the rows of the option timing_midpoints, checked with the robot's whole inverse dynamics at the midpoints;
+    # without them the profile of the same grid goes past a limit there (the bulge the dense check then mends)
+    path = planned["3cm"].diagnostics.path
+    grid = time_grid(path, 100)
+    with_mid = topp_profile(robot, path, grid, ConstraintSet.TORQUE, 0.0, midpoints=True)
+    ends_only = topp_profile(robot, path, grid, ConstraintSet.TORQUE, 0.0)
+    assert _midpoint_torque_ratio(robot, path, grid, with_mid) <= 1.0 + MIDPOINT_ROW_TOL
+    assert _midpoint_torque_ratio(robot, path, grid, ends_only) > 1.0 + 100 * MIDPOINT_ROW_TOL
+    assert profile_duration_s(grid, with_mid) >= profile_duration_s(grid, ends_only)  # more rows: never faster
 
 
 def test_boundary_accelerations_switch(robot, planned):

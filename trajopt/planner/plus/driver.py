@@ -208,7 +208,7 @@ class _Planner:
         """Step 5 on a path: its exact timing (TOPP-RA, checked densely) and the deviations on its 1 ms samples."""
         o = self.options
         traj, timing = time_optimal(self.robot, path, self.cs, n_grid=o.n_grid, torque_margin=o.torque_margin,
-                                    target_ratio=1.0)
+                                    target_ratio=1.0, midpoints=o.timing_midpoints)
         return traj, timing, segment_deviations(self.robot, traj, self.shape.poses[:, :3],
                                                 traj.sample_times(DEFAULT_SAMPLE_STEP_S))
 

@@ -45,6 +45,11 @@ class ApPlusOptions:
         max_evaluations: cap on the path timings of the speed search (per rectification round).
         torque_margin: fraction by which the limits are tightened in the final timing (the torques between
             grid points are not constrained; the dense check must find every ratio <= 1).
+        timing_midpoints: the final timing's torque rows at the midpoint of every grid interval too, not only at
+            its ends. False (the default, with which every stored row was planned): the torque bulges between the
+            grid points and the dense check raises the margin (0.5 % -> 1.35-1.6 % on the thesis task). True, with
+            ``torque_margin = 0``: 0.2-3.1 % shorter on the thesis task and 27 suite tasks, never longer there
+            (``benchmarks/README.md``, twenty-sixth session).
         rectification_offset: fraction of ``max_deviation_m`` by which an added rectification point is moved off
             the line towards the hand's worst position, in [0, 1) (0: on the line).
         max_rectification_points: cap on the rectification points added to one segment by improvement 3.
@@ -106,6 +111,7 @@ class ApPlusOptions:
     n_grid_search: int = 60
     max_evaluations: int = 60
     torque_margin: float = 0.005
+    timing_midpoints: bool = False
     rectification_offset: float = 0.5
     max_rectification_points: int = 8
     free_orientation: bool = True

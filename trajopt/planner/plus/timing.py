@@ -66,23 +66,33 @@ class _PathView(AbstractGeometricPath):
 
 
 class _MotorTorqueConstraint(LinearConstraint):
-    """|m(s) u + c(s) x + g(s)| <= tau_max, coefficients from the robot's batched inverse dynamics."""
+    """|m(s) u + c(s) x + g(s)| <= tau_max, coefficients from the robot's batched inverse dynamics.
 
-    def __init__(self, robot, tau_max_nm: np.ndarray, speed_max_rad_s: np.ndarray | None):
+    The rows of stage i hold at both ends of the grid interval (toppra's interpolation scheme) and, with
+    ``midpoints``, at its midpoint too, where x = x_i + h_i u_i (the rows the baselines' TOPP-RA checks, ``n_sub = 2``).
+    """
+
+    def __init__(self, robot, tau_max_nm: np.ndarray, speed_max_rad_s: np.ndarray | None, midpoints: bool = False):
         super().__init__()
         self.robot = robot
         self.tau = np.asarray(tau_max_nm, dtype=float)
         self.vmax = None if speed_max_rad_s is None else np.asarray(speed_max_rad_s, dtype=float)
+        self.midpoints = bool(midpoints)
         self.discretization_type = DiscretizationType.Interpolation
         self.identical = True
         self.dof = len(self.tau)
 
-    def compute_constraint_params(self, path, gridpoints):
-        """Toppra's canonical rows (a, b, c, F, g) and the x bounds (rest knots, speed limits)."""
-        s = np.asarray(gridpoints, dtype=float)
+    def _coefficients(self, path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(m, c, g, q') at the path parameters s, each (len(s), n): tau = m u + c x + g."""
         q, dq, ddq = (path.path.evaluate(s, k) for k in range(3))
         g, b = self.robot.inverse_dynamics_split_batch(q, dq, ddq)
         a = self.robot.inverse_dynamics_batch(q, np.zeros_like(q), dq) - g
+        return a, b, g, dq
+
+    def compute_constraint_params(self, path, gridpoints):
+        """Toppra's canonical rows (a, b, c, F, g) and the x bounds (rest knots, speed limits)."""
+        s = np.asarray(gridpoints, dtype=float)
+        a, b, g, dq = self._coefficients(path, s)
         n = self.dof
         F = np.vstack([np.eye(n), -np.eye(n)])
         h = np.concatenate([self.tau, self.tau])
@@ -93,8 +103,17 @@ class _MotorTorqueConstraint(LinearConstraint):
             ratio = np.max(np.abs(dq) / self.vmax, axis=1)
             moving = ratio > 0
             xbound[moving, 1] = np.minimum(xbound[moving, 1], 1.0 / ratio[moving] ** 2)
-        a, b, c, F, h = canlinear_colloc_to_interpolate(a, b, g, F, h, None, None, s, identical=True)[:5]
-        return a, b, c, F, h, None, xbound
+        if not self.midpoints:
+            a, b, c, F, h = canlinear_colloc_to_interpolate(a, b, g, F, h, None, None, s, identical=True)[:5]
+            return a, b, c, F, h, None, xbound
+        # stage i: the rows at s_i (u, x), at the midpoint (x + h u) and at s_(i+1) (x + 2 h u); the last grid point's
+        # stage has no interval, its three blocks are its own rows
+        dh = np.diff(s)[:, None]
+        am, bm, gm, _ = self._coefficients(path, s[:-1] + 0.5 * dh[:, 0])
+        A, B, C = (np.tile(x, (1, 3)) for x in (a, b, g))
+        A[:-1, n:2 * n], B[:-1, n:2 * n], C[:-1, n:2 * n] = am + dh * bm, bm, gm
+        A[:-1, 2 * n:], B[:-1, 2 * n:], C[:-1, 2 * n:] = a[1:] + 2.0 * dh * b[1:], b[1:], g[1:]
+        return A, B, C, np.kron(np.eye(3), F), np.tile(h, 3), None, xbound
 
 
 def time_grid(path: Trajectory, n_grid: int) -> np.ndarray:
@@ -124,10 +143,11 @@ class TimingInfo:
 
 
 def topp_profile(robot, path: Trajectory, grid: np.ndarray, constraint_set: ConstraintSet,
-                 torque_margin: float | np.ndarray) -> np.ndarray:
+                 torque_margin: float | np.ndarray, midpoints: bool = False) -> np.ndarray:
     """s_dot^2 at the grid points of the time-optimal rest-to-rest timing of ``path`` (TOPP-RA).
 
     ``torque_margin``: fraction by which the torque and speed limits are tightened, one for all or one per joint.
+    ``midpoints``: the torque rows at every grid interval's midpoint too (:class:`_MotorTorqueConstraint`).
 
     Raises:
         InfeasibleError: the limits admit no motion along the path.
@@ -136,7 +156,7 @@ def topp_profile(robot, path: Trajectory, grid: np.ndarray, constraint_set: Cons
     tau = np.asarray(robot.limits.tau_max_nm, dtype=float) * (1.0 - torque_margin)
     vmax = (np.asarray(robot.limits.qd_max_rad_s, dtype=float) * (1.0 - torque_margin)
             if ConstraintSet(constraint_set).checks_speed else None)
-    constraint = _MotorTorqueConstraint(robot, tau, vmax)
+    constraint = _MotorTorqueConstraint(robot, tau, vmax, midpoints)
     try:
         inst = toppra.algorithm.TOPPRA([constraint], _PathView(path), gridpoints=grid,
                                        solver_wrapper=TOPPRA_SOLVER_WRAPPER)
@@ -169,7 +189,7 @@ def peak_ratios(robot, traj: Trajectory, step_s: float = DEFAULT_SAMPLE_STEP_S) 
 
 
 def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_grid: int, torque_margin: float,
-                 target_ratio: float) -> tuple[Trajectory, TimingInfo]:
+                 target_ratio: float, midpoints: bool = False) -> tuple[Trajectory, TimingInfo]:
     """The time-optimal timing of ``path`` whose dense-sampled peak ratios are at most ``target_ratio``.
 
     Solves on a grid of about ``n_grid`` intervals; if the dense check (the validator's sampling) finds a torque
@@ -190,7 +210,7 @@ def time_optimal(robot, path: Trajectory, constraint_set: ConstraintSet, *, n_gr
     margins = np.full(robot.nq, float(torque_margin))
     for refinement in range(MAX_REFINEMENTS + 1):
         grid = time_grid(path, n_grid * 2 ** refinement)
-        x = topp_profile(robot, path, grid, cs, margins)
+        x = topp_profile(robot, path, grid, cs, margins, midpoints)
         traj = reconstruct(path, grid, x)
         if not traj.duration_s <= MAX_TIMED_DURATION_S:
             raise InfeasibleError(f"ap_plus: the time-optimal timing of the path takes {traj.duration_s:.4g} s (more "
