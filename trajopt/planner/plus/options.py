@@ -48,7 +48,7 @@ class ApPlusOptions:
         timing_midpoints: the final timing's torque rows at the midpoint of every grid interval too, not only at
             its ends. False (the default, with which every stored row was planned): the torque bulges between the
             grid points and the dense check raises the margin (0.5 % -> 1.35-1.6 % on the thesis task). True, with
-            ``torque_margin = 0``: 0.2-3.1 % shorter on the thesis task and 27 suite tasks, never longer there
+            ``torque_margin = 0``: 0.21-0.29 % shorter on the thesis task, up to 3.1 % on 27 suite tasks, never longer
             (``benchmarks/README.md``, twenty-sixth session).
         rectification_offset: fraction of ``max_deviation_m`` by which an added rectification point is moved off
             the line towards the hand's worst position, in [0, 1) (0: on the line).
