@@ -582,8 +582,8 @@ def test_a_refinement_tightens_each_joint_by_its_measured_excess(robot, planned,
     # some runs (its programme's iterates follow MUMPS's round-off), so the fake first check would not be the only one
     path = planned["3cm_search"].diagnostics.path
     seen, real = [], timing.peak_ratios
-    monkeypatch.setattr(timing, "topp_profile", lambda r, p, g, cs, m: seen.append((len(g), np.copy(m))) or
-                        topp_profile(r, p, g, cs, m))
+    monkeypatch.setattr(timing, "topp_profile", lambda r, p, g, cs, m, *rows: seen.append((len(g), np.copy(m))) or
+                        topp_profile(r, p, g, cs, m, *rows))
     fake = np.array([np.nan, 1.08, np.nan, np.nan, np.nan, 1.25])  # the first check: motors 2 and 6 over
 
     def peaks(r, t):

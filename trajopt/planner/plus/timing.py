@@ -6,8 +6,8 @@ its 5 % tolerance, and the planner's segment time follows from them. ``ap_plus``
 limits of the constraint set admit along it: TOPP-RA (Pham and Pham 2018, the ``toppra`` package, its exact
 two-variable LP solver ``seidel``) on a grid of the nominal time holding every knot of the path, with the motor
 torques ``tau = m(s) s_ddot + c(s) s_dot^2 + g(s)``, ``m = M q'``, ``c = M q'' + C(q, q') q'`` from the robot's
-batched inverse dynamics, checked at both ends of every grid interval (toppra's *interpolation* scheme), and,
-under ``torque+speed``, ``|q' s_dot| <= q_dot_max``.
+batched inverse dynamics, checked at both ends of every grid interval (toppra's *interpolation* scheme; with
+``ApPlusOptions.timing_midpoints``, at its midpoint too), and, under ``torque+speed``, ``|q' s_dot| <= q_dot_max``.
 
 The trajectory is the exact composition ``q(s(t))``: on a grid interval ``s_dot^2`` is linear in ``s`` (constant
 ``s_ddot``), so ``s(t)`` is a quadratic in time and the quintic path piece becomes a polynomial of degree 10 in
