@@ -364,6 +364,16 @@ def test_any_number_of_a_urdf_replaced_gives_a_sound_robot_or_the_package_error(
             6.0 - float(m.group(2)) + float(value), rel=1e-12)
 
 
+def test_a_mass_followed_by_a_blank_is_refused_not_dropped(tmp_path):
+    # urdfdom drops a link's inertia on "1 " (found by the fuzzing above, seed-dependent); " 1" it reads as 1
+    path = tmp_path / "blank.urdf"
+    path.write_text(URDF_WITH_CONTINUOUS_AND_PRISMATIC.replace('mass value="1.0"', 'mass value="1 "', 1))
+    with pytest.raises(InvalidInputError, match=r'link "l3": <mass value="1 "> is not a finite number'):
+        from_urdf(path, end_effector="tool")
+    path.write_text(URDF_WITH_CONTINUOUS_AND_PRISMATIC.replace('mass value="1.0"', 'mass value=" 1"', 1))
+    assert sum(i.mass for i in from_urdf(path, end_effector="tool").model.inertias) == pytest.approx(6.0, rel=1e-12)
+
+
 URDF_ONE_JOINT = """<robot name="one_joint">
   <link name="base"/>
   <link name="l1"><inertial><origin xyz="0.25 0 0"/><mass value="2"/>

@@ -120,11 +120,13 @@ def _check_numbers(path: Path, text: str) -> None:
             if el.tag == "inertia":
                 raise InvalidInputError(f"{who}: <inertia> has no {attr}; give all six of ixx, ixy, ixz, iyy, iyz, izz")
             continue
+        vector = attr in ("xyz", "rpy")
         try:
-            values = [float(x) for x in raw.split()]
+            # urdfdom refuses a single number followed by blanks ("1 " is not a float to it; it then drops that link's
+            # inertia and goes on), though it takes leading ones
+            values = [float(x) for x in raw.split()] if vector or raw == raw.rstrip() else [math.nan]
         except ValueError:
             values = [math.nan]
-        vector = attr in ("xyz", "rpy")
         if len(values) != (3 if vector else 1) or not all(math.isfinite(v) and abs(v) <= MAX_URDF_NUMBER
                                                           for v in values):
             raise InvalidInputError(f"{who}: <{el.tag} {attr}=\"{raw}\"> is not "
