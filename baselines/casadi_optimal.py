@@ -69,6 +69,10 @@ MAX_VERIFY_MARGIN = 0.5  # largest tightening of a torque limit by the verificat
 # 1.0092 at 0.2 ms; one round aimed at 0.998 gave 0.97435 s at 0.9991 (1098 of 1446 interval-motor pairs
 # tightened; aimed at 0.999, four rounds and 0.97387 s); the uniform 0.5 % margin gives 0.97577 s at 1.0031
 # (benchmarks/README.md, "local torque margins").
+# ``retime``: the reported solution's path re-timed time-optimally (TOPP-RA, closed form) on this many grid
+# intervals. At N = 10 (the thesis task and 20 suite tasks) the TOPP-RA baseline's 400 left peaks of up to 1.0038 x
+# a limit at 1 ms and durations 0.03-0.3 % longer; 1600 peaks of at most 1.0001, in 45-120 ms (benchmarks/README.md)
+RETIME_N_GRID = 1600
 LOCAL_MARGIN_STEP_S = 2e-4  # [s] sampling of the local check (issue 13's "feasible at 0.2 ms")
 LOCAL_MARGIN_MIN_SAMPLES = 8  # at least this many sample steps per interval
 # With ``local_deviation_margins`` the same rounds tighten the deviation rows of an interval whose hand distance from
@@ -158,6 +162,12 @@ class CasadiDiagnostics:
         local_peak_deviation_ratio: with ``local_deviation_margins``, the peak hand distance from its segment / the
             bound at ``LOCAL_MARGIN_STEP_S`` sampling before the local rounds, then after them (NaN, NaN otherwise).
         local_deviation_intervals: intervals whose deviation rows the local rounds tightened.
+        retime: with ``retime``, what the re-timing of the solution's path did: ``kept`` (the reported trajectory is
+            the re-timed one) or ``not kept: <why>``; "" without it.
+        transcription_duration_s: with ``retime``, the duration of the transcription's solution (after the
+            validator's check and any uniform scaling) [s], which ``t_star_2n_s`` and ``gap`` still describe; NaN
+            without it.
+        retime_time_s: compute time of the re-timing and its check [s] (in ``solve_time_s`` too).
         decision_vector: the solver's final (scaled) decision vector.
         node_states: physical (X (nx, K + 1), U (nu, K)) of the solution, for refinement and warm starts.
         stage_code: how the stage function ran: ``compiled`` (:mod:`trajopt.core.codegen`) or ``vm``.
@@ -199,6 +209,9 @@ class CasadiDiagnostics:
     local_margin_solve_s: float = 0.0
     local_peak_deviation_ratio: tuple = (float("nan"), float("nan"))
     local_deviation_intervals: int = 0
+    retime: str = ""
+    transcription_duration_s: float = float("nan")
+    retime_time_s: float = 0.0
     _duals: tuple | None = None  # (variable scale, lam_x, lam_g) of the solve, for a warm re-solve
     _interval_margins: np.ndarray | None = None  # the local margins (K + 1, n) the solve ran with
     _deviation_margins: np.ndarray | None = None  # the local deviation margins (K,) the solve ran with
@@ -755,7 +768,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
                 gap_target: float = DEFAULT_GAP_TARGET, max_nodes_per_phase: int = DEFAULT_MAX_NODES_PER_PHASE,
                 warm_refinement: bool = True, warm_first_solve: bool = False,
                 verify_rounds: int = DEFAULT_VERIFY_ROUNDS, local_margin_rounds: int = 0,
-                local_deviation_margins: bool = False, **options) -> Result:
+                local_deviation_margins: bool = False, retime: bool = False, **options) -> Result:
     """Fastest trajectory through ``joint_points`` [rad] under the limits, refined to a converged N.
 
     Args:
@@ -794,6 +807,12 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
             deviation rows of each interval whose hand distance from its segment, sampled as the torque, bulges past
             the bound between the check points, until none does (``local_peak_deviation_ratio`` in the
             diagnostics); False: the bound holds at the check points only.
+        retime: last, re-time the solution's path time-optimally (:func:`_retimed`: TOPP-RA in closed form on
+            ``RETIME_N_GRID`` intervals, torque rows at both ends and the midpoint of each) and report that
+            trajectory when it is shorter and passes the shared validator. The path, the via points and the
+            deviation stay; the timing is exact along the path, where the transcription's cubics meet the torque
+            limits at their check points only (at N = 10, 0.4-7 % shorter on 20 suite tasks; benchmarks/README.md).
+            Not with ``via_velocities_rad_s``, whose magnitudes a re-timing would change.
         **options: ``checks_per_interval``, ``torque_margin``, ``regularization``, ``speed_cap_factor``,
             ``solver`` (``ipopt`` / ``fatrop``), ``hessian`` (``exact`` / ``limited-memory``),
             ``solver_options`` / ``ipopt_options`` (override the defaults), ``via_velocities_rad_s`` (joint
@@ -809,6 +828,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
     """
     check_refinement(n_nodes_per_phase, refine, gap_target, max_nodes_per_phase, verify_rounds, local_margin_rounds)
     check_local_deviation(local_deviation_margins, max_deviation_m, local_margin_rounds)
+    check_retime(retime, options.get("via_velocities_rad_s"))
     kw = dict(constraint_set=constraint_set, max_deviation_m=max_deviation_m, stop_at_via=stop_at_via, **options)
     warm_kw = dict(kw)
     if options.get("solver", "ipopt") == "ipopt":
@@ -850,10 +870,61 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
                                                    deviation=bool(local_deviation_margins))
         solve += local_s
     res, solve, history = _verified(problem, res, 0 if stopped else int(verify_rounds), solve, history)
+    if retime:
+        res = _retimed(problem, res)
+        solve += res.diagnostics.retime_time_s
     res.diagnostics.refinement, res.diagnostics.warm_start = history, warm
     res.diagnostics.refinement_stopped, res.message = stopped, stopped
     res.diagnostics.warm_first_solve = first_kw is warm_kw and problem.solver_name == "ipopt"
     res.build_time_s, res.solve_time_s = build, solve
+    return res
+
+
+def check_retime(retime, via_velocities_rad_s) -> None:
+    """Refuse a ``retime`` that is not a bool, or one with imposed via speeds (a re-timing changes their magnitudes)."""
+    if not isinstance(retime, bool | np.bool_):
+        raise InvalidInputError(f"retime must be true or false, got {retime!r:.40}")
+    if retime and via_velocities_rad_s is not None:
+        raise InvalidInputError("retime re-times the path and would change the speeds imposed at the via points "
+                                "(via_velocities_rad_s); give one of them")
+
+
+def _retimed(problem: TimeOptimalProblem, res: Result) -> Result:
+    """``res`` with its path re-timed time-optimally, when that is shorter and passes the shared validator.
+
+    The path is the solution's trajectory in s = t / T (:func:`~baselines.topp.retime_trajectory`): the same
+    configurations in the same order, the via points at grid points, so the re-timed trajectory passes them, keeps
+    the position limits and the deviation of the solution, and stops where it stops. Its timing meets the torque
+    (and, under ``torque+speed``, the speed) limits on a fine grid, without the transcription's margin; the
+    transcription's own trajectory meets them at its check points and bulges between them. Otherwise ``res`` is
+    returned with the reason in ``diagnostics.retime``.
+    """
+    from trajopt.core.errors import TrajoptError
+    from trajopt.core.validation import validate
+
+    from .topp import retime_trajectory
+
+    t0 = time.perf_counter()
+    assert res.trajectory is not None  # a solve that returns has a trajectory
+    d = res.diagnostics
+    d.transcription_duration_s = res.trajectory.duration_s
+    try:
+        timed = retime_trajectory(problem.robot, res.trajectory, constraint_set=problem.constraint_set,
+                                  n_grid=RETIME_N_GRID).trajectory
+    except TrajoptError as exc:
+        d.retime = f"not kept: {type(exc).__name__}: {exc}"[:300]
+    else:
+        assert timed is not None
+        rep = validate(timed, problem.robot, problem.points, constraint_set=problem.constraint_set)
+        if not rep.passed:
+            d.retime = f"not kept: it fails the validator ({'; '.join(rep.failures)})"[:300]
+        elif not timed.duration_s < res.trajectory.duration_s:
+            d.retime = f"not kept: not shorter ({timed.duration_s:.6g} s)"
+        else:
+            d.retime, res.trajectory, res.validation = "kept", timed, rep
+            d.dense_peak_torque_ratio = float(np.max(rep.peak_torque_ratio))
+            d.phase_durations_s = np.diff(timed.via_times_s).tolist()
+    d.retime_time_s = time.perf_counter() - t0
     return res
 
 

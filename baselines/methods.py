@@ -29,6 +29,7 @@ from .casadi_optimal import (
     DEFAULT_VERIFY_ROUNDS,
     check_local_deviation,
     check_refinement,
+    check_retime,
     check_transcription,
     plan_casadi,
 )
@@ -183,6 +184,9 @@ class CasadiOptions:
         local_deviation_margins: with ``max_deviation_m`` and ``local_margin_rounds``, the same rounds keep the hand
             within the bound between the check points too: the deviation rows of each interval whose distance from
             its segment bulges past the bound (sampled every 0.2 ms) are tightened, until none does.
+        retime: last, re-time the solution's path time-optimally (TOPP-RA, closed form, 1600 grid intervals) and
+            report that trajectory when it is shorter and passes the validator: the same path, an exact timing
+            along it (``diagnostics.retime`` says whether it was kept). Not with ``via_velocities_rad_s``.
         max_deviation_m: bound on the hand's distance from the straight lines between via points [m]; None: free.
         stop_at_via_points: zero joint speed at every via point.
         via_velocities_rad_s: joint speeds imposed at the via points, (n_points, nq) [rad/s], zero at both ends.
@@ -210,6 +214,7 @@ class CasadiOptions:
     verify_rounds: int = DEFAULT_VERIFY_ROUNDS
     local_margin_rounds: int = 0
     local_deviation_margins: bool = False
+    retime: bool = False
     max_deviation_m: float | None = None
     stop_at_via_points: bool = False
     via_velocities_rad_s: Any = None
@@ -231,6 +236,7 @@ class CasadiOptions:
         check_refinement(self.n_nodes_per_phase, self.refine, self.gap_target, self.max_nodes_per_phase,
                          self.verify_rounds, self.local_margin_rounds)
         check_local_deviation(self.local_deviation_margins, self.max_deviation_m, self.local_margin_rounds)
+        check_retime(self.retime, self.via_velocities_rad_s)
 
 
 def solve_casadi(robot, task, options: CasadiOptions) -> Result:
@@ -248,7 +254,8 @@ def solve_casadi(robot, task, options: CasadiOptions) -> Result:
                       stop_at_via=options.stop_at_via_points, warm_start=warm,
                       warm_first_solve=options.warm_first_solve, verify_rounds=options.verify_rounds,
                       local_margin_rounds=options.local_margin_rounds,
-                      local_deviation_margins=options.local_deviation_margins, stage_code=options.stage_code, **extra)
+                      local_deviation_margins=options.local_deviation_margins, retime=options.retime,
+                      stage_code=options.stage_code, **extra)
     res.via_points_q, res.options = q, options
     return res
 

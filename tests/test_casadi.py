@@ -5,10 +5,12 @@ import pytest
 from baselines.casadi_optimal import (
     LOCAL_ACCEPT_RATIO,
     MAX_LOCAL_MARGIN_ROUNDS,
+    RETIME_N_GRID,
     TimeOptimalProblem,
     interval_peak_ratios,
     plan_casadi,
 )
+from baselines.topp import retime_trajectory
 from trajopt.core.errors import ConvergenceError, InvalidInputError, SolverError
 from trajopt.core.robots import irb6
 from trajopt.core.robots.symbolic import SymbolicRobot, rnea_tree_expr
@@ -23,6 +25,8 @@ SAME_OPTIMUM_S = 1e-5  # [s] two solves of one NLP from different guesses
 N_TEST = 10  # nodes per phase in the tests (the tables use more; see benchmarks/bench_casadi.py)
 ROUND_OFF = 1e-12  # [rad, rad/s] q and q_dot of consecutive Hermite pieces at a node
 KNOT_JUMP_RAD = 1e-7  # gap of (q, q_dot, q_ddot) between consecutive cubic pieces (IPOPT constraint tolerance)
+RETIMED_PEAK_RATIO = 1.0002  # peak |tau| / tau_max and |q_dot| / q_dot_max of a re-timed T* at 0.2 ms (measured
+# 1.0000041 and 1.00012 on the thesis task at N = 10: the exact timing holds its rows at the grid's ends and midpoints)
 ROW_ROUND_OFF = 1e-12  # a torque row of the NLP against Pinocchio's torque / limit at the same state
 
 
@@ -144,6 +148,29 @@ def test_warm_first_solve_stays_at_its_start(robot, points, free_speed):
     assert validate(near.trajectory, robot, points, constraint_set="torque+speed").passed
     cold = plan_casadi(robot, points, constraint_set="torque+speed", n_nodes_per_phase=N_TEST, warm_first_solve=True)
     assert not cold.diagnostics.warm_first_solve  # nothing to stay near: IPOPT's defaults
+
+
+def test_retime_keeps_the_solution_path_and_times_it_exactly(robot, points, free_speed):
+    """``retime``: the reported trajectory is TOPP-RA's re-timing of the solution's own path, shorter, through the
+    same configurations (at the grid's parameters s = t / T), within the torque and speed limits at 0.2 ms."""
+    res = plan_casadi(robot, points, constraint_set="torque+speed", n_nodes_per_phase=N_TEST, retime=True)
+    d = res.diagnostics
+    assert d.retime == "kept" and d.transcription_duration_s == free_speed.duration_s  # the same solve, then the timing
+    assert res.duration_s < free_speed.duration_s and d.retime_time_s > 0.0
+    direct = retime_trajectory(robot, free_speed.trajectory, constraint_set="torque+speed", n_grid=RETIME_N_GRID)
+    t, s = res.trajectory.breakpoints_s, direct.diagnostics.grid
+    assert direct.duration_s == res.duration_s and len(t) == len(s)
+    np.testing.assert_allclose(res.trajectory.q(t), free_speed.trajectory.q(s * free_speed.duration_s), rtol=0,
+                               atol=ROUND_OFF)
+    np.testing.assert_allclose(np.diff(res.trajectory.via_times_s), d.phase_durations_s, rtol=0, atol=ROUND_OFF)
+    rep = validate(res.trajectory, robot, points, constraint_set="torque+speed", step_s=2e-4)
+    assert rep.passed, rep.failures
+    assert np.max(rep.peak_torque_ratio) <= RETIMED_PEAK_RATIO and np.max(rep.peak_speed_ratio) <= RETIMED_PEAK_RATIO
+    assert not free_speed.diagnostics.retime and np.isnan(free_speed.diagnostics.transcription_duration_s)
+    with pytest.raises(InvalidInputError, match="retime must be true or false, got 'yes'"):
+        plan_casadi(robot, points, retime="yes")
+    with pytest.raises(InvalidInputError, match="would change the speeds imposed at the via points"):
+        plan_casadi(robot, points, retime=True, via_velocities_rad_s=np.zeros_like(points))
 
 
 def test_bad_input_raises(robot, points):
