@@ -70,8 +70,8 @@ MAX_VERIFY_MARGIN = 0.5  # largest tightening of a torque limit by the verificat
 # tightened; aimed at 0.999, four rounds and 0.97387 s); the uniform 0.5 % margin gives 0.97577 s at 1.0031
 # (benchmarks/README.md, "local torque margins").
 # ``retime``: the reported solution's path re-timed time-optimally (TOPP-RA, closed form) on this many grid
-# intervals. At N = 10 (the thesis task and 20 suite tasks) the TOPP-RA baseline's 400 left peaks of up to 1.0038 x
-# a limit at 1 ms and durations 0.03-0.3 % longer; 1600 peaks of at most 1.0001, in 45-120 ms (benchmarks/README.md)
+# intervals. At N = 10 (the thesis task and 30 suite tasks) the TOPP-RA baseline's 400 left peaks of up to 1.0038 x
+# a limit at 1 ms and durations 0.06-0.3 % longer; 1600 peaks of at most 1.0001, in 42-146 ms (benchmarks/README.md)
 RETIME_N_GRID = 1600
 LOCAL_MARGIN_STEP_S = 2e-4  # [s] sampling of the local check (issue 13's "feasible at 0.2 ms")
 LOCAL_MARGIN_MIN_SAMPLES = 8  # at least this many sample steps per interval
@@ -811,7 +811,7 @@ def plan_casadi(robot, joint_points, *, constraint_set: ConstraintSet | str = Co
             ``RETIME_N_GRID`` intervals, torque rows at both ends and the midpoint of each) and report that
             trajectory when it is shorter and passes the shared validator. The path, the via points and the
             deviation stay; the timing is exact along the path, where the transcription's cubics meet the torque
-            limits at their check points only (at N = 10, 0.4-7 % shorter on 20 suite tasks; benchmarks/README.md).
+            limits at their check points only (at N = 10, 0.3-10 % shorter on 30 suite tasks; benchmarks/README.md).
             Not with ``via_velocities_rad_s``, whose magnitudes a re-timing would change.
         **options: ``checks_per_interval``, ``torque_margin``, ``regularization``, ``speed_cap_factor``,
             ``solver`` (``ipopt`` / ``fatrop``), ``hessian`` (``exact`` / ``limited-memory``),
