@@ -46,12 +46,21 @@ import numpy as np
 
 from trajopt.core import budget, solver_stop
 from trajopt.core import codegen as casadi_codegen
-from trajopt.core.errors import BudgetSpentError, ConvergenceError, InvalidInputError, SolverError, fmt_number
+from trajopt.core.errors import (
+    BudgetSpentError,
+    ConvergenceError,
+    InvalidInputError,
+    SolverError,
+    TrajoptError,
+    fmt_number,
+)
 from trajopt.core.joint_points import check_joint_points
 from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.robots.symbolic import SymbolicRobot
 from trajopt.core.trajectory import Trajectory
-from trajopt.core.validation import MAX_DEVIATION_BOUND_M, segment_deviation_m
+from trajopt.core.validation import MAX_DEVIATION_BOUND_M, segment_deviation_m, slowed_to_pass, validate
+
+from .topp import retime_trajectory
 
 DEFAULT_NODES_PER_PHASE = 10  # first N of the refinement (the 10 -> 20 gap is the first one measured)
 DEFAULT_GAP_TARGET = 2e-3  # relative N-to-2N gap at which refinement stops
@@ -899,11 +908,6 @@ def _retimed(problem: TimeOptimalProblem, res: Result) -> Result:
     transcription's own trajectory meets them at its check points and bulges between them. Otherwise ``res`` is
     returned with the reason in ``diagnostics.retime``.
     """
-    from trajopt.core.errors import TrajoptError
-    from trajopt.core.validation import validate
-
-    from .topp import retime_trajectory
-
     t0 = time.perf_counter()
     assert res.trajectory is not None  # a solve that returns has a trajectory
     d = res.diagnostics
@@ -1026,8 +1030,6 @@ def _verified(problem: TimeOptimalProblem, res: Result, rounds: int, solve_s: fl
     Returns (result, accumulated solve time [s], refinement history); raises SolverError for a failure that no
     scaling mends (a via point, a position limit, gravity above a limit).
     """
-    from trajopt.core.validation import slowed_to_pass, validate
-
     margins = np.full(problem.n, float(problem.torque_margin))
     first = res.diagnostics
     for r in range(rounds + 1):

@@ -92,7 +92,12 @@ class _MotorTorqueConstraint(LinearConstraint):
     def compute_constraint_params(self, path, gridpoints):
         """Toppra's canonical rows (a, b, c, F, g) and the x bounds (rest knots, speed limits)."""
         s = np.asarray(gridpoints, dtype=float)
-        a, b, g, dq = self._coefficients(path, s)
+        dh = np.diff(s)[:, None]
+        # the midpoints' coefficients in the same batched calls as the grid points' (each sample is independent)
+        k = len(s)
+        a, b, g, dq = self._coefficients(path, np.concatenate([s, s[:-1] + 0.5 * dh[:, 0]]) if self.midpoints else s)
+        am, bm, gm = a[k:], b[k:], g[k:]  # the midpoints' (empty without them)
+        a, b, g, dq = a[:k], b[:k], g[:k], dq[:k]
         n = self.dof
         F = np.vstack([np.eye(n), -np.eye(n)])
         h = np.concatenate([self.tau, self.tau])
@@ -108,8 +113,6 @@ class _MotorTorqueConstraint(LinearConstraint):
             return a, b, c, F, h, None, xbound
         # stage i: the rows at s_i (u, x), at the midpoint (x + h u) and at s_(i+1) (x + 2 h u); the last grid point's
         # stage has no interval, its three blocks are its own rows
-        dh = np.diff(s)[:, None]
-        am, bm, gm, _ = self._coefficients(path, s[:-1] + 0.5 * dh[:, 0])
         A, B, C = (np.tile(x, (1, 3)) for x in (a, b, g))
         A[:-1, n:2 * n], B[:-1, n:2 * n], C[:-1, n:2 * n] = am + dh * bm, bm, gm
         A[:-1, 2 * n:], B[:-1, 2 * n:], C[:-1, 2 * n:] = a[1:] + 2.0 * dh * b[1:], b[1:], g[1:]
