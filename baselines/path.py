@@ -22,7 +22,7 @@ from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from trajopt.core.errors import InvalidInputError, JointLimitError
 from trajopt.core.robots.joints import fmt_joint, fmt_joint_change
-from trajopt.core.trajectory import Trajectory, evaluate_pieces, locate_pieces
+from trajopt.core.trajectory import Trajectory, evaluate_pieces, evaluate_pieces_upto, locate_pieces
 
 KNOT_SNAP_TOLERANCE = 1e-12  # a via parameter this close to a knot is that knot
 ZERO_LENGTH_TOLERANCE_RAD = 1e-9  # [rad] a path whose points all lie within this of the start has zero length
@@ -155,6 +155,14 @@ class JointPath:
         """d^derivative q / ds^derivative at s, shape (len(s), n); at a knot, the piece on ``side`` is used."""
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
         return evaluate_pieces(self.breakpoints, self.coefficients, s, derivative, side)
+
+    def evaluate_upto(self, s, derivative: int, side: str = "right") -> list[np.ndarray]:
+        """The path and its derivatives in s up to ``derivative`` at s, each (len(s), n).
+
+        :meth:`evaluate`'s numbers, with the pieces located once for every order.
+        """
+        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, 1.0)
+        return evaluate_pieces_upto(self.breakpoints, self.coefficients, s, derivative, side)
 
     def via_points(self) -> np.ndarray:
         """The path at its via parameters, (n_via, n) [rad]."""

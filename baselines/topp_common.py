@@ -115,8 +115,8 @@ def one_sided_knots(path: JointPath, grid: np.ndarray) -> np.ndarray:
         return interior
     s = grid[knots]
     jump = np.zeros(len(s))
-    for d in (1, 2):
-        left, right = path.evaluate(s, d, side="left"), path.evaluate(s, d, side="right")
+    lefts, rights = path.evaluate_upto(s, 2, side="left"), path.evaluate_upto(s, 2, side="right")
+    for left, right in zip(lefts[1:], rights[1:], strict=True):
         scale = 1.0 + np.max(np.abs(right))
         jump = np.maximum(jump, np.max(np.abs(left - right), axis=1) / scale)
     interior[np.flatnonzero(knots)[jump > KNOT_JUMP_TOLERANCE]] = True
@@ -151,15 +151,17 @@ def check_points(path: JointPath, grid: np.ndarray, n_sub: int) -> CheckPoints:
     sided = np.flatnonzero(one_sided_knots(path, grid))
     interior = (grid[:-1, None] + theta[None, 1:-1] * h[:, None]).ravel()
     s_right = np.concatenate([grid, interior])
-    q = path.evaluate(np.concatenate([s_right, grid[sided]]))
-    dq = np.vstack([path.evaluate(s_right, 1), path.evaluate(grid[sided], 1, side="left")])
-    ddq = np.vstack([path.evaluate(s_right, 2), path.evaluate(grid[sided], 2, side="left")])
+    q_r, dq_r, ddq_r = path.evaluate_upto(s_right, 2)
+    q_l, dq_l, ddq_l = path.evaluate_upto(grid[sided], 2, side="left")
+    # the one-sided states' configurations are the knots' own (q is continuous): the right-hand value, as before
+    q = np.vstack([q_r, q_r[sided]])
+    dq, ddq = np.vstack([dq_r, dq_l]), np.vstack([ddq_r, ddq_l])
     index = np.empty((N, n_sub + 1), dtype=int)
     index[:, 0] = np.arange(N)
     index[:, 1:-1] = N + 1 + np.arange(N * (n_sub - 1)).reshape(N, n_sub - 1)
-    end = np.arange(1, N + 1)
-    left_of = {int(k): len(s_right) + j for j, k in enumerate(sided)}
-    index[:, -1] = [left_of.get(int(k), int(k)) for k in end]
+    index[:, -1] = np.arange(1, N + 1)
+    ends = sided >= 1  # a one-sided knot k ends interval k - 1 (the start of the grid ends none)
+    index[sided[ends] - 1, -1] = len(s_right) + np.flatnonzero(ends)
     return CheckPoints(q, dq, ddq, index, theta)
 
 

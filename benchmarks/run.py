@@ -25,7 +25,7 @@ import numpy as np
 
 from baselines.methods import CasadiOptions, ToppOptions
 from baselines.path import JointPath
-from baselines.topp import spline_toppra
+from baselines.topp import retime_path, spline_toppra
 from baselines.toppra_baseline import TOPPRA_PARAMETER_SCALE, ToppraPath, toppra_constraints
 from trajopt.bench.registry import solve
 from trajopt.bench.rows import TABLE_CASADI_LOCAL_ROUNDS, TABLE_CASADI_TORQUE_MARGIN
@@ -109,6 +109,13 @@ def topp_400(robot, repeat: int) -> dict:
     for cs in ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED:
         res, t_ours = median_time(lambda cs=cs: spline_toppra(robot, points, constraint_set=cs), repeat)
         d = res.diagnostics
+        # the same without building the spline (the path given), and with the batched dynamics on two threads
+        _, t_path = median_time(lambda cs=cs: retime_path(robot, path, constraint_set=cs), repeat)
+        robot.batch_threads = 2
+        try:
+            _, t_two = median_time(lambda cs=cs: retime_path(robot, path, constraint_set=cs), repeat)
+        finally:
+            robot.batch_threads = 1
         lib_solve = []
         for _ in range(repeat):
             inst = toppra.algorithm.TOPPRA(toppra_constraints(robot, constraint_set=cs, n_sub=d.n_sub,
@@ -120,7 +127,9 @@ def topp_400(robot, repeat: int) -> dict:
             lib_solve.append(time.perf_counter() - t0)
         lib, t_lib_total = median_time(lambda cs=cs: spline_toppra(robot, points, constraint_set=cs,
                                                                     solver="toppra_library"), repeat)
-        out[cs.value] = {"ours_total_ms": 1e3 * t_ours, "ours_coefficients_ms": 1e3 * d.coefficients_time_s,
+        out[cs.value] = {"ours_total_ms": 1e3 * t_ours, "ours_path_given_ms": 1e3 * t_path,
+                         "ours_path_given_2_threads_ms": 1e3 * t_two,
+                         "ours_coefficients_ms": 1e3 * d.coefficients_time_s,
                          "ours_parameterisation_ms": 1e3 * d.parameterisation_time_s,
                          "library_solve_only_ms": 1e3 * statistics.median(lib_solve),
                          "library_total_ms": 1e3 * t_lib_total, "T_ours_s": res.duration_s,
@@ -215,8 +224,12 @@ def main(argv=None) -> None:
             "the finest N, the intervals whose torque bulges past a limit between the check points tightened), as "
             "`trajopt reproduce` runs it, except the row with the method's default uniform 0.5 % margin.", "",
             _table(side), "", f"## TOPP-RA on the {topp['n_intervals']}-interval grid (thesis spline)", "",
-            "`ours_total_ms`: closed-form TOPP-RA with the batched coefficients and the reconstruction; "
-            "`library_solve_only_ms`: toppra's `compute_parameterization` alone, coefficients precomputed.", "",
+            "`ours_total_ms`: the spline through the via points, then closed-form TOPP-RA with the batched "
+            "coefficients and the reconstruction (`library_total_ms`: the same with the `toppra` library's solve); "
+            "`ours_path_given_ms`: the same without building the spline (grid, coefficients, passes, "
+            "reconstruction), on one thread and, `ours_path_given_2_threads_ms`, with the batched inverse dynamics "
+            "on two (`Arm.batch_threads`); `library_solve_only_ms`: toppra's `compute_parameterization` alone, "
+            "coefficients precomputed.", "",
             _table(topp_rows), "", "## Cost growth with the number of via points", "",
             f"Seeded random joint tasks (`benchmarks/random_tasks.py`), {args.growth_tasks} per count; CasADi one "
             f"solve at N = {GROWTH_CASADI_NODES} per phase (no refinement). Plot: `growth.png`.", "",

@@ -8,7 +8,13 @@ from toppra.interpolator import AbstractGeometricPath
 
 from baselines.convex_topp import solve_convex_topp
 from baselines.path import JointPath
-from baselines.reachability import toppra_profile
+from baselines.reachability import (
+    capped_max_velocity_curve,
+    max_velocity_curve,
+    stage_lines,
+    stopping_bound,
+    toppra_profile,
+)
 from baselines.topp import retime_path, retime_trajectory, spline_toppra
 from baselines.topp_common import PathDynamics, path_dynamics, reconstruct, speed_bounds
 from baselines.toppra_baseline import SampledJointTorqueConstraint, ToppraPath, solve_toppra, solve_toppra_library
@@ -243,6 +249,89 @@ def test_closed_form_agrees_with_toppra_on_random_stage_rows(seed):
                                    solver_wrapper="seidel")
     _, sd, _ = inst.compute_parameterization(0.0, 0.0)
     assert np.max(np.abs(x - sd ** 2)) <= TOPPRA_AGREEMENT * np.max(x)
+
+
+def _full_scan_profile(dyn, tau_lim, x_max):
+    """The closed form as first written (every line scanned at every step, the pairwise maximum velocity curve)."""
+    h = np.diff(dyn.grid)
+    p_up, q_up, p_lo, q_lo, cap = stage_lines(dyn, tau_lim)
+    N = len(h)
+    mvc = np.minimum(np.minimum(max_velocity_curve(p_up, q_up, p_lo, q_lo), cap), x_max[:-1])
+    mvc = np.minimum(mvc, stopping_bound(p_up, q_up, h))
+    inv2h = 1.0 / (2.0 * h)
+    s_lo = p_lo + inv2h[:, None]
+    beta = np.empty(N + 1)
+    beta[N] = b = float(x_max[N])
+    for i in range(N - 1, -1, -1):
+        c = b * float(inv2h[i])
+        best = float(mvc[i])
+        for s, q in zip(s_lo[i].tolist(), q_lo[i].tolist(), strict=True):
+            if s > 0.0 and (c - q) / s < best:
+                best = (c - q) / s
+        if best < -1e-12:
+            raise InfeasibleError("not controllable")
+        beta[i] = b = max(best, 0.0)
+    x = np.zeros(N + 1)
+    xi = 0.0
+    for i in range(N):
+        u = min([p * xi + q for p, q in zip(p_up[i].tolist(), q_up[i].tolist(), strict=True)])
+        xi = max(min(float(beta[i + 1]), xi + 2.0 * float(h[i]) * u), 0.0)
+        x[i + 1] = xi
+    return x
+
+
+def _random_rows(rng, N, R, n, zero_fraction):
+    """Random statically feasible stage rows (torque limits 1), some coefficients exactly zero, on a random grid."""
+    grid = np.concatenate([[0.0], np.cumsum(rng.uniform(0.2, 1.0, N))])
+    grid /= grid[-1]
+    A, B = rng.normal(size=(N, R, n)), rng.normal(size=(N, R, n)) * rng.uniform(0.1, 30.0)
+    A[rng.random(A.shape) < zero_fraction] = 0.0
+    C = rng.uniform(-0.9, 0.9, (N, R, n))
+    return PathDynamics(grid, np.linspace(0.0, 1.0, R), A, B, C, np.ones((N + 1, n)))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_certified_passes_give_the_full_scan_profile_bit_for_bit(robot, spline, seed):
+    # the passes evaluate one certified line where they can and scan every line elsewhere; the maximum velocity
+    # curve comes from Newton's method: the same numbers as scanning every line and every pair of rows
+    rng = np.random.default_rng(seed)
+    cases = []
+    for _ in range(10):
+        N = int(rng.integers(5, 120))
+        dyn = _random_rows(rng, N, int(rng.integers(1, 4)), int(rng.integers(1, 7)), rng.choice([0.0, 0.3]))
+        x_max = rng.uniform(0.05, 50.0, N + 1) if rng.random() < 0.5 else np.full(N + 1, 1e8)
+        x_max[[0, -1]] = 0.0
+        cases.append((dyn, np.ones(dyn.A.shape[2]), x_max))
+    grid = spline.grid(60 + 40 * seed)
+    dyn = path_dynamics(robot, spline, grid, 2)
+    for cs in CONSTRAINT_SETS:
+        x_max = speed_bounds(robot, dyn.dq, 0.0) if cs is ConstraintSet.TORQUE_SPEED else np.full(len(grid), 1e8)
+        x_max[[0, -1]] = 0.0
+        cases.append((dyn, robot.limits.tau_max_nm * (1.0 - 0.1 * seed), x_max))
+    for dyn, tau_lim, x_max in cases:
+        try:
+            expected = _full_scan_profile(dyn, tau_lim, x_max)
+        except InfeasibleError:
+            with pytest.raises(InfeasibleError):
+                toppra_profile(dyn, tau_lim, x_max)
+            continue
+        assert np.array_equal(toppra_profile(dyn, tau_lim, x_max), expected)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_newton_velocity_curve_is_the_pairwise_minimum_bit_for_bit(seed):
+    # ceilings finite, infinite and negative; stages with and without gravity within the limits at rest
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(20):
+        N = int(rng.integers(1, 200))
+        dyn = _random_rows(rng, N, int(rng.integers(1, 4)), int(rng.integers(1, 7)), rng.choice([0.0, 0.5]))
+        if rng.random() < 0.3:
+            dyn.C[rng.random(N) < 0.2] *= 3.0  # some stages statically infeasible: g(0) < 0 there
+        p_up, q_up, p_lo, q_lo, cap = stage_lines(dyn, np.ones(dyn.A.shape[2]))
+        ceiling = np.minimum(cap, rng.choice([np.inf, 1e8, 1.0], size=N))
+        ceiling[rng.random(N) < 0.05] = -1.0
+        expected = np.minimum(max_velocity_curve(p_up, q_up, p_lo, q_lo), ceiling)
+        assert np.array_equal(capped_max_velocity_curve(p_up, q_up, p_lo, q_lo, ceiling), expected)
 
 
 def test_speed_limits_never_shorten_the_motion(robot, points):
