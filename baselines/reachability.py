@@ -155,11 +155,13 @@ def stopping_bound(p_up, q_up, h: np.ndarray) -> np.ndarray:
 def certified_intervals(P: np.ndarray, Q: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per stage, the interval of x on which line ``k`` is the lowest of the lines y = P x + Q, (N,) and (N,).
 
-    P is finite; Q is finite, or +inf for a line that never binds. Line r is at or above line k where
-    (P_r - P_k) x >= Q_k - Q_r: from their crossing on for a steeper line, up to it for a flatter one, everywhere
-    or nowhere for a parallel one. The interval is shrunk by ``CERTIFICATE_SHRINK`` (relative) at its ends, so
-    that inside it the computed values of the other lines are not below line k's by round-off. An empty interval
-    has lo > hi; an end may be NaN (an overflowing crossing), which no value is certified against.
+    P is finite; Q is finite, or +inf for a line that never binds (a line k with a non-finite slope, as an
+    overflowing -B/A would give, is certified nowhere: its steps scan every line, as before). Line r is at or
+    above line k where (P_r - P_k) x >= Q_k - Q_r: from their crossing on for a steeper line, up to it for a
+    flatter one, everywhere or nowhere for a parallel one. The interval is shrunk by ``CERTIFICATE_SHRINK``
+    (relative) at its ends, so that inside it the computed values of the other lines are not below line k's by
+    round-off. An empty interval has lo > hi; an end may be NaN (an overflowing crossing), which no value is
+    certified against.
     """
     n = np.arange(len(k))
     pk, qk = P[n, k], Q[n, k]
@@ -171,7 +173,7 @@ def certified_intervals(P: np.ndarray, Q: np.ndarray, k: np.ndarray) -> tuple[np
         hi = np.min(np.where(binding & (dp < 0.0), xc, UNBOUNDED), axis=1)
         lo += CERTIFICATE_SHRINK * np.abs(lo)
         hi -= CERTIFICATE_SHRINK * np.abs(hi)
-    never = ~(qk < np.inf) | np.any(binding & (dp == 0.0) & (Q < qk[:, None]), axis=1)
+    never = ~(qk < np.inf) | ~np.isfinite(pk) | np.any(binding & (dp == 0.0) & (Q < qk[:, None]), axis=1)
     lo[never], hi[never] = np.inf, -np.inf
     return lo, hi
 
