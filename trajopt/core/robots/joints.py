@@ -125,14 +125,35 @@ def frame_positions_batch(joints: list[JointAxis], parent_joint: int, frame_tran
 
     for j in reversed(chain):
         jt = joints[j - 1]
-        p = p + times(jt.placement_translation)
-        R = times(jt.placement_rotation)
+        if np.any(jt.placement_translation):
+            p = p + times(jt.placement_translation)
+        if not np.array_equal(jt.placement_rotation, _EYE3):
+            R = times(jt.placement_rotation)
         qj = Q_tree[:, j - 1]
         a = jt.axis
-        if jt.kind == REVOLUTE:  # R Rot(a, q) = c R + s R [a]x + (1 - c) (R a) a^T
+        along = _basis_axis(a)
+        if jt.kind == REVOLUTE and along is not None:  # about +-e_i: two columns of R turn, the third stays
+            i, sign = along
+            u, w = (i + 1) % 3, (i + 2) % 3
+            c, s = np.cos(qj)[:, None], sign * np.sin(qj)[:, None]
+            Ru = R[:, :, u].copy()
+            R[:, :, u] = c * Ru + s * R[:, :, w]
+            R[:, :, w] = c * R[:, :, w] - s * Ru
+        elif jt.kind == REVOLUTE:  # R Rot(a, q) = c R + s R [a]x + (1 - c) (R a) a^T
             K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-            c, s = np.cos(qj)[:, None, None], np.sin(qj)[:, None, None]
-            R = c * R + s * times(K) + (1.0 - c) * (times(a)[:, :, None] * a)
+            c3, s3 = np.cos(qj)[:, None, None], np.sin(qj)[:, None, None]
+            R = c3 * R + s3 * times(K) + (1.0 - c3) * (times(a)[:, :, None] * a)
         else:
             p = p + times(a) * qj[:, None]
     return p + times(np.asarray(frame_translation, dtype=float))
+
+
+_EYE3 = np.eye(3)
+
+
+def _basis_axis(a: np.ndarray) -> tuple[int, float] | None:
+    """(i, +-1) when the unit axis ``a`` is exactly +-e_i, else None."""
+    nonzero = np.flatnonzero(a)
+    if len(nonzero) == 1 and abs(a[nonzero[0]]) == 1.0:
+        return int(nonzero[0]), float(np.sign(a[nonzero[0]]))
+    return None
