@@ -193,11 +193,7 @@ def rest_mask(path: JointPath, grid: np.ndarray) -> np.ndarray:
 
 def torque_coefficients(robot, q, dq, ddq) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(m, c, g) rows [N m] for stacked path states (N, n), from the robot's batched motor inverse dynamics."""
-    zero = np.zeros_like(q)
-    g = robot.inverse_dynamics_batch(q, zero, zero)
-    m = robot.inverse_dynamics_batch(q, zero, dq) - g
-    c = robot.inverse_dynamics_batch(q, dq, ddq) - g
-    return m, c, g
+    return robot.path_torque_coefficients_batch(q, dq, ddq)
 
 
 def grid_gravity(dyn: PathDynamics) -> np.ndarray:

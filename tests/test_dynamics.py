@@ -60,6 +60,22 @@ def test_split_batch_is_the_two_batches_bit_for_bit(name, n, rng):
     assert np.array_equal(rest, robot.inverse_dynamics_batch(Q, V, A) - g_ref)
 
 
+@pytest.mark.parametrize("name", ["irb6", "ur5", "panda"])
+@pytest.mark.parametrize("n", [1, 7, 33])
+def test_path_coefficients_are_the_three_batches_bit_for_bit(name, n, rng):
+    # TOPP-RA's rows take (m, c, g) from one call of 3N samples: the same numbers as the three calls they replace
+    robot = make_robot(name)
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    Q = lo + (hi - lo) * rng.uniform(0.05, 0.95, size=(n, robot.nq))
+    dQ, ddQ = rng.uniform(-3.0, 3.0, (n, robot.nq)), rng.uniform(-10.0, 10.0, (n, robot.nq))
+    m, c, g = robot.path_torque_coefficients_batch(Q, dQ, ddQ)
+    zero = np.zeros_like(Q)
+    g_ref = robot.inverse_dynamics_batch(Q, zero, zero)
+    assert np.array_equal(g, g_ref)
+    assert np.array_equal(m, robot.inverse_dynamics_batch(Q, zero, dQ) - g_ref)
+    assert np.array_equal(c, robot.inverse_dynamics_batch(Q, dQ, ddQ) - g_ref)
+
+
 def _smooth_trajectory(rng, robot):
     lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
     mid, amp = (lo + hi) / 2, (hi - lo) / 6

@@ -226,6 +226,22 @@ class Arm:
         gravity = both[n:] @ to_motor
         return gravity, both[:n] @ to_motor - gravity
 
+    def path_torque_coefficients_batch(self, Q, dQ, ddQ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(m, c, g) [N m] of the motor torques tau = m s_ddot + c s_dot^2 + g along a path, each (N, nq).
+
+        At path states (q, q', q'') (N, nq): g = ID(q, 0, 0), m = ID(q, 0, q') - g, c = ID(q, q', q'') - g, the
+        three sets of samples in one call of ``rneaInParallel`` on the configurations mapped to the tree once: the
+        same numbers as three :meth:`inverse_dynamics_batch` calls (each third mapped to the motors on its own).
+        """
+        Qt, Vt, At = self._tree_batch(Q, dQ, ddQ)
+        n = Qt.shape[0]
+        zero = np.zeros_like(Vt)
+        tau = self._rnea_batch(np.concatenate([Qt, Qt, Qt]), np.concatenate([zero, zero, Vt]),
+                               np.concatenate([zero, Vt, At]))
+        to_motor = self.coupling.motor_torque_from_tree.T
+        g, gm, gc = (tau[k * n:(k + 1) * n] @ to_motor for k in range(3))
+        return gm - g, gc - g, g
+
     def mechanical_energy(self, q, v) -> float:
         """Kinetic plus potential energy [J] (potential zero at base height)."""
         qt, vt, _ = self.tree_state(np.asarray(q, float), np.asarray(v, float), np.zeros(self.nq))

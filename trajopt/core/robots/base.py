@@ -120,6 +120,10 @@ class SerialRobot(Protocol):
         """Motor torques for stacked states split as (G(q), M(q) a + C(q, v) v) [N m], each (N, nq)."""
         ...
 
+    def path_torque_coefficients_batch(self, Q, dQ, ddQ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(m, c, g) [N m] of tau = m s_ddot + c s_dot^2 + g at path states (q, q', q''), each (N, nq)."""
+        ...
+
     def forward_kinematics(self, q) -> np.ndarray:
         """Hand pose in the base frame, 4x4 homogeneous matrix [m]."""
         ...
