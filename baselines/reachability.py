@@ -16,7 +16,7 @@ for u gives lines: upper bounds u <= p x + q (rows with A != 0, one side) and lo
 
 Each pass's step is the lowest of a stage's lines at the current value. The lines lowest at both ends of the
 value's range are found for every stage at once, each with the interval on which it is the lowest
-(:func:`certified_intervals`); a step whose value lies in one evaluates that line alone (85-93 % of the steps on
+(:func:`certified_intervals`); a step whose value lies in one evaluates that line alone (84-93 % of the steps on
 the thesis spline and on random UR5 and Panda paths), the others scan every line, so the passes give the full
 scan's numbers to the last bit (``tests/test_topp.py``) in about half its time. These are exactly TOPP-RA's two
 LPs per stage solved in closed form (the two-variable LP's optimum lies on a crossing of two of its lines); the
