@@ -31,7 +31,6 @@ from trajopt.core.errors import InfeasibleError
 
 from .topp_common import PathDynamics
 
-SLOPE_TOLERANCE = 1e-14  # |slope| below this (relative) is a horizontal line in (x, u)
 # a certified interval (the values where one line is the lowest of its stage) is shrunk by this fraction at its
 # ends: within it, the other lines' computed values are above the line's by more than their round-off
 CERTIFICATE_SHRINK = 1e-9
