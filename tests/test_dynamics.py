@@ -45,15 +45,20 @@ def test_batch_dynamics_equals_single(robot, rng):
     np.testing.assert_allclose(robot.gravity_torque_batch(Q), [robot.gravity_torque(x) for x in Q], atol=1e-12)
 
 
+def _random_batch(name, n, rng):
+    """A robot and n random states inside its joint limits: (robot, Q, V, A), each (n, nq)."""
+    robot = make_robot(name)
+    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
+    Q = lo + (hi - lo) * rng.uniform(0.05, 0.95, size=(n, robot.nq))
+    return robot, Q, rng.uniform(-3.0, 3.0, (n, robot.nq)), rng.uniform(-10.0, 10.0, (n, robot.nq))
+
+
 @pytest.mark.parametrize("name", ["irb6", "ur5", "panda"])
 @pytest.mark.parametrize("n", [1, 7, 33])
 def test_split_batch_is_the_two_batches_bit_for_bit(name, n, rng):
     # the planner's step 6 takes (G, M a + C v) from one call of 2N samples: the same numbers as the two calls,
     # so its plans (exact against the listing's oracle) do not move
-    robot = make_robot(name)
-    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
-    Q = lo + (hi - lo) * rng.uniform(0.05, 0.95, size=(n, robot.nq))
-    V, A = rng.uniform(-3.0, 3.0, (n, robot.nq)), rng.uniform(-10.0, 10.0, (n, robot.nq))
+    robot, Q, V, A = _random_batch(name, n, rng)
     g, rest = robot.inverse_dynamics_split_batch(Q, V, A)
     g_ref = robot.gravity_torque_batch(Q)
     assert np.array_equal(g, g_ref)
@@ -64,10 +69,7 @@ def test_split_batch_is_the_two_batches_bit_for_bit(name, n, rng):
 @pytest.mark.parametrize("n", [1, 7, 33])
 def test_path_coefficients_are_the_three_batches_bit_for_bit(name, n, rng):
     # TOPP-RA's rows take (m, c, g) from one call of 3N samples: the same numbers as the three calls they replace
-    robot = make_robot(name)
-    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
-    Q = lo + (hi - lo) * rng.uniform(0.05, 0.95, size=(n, robot.nq))
-    dQ, ddQ = rng.uniform(-3.0, 3.0, (n, robot.nq)), rng.uniform(-10.0, 10.0, (n, robot.nq))
+    robot, Q, dQ, ddQ = _random_batch(name, n, rng)
     m, c, g = robot.path_torque_coefficients_batch(Q, dQ, ddQ)
     zero = np.zeros_like(Q)
     g_ref = robot.inverse_dynamics_batch(Q, zero, zero)
