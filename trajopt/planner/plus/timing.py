@@ -85,8 +85,7 @@ class _MotorTorqueConstraint(LinearConstraint):
     def _coefficients(self, path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(m, c, g, q') at the path parameters s, each (len(s), n): tau = m u + c x + g."""
         q, dq, ddq = (path.path.evaluate(s, k) for k in range(3))
-        g, b = self.robot.inverse_dynamics_split_batch(q, dq, ddq)
-        a = self.robot.inverse_dynamics_batch(q, np.zeros_like(q), dq) - g
+        a, b, g = self.robot.path_torque_coefficients_batch(q, dq, ddq)
         return a, b, g, dq
 
     def compute_constraint_params(self, path, gridpoints):
