@@ -28,7 +28,7 @@ from baselines.path import JointPath
 from baselines.topp import retime_path, spline_toppra
 from baselines.toppra_baseline import TOPPRA_PARAMETER_SCALE, ToppraPath, toppra_constraints
 from trajopt.bench.registry import solve
-from trajopt.bench.rows import TABLE_CASADI_LOCAL_ROUNDS, TABLE_CASADI_TORQUE_MARGIN
+from trajopt.bench.rows import TABLE_CASADI_LOCAL, TABLE_CASADI_RETIMED
 from trajopt.core.errors import TrajoptError
 from trajopt.core.result import ConstraintSet
 from trajopt.core.robots import irb6
@@ -44,8 +44,9 @@ TOPP_GRID = 400
 GROWTH_COUNTS = (3, 5, 10, 20)
 GROWTH_CASADI_NODES = 10
 GROWTH_SEED = 13
-# the CasADi rows as trajopt reproduce runs them: local torque margins instead of the method's uniform one
-LOCAL = {"torque_margin": TABLE_CASADI_TORQUE_MARGIN, "local_margin_rounds": TABLE_CASADI_LOCAL_ROUNDS}
+# the CasADi rows as trajopt reproduce runs them: the solution's path re-timed (T*, torque+speed), and local
+# margins with a deviation bound (re-timed too)
+RETIMED, LOCAL = TABLE_CASADI_RETIMED, TABLE_CASADI_LOCAL
 
 
 def median_time(fn, repeat: int):
@@ -64,12 +65,15 @@ def side_by_side(robot, repeat: int, casadi_repeat: int) -> list[dict]:
     points = task.joint_points(robot)
     runs = [("ap", "ap", None, repeat), ("ila", "ila", None, repeat),
             ("toppra", "toppra", ToppOptions(), repeat), ("convex_topp", "convex_topp", ToppOptions(), repeat),
-            ("casadi", "casadi", CasadiOptions(**LOCAL), casadi_repeat),
-            ("casadi, uniform 0.5 % margin (the method's default)", "casadi", CasadiOptions(), casadi_repeat),
-            ("casadi, torque+speed", "casadi", CasadiOptions(constraint_set=ConstraintSet.TORQUE_SPEED, **LOCAL),
+            ("casadi", "casadi", CasadiOptions(**RETIMED), casadi_repeat),
+            ("casadi, uniform 0.5 % margin, not re-timed (the method's default)", "casadi", CasadiOptions(),
+             casadi_repeat),
+            ("casadi, local margins, not re-timed", "casadi", CasadiOptions(**LOCAL), casadi_repeat),
+            ("casadi, torque+speed", "casadi", CasadiOptions(constraint_set=ConstraintSet.TORQUE_SPEED, **RETIMED),
              casadi_repeat),
             ("casadi, deviation <= 3 cm", "casadi",
-             CasadiOptions(max_deviation_m=0.03, local_deviation_margins=True, **LOCAL), casadi_repeat)]
+             CasadiOptions(max_deviation_m=0.03, local_deviation_margins=True, retime=True, **LOCAL),
+             casadi_repeat)]
     rows = []
     for label, name, options, r in runs:
         res, t = median_time(lambda name=name, options=options: solve(name, robot, task, options), r)

@@ -84,16 +84,21 @@ def test_feasible_duration_and_ratios(table):
     assert (over["duration_feasible_s"] > over["duration_s"]).all()
     assert (over["duration_feasible_s"] < over["duration_s"] * over["peak_torque_ratio"] ** 0.5).all()
     assert np.isnan(df.loc["ap_text_a", "duration_feasible_s"])  # a position limit: no time scaling helps
+    own = {"torque": df.loc["casadi_free", "duration_feasible_s"],
+           "torque+speed": df.loc["casadi_free_speed", "duration_feasible_s"]}
     for r in df.itertuples():
         if np.isfinite(r.duration_feasible_s):
-            best = min(r.t_star_s, r.t_star_2n_s)
+            # the shortest of T* at N, at 2N and the T* row's own motion (its 2N solution's path re-timed)
+            best = min(r.t_star_s, r.t_star_2n_s, own[r.compared_in])
             assert r.ratio_to_optimum == pytest.approx(r.duration_feasible_s / best, rel=1e-12)
             assert r.ratio_to_optimum >= 1.0 - abs(r.t_star_s - r.t_star_2n_s) / best, r.row
-    torque = df[df.compared_in == "torque"]
-    # the T* row reports its finest (2N) solution; the N one is its coarser refinement step
-    assert torque["t_star_s"].nunique() == 1 and torque.loc["casadi_free", "t_star_2n_s"] == torque.loc[
-        "casadi_free", "duration_s"]
-    assert torque.loc["casadi_free", "t_star_s"] > torque.loc["casadi_free", "t_star_2n_s"]
+    for key in ("casadi_free", "casadi_free_speed"):
+        t_star = df.loc[key]
+        # the N solution is the coarser refinement step; the row reports its finest (2N) solution re-timed along its
+        # path, which removes the transcription's uniform margin: shorter
+        assert t_star.t_star_s > t_star.t_star_2n_s > t_star.duration_s, key
+        assert t_star.ratio_to_optimum == 1.0, key
+    assert df[df.compared_in == "torque"]["t_star_s"].nunique() == 1
 
 
 def test_reproduce_exits_non_zero_on_an_unexpected_verdict(tmp_path, monkeypatch, capsys):

@@ -5,7 +5,8 @@ writes ``table.csv``, ``table.md``, ``run.json``, ``trajectories/<row>.csv`` and
 validated by the one validator in the set it is compared in, with the one tolerance; its ``duration_feasible_s``
 is its duration after the smallest uniform time scaling that brings every limit of that set within tolerance,
 and ``ratio_to_optimum`` is that over T*, the free-path CasADi optimum of the same set solved at N and 2N nodes
-per phase (the smaller is used; both are in the table). A row whose verdict differs from its expectation is
+per phase (both are in the table), or the T* row's own motion, its path re-timed, when shorter: the ratios divide
+by the shortest of the three. A row whose verdict differs from its expectation is
 named in ``mismatches`` and makes ``trajopt reproduce`` exit non-zero.
 """
 
@@ -197,22 +198,27 @@ def t_star_refined(ctx: Context, key: str) -> tuple[float, float, float]:
 
 
 def _add_ratios(ctx: Context, entries: list[dict], progress: Callable[..., Any]) -> None:
-    """Fill t_star_s, t_star_2n_s, t_star_gap and ratio_to_optimum of every entry from its set's T* row."""
-    optimum: dict[str, tuple[float, float]] = {}
+    """Fill t_star_s, t_star_2n_s, t_star_gap and ratio_to_optimum of every entry from its set's T* row.
+
+    The ratios divide by the shortest of the transcription's T* at N and 2N and the T* row's own feasible duration
+    (its path re-timed, when the row re-times it, is a valid motion shorter than the transcription's 2N solution).
+    """
+    optimum: dict[str, tuple[float, float, float]] = {}
     for e in entries:
         row = ctx.rows[e["row"]]
         if row.optimum and e.get("verdict") in ("pass", "fail"):
             t_n, t_2n, extra_s = t_star_refined(ctx, row.key)
             e["compute_time_s"] += extra_s
-            optimum[e["compared_in"]] = (t_n, t_2n)
+            own = e.get("duration_feasible_s")
+            optimum[e["compared_in"]] = (t_n, t_2n, own if own is not None and math.isfinite(own) else math.inf)
             progress(f"T* ({e['compared_in']}): {t_n:.4f} s at N, {t_2n:.4f} s at 2N "
-                     f"(gap {100 * (t_n - t_2n) / t_2n:.2f} %)")
+                     f"(gap {100 * (t_n - t_2n) / t_2n:.2f} %), the row {e['duration_s']:.4f} s")
     for e in entries:
         if e.get("compared_in") in optimum:
-            t_n, t_2n = optimum[e["compared_in"]]
+            t_n, t_2n, own = optimum[e["compared_in"]]
             e["t_star_s"], e["t_star_2n_s"] = t_n, t_2n
             e["t_star_gap"] = (t_n - t_2n) / t_2n if math.isfinite(t_2n) else math.nan
-            best = min(t_n, t_2n) if math.isfinite(t_2n) else t_n
+            best = min(t_n, t_2n, own) if math.isfinite(t_2n) else min(t_n, own)
             if e.get("duration_feasible_s") is not None:
                 e["ratio_to_optimum"] = e["duration_feasible_s"] / best
 
@@ -392,13 +398,15 @@ def to_markdown(df, ctx: Context | None = None) -> str:
              "is validated in the constraint set it is compared in (`compared_in`), with one tolerance for all "
              "(1 % on every limit); `duration_feasible_s` is the duration after the smallest uniform time "
              "scaling that keeps every limit of that set; `ratio_to_optimum` is that over T*, the free-path "
-             "CasADi optimum of the same set (the smaller of its N and 2N solutions).", ""]
+             "CasADi optimum of the same set (the shortest of its N and 2N solutions and the T* row's own motion, "
+             "its path re-timed).", ""]
     for cs in (ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED):
         sel = df[(df["compared_in"] == cs.value) & df["t_star_s"].notna()]
         if not sel.empty:
             r = sel.iloc[0]
+            divisor = r.duration_feasible_s / r.ratio_to_optimum  # what every ratio of the set divides by
             lines.append(f"- T* ({cs.value}): {r.t_star_s:.4f} s at N, {r.t_star_2n_s:.4f} s at 2N "
-                         f"(gap {100 * r.t_star_gap:.2f} %)")
+                         f"(gap {100 * r.t_star_gap:.2f} %); the ratios divide by {divisor:.4f} s")
     reasons = df[df["expected_reason"].fillna("") != ""]
     for r in reasons.itertuples():
         lines.append(f"- `{r.row}` is expected to fail: {r.expected_reason}")

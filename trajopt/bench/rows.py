@@ -19,20 +19,27 @@ from ..core.result import ConstraintSet
 TORQUE, TORQUE_SPEED = ConstraintSet.TORQUE.value, ConstraintSet.TORQUE_SPEED.value
 QUICK_CASADI_NODES = 10  # nodes per phase in the quick configuration (tests, notebooks)
 QUICK_CASADI_MAX_NODES = 20  # the quick T* rows: N = 10 and 20
-# The quick rows keep the method's 4 torque checks per interval: the local margin rounds below hold the torque
-# between them at N = 10 as well (every quick CasADi row passes, at a peak torque of at most 1.00054 x its
-# limit), and the rows share their compiled stage with the other 4-check solves. Before the local rounds they ran
-# 8 checks (at 4, AP B's via speeds left 1.023 x between), three more libraries to compile: the quick table took
-# 43 s, 30 s at 4 (libraries cached, idle, 2026-12-24).
+# The quick rows keep the method's 4 torque checks per interval: the re-timing and the local margin rounds below
+# hold the torque between them at N = 10 as well (every quick CasADi row passes, at a peak torque of at most
+# 1.00001 x its limit, 2026-12-25; 1.00054 with local rounds on every row), and the rows share their compiled
+# stage with the other 4-check solves. Before the local rounds they ran 8 checks (at 4, AP B's via speeds left
+# 1.023 x between), three more libraries to compile: the quick table took 43 s, 30 s at 4 (libraries cached, idle,
+# 2026-12-24).
 TABLE_CASADI_NODES = 20  # nodes per phase of the full table's CasADi rows (the T* rows' first solve)
 TABLE_CASADI_MAX_NODES = 80  # the full table's T* rows refine 20 -> 40 -> 80 until the gap is below 0.2 %
-# The CasADi rows keep the torque limits without a uniform margin: local margins tighten the rows of the intervals
-# whose torque bulges past a limit between the check points, until none does at 0.2 ms sampling
-# (``local_margin_rounds`` of baselines.casadi_optimal.plan_casadi). Measured in this table, T* (torque, refined
-# 20 -> 80): 0.97488 s at a peak of 0.99996 at 0.2 ms, against 0.97577 s at 1.0031 with the method's default uniform
-# 0.5 % (the default of the suites' older CasADi entries); benchmarks/README.md, "local torque margins".
-TABLE_CASADI_TORQUE_MARGIN = 0.0
-TABLE_CASADI_LOCAL_ROUNDS = 4
+# How the CasADi rows hold the torque limits between the transcription's check points, where its cubics bulge.
+# A row re-times its solution's own path (``retime``: TOPP-RA in closed form on 1600 intervals, kept when shorter
+# and valid), which removes the cost of the method's default uniform 0.5 % margin: measured in this table
+# (2026-12-25, twenty-ninth session; benchmarks/README.md, "the table's CasADi rows re-timed"), T* (torque, refined
+# 20 -> 80) 0.973888 s at a peak of 1.000065 x a limit at 1 ms in 18.5 s of compute, against 0.974881 s (0.99996)
+# in 24.9 s with local margins and no re-timing; torque+speed 1.870241 s against 1.870252 s; stopping at the via
+# points 1.152745 s against 1.154162 s. The method's defaults otherwise (its uniform margin, no local rounds).
+TABLE_CASADI_RETIMED = {"retime": True}
+# Local margins (no uniform one: the rows of the intervals whose torque bulges past a limit at 0.2 ms sampling are
+# tightened and the problem solved again, ``local_margin_rounds``) where a re-timing cannot do the work: with a
+# deviation bound (the rounds tighten its rows too; the row is then re-timed as well, 1.110612 s against
+# 1.112515 s) and with imposed via-point speeds (a re-timing would change their magnitudes; refused).
+TABLE_CASADI_LOCAL = {"torque_margin": 0.0, "local_margin_rounds": 4}
 TOPP_GRID = 400  # TOPP grid intervals (150 lets ILA B's re-timed speeds exceed their limits by 3 % between nodes)
 SOURCE_USES = ("retime", "via_speeds", "warm_start", "rectification_point")
 VERDICTS = ("pass", "fail")
@@ -124,10 +131,8 @@ def _topp(key, method, source, constraint_set, description) -> Row:
 
 
 def _casadi(key, description, constraint_set=TORQUE, source="ap_a", use="warm_start", optimum=False,
-            **options) -> Row:
-    return Row(key, "casadi", description, options={"constraint_set": constraint_set,
-                                                    "torque_margin": TABLE_CASADI_TORQUE_MARGIN,
-                                                    "local_margin_rounds": TABLE_CASADI_LOCAL_ROUNDS, **options},
+            limits: Mapping[str, Any] = TABLE_CASADI_RETIMED, **options) -> Row:
+    return Row(key, "casadi", description, options={"constraint_set": constraint_set, **limits, **options},
                source_row=source, source_use=use, optimum=optimum)
 
 
@@ -157,10 +162,12 @@ ROWS_TABLE: tuple[Row, ...] = (
     _casadi("casadi_free", "CasADi optimum, free path (T*)", optimum=True),
     _casadi("casadi_free_speed", "CasADi optimum, free path, speed limits (T*)", TORQUE_SPEED, optimum=True),
     _casadi("casadi_dev3cm", "CasADi optimum, hand within 3 cm of the lines", source="ap_b", max_deviation_m=0.03,
-            local_deviation_margins=True),
+            limits=TABLE_CASADI_LOCAL, local_deviation_margins=True, retime=True),
     _casadi("casadi_stop", "CasADi optimum, stopping at every via point", source="ila_b", stop_at_via_points=True),
-    _casadi("casadi_ap_a_via", "CasADi optimum with AP case A's via-point speeds", use="via_speeds"),
-    _casadi("casadi_ap_b_via", "CasADi optimum with AP case B's via-point speeds", source="ap_b", use="via_speeds"),
+    _casadi("casadi_ap_a_via", "CasADi optimum with AP case A's via-point speeds", use="via_speeds",
+            limits=TABLE_CASADI_LOCAL),
+    _casadi("casadi_ap_b_via", "CasADi optimum with AP case B's via-point speeds", source="ap_b", use="via_speeds",
+            limits=TABLE_CASADI_LOCAL),
 )
 
 
