@@ -224,9 +224,13 @@ def main(argv=None) -> None:
             "## Methods side by side on the thesis task", "",
             f"Median of {args.repeat} runs ({args.casadi_repeat} for CasADi); torque ratio on "
             f"{DENSE_STEP_S * 1e3:g} ms sampling; CasADi refined from N = 10 until the N-to-2N gap is below 0.2 % "
-            "(N is the finest solved), with no uniform torque margin but local ones (`local_rounds` re-solves of "
-            "the finest N, the intervals whose torque bulges past a limit between the check points tightened), as "
-            "`trajopt reproduce` runs it, except the row with the method's default uniform 0.5 % margin.", "",
+            "(N is the finest solved; `T_N_s` and `gap` are the transcription's), with the CasADi options of "
+            "`trajopt reproduce`: the method's uniform 0.5 % torque margin and the finest solution's path re-timed "
+            "time-optimally (`retime`; `T_s` is the re-timed motion when it is shorter and valid), and under the "
+            "deviation bound local margins (`local_rounds` re-solves of the finest N, the intervals whose torque or "
+            "deviation bulges past its limit between the check points tightened) before the re-timing. Two rows "
+            "for comparison: the method's defaults (not re-timed) and local margins without a re-timing (the "
+            "table's T* rows until 2026-12-25).", "",
             _table(side), "", f"## TOPP-RA on the {topp['n_intervals']}-interval grid (thesis spline)", "",
             "`ours_total_ms`: the spline through the via points, then closed-form TOPP-RA with the batched "
             "coefficients and the reconstruction (`library_total_ms`: the same with the `toppra` library's solve); "
