@@ -7,7 +7,7 @@ import pytest
 
 from trajopt.bench.figures import FigureJob, draw, draw_all
 from trajopt.core.errors import TrajoptError
-from trajopt.core.tasks import thesis_task
+from trajopt.core.tasks import Task, thesis_task
 
 
 def _job(res, tmp_path, name):
@@ -22,11 +22,30 @@ def test_figures_drawn_in_workers_equal_those_drawn_here(robot, tmp_path):
     here, there = tmp_path / "here", tmp_path / "there"
     here.mkdir()
     there.mkdir()
-    draw(robot, _job(res, here, "ila_a"))
+    draw(robot, [_job(res, here, "ila_a")])
     draw_all(robot, [_job(res, there, "ila_a"), _job(res, there, "ila_b")], workers=2)
     for name in ("path_ila_a.png", "torques_ila_a.png"):
         assert (here / name).read_bytes() == (there / name).read_bytes()
     assert (there / "torques_ila_b.png").stat().st_size > 0
+
+
+def test_a_figure_drawn_again_equals_one_drawn_on_a_new_figure(robot, tmp_path):
+    """A batch draws every job on the same two figures: a job's PNG files are byte for byte those of the job drawn
+    alone, after a job with other via points, other via times and other axis ranges."""
+    from trajopt.bench.registry import solve
+
+    task = thesis_task()
+    first = solve("ila", robot, Task(task.points[:3], name="three points"), {"stop_at_points": True})
+    second = solve("ap", robot, task)
+    assert len(first.via_points_q) != len(second.via_points_q)
+    alone, batch = tmp_path / "alone", tmp_path / "batch"
+    alone.mkdir()
+    batch.mkdir()
+    draw(robot, [_job(second, alone, "ap")])
+    draw(robot, [_job(first, batch, "ila"), _job(second, batch, "ap")])
+    for name in ("path_ap.png", "torques_ap.png"):
+        assert (alone / name).read_bytes() == (batch / name).read_bytes(), name
+    assert (batch / "path_ila.png").read_bytes() != (batch / "path_ap.png").read_bytes()
 
 
 def test_a_drawing_error_in_a_worker_reaches_the_caller(robot, tmp_path):

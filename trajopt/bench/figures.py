@@ -49,12 +49,20 @@ class FigureJob:
     torques_png: Path
 
 
-def draw(robot, job: FigureJob) -> None:
-    """Draw and save (atomically) one job's two figures."""
-    from .plotting import plot_hand_path, plot_motor_torques, save
+def draw(robot, jobs: list[FigureJob]) -> None:
+    """Draw and save (atomically) the jobs' figures, every job on the same two figures (made once, drawn again)."""
+    import matplotlib.pyplot as plt
 
-    save(plot_hand_path(robot, job.trajectory, job.via_q, job.title), job.path_png)
-    save(plot_motor_torques(robot, job.trajectory, job.title), job.torques_png)
+    from .plotting import HandPathFigure, MotorTorqueFigure, save
+
+    path, torques = HandPathFigure(), MotorTorqueFigure(robot)
+    try:
+        for job in jobs:
+            save(path.show(robot, job.trajectory, job.via_q, job.title), job.path_png, close=False)
+            save(torques.show(robot, job.trajectory, job.title), job.torques_png, close=False)
+    finally:
+        plt.close(path.fig)
+        plt.close(torques.fig)
 
 
 def _exit_on_sigterm(signum, frame):
@@ -67,8 +75,7 @@ def worker_main() -> int:
     signal.signal(signal.SIGTERM, _exit_on_sigterm)
     set_parent_death_signal()
     robot, jobs = pickle.load(sys.stdin.buffer)
-    for job in jobs:
-        draw(robot, job)
+    draw(robot, jobs)
     return 0
 
 
@@ -80,8 +87,7 @@ def draw_all(robot, jobs: list[FigureJob], workers: int | None = None) -> None:
     """
     n = min(len(jobs), available_cores() if workers is None else int(workers))
     if n <= 1:
-        for job in jobs:
-            draw(robot, job)
+        draw(robot, jobs)
         return
     env = dict(os.environ, **SINGLE_THREAD_ENV)
     procs: list[tuple[subprocess.Popen, tempfile._TemporaryFileWrapper]] = []

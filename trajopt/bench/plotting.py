@@ -21,31 +21,52 @@ HAND_PATH_MARGINS = {"left": 0.06, "right": 0.99, "bottom": 0.13, "top": 0.88, "
 
 
 
+class HandPathFigure:
+    """The hand's Cartesian path [m] in three projections, with the via points and the straight segments.
+
+    The figure, its axes and labels are made once; :meth:`show` draws a trajectory on them, replacing the previous
+    one's lines, so that a batch of rows draws its figures on one figure (``trajopt reproduce``: 0.29 s instead of
+    0.42 s per figure for the torques, whose tick objects are then made once).
+    """
+
+    def __init__(self, ax=None):
+        if ax is None:
+            fig, ax = plt.subplots(1, 3, figsize=(13, 4.2))
+            fig.subplots_adjust(**HAND_PATH_MARGINS)
+        self.fig, self.axes = ax[0].figure, list(ax)
+        for a, (n1, n2, _, _) in zip(self.axes, VIEWS, strict=True):
+            a.set_xlabel(f"{n1} [m]")
+            a.set_ylabel(f"{n2} [m]")
+            a.set_aspect("equal", adjustable="datalim")
+            a.grid(alpha=0.3)
+        self._title = self.fig.suptitle("")
+        self._artists: list = []
+
+    def show(self, robot, trajectory: Trajectory, via_points_q, title: str = "", step_s: float = 5e-3):
+        """Draw ``trajectory``'s hand path (sampled every ``step_s`` [s]) and the via points; return the figure."""
+        t = trajectory.sample_times(step_s)
+        hand = robot.hand_positions(trajectory.q(t))
+        via = robot.hand_positions(np.asarray(via_points_q))
+        for artist in self._artists:
+            artist.remove()
+        self._artists = []
+        for a, (_, _, i, j) in zip(self.axes, VIEWS, strict=True):
+            self._artists += a.plot(via[:, i], via[:, j], "k--", lw=0.8, label="straight segments")
+            # the colour named: an axis's colour cycle moves on with every line drawn on it
+            self._artists += a.plot(hand[:, i], hand[:, j], color="C0", lw=1.6, label="hand")
+            self._artists += a.plot(via[:, i], via[:, j], "ko", ms=4)
+            self._artists += [a.annotate(f"{k + 1}", (p[i], p[j]), textcoords="offset points", xytext=(4, 4))
+                              for k, p in enumerate(via)]
+            a.relim()
+            a.autoscale_view()
+        self._artists.append(self.axes[0].legend(loc="best", fontsize=8))
+        self._title.set_text(title)
+        return self.fig
+
+
 def plot_hand_path(robot, trajectory: Trajectory, via_points_q, title: str = "", ax=None, step_s: float = 5e-3):
     """Three projections of the hand's Cartesian path [m] with the via points and the straight segments."""
-    t = trajectory.sample_times(step_s)
-    hand = robot.hand_positions(trajectory.q(t))
-    via = robot.hand_positions(np.asarray(via_points_q))
-    own_axes = ax is None
-    if own_axes:
-        fig, ax = plt.subplots(1, 3, figsize=(13, 4.2))
-    else:
-        fig = ax[0].figure
-    for a, (n1, n2, i, j) in zip(ax, VIEWS, strict=True):
-        a.plot(via[:, i], via[:, j], "k--", lw=0.8, label="straight segments")
-        a.plot(hand[:, i], hand[:, j], lw=1.6, label="hand")
-        a.plot(via[:, i], via[:, j], "ko", ms=4)
-        for k, p in enumerate(via):
-            a.annotate(f"{k + 1}", (p[i], p[j]), textcoords="offset points", xytext=(4, 4))
-        a.set_xlabel(f"{n1} [m]")
-        a.set_ylabel(f"{n2} [m]")
-        a.set_aspect("equal", adjustable="datalim")
-        a.grid(alpha=0.3)
-    ax[0].legend(loc="best", fontsize=8)
-    fig.suptitle(title)
-    if own_axes:
-        fig.subplots_adjust(**HAND_PATH_MARGINS)
-    return fig
+    return HandPathFigure(ax).show(robot, trajectory, via_points_q, title, step_s)
 
 
 def joint_grid(n: int, *, sharex: bool = True, height_per_row_in: float = 3.0):
@@ -70,25 +91,50 @@ def joint_grid(n: int, *, sharex: bool = True, height_per_row_in: float = 3.0):
     return fig, flat[:n]
 
 
+class MotorTorqueFigure:
+    """The motor torques [N m] against their limits, via-point times dotted (fig. 4.6), one axis per motor.
+
+    Made once per robot (axes, limits, labels); :meth:`show` draws a trajectory on it, replacing the previous one's
+    lines (see :class:`HandPathFigure`).
+    """
+
+    def __init__(self, robot):
+        lim = robot.limits.tau_max_nm
+        self.fig, self.axes = joint_grid(robot.nq)
+        self._lines = []
+        for i, a in enumerate(self.axes):
+            self._lines += a.plot([], [], lw=1.4)
+            a.axhline(lim[i], color="r", lw=0.8)
+            a.axhline(-lim[i], color="r", lw=0.8)
+            # the title's height given (where matplotlib would place it: no tick labels above the axis), which
+            # spares its placement from every tick label's extent at each drawing (14 ms an axis)
+            a.set_title(f"motor {i + 1} (|tau| <= {lim[i]:g} N m)", fontsize=9, y=1.0)
+            a.set_ylabel("torque [N m]")
+            a.grid(alpha=0.3)
+        for a in self.axes[-min(3 if robot.nq <= 6 else 4, robot.nq):]:
+            a.set_xlabel("t [s]")
+        self._title = self.fig.suptitle("")
+        self._via_lines: list = []
+
+    def show(self, robot, trajectory: Trajectory, title: str = "", step_s: float = 2e-3):
+        """Draw ``trajectory``'s motor torques (sampled every ``step_s`` [s]); return the figure."""
+        t, q, qd, qdd = trajectory.sample(step_s)
+        tau = robot.inverse_dynamics_batch(q, qd, qdd)
+        for line in self._via_lines:
+            line.remove()
+        self._via_lines = []
+        for i, a in enumerate(self.axes):
+            self._lines[i].set_data(t, tau[:, i])
+            self._via_lines += [a.axvline(tv, color="k", ls=":", lw=0.8) for tv in trajectory.via_times_s[1:-1]]
+            a.relim()
+            a.autoscale_view()
+        self._title.set_text(title)
+        return self.fig
+
+
 def plot_motor_torques(robot, trajectory: Trajectory, title: str = "", step_s: float = 2e-3):
     """The motor torques [N m] against their limits, via-point times dashed (fig. 4.6), one axis per motor."""
-    t, q, qd, qdd = trajectory.sample(step_s)
-    tau = robot.inverse_dynamics_batch(q, qd, qdd)
-    lim = robot.limits.tau_max_nm
-    fig, axes = joint_grid(robot.nq)
-    for i, a in enumerate(axes):
-        a.plot(t, tau[:, i], lw=1.4)
-        a.axhline(lim[i], color="r", lw=0.8)
-        a.axhline(-lim[i], color="r", lw=0.8)
-        for tv in trajectory.via_times_s[1:-1]:
-            a.axvline(tv, color="k", ls=":", lw=0.8)
-        a.set_title(f"motor {i + 1} (|tau| <= {lim[i]:g} N m)", fontsize=9)
-        a.set_ylabel("torque [N m]")
-        a.grid(alpha=0.3)
-    for a in axes[-min(3 if robot.nq <= 6 else 4, robot.nq):]:
-        a.set_xlabel("t [s]")
-    fig.suptitle(title)
-    return fig
+    return MotorTorqueFigure(robot).show(robot, trajectory, title, step_s)
 
 
 def plot_methods_joints(robot, trajectories, quantity: str = "torque", title: str = "", step_s: float = 2e-3):
@@ -146,8 +192,11 @@ def plot_time_vs_deviation(df, frontier=None, title: str = "shape factor trade-o
     return fig
 
 
-def save(fig, path: str | Path) -> Path:
-    """Save (atomically) and close a figure; the format follows the file's suffix."""
+def save(fig, path: str | Path, *, close: bool = True) -> Path:
+    """Save (atomically) and, unless ``close`` is False (a figure drawn again), close a figure.
+
+    The format follows the file's suffix.
+    """
     from ..core.files import atomic_path
 
     path = Path(path)
@@ -155,7 +204,8 @@ def save(fig, path: str | Path) -> Path:
         with atomic_path(path) as tmp:
             fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
     finally:
-        plt.close(fig)
+        if close:
+            plt.close(fig)
     return path
 
 
