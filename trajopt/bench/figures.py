@@ -10,7 +10,9 @@ again, so a script calling ``run_reproduce`` without a ``__main__`` guard would 
 its ``pin.Model`` round-trips bit-exactly) and its share of the jobs from its stdin, ignores SIGINT (an interrupt
 is the parent's to handle) and dies with its parent. On an interrupt the parent stops the workers with SIGTERM,
 which unwinds a figure being saved (each is written atomically: its temporary file is removed), so no figure is left
-half-written.
+half-written. A worker draws all its rows on one hand-path and one torque figure, made once
+(:class:`~trajopt.bench.plotting.HandPathFigure`, :class:`~trajopt.bench.plotting.MotorTorqueFigure`): the same
+files as new figures per row, in 0.55-0.6 x the time.
 """
 
 from __future__ import annotations
