@@ -219,10 +219,9 @@ class JointPath:
         if not 0.0 < grading < 1.0:
             raise InvalidInputError(f"{self.name}: grid grading must be in (0, 1), got {grading}")
         mandatory = np.union1d(self.breakpoints, self.via_parameters)
-        span_len = self._span_lengths(mandatory)
         # share of the intervals: the mean of the span's share of joint-space length, of s, and of the turning
         # of the tangent (integral of |q''| ds), so that short, sharply curved pieces (blends) are resolved too
-        turn = self._span_lengths(mandatory, derivative=1)
+        span_len, turn = self._span_lengths(mandatory)
         shares = [x / x.sum() for x in (span_len, np.diff(mandatory), turn) if x.sum() > 0]
         weight = np.mean(shares, axis=0)
         counts = np.maximum(MIN_INTERVALS_PER_SPAN, np.round(weight * int(n_intervals)).astype(int))
@@ -244,17 +243,20 @@ class JointPath:
                 grid = np.union1d(grid[~inside], s0 + side * d)
         return grid
 
-    def _span_lengths(self, mandatory: np.ndarray, samples: int = 33, derivative: int = 0) -> np.ndarray:
-        """Length of the polygon of ``samples`` points of each span's q (or its derivative), in two evaluations.
+    def _span_lengths(self, mandatory: np.ndarray, samples: int = 33) -> tuple[np.ndarray, np.ndarray]:
+        """Lengths of the polygons of ``samples`` points of each span's q and of its q', in two evaluations.
 
         The span's last point is taken on the left side of a knot, the others on the right (a span is one side).
         """
         s = np.linspace(mandatory[:-1], mandatory[1:], samples, axis=1)  # (spans, samples)
         s[:, -1] = mandatory[1:]
-        q = self.evaluate(s[:, :-1].ravel(), derivative, side="right").reshape(len(s), samples - 1, -1)
-        last = self.evaluate(mandatory[1:], derivative, side="left")[:, None, :]
-        q = np.concatenate([q, last], axis=1)
-        return np.sum(np.linalg.norm(np.diff(q, axis=1), axis=2), axis=1)
+        inner = self.evaluate_upto(s[:, :-1].ravel(), 1, side="right")
+        last = self.evaluate_upto(mandatory[1:], 1, side="left")
+        lengths = []
+        for q, end in zip(inner, last, strict=True):
+            q = np.concatenate([q.reshape(len(s), samples - 1, -1), end[:, None, :]], axis=1)
+            lengths.append(np.sum(np.linalg.norm(np.diff(q, axis=1), axis=2), axis=1))
+        return lengths[0], lengths[1]
 
     def piece_index(self, s: np.ndarray) -> np.ndarray:
         """Index of the piece holding [s_j, s_{j+1}) for each grid value s_j (right side at knots)."""
