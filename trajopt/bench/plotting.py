@@ -91,6 +91,15 @@ def joint_grid(n: int, *, sharex: bool = True, height_per_row_in: float = 3.0):
     return fig, flat[:n]
 
 
+def joint_title(ax, text: str) -> None:
+    """A joint axis's title at a given height.
+
+    That is where matplotlib places it (no tick labels above a joint axis), without placing it from every tick
+    label's extent at each drawing (14 ms an axis).
+    """
+    ax.set_title(text, fontsize=9, y=1.0)
+
+
 class MotorTorqueFigure:
     """The motor torques [N m] against their limits, via-point times dotted (fig. 4.6), one axis per motor.
 
@@ -106,9 +115,7 @@ class MotorTorqueFigure:
             self._lines += a.plot([], [], lw=1.4)
             a.axhline(lim[i], color="r", lw=0.8)
             a.axhline(-lim[i], color="r", lw=0.8)
-            # the title's height given (where matplotlib would place it: no tick labels above the axis), which
-            # spares its placement from every tick label's extent at each drawing (14 ms an axis)
-            a.set_title(f"motor {i + 1} (|tau| <= {lim[i]:g} N m)", fontsize=9, y=1.0)
+            joint_title(a, f"motor {i + 1} (|tau| <= {lim[i]:g} N m)")
             a.set_ylabel("torque [N m]")
             a.grid(alpha=0.3)
         for a in self.axes[-min(3 if robot.nq <= 6 else 4, robot.nq):]:
@@ -165,7 +172,7 @@ def plot_methods_joints(robot, trajectories, quantity: str = "torque", title: st
     for i, a in enumerate(axes):
         for b in bounds:
             a.axhline(b[i], color="r", lw=0.8)
-        a.set_title(names[i], fontsize=9)
+        joint_title(a, names[i])
         a.set_ylabel(unit)
         a.set_xlabel("t [s]")
         a.grid(alpha=0.3)
