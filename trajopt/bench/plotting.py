@@ -25,8 +25,9 @@ class HandPathFigure:
     """The hand's Cartesian path [m] in three projections, with the via points and the straight segments.
 
     The figure, its axes and labels are made once; :meth:`show` draws a trajectory on them, replacing the previous
-    one's lines, so that a batch of rows draws its figures on one figure (``trajopt reproduce``: 0.29 s instead of
-    0.42 s per figure for the torques, whose tick objects are then made once).
+    one's lines, so that a batch of rows draws its figures on one figure, whose tick objects are made once
+    (``trajopt reproduce``'s figure workers, with :class:`MotorTorqueFigure`: 0.43-0.46 s per row's pair of figures
+    instead of 0.72-0.97 s with new figures; the same PNG bytes).
     """
 
     def __init__(self, ax=None):
