@@ -152,7 +152,7 @@ def check_points(path: JointPath, grid: np.ndarray, n_sub: int) -> CheckPoints:
     interior = (grid[:-1, None] + theta[None, 1:-1] * h[:, None]).ravel()
     s_right = np.concatenate([grid, interior])
     q_r, dq_r, ddq_r = path.evaluate_upto(s_right, 2)
-    q_l, dq_l, ddq_l = path.evaluate_upto(grid[sided], 2, side="left")
+    _, dq_l, ddq_l = path.evaluate_upto(grid[sided], 2, side="left")
     # the one-sided states' configurations are the knots' own (q is continuous): the right-hand value, as before
     q = np.vstack([q_r, q_r[sided]])
     dq, ddq = np.vstack([dq_r, dq_l]), np.vstack([ddq_r, ddq_l])

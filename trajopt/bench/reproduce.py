@@ -404,9 +404,14 @@ def to_markdown(df, ctx: Context | None = None) -> str:
         sel = df[(df["compared_in"] == cs.value) & df["t_star_s"].notna()]
         if not sel.empty:
             r = sel.iloc[0]
-            divisor = r.duration_feasible_s / r.ratio_to_optimum  # what every ratio of the set divides by
-            lines.append(f"- T* ({cs.value}): {r.t_star_s:.4f} s at N, {r.t_star_2n_s:.4f} s at 2N "
-                         f"(gap {100 * r.t_star_gap:.2f} %); the ratios divide by {divisor:.4f} s")
+            line = (f"- T* ({cs.value}): {r.t_star_s:.4f} s at N, {r.t_star_2n_s:.4f} s at 2N "
+                    f"(gap {100 * r.t_star_gap:.2f} %)")
+            # what every ratio of the set divides by, from a row that has one (not a row past a position limit)
+            rated = sel[sel["ratio_to_optimum"].notna()]
+            if not rated.empty:
+                divisor = rated.iloc[0].duration_feasible_s / rated.iloc[0].ratio_to_optimum
+                line += f"; the ratios divide by {divisor:.4f} s"
+            lines.append(line)
     reasons = df[df["expected_reason"].fillna("") != ""]
     for r in reasons.itertuples():
         lines.append(f"- `{r.row}` is expected to fail: {r.expected_reason}")
