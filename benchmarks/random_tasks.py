@@ -1,9 +1,9 @@
 """Seeded random joint-space tasks for the benchmarks.
 
-:func:`random_joint_tasks`: ``n_points`` (3 to 6) joint configurations, each joint uniform in the middle
-``RANGE_FRACTION`` of its position range (``run.py``'s growth table). :func:`random_walk_task`: a random walk of
-bounded steps in the middle half of every range, for long tasks (``bench_planner.py --growth``, 3 to 80 points).
-Seeds make every run draw the same tasks.
+:func:`random_walk_task`: a random walk of bounded steps in the middle half of every joint's range, case A
+(``run.py``'s growth table, 3 to 20 points; ``bench_planner.py --growth``, 3 to 80). Seeds make every run draw the
+same tasks. (Until 2026-12-25 the growth table drew every joint anywhere in the middle 90 % of its range,
+``random_joint_tasks``: AP planned neither of its 20-point tasks.)
 """
 
 from __future__ import annotations
@@ -12,22 +12,8 @@ import numpy as np
 
 from trajopt.core.tasks import Task, ViaPoint
 
-RANGE_FRACTION = 0.9  # joints drawn in the middle 90 % of their range
-MIN_POINTS, MAX_POINTS = 3, 6
 WALK_STEP_RAD = 0.6  # largest joint step between consecutive via points [rad]
 WALK_MIN_STEP_RAD = 0.2  # smallest largest-joint step (distinct points) [rad]
-
-
-def random_joint_tasks(robot, n_tasks: int, seed: int = 0, n_points: int | None = None) -> list[np.ndarray]:
-    """``n_tasks`` arrays of via points (n_points, nq) [rad], drawn from ``numpy.random.default_rng(seed)``."""
-    rng = np.random.default_rng(seed)
-    lo, hi = robot.limits.q_lower_rad, robot.limits.q_upper_rad
-    mid, half = 0.5 * (lo + hi), 0.5 * RANGE_FRACTION * (hi - lo)
-    tasks = []
-    for _ in range(n_tasks):
-        k = n_points if n_points is not None else int(rng.integers(MIN_POINTS, MAX_POINTS + 1))
-        tasks.append(mid + half * rng.uniform(-1.0, 1.0, size=(k, robot.nq)))
-    return tasks
 
 
 def random_walk_task(robot, rng: np.random.Generator, count: int) -> Task:

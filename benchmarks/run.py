@@ -6,10 +6,11 @@
    solve, per via point and per grid point, the peak torque ratio on 0.2 ms sampling.
 2. TOPP-RA on the 400-interval grid: closed form including the batched constraint coefficients, against the
    ``toppra`` library's solve alone with the same coefficients precomputed (same run, same grid).
-3. Cost growth with the number of via points (3, 5, 10, 20; seeded random joint tasks): AP, TOPP-RA, CasADi
-   (one solve at ``GROWTH_CASADI_NODES`` nodes per phase), as a table and a log-log plot.
+3. Cost growth with the number of via points (3, 5, 10, 20; seeded random-walk joint tasks, the ones
+   ``bench_planner.py --growth`` times): AP, TOPP-RA, CasADi (one solve at ``GROWTH_CASADI_NODES`` nodes per
+   phase), the median compute over the tasks each method planned, as a table and a log-log plot.
 
-Run: ``python benchmarks/run.py [--repeat 5] [--casadi-repeat 1] [--growth-tasks 2]`` (a few minutes).
+Run: ``python benchmarks/run.py [--repeat 5] [--casadi-repeat 1] [--growth-tasks 3]`` (a few minutes).
 """
 
 from __future__ import annotations
@@ -32,11 +33,11 @@ from trajopt.bench.rows import TABLE_CASADI_LOCAL, TABLE_CASADI_RETIMED
 from trajopt.core.errors import TrajoptError
 from trajopt.core.result import ConstraintSet
 from trajopt.core.robots import irb6
-from trajopt.core.tasks import Command, Task, ViaPoint, thesis_task
+from trajopt.core.tasks import thesis_task
 from trajopt.core.validation import validate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from random_tasks import random_joint_tasks  # noqa: E402
+from random_tasks import random_walk_task  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 DENSE_STEP_S = 2e-4  # [s] validation sampling of the side-by-side table
@@ -50,8 +51,16 @@ RETIMED, LOCAL = TABLE_CASADI_RETIMED, TABLE_CASADI_LOCAL
 
 
 def median_time(fn, repeat: int):
-    """(last result, median wall time [s]) of ``repeat`` calls."""
+    """(last result, median wall time [s]) of ``repeat`` calls, after one untimed call when ``repeat`` > 1.
+
+    The warm-up call takes a configuration's one-off costs (first imports, caches, allocations): without it, the
+    TOPP-RA rows, the first thing a run measures, read 14.5 ms (path given, median of 5) against 9.3-10.3 ms in three
+    repeats of the same measurement later in the same process (2026-12-25). A CasADi row (``repeat`` 1) is timed as
+    the table runs it, cold.
+    """
     times, out = [], None
+    if repeat > 1:
+        out = fn()
     for _ in range(repeat):
         t0 = time.perf_counter()
         out = fn()
@@ -121,14 +130,15 @@ def topp_400(robot, repeat: int) -> dict:
         finally:
             robot.batch_threads = 1
         lib_solve = []
-        for _ in range(repeat):
+        for k in range(repeat + 1):  # the first solve untimed, as in median_time
             inst = toppra.algorithm.TOPPRA(toppra_constraints(robot, constraint_set=cs, n_sub=d.n_sub,
                                                               torque_margin=0.0, speed_margin=0.0),
                                            ToppraPath(path, TOPPRA_PARAMETER_SCALE),
                                            gridpoints=grid * TOPPRA_PARAMETER_SCALE, solver_wrapper="seidel")
             t0 = time.perf_counter()
             inst.compute_parameterization(0.0, 0.0)  # the coefficients were computed in the constructor
-            lib_solve.append(time.perf_counter() - t0)
+            if k:
+                lib_solve.append(time.perf_counter() - t0)
         lib, t_lib_total = median_time(lambda cs=cs: spline_toppra(robot, points, constraint_set=cs,
                                                                     solver="toppra_library"), repeat)
         out[cs.value] = {"ours_total_ms": 1e3 * t_ours, "ours_path_given_ms": 1e3 * t_path,
@@ -142,25 +152,30 @@ def topp_400(robot, repeat: int) -> dict:
 
 
 def growth(robot, n_tasks: int) -> list[dict]:
-    """Compute time of AP, TOPP-RA and CasADi against the number of via points (random joint tasks)."""
+    """Compute time of AP, TOPP-RA and CasADi against the number of via points (random-walk joint tasks).
+
+    The median is over the tasks the method planned (``ok``): the time a method takes to refuse a task is not the
+    cost of planning it. Until 2026-12-25 the tasks were joints drawn anywhere in 90 % of their ranges, and AP
+    planned neither 20-point task, so its 20-point median was the time to its failures.
+    """
     rows = []
     for count in GROWTH_COUNTS:
-        tasks = random_joint_tasks(robot, n_tasks, seed=GROWTH_SEED + count, n_points=count)
+        rng = np.random.default_rng(GROWTH_SEED + count)
+        tasks = [random_walk_task(robot, rng, count) for _ in range(n_tasks)]
         for name, options in (("ap", None), ("toppra", ToppOptions()),
                               ("casadi", CasadiOptions(n_nodes_per_phase=GROWTH_CASADI_NODES, refine=False))):
-            times, ok = [], 0
-            for pts in tasks:
-                task = Task(tuple(ViaPoint(q_rad=tuple(q), command=Command.MOVEA, name=f"P{k}")
-                                  for k, q in enumerate(pts)), name=f"random {count}")
+            times = []
+            for task in tasks:
                 t0 = time.perf_counter()
                 try:
-                    res = solve(name, robot, task, options)
-                    ok += res.ok
+                    ok = solve(name, robot, task, options).ok
                 except TrajoptError:
-                    pass
-                times.append(time.perf_counter() - t0)
-            rows.append({"method": name, "via_points": count, "median_s": statistics.median(times),
-                         "planned": ok, "tasks": len(tasks)})
+                    ok = False
+                if ok:
+                    times.append(time.perf_counter() - t0)
+            rows.append({"method": name, "via_points": count,
+                         "median_s": statistics.median(times) if times else float("nan"),
+                         "planned": len(times), "tasks": len(tasks)})
     return rows
 
 
@@ -174,7 +189,7 @@ def plot_growth(rows: list[dict], path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for method in dict.fromkeys(r["method"] for r in rows):
-        pts = [(r["via_points"], r["median_s"]) for r in rows if r["method"] == method]
+        pts = [(r["via_points"], r["median_s"]) for r in rows if r["method"] == method and r["planned"]]
         ax.loglog(*zip(*pts, strict=True), "o-", label=method)
     ax.set_xlabel("via points")
     ax.set_ylabel("compute time per task [s]")
@@ -205,7 +220,7 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="runs per fast method (median)")
     parser.add_argument("--casadi-repeat", type=int, default=1, help="runs per CasADi row (median)")
-    parser.add_argument("--growth-tasks", type=int, default=2, help="random tasks per via-point count")
+    parser.add_argument("--growth-tasks", type=int, default=3, help="random tasks per via-point count")
     parser.add_argument("--out", type=Path, default=HERE / "results.md")
     args = parser.parse_args(argv)
     robot = irb6()
@@ -239,8 +254,9 @@ def main(argv=None) -> None:
             "on two (`Arm.batch_threads`); `library_solve_only_ms`: toppra's `compute_parameterization` alone, "
             "coefficients precomputed.", "",
             _table(topp_rows), "", "## Cost growth with the number of via points", "",
-            f"Seeded random joint tasks (`benchmarks/random_tasks.py`), {args.growth_tasks} per count; CasADi one "
-            f"solve at N = {GROWTH_CASADI_NODES} per phase (no refinement). Plot: `growth.png`.", "",
+            f"Seeded random-walk joint tasks (`benchmarks/random_tasks.py`, case A), {args.growth_tasks} per count; "
+            f"`median_s` over the tasks the method planned (`planned`); CasADi one solve at N = {GROWTH_CASADI_NODES} "
+            "per phase (no refinement). Plot: `growth.png`.", "",
             _table(grow), ""]
     args.out.write_text("\n".join(text))
     print(f"wrote {args.out}")
