@@ -7,6 +7,7 @@ import pytest
 from conftest import random_state
 
 from tests.reference.thesis_newton_euler import thesis_motor_torques
+from trajopt.core.errors import InvalidInputError
 from trajopt.core.robots import make_robot
 from trajopt.core.robots.irb6 import GRAVITY_M_S2
 
@@ -63,6 +64,26 @@ def test_split_batch_is_the_two_batches_bit_for_bit(name, n, rng):
     g_ref = robot.gravity_torque_batch(Q)
     assert np.array_equal(g, g_ref)
     assert np.array_equal(rest, robot.inverse_dynamics_batch(Q, V, A) - g_ref)
+
+
+@pytest.mark.parametrize("name", ["irb6", "ur5", "panda"])
+def test_split_blocks_are_each_block_alone_bit_for_bit(name, rng):
+    # step 6 of several segments at once (the planner's second loop): one RNEA call, each block its own numbers
+    robot, Q, V, A = _random_batch(name, 7 + 33 + 1 + 26, rng)
+    sizes = [7, 33, 0, 1, 26]
+    parts = robot.inverse_dynamics_split_blocks(Q, V, A, sizes)
+    assert len(parts) == len(sizes)
+    start = 0
+    for size, (g, rest) in zip(sizes, parts, strict=True):
+        block = slice(start, start + size)
+        if size:
+            g_ref, rest_ref = robot.inverse_dynamics_split_batch(Q[block], V[block], A[block])
+            assert np.array_equal(g, g_ref) and np.array_equal(rest, rest_ref)
+        else:
+            assert g.shape == rest.shape == (0, robot.nq)
+        start += size
+    with pytest.raises(InvalidInputError, match="block sizes"):
+        robot.inverse_dynamics_split_blocks(Q, V, A, [7, 33])
 
 
 @pytest.mark.parametrize("name", ["irb6", "ur5", "panda"])

@@ -7,7 +7,13 @@ from trajopt.core.errors import InfeasibleError
 from trajopt.core.robots import irb6
 from trajopt.core.tasks import thesis_task
 from trajopt.planner import PlannerOptions, plan_ap
-from trajopt.planner.time_scaling import UNBOUNDED_SCALE, admissible_scale, sample_times
+from trajopt.planner.time_scaling import (
+    UNBOUNDED_SCALE,
+    admissible_scale,
+    sample_times,
+    step6_time_scaling,
+    step6_time_scaling_segments,
+)
 
 EXACT = 1e-12
 
@@ -72,3 +78,77 @@ def test_tolerance_controls_the_torque_margin():
         res = plan_ap(robot, task, PlannerOptions(tolerance=tol))
         peaks.append(validate(res.trajectory, robot, task.joint_points(robot)).peak_torque_ratio.max())
     assert peaks[1] <= 1.05 and abs(peaks[1] - 1.0) <= abs(peaks[0] - 1.0) + 0.01
+
+
+def _step6_settings():
+    opts = PlannerOptions()
+    return dict(tolerance=opts.tolerance, jerk=opts.jerk, speed_cap=None, scale_last=opts.scale_last_blend)
+
+
+def test_step6_on_several_segments_is_each_segment_in_turn_bit_for_bit():
+    """The second loop's step 6 on its rectified segments at once: the bounds and details of one call per segment, in
+    order, to the last bit (thesis task, case B: every segment rectified, from the planned model)."""
+    robot = irb6()
+    res = plan_ap(robot, thesis_task("MOVEL"))
+    d = res.diagnostics
+    segments = [j for j in range(len(d.segment_durations_s)) if j + 1 in d.rectified_segments]
+    assert len(segments) >= 3
+    durations = [float(d.segment_durations_s[j]) for j in segments]
+    one, many = d.segment_model.copy(), d.segment_model.copy()
+    for monotone in (False, True):
+        alone = [step6_time_scaling(one, robot, j, t, monotone=monotone, **_step6_settings())
+                 for j, t in zip(segments, durations, strict=True)]
+        together = step6_time_scaling_segments(many, robot, segments, durations, monotone=monotone,
+                                               **_step6_settings())
+        assert together == alone
+        for name in ("A", "C", "T", "vmax", "amax"):
+            assert np.array_equal(getattr(one, name), getattr(many, name)), name
+
+
+def test_step6_on_several_segments_raises_the_first_error_after_the_earlier_segments():
+    """A segment coordinated with a negative duration stops step 6 where one call per segment would: the segments
+    before it are scaled, it and the later ones are not."""
+    robot = irb6()
+    d = plan_ap(robot, thesis_task("MOVEL")).diagnostics
+    durations = [float(t) for t in d.segment_durations_s]
+    segments = list(range(len(durations)))
+    base = d.segment_model.copy()
+    base.T[2, 1, 4] = base.T[4, 3, 1] = -1e-3  # segments 2 and 4 (1-based)
+    one, many = base.copy(), base.copy()
+    with pytest.raises(InfeasibleError) as err_one:
+        for j in segments:
+            step6_time_scaling(one, robot, j, durations[j], **_step6_settings())
+    with pytest.raises(InfeasibleError) as err_many:
+        step6_time_scaling_segments(many, robot, segments, durations, **_step6_settings())
+    assert str(err_many.value) == str(err_one.value) and str(err_one.value).startswith("segment 2: joint 3")
+    for name in ("vmax", "amax"):
+        assert np.array_equal(getattr(one, name), getattr(many, name))
+        assert np.array_equal(getattr(many, name)[:, 1:], getattr(base, name)[:, 1:])  # segments 2-4 not scaled
+    assert not np.array_equal(many.amax[:, 0], base.amax[:, 0])  # segment 1 was
+
+
+def test_second_loop_scales_the_segments_before_an_error_of_steps_3_or_5(monkeypatch):
+    """In the second loop, an error of step 3 in a rectified segment comes after step 6 of the segments before it (the
+    listing's segment by segment order), and is the error raised."""
+    from trajopt.planner import driver
+
+    calls = []
+    real_step6 = driver.step6_time_scaling_segments
+
+    def spy(model, robot, segments, durations_s, **kw):
+        calls.append(list(segments))
+        return real_step6(model, robot, segments, durations_s, **kw)
+
+    real_step3 = driver.step3_limiting_profile
+
+    def failing_step3(model, i, j):
+        if calls and j == 2:  # in the second loop (after its first step 6), at the third segment
+            raise InfeasibleError("step 3 of segment 3")
+        return real_step3(model, i, j)
+
+    monkeypatch.setattr(driver, "step6_time_scaling_segments", spy)
+    monkeypatch.setattr(driver, "step3_limiting_profile", failing_step3)
+    with pytest.raises(InfeasibleError, match="step 3 of segment 3"):
+        plan_ap(irb6(), thesis_task("MOVEL"))
+    # the second loop's passes: the rectified segments (1-3 on this task), then, in the failing pass, those before 3
+    assert 2 in calls[0] and calls[-1] == [j for j in calls[0] if j < 2]

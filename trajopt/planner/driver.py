@@ -31,7 +31,7 @@ from .options import PlannerOptions
 from .rectification import deviation_from_line, mid_time_state, step5_add_rectification_point
 from .segment import SegmentModel, to_trajectory
 from .shape import ShapeConstraints, listing_joint_points, step1_shape_constraints, whole_turns_into_limits
-from .time_scaling import admissible_scale, scale_table, step6_time_scaling
+from .time_scaling import admissible_scale, scale_table, step6_time_scaling, step6_time_scaling_segments
 from .via_speed import step2_decouple, step2_via_speed
 
 POSITION_CHECK_STEP_S = 1e-3  # [s] sampling of the position-limit check (the validator's default step)
@@ -162,20 +162,32 @@ def _phase2(model, robot, shape, options, state, fixed=None) -> int:
     q_rect = {int(j): shape.rectification_q_of(int(j)) for j in np.flatnonzero(lpoint)}
     speed_cap = np.asarray(robot.limits.qd_max_rad_s, float) if options.keep_speed_limits else None
     cap = options.max_iterations_phase2
+    rectified = [int(x) for x in np.flatnonzero(lpoint)]
     for itera in range(1, cap + 1):
-        fin = True
         before = state.segment_duration_s.copy()
-        for j in (int(x) for x in np.flatnonzero(lpoint)):
-            if fixed is None:
-                limiting = int(state.limiting_joint[j])
-                step3_limiting_profile(model, limiting, j)
-                state.segment_duration_s[j] = 2.0 * float(model.T[limiting, j, 0:3].sum())
-            else:
-                limiting = -1
-            step5_add_rectification_point(model, j, limiting, state.segment_duration_s[j], q_rect[j], tdl_all[j])
-            conv, info = step6_time_scaling(model, robot, j, state.segment_duration_s[j], tolerance=options.tolerance,
-                                            jerk=options.jerk, speed_cap=speed_cap,
-                                            scale_last=options.scale_last_blend, monotone=_monotone(options, itera))
+        # steps 3 and 5 of every rectified segment, then their steps 6 together: a segment's steps read and write its
+        # own sub-segments and bounds only (and the via states, fixed here), so this is the listing's segment by
+        # segment order with the same numbers (time_scaling.step6_time_scaling_segments); an error of steps 3 or 5
+        # comes after the step 6 of the segments before it, as in that order
+        ready: list[int] = []
+        try:
+            for j in rectified:
+                if fixed is None:
+                    limiting = int(state.limiting_joint[j])
+                    step3_limiting_profile(model, limiting, j)
+                    state.segment_duration_s[j] = 2.0 * float(model.T[limiting, j, 0:3].sum())
+                else:
+                    limiting = -1
+                step5_add_rectification_point(model, j, limiting, state.segment_duration_s[j], q_rect[j],
+                                              tdl_all[j])
+                ready.append(j)
+        finally:
+            scaled = step6_time_scaling_segments(
+                model, robot, ready, [state.segment_duration_s[j] for j in ready], tolerance=options.tolerance,
+                jerk=options.jerk, speed_cap=speed_cap, scale_last=options.scale_last_blend,
+                monotone=_monotone(options, itera))
+        fin = True
+        for j, (conv, info) in zip(ready, scaled, strict=True):
             state.scaling[j] = info
             fin = fin and conv
         change = np.max(np.abs(state.segment_duration_s / before - 1.0))

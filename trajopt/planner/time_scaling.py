@@ -68,16 +68,29 @@ def evaluate_segment(model: SegmentModel, j: int, ts: np.ndarray):
     returns that sub-segment index, (N, nq). COEFFI's coefficients are computed once per joint and sub-segment,
     then gathered for the samples (the same elementwise arithmetic as per sample, so the same numbers).
     """
+    return evaluate_segments(model, [j], [ts])
+
+
+def evaluate_segments(model: SegmentModel, segments: list[int], times: list[np.ndarray]):
+    """:func:`evaluate_segment` for several segments at once: their samples concatenated in the given order.
+
+    The coefficients of every segment's sub-segments are computed in one set of array operations and gathered per
+    sample (elementwise, so each sample gets the numbers its own segment's call would give).
+    """
     nq = model.nq
-    T = model.T[:, j, :]
-    ends = np.cumsum(2.0 * T, axis=1)  # (nq, 6)
-    k = np.minimum((ends[None, :, :] < ts[:, None, None]).sum(axis=2), N_SUB - 1)  # (N, nq)
-    A, C = model.A[:, j, :], model.C[:, j, :]
-    B = np.concatenate([A[:, 1:], model.A[:, j + 1, :1]], axis=1)  # end angle and speed of every sub-segment
-    D = np.concatenate([C[:, 1:], model.C[:, j + 1, :1]], axis=1)
+    js = np.asarray(segments, dtype=int)
+    T = model.T[:, js, :].transpose(1, 0, 2)  # (S, nq, 6)
+    ends = np.cumsum(2.0 * T, axis=2)
+    ts = np.concatenate(times)
+    seg = np.repeat(np.arange(len(js)), [len(t) for t in times])  # each sample's segment (position in js)
+    k = np.minimum((ends[seg] < ts[:, None, None]).sum(axis=2), N_SUB - 1)  # (N, nq)
+    A, C = model.A[:, js, :].transpose(1, 0, 2), model.C[:, js, :].transpose(1, 0, 2)
+    # end angle and speed of every sub-segment: the next one's start, the next segment's for the last
+    B = np.concatenate([A[:, :, 1:], model.A[:, js + 1, :1].transpose(1, 0, 2)], axis=2)
+    D = np.concatenate([C[:, :, 1:], model.C[:, js + 1, :1].transpose(1, 0, 2)], axis=2)
     pos = T > 0.0
     coeffs = quartic_coefficients(A, B, C, D, np.where(pos, T, 1.0))
-    flat = k + N_SUB * np.arange(nq)[None, :]  # (N, nq) into the (nq, 6) arrays, row-major
+    flat = k + N_SUB * (np.arange(nq)[None, :] + nq * seg[:, None])  # (N, nq) into the (S, nq, 6) arrays
     p = pos.ravel()[flat]
     tau = np.where(p, T.ravel()[flat] - (ends.ravel()[flat] - ts[:, None]), 0.0)
     q, qd, qdd = quartic_evaluate(tuple(c.ravel()[flat] for c in coeffs), tau)
@@ -174,6 +187,18 @@ def _propagate(model: SegmentModel, i: int, j: int, k_last: int) -> None:
             amax[i, j, 5] = amax[i, j, 3]
 
 
+def _negative_duration(model: SegmentModel, j: int) -> InfeasibleError | None:
+    """The error of a segment coordinated with a negative sub-segment duration, or None."""
+    if model.T[:, j, :].min() >= -NEGATIVE_DURATION_TOLERANCE_S:
+        return None
+    # STEP5 around a rectification point (``ligne``) never fails, but can leave this behind
+    i, k = (int(x) for x in np.argwhere(model.T[:, j, :] < -NEGATIVE_DURATION_TOLERANCE_S)[0])
+    return InfeasibleError(f"segment {j + 1}: joint {i + 1} was coordinated with a negative sub-segment duration "
+                           f"({model.T[i, j, k]:.3g} s in sub-segment {k + 1}): it cannot pass the rectification "
+                           "point in the segment time; plan the segment with MOVEA, choose a smaller epsilon, or "
+                           "move its via points")
+
+
 def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *, tolerance: float, jerk: float,
                        speed_cap=None, scale_last: bool = False, monotone: bool = False) -> tuple[bool, dict]:
     """STEP7 on segment j: new VMAX / AMAX from the dynamics; returns (converged, details).
@@ -195,18 +220,51 @@ def step6_time_scaling(model: SegmentModel, robot, j: int, duration_s: float, *,
         "n_samples": samples, "flags": per joint, the (sub-segment, smallest k^2) of its runs, for
         :func:`scale_table`}).
     """
-    if model.T[:, j, :].min() < -NEGATIVE_DURATION_TOLERANCE_S:
-        # STEP5 around a rectification point (``ligne``) never fails, but can leave this behind
-        i, k = (int(x) for x in np.argwhere(model.T[:, j, :] < -NEGATIVE_DURATION_TOLERANCE_S)[0])
-        raise InfeasibleError(f"segment {j + 1}: joint {i + 1} was coordinated with a negative sub-segment duration "
-                              f"({model.T[i, j, k]:.3g} s in sub-segment {k + 1}): it cannot pass the rectification "
-                              "point in the segment time; plan the segment with MOVEA, choose a smaller epsilon, or "
-                              "move its via points")
-    ts = sample_times(model, j, tolerance * duration_s)
-    q, qd, qdd, kt = evaluate_segment(model, j, ts)
-    g, rest = robot.inverse_dynamics_split_batch(q, qd, qdd)
-    k2 = admissible_scale(g, rest, np.asarray(robot.limits.tau_max_nm, float), ts, f"segment {j + 1}")
-    N = len(ts)
+    return step6_time_scaling_segments(model, robot, [j], [duration_s], tolerance=tolerance, jerk=jerk,
+                                       speed_cap=speed_cap, scale_last=scale_last, monotone=monotone)[0]
+
+
+def step6_time_scaling_segments(model: SegmentModel, robot, segments: list[int], durations_s: list[float], *,
+                                tolerance: float, jerk: float, speed_cap=None, scale_last: bool = False,
+                                monotone: bool = False) -> list[tuple[bool, dict]]:
+    """:func:`step6_time_scaling` on each of ``segments`` in turn, their samples' dynamics in one call.
+
+    For segments whose step 6 reads nothing another's writes (the rectified segments of one pass of the second
+    loop: steps 3, 5 and 6 of a segment read and write that segment's own sub-segments and bounds, and the via
+    states, which that loop does not change). The same numbers as one call per segment, in order (each segment's
+    samples are evaluated and mapped to the motors on their own), and the same first error: a segment's error is
+    raised after the earlier segments' bounds are updated and before the later ones'. One dynamics call instead of
+    one per segment: on the thesis task, case B, the second loop's 30 passes over 3 rectified segments took about
+    10 % of the plan less (2026-12-25).
+    """
+    todo, times, stop = [], [], None
+    for j, d in zip(segments, durations_s, strict=True):
+        stop = _negative_duration(model, j)
+        if stop is not None:
+            break
+        todo.append(j)
+        times.append(sample_times(model, j, tolerance * d))
+    out: list[tuple[bool, dict]] = []
+    if todo:
+        q, qd, qdd, kt = evaluate_segments(model, todo, times)
+        sizes = [len(t) for t in times]
+        parts = robot.inverse_dynamics_split_blocks(q, qd, qdd, sizes)
+        tau_max = np.asarray(robot.limits.tau_max_nm, float)
+        start = 0
+        for j, ts, (g, rest) in zip(todo, times, parts, strict=True):
+            k2 = admissible_scale(g, rest, tau_max, ts, f"segment {j + 1}")
+            out.append(_scale_bounds(model, j, k2, kt[start:start + len(ts)], tolerance=tolerance, jerk=jerk,
+                                     speed_cap=speed_cap, scale_last=scale_last, monotone=monotone))
+            start += len(ts)
+    if stop is not None:
+        raise stop
+    return out
+
+
+def _scale_bounds(model: SegmentModel, j: int, k2: np.ndarray, kt: np.ndarray, *, tolerance: float, jerk: float,
+                  speed_cap, scale_last: bool, monotone: bool) -> tuple[bool, dict]:
+    """The bounds of segment j from the admissible k^2 of its samples, (N, nq), in sub-segments kt (N, nq)."""
+    N = len(kt)
     # the runs of equal sub-segment index, joint by joint (every joint's first sample starts a run, so no run
     # spans two joints), and the smallest k^2 of each run, in one pass over all joints
     kT = kt.T

@@ -226,6 +226,28 @@ class Arm:
         gravity = both[n:] @ to_motor
         return gravity, both[:n] @ to_motor - gravity
 
+    def inverse_dynamics_split_blocks(self, Q, V, A, sizes) -> list[tuple[np.ndarray, np.ndarray]]:
+        """:meth:`inverse_dynamics_split_batch` of consecutive blocks of the stacked states, in one RNEA call.
+
+        ``sizes``: the blocks' sample counts (summing to N). Each block's (G, rest) is mapped to the motors on its
+        own, so it holds the numbers of :meth:`inverse_dynamics_split_batch` on that block alone (the row count of a
+        matrix product can change its rounding).
+        """
+        Qt, Vt, At = self._tree_batch(Q, V, A)
+        n = Qt.shape[0]
+        sizes = [int(x) for x in sizes]
+        if sum(sizes) != n or min(sizes, default=0) < 0:
+            raise InvalidInputError(f"{self.name}: block sizes {sizes} do not split {n} samples")
+        zero = np.zeros_like(Vt)
+        both = self._rnea_batch(np.concatenate([Qt, Qt]), np.concatenate([Vt, zero]), np.concatenate([At, zero]))
+        to_motor = self.coupling.motor_torque_from_tree.T
+        out, start = [], 0
+        for size in sizes:
+            gravity = both[n + start:n + start + size] @ to_motor
+            out.append((gravity, both[start:start + size] @ to_motor - gravity))
+            start += size
+        return out
+
     def path_torque_coefficients_batch(self, Q, dQ, ddQ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(m, c, g) [N m] of the motor torques tau = m s_ddot + c s_dot^2 + g along a path, each (N, nq).
 
