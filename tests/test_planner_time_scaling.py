@@ -127,28 +127,35 @@ def test_step6_on_several_segments_raises_the_first_error_after_the_earlier_segm
     assert not np.array_equal(many.amax[:, 0], base.amax[:, 0])  # segment 1 was
 
 
-def test_second_loop_scales_the_segments_before_an_error_of_steps_3_or_5(monkeypatch):
-    """In the second loop, an error of step 3 in a rectified segment comes after step 6 of the segments before it (the
-    listing's segment by segment order), and is the error raised."""
+@pytest.mark.parametrize("loop", [1, 2])
+def test_both_loops_scale_the_segments_before_an_error_of_the_steps_before_6(monkeypatch, loop):
+    """Each pass of MOVELA's loops runs the earlier steps of every segment, then step 6 of all of them: an error of
+    step 3 in segment 3 comes after step 6 of segments 1 and 2 (the listing's segment by segment order) and is the
+    error raised; in the first loop at its second pass, in the second at its first (thesis task, case B: 3
+    segments, all rectified)."""
     from trajopt.planner import driver
 
-    calls = []
-    real_step6 = driver.step6_time_scaling_segments
+    calls, rectified = [], []
+    real_step6, real_step3, real_step5 = (driver.step6_time_scaling_segments, driver.step3_limiting_profile,
+                                          driver.step5_add_rectification_point)
 
     def spy(model, robot, segments, durations_s, **kw):
         calls.append(list(segments))
         return real_step6(model, robot, segments, durations_s, **kw)
 
-    real_step3 = driver.step3_limiting_profile
+    def step5_spy(model, j, *args):
+        rectified.append(j)  # only the second loop adds rectification points
+        return real_step5(model, j, *args)
 
     def failing_step3(model, i, j):
-        if calls and j == 2:  # in the second loop (after its first step 6), at the third segment
+        if j == 2 and ((loop == 1 and len(calls) == 1) or (loop == 2 and rectified)):
             raise InfeasibleError("step 3 of segment 3")
         return real_step3(model, i, j)
 
     monkeypatch.setattr(driver, "step6_time_scaling_segments", spy)
     monkeypatch.setattr(driver, "step3_limiting_profile", failing_step3)
+    monkeypatch.setattr(driver, "step5_add_rectification_point", step5_spy)
     with pytest.raises(InfeasibleError, match="step 3 of segment 3"):
         plan_ap(irb6(), thesis_task("MOVEL"))
-    # the second loop's passes: the rectified segments (1-3 on this task), then, in the failing pass, those before 3
-    assert 2 in calls[0] and calls[-1] == [j for j in calls[0] if j < 2]
+    assert calls[-2:] == [[0, 1, 2], [0, 1]]
+    assert (loop == 1) == (rectified == []) and (loop == 1 or len(calls) > 2)

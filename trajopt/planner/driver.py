@@ -31,7 +31,7 @@ from .options import PlannerOptions
 from .rectification import deviation_from_line, mid_time_state, step5_add_rectification_point
 from .segment import SegmentModel, to_trajectory
 from .shape import ShapeConstraints, listing_joint_points, step1_shape_constraints, whole_turns_into_limits
-from .time_scaling import admissible_scale, scale_table, step6_time_scaling, step6_time_scaling_segments
+from .time_scaling import admissible_scale, scale_table, step6_time_scaling_segments
 from .via_speed import step2_decouple, step2_via_speed
 
 POSITION_CHECK_STEP_S = 1e-3  # [s] sampling of the position-limit check (the validator's default step)
@@ -129,16 +129,23 @@ def _phase1(model, robot, shape, options, state, fixed=None) -> int:
     cap = options.max_iterations_phase1
     speed_cap = np.asarray(robot.limits.qd_max_rad_s, float) if options.keep_speed_limits else None
     for itera in range(1, cap + 1):
-        fin = True
-        state.scaling = []
-        for j in range(model.m):
-            _coordinate_segment(model, robot, shape, options, j, fixed, state, itera)
-            conv, info = step6_time_scaling(model, robot, j, state.segment_duration_s[j], tolerance=options.tolerance,
-                                            jerk=options.jerk, speed_cap=speed_cap,
-                                            scale_last=options.scale_last_blend, monotone=_monotone(options, itera))
-            state.scaling.append(info)
-            fin = fin and conv
-        if fin:
+        # steps 2-4 of every segment in turn, then their steps 6 together: step 6 of segment j writes only its own
+        # bounds, which steps 2-4 of the later segments do not read (step 2 of segment j reads the speed bounds of
+        # segments j and j + 1, the others their own segment's), so this is MOVELA's segment by segment order with
+        # the same numbers (time_scaling.step6_time_scaling_segments); an error of steps 2-4 (or the stop of
+        # rest_on_coordination_failure) comes after the step 6 of the segments before it, as in that order
+        ready: list[int] = []
+        try:
+            for j in range(model.m):
+                _coordinate_segment(model, robot, shape, options, j, fixed, state, itera)
+                ready.append(j)
+        finally:
+            scaled = step6_time_scaling_segments(
+                model, robot, ready, [state.segment_duration_s[j] for j in ready], tolerance=options.tolerance,
+                jerk=options.jerk, speed_cap=speed_cap, scale_last=options.scale_last_blend,
+                monotone=_monotone(options, itera))
+        state.scaling = [info for _, info in scaled]
+        if all(conv for conv, _ in scaled):
             return itera
     raise ConvergenceError(f"phase 1 (steps 2-6) did not converge in {cap} passes (tolerance "
                            f"{options.tolerance:g}; segment times {np.round(state.segment_duration_s, 4).tolist()} s); "
