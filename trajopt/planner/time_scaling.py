@@ -229,13 +229,15 @@ def step6_time_scaling_segments(model: SegmentModel, robot, segments: list[int],
                                 monotone: bool = False) -> list[tuple[bool, dict]]:
     """:func:`step6_time_scaling` on each of ``segments`` in turn, their samples' dynamics in one call.
 
-    For segments whose step 6 reads nothing another's writes (the rectified segments of one pass of the second
-    loop: steps 3, 5 and 6 of a segment read and write that segment's own sub-segments and bounds, and the via
-    states, which that loop does not change). The same numbers as one call per segment, in order (the quartics
-    are evaluated elementwise, each segment's samples mapped to the motors on their own), and the same first
-    error: a segment's error is raised after the earlier segments' bounds are updated and before the later ones'.
-    One dynamics call instead of one per segment: on the thesis task, case B (the second loop's 30 passes over 3
-    rectified segments), the plan takes 11-13 % less time (2026-12-25; ``benchmarks/README.md``).
+    For segments whose step 6 reads nothing another's writes: the segments of one pass of MOVELA's loops, whose
+    earlier steps have all run (step 6 of a segment writes only its own bounds; the first loop's steps 2-4 of the
+    later segments do not read them, and the second loop's steps 3 and 5 read and write a segment's own
+    sub-segments and bounds, and the via states, which that loop does not change). The same numbers as one call
+    per segment, in order (the quartics are evaluated elementwise, each segment's samples mapped to the motors on
+    their own), and the same first error: a segment's error is raised after the earlier segments' bounds are
+    updated and before the later ones'. One dynamics call per pass instead of one per segment: on the thesis task,
+    case B, the plan takes 16-18 % less time, and 27 % on random walks of 3-80 via points (2026-12-25;
+    ``benchmarks/README.md``).
     """
     todo, times, stop = [], [], None
     for j, d in zip(segments, durations_s, strict=True):
