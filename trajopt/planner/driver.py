@@ -124,6 +124,13 @@ def _monotone(options: PlannerOptions, itera: int) -> bool:
     return options.monotone_after_passes is not None and itera > options.monotone_after_passes
 
 
+def _step6(model, robot, options, state, segments: list[int], speed_cap, itera: int) -> list[tuple[bool, dict]]:
+    """Step 6 of one pass on ``segments``, whose earlier steps have run (their dynamics in one call)."""
+    return step6_time_scaling_segments(model, robot, segments, [state.segment_duration_s[j] for j in segments],
+                                       tolerance=options.tolerance, jerk=options.jerk, speed_cap=speed_cap,
+                                       scale_last=options.scale_last_blend, monotone=_monotone(options, itera))
+
+
 def _phase1(model, robot, shape, options, state, fixed=None) -> int:
     """MOVELA's first loop; returns its pass count."""
     cap = options.max_iterations_phase1
@@ -140,10 +147,7 @@ def _phase1(model, robot, shape, options, state, fixed=None) -> int:
                 _coordinate_segment(model, robot, shape, options, j, fixed, state, itera)
                 ready.append(j)
         finally:
-            scaled = step6_time_scaling_segments(
-                model, robot, ready, [state.segment_duration_s[j] for j in ready], tolerance=options.tolerance,
-                jerk=options.jerk, speed_cap=speed_cap, scale_last=options.scale_last_blend,
-                monotone=_monotone(options, itera))
+            scaled = _step6(model, robot, options, state, ready, speed_cap, itera)
         state.scaling = [info for _, info in scaled]
         if all(conv for conv, _ in scaled):
             return itera
@@ -189,10 +193,7 @@ def _phase2(model, robot, shape, options, state, fixed=None) -> int:
                                               tdl_all[j])
                 ready.append(j)
         finally:
-            scaled = step6_time_scaling_segments(
-                model, robot, ready, [state.segment_duration_s[j] for j in ready], tolerance=options.tolerance,
-                jerk=options.jerk, speed_cap=speed_cap, scale_last=options.scale_last_blend,
-                monotone=_monotone(options, itera))
+            scaled = _step6(model, robot, options, state, ready, speed_cap, itera)
         fin = True
         for j, (conv, info) in zip(ready, scaled, strict=True):
             state.scaling[j] = info
