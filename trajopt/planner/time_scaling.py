@@ -61,21 +61,14 @@ def sample_times(model: SegmentModel, j: int, refine_step_s: float) -> np.ndarra
     return np.array(out[:-1])
 
 
-def evaluate_segment(model: SegmentModel, j: int, ts: np.ndarray):
-    """(q, q_dot, q_ddot) of every joint at times ts [s] within segment j from the quartics, each (N, nq).
-
-    Each joint uses the sub-segment that contains the time (the first whose end is at or after it); also
-    returns that sub-segment index, (N, nq). COEFFI's coefficients are computed once per joint and sub-segment,
-    then gathered for the samples (the same elementwise arithmetic as per sample, so the same numbers).
-    """
-    return evaluate_segments(model, [j], [ts])
-
-
 def evaluate_segments(model: SegmentModel, segments: list[int], times: list[np.ndarray]):
-    """:func:`evaluate_segment` for several segments at once: their samples concatenated in the given order.
+    """(q, q_dot, q_ddot) of every joint at times [s] within each of ``segments``, from the quartics, each (N, nq).
 
-    The coefficients of every segment's sub-segments are computed in one set of array operations and gathered per
-    sample (elementwise, so each sample gets the numbers its own segment's call would give).
+    The samples of the segments are concatenated in the given order (``times[i]`` in segment ``segments[i]``). Each
+    joint uses the sub-segment that contains the time (the first whose end is at or after it); also returns that
+    sub-segment index, (N, nq). COEFFI's coefficients are computed once per segment, joint and sub-segment, then
+    gathered for the samples (the same elementwise arithmetic as per sample, so each sample gets the numbers of its
+    own segment evaluated alone).
     """
     nq = model.nq
     js = np.asarray(segments, dtype=int)

@@ -216,15 +216,7 @@ class Arm:
         rest): the same numbers as :meth:`gravity_torque_batch` and :meth:`inverse_dynamics_batch` less it, at
         one call's cost.
         """
-        Qt, Vt, At = self._tree_batch(Q, V, A)
-        n = Qt.shape[0]
-        zero = np.zeros_like(Vt)
-        both = self._rnea_batch(np.concatenate([Qt, Qt]), np.concatenate([Vt, zero]), np.concatenate([At, zero]))
-        # each half mapped to the motors on its own: one (2N, nt) product rounds some rows differently from the
-        # two (N, nt) products (the BLAS kernel's blocking follows the row count; seen at N = 7 and 33)
-        to_motor = self.coupling.motor_torque_from_tree.T
-        gravity = both[n:] @ to_motor
-        return gravity, both[:n] @ to_motor - gravity
+        return self.inverse_dynamics_split_blocks(Q, V, A, [self._check_batch("Q", Q).shape[0]])[0]
 
     def inverse_dynamics_split_blocks(self, Q, V, A, sizes) -> list[tuple[np.ndarray, np.ndarray]]:
         """:meth:`inverse_dynamics_split_batch` of consecutive blocks of the stacked states, in one RNEA call.
