@@ -189,6 +189,19 @@ def _position_excess_rad(robot, path: Trajectory) -> float:
     return float(max(np.max(q - lim.q_upper_rad), np.max(lim.q_lower_rad - q), 0.0))
 
 
+@dataclass
+class StageProgramme:
+    """A stage of step 6: its knots, their times [s] on the start's trajectory, which of them move.
+
+    ``programme``: the :class:`KnotStateProgramme` on them, once :meth:`_Planner.programme` has built it.
+    """
+
+    knots: Knots
+    times_s: np.ndarray
+    free: np.ndarray
+    programme: KnotStateProgramme | None = None
+
+
 class _Planner:
     """Steps 2-5 on a set of knots (the state of one planning call)."""
 
@@ -462,9 +475,26 @@ class _Planner:
             times_s = np.insert(times_s, k + 1, tm[0])
         return knots, times_s
 
+    def stage_knots(self, knots: Knots, traj: Trajectory, movable: bool, every_transition: bool = False
+                    ) -> StageProgramme:
+        """A stage's knots (with its free midpoints), their times on ``traj`` and which of them move.
+
+        See :meth:`programme`. The stage's :class:`KnotStateProgramme` is built by the first :meth:`programme` call
+        that solves it and kept with them, so that the moving stage builds one programme for both of its starts (it
+        depends on the stage, not on the start).
+        """
+        o = self.options
+        times = knot_times_s(knots, traj)
+        if movable and (o.free_midpoints or o.movel_midpoints or every_transition):
+            knots, times = self.with_midpoints(knots, traj, times, movea=o.free_midpoints or every_transition,
+                                               movel=o.movel_midpoints or every_transition)
+        free = np.array([movable and ((kd == "free") or (kd != "via" and o.free_rectification_points))
+                         for kd in knots.kind])
+        return StageProgramme(knots, times, free)
+
     def programme(self, knots: Knots, traj: Trajectory, bound_m: np.ndarray | None, movable: bool,
-                  every_transition: bool = False, start_path: tuple[Trajectory, int] | None = None
-                  ) -> tuple[dict, tuple | None]:
+                  every_transition: bool = False, start_path: tuple[Trajectory, int] | None = None,
+                  built: StageProgramme | None = None) -> tuple[dict, tuple | None]:
         """One stage of step 6 from step 5's trajectory (or, ``every_transition``, a refinement round from a kept one).
 
         Returns (what it did, (trajectory, timing, deviations, path, knots) or None).
@@ -481,6 +511,8 @@ class _Planner:
             start_path: (step 5's path, the refinements of its timing): the programme starts on that path, its nominal
                 states at the knots (:func:`.knot_states.path_states`), instead of at the states ``traj`` passes
                 the knots with (None).
+            built: the stage's knots from :meth:`stage_knots` with these arguments, and the programme a previous call
+                built on them (None: built here).
 
         The programme's path replaces ``traj`` only if its exact timing is faster, it keeps the joint position
         limits exactly and every MOVEL segment within ``bound_m`` on 1 ms samples. A converged path that crosses a
@@ -495,12 +527,9 @@ class _Planner:
         if every_transition:
             info["refinement"] = True
         try:
-            times = knot_times_s(knots, traj)
-            if movable and (o.free_midpoints or o.movel_midpoints or every_transition):
-                knots, times = self.with_midpoints(knots, traj, times, movea=o.free_midpoints or every_transition,
-                                                   movel=o.movel_midpoints or every_transition)
-            free = np.array([movable and ((kd == "free") or (kd != "via" and o.free_rectification_points))
-                             for kd in knots.kind])
+            if built is None:
+                built = self.stage_knots(knots, traj, movable, every_transition)
+            knots, times, free = built.knots, built.times_s, built.free
             info["moved_knots"] = int(free.sum())
             if movable and not free.any():  # nothing to move: the fixed stage's programme
                 info["reason"] = "no knot can move (no rectification point, no MOVEA transition to split)"
@@ -510,12 +539,14 @@ class _Planner:
             else:
                 p5, refinements = start_path
                 start = path_states(knots, p5, traj, times, time_grid(p5, o.n_grid * 2 ** refinements))
-            prog = KnotStateProgramme(
-                self.robot, knots, self.cs, torque_margin=o.torque_margin, free_directions=o.free_directions,
-                accelerations=o.boundary_accelerations, free_positions=free,
-                bound_m=None if bound_m is None else bound_m * o.programme_bound_fraction,
-                via_xyz=self.shape.poses[:, :3], movel=self.movel, samples_per_transition=o.programme_samples,
-                obstacles=self.obstacles)
+            if built.programme is None:
+                built.programme = KnotStateProgramme(
+                    self.robot, knots, self.cs, torque_margin=o.torque_margin, free_directions=o.free_directions,
+                    accelerations=o.boundary_accelerations, free_positions=free,
+                    bound_m=None if bound_m is None else bound_m * o.programme_bound_fraction,
+                    via_xyz=self.shape.poses[:, :3], movel=self.movel, samples_per_transition=o.programme_samples,
+                    obstacles=self.obstacles)
+            prog = built.programme
             tighten, state = None, start
             for attempt in range(PROGRAMME_ATTEMPTS):
                 sol = prog.solve(state, {"max_iter": int(o.programme_max_iterations),
@@ -603,11 +634,15 @@ class _Planner:
         timed states carry the timing's transition durations, the path start keeps the path's geometry.
         """
         bound = self.shape_bound_m(dev)
-        info, best = self.programme(knots, traj, bound, movable=True)
+        try:  # one programme for both starts (it depends on the stage only)
+            built: StageProgramme | None = self.stage_knots(knots, traj, movable=True)
+        except TrajoptError:
+            built = None  # each start's programme() meets the error again and records it
+        info, best = self.programme(knots, traj, bound, movable=True, built=built)
         records = [info]
         if path is None or not self.options.path_start or info.get("moved_knots") == 0:
             return info, best, records  # no second start, or no knot to move
-        info_p, other = self.programme(knots, traj, bound, movable=True, start_path=path)
+        info_p, other = self.programme(knots, traj, bound, movable=True, start_path=path, built=built)
         records.append(info_p)
         if other is not None and (best is None or other[0].duration_s < best[0].duration_s):
             return info_p, other, records
