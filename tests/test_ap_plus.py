@@ -14,6 +14,7 @@ from trajopt.core.validation import validate
 from trajopt.planner import PlannerOptions, plan_ap, step1_shape_constraints
 from trajopt.planner.plus import ApPlusOptions, plan_ap_plus
 from trajopt.planner.plus.driver import MIN_SHAPE_BOUND_M
+from trajopt.planner.plus.knot_states import KnotStateProgramme
 from trajopt.planner.plus.path import cubic_end_accelerations
 from trajopt.planner.plus.timing import profile_duration_s, reconstruct, time_grid, topp_profile
 
@@ -83,13 +84,25 @@ def test_step6_moving_stage_never_widens_the_shape(planned):
     assert planned["default"].duration_s == min(s["duration_s"] for s in d.programme["stages"]) == fixed["duration_s"]
 
 
-def test_step6_moves_a_knot_inside_every_movea_transition(robot):
+def test_step6_moves_a_knot_inside_every_movea_transition(robot, monkeypatch):
     """Case A (all MOVEA): the moving stage adds a free knot inside each of the 3 transitions and moves it; it is
-    faster than the fixed stage (1.0379 s against 1.1749 s here) and its trajectory still visits the via points."""
+    faster than the fixed stage (1.0379 s against 1.1749 s here) and its trajectory still visits the via points.
+    Its two starts solve one programme (it depends on the stage, not on the start), built once."""
     task = thesis_task("MOVEA")
+    solved_on = []
+    solve_programme = KnotStateProgramme.solve
+
+    def spy(self, *args, **kwargs):
+        solved_on.append(self)
+        return solve_programme(self, *args, **kwargs)
+
+    monkeypatch.setattr(KnotStateProgramme, "solve", spy)
     res = plan_ap_plus(robot, task)
     d = res.diagnostics
     fixed, *moving = d.programme["stages"]
+    assert [s.get("attempts") for s in (fixed, *moving)] == [1, 1, 1]  # no repair: one solve per start
+    assert len(solved_on) == 3 and solved_on[1] is solved_on[2] is not solved_on[0]
+    assert [m["start"] for m in moving] == ["timed", "path"]
     assert [m["moved_knots"] for m in moving] == [3, 3] and d.knot_kinds == ("via", "free") * 3 + ("via",)
     assert d.rectification_points == [0, 0, 0]  # a free knot is not a rectification point
     assert res.duration_s == min(m["duration_s"] for m in moving) < fixed["duration_s"]
