@@ -53,8 +53,10 @@ from trajopt.core.errors import (
     SolverError,
     TrajoptError,
     fmt_number,
+    fmt_values,
 )
 from trajopt.core.joint_points import check_joint_points
+from trajopt.core.option_types import describe_value
 from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.robots.symbolic import SymbolicRobot
 from trajopt.core.trajectory import Trajectory
@@ -731,13 +733,22 @@ def _check_via_velocities(via_velocities_rad_s, points: np.ndarray, stop_at_via:
     """Validate imposed via-point joint speeds [rad/s], shape (n_points, nq), zero at both ends."""
     if via_velocities_rad_s is None:
         return None
-    v = np.asarray(via_velocities_rad_s, dtype=float)
-    if v.shape != points.shape or not np.all(np.isfinite(v)):
-        raise InvalidInputError(f"via_velocities_rad_s must be a finite array of shape {points.shape} (one joint "
+    try:
+        v = np.asarray(via_velocities_rad_s, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"via_velocities_rad_s must be an array of shape {points.shape} [rad/s] (one joint "
+                                f"speed vector per via point), got {describe_value(via_velocities_rad_s)}") from None
+    if v.shape != points.shape:
+        raise InvalidInputError(f"via_velocities_rad_s must be an array of shape {points.shape} [rad/s] (one joint "
                                 f"speed vector per via point), got shape {v.shape}")
+    bad = np.argwhere(~np.isfinite(v))
+    if bad.size:
+        k, i = bad[0]
+        raise InvalidInputError(f"via_velocities_rad_s: via point {k + 1}, joint {i + 1} is not finite "
+                                f"({fmt_number(v[k, i])})")
     if np.any(v[[0, -1]] != 0.0):
         raise InvalidInputError("via_velocities_rad_s: the motion starts and ends at rest; the first and last rows "
-                                f"must be zero, got {v[0].tolist()} and {v[-1].tolist()}")
+                                f"must be zero, got {fmt_values(v[0])} and {fmt_values(v[-1])}")
     if stop_at_via:
         raise InvalidInputError("give either stop_at_via or via_velocities_rad_s, not both")
     return v

@@ -37,6 +37,8 @@ from trajopt.core.trajectory import Trajectory
 
 THESIS_T_ACC_S = 0.2  # [s] Table A.5 (seed lines 1497-1556) and section 4.2.1: transition half-time
 MAX_T_ACC_S = 1e4  # [s] a blend of hours is a unit mistake (1e308 overflowed the blend's coefficients)
+MIN_T_ACC_S = 1e-3  # [s] the validator's 1 ms sampling step (1e-12 s ended "not at rest" at 2.6e-9 rad/s)
+MIN_SPEED_RAD_S = 1e-3  # [rad/s] slower is a unit mistake (1e-12 rad/s made a motion of 1e12 s, too long to sample)
 MIN_PIECE_S = 1e-12  # [s] a constant-speed piece shorter than this (T_j = 2 T_acc exactly) is dropped
 LIMITING_TIE_S = 1e-12  # [s] T_j within this of 2 T_acc counts as set by the blend floor
 
@@ -108,16 +110,18 @@ def segment_times(joint_points: np.ndarray, qd_max_rad_s: np.ndarray, t_acc_s: f
 def _check_inputs(robot, joint_points, t_acc_s, qd_max_rad_s, stop_at, added_points_at):
     q = check_joint_points(robot, joint_points, who="ILA")
     nq = robot.nq
-    if not (np.isfinite(t_acc_s) and 0 < t_acc_s <= MAX_T_ACC_S):
-        raise InvalidInputError(f"ILA: t_acc_s must be a time in (0, {MAX_T_ACC_S:g}] s, got {fmt_number(t_acc_s)}")
+    if not (np.isfinite(t_acc_s) and MIN_T_ACC_S <= t_acc_s <= MAX_T_ACC_S):
+        raise InvalidInputError(f"ILA: t_acc_s must be a time in [{MIN_T_ACC_S:g}, {MAX_T_ACC_S:g}] s (Table A.5: "
+                                f"0.2 s), got {fmt_number(t_acc_s)}")
     qd = robot.limits.qd_max_rad_s if qd_max_rad_s is None else qd_max_rad_s
     qd = np.broadcast_to(np.asarray(qd, dtype=float), (nq,)).copy() if np.ndim(qd) == 0 else np.asarray(qd, float)
     if qd.shape != (nq,):
         raise InvalidInputError(f"ILA: qd_max_rad_s must be a scalar or have shape ({nq},), got {qd_max_rad_s!r}")
-    if not np.all(np.isfinite(qd) & (qd > 0)):
-        i = int(np.argmax(~(np.isfinite(qd) & (qd > 0))))
-        raise InvalidInputError(f"ILA: speed limit of joint {i + 1} must be finite and > 0 rad/s, got "
-                                f"{fmt_number(qd[i])}")
+    ok = np.isfinite(qd) & (qd >= MIN_SPEED_RAD_S)
+    if not np.all(ok):
+        i = int(np.argmax(~ok))
+        raise InvalidInputError(f"ILA: qd_max_rad_s: the speed limit of joint {i + 1} must be finite and >= "
+                                f"{MIN_SPEED_RAD_S:g} rad/s, got {fmt_number(qd[i])}")
     interior = range(1, len(q) - 1)
     stops = sorted({int(k) for k in stop_at})
     added = sorted({int(k) for k in added_points_at})

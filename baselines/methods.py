@@ -14,8 +14,9 @@ from typing import Any
 import numpy as np
 
 from trajopt.core.codegen import STAGE_CODES
-from trajopt.core.errors import InvalidInputError
+from trajopt.core.errors import InvalidInputError, check_vector
 from trajopt.core.methods import MethodSpec
+from trajopt.core.option_types import check_field_types
 from trajopt.core.result import ConstraintSet, Result
 from trajopt.core.trajectory import Trajectory
 from trajopt.core.validation import slowed_to_pass
@@ -65,6 +66,7 @@ class IlaOptions:
     constraint_set: ConstraintSet = ConstraintSet.SPEED_ACCELERATION
 
     def __post_init__(self):
+        check_field_types(self)
         if self.added_point not in ("none", "midpoint", "given"):
             raise InvalidInputError(f"ILA: added_point must be 'none', 'midpoint' or 'given', got {self.added_point!r}")
         if (self.added_point == "given") != (self.added_point_q_rad is not None):
@@ -84,7 +86,7 @@ def solve_ila(robot, task, options: IlaOptions) -> Result:
     else:
         last = len(q) - 2
         q_add = (midpoint_q(robot, q, last) if options.added_point == "midpoint"
-                 else np.asarray(options.added_point_q_rad, dtype=float))
+                 else check_vector("ILA: added_point_q_rad [rad]", options.added_point_q_rad, robot.nq))
         q_b = np.vstack([q[:-1], q_add, q[-1:]])
         k_add = len(q) - 1
         stops = interior + ([k_add] if options.stop_at_added_point else [])
@@ -126,6 +128,9 @@ class ToppOptions:
     reference_trajectory: Trajectory | None = None
     reference_visits_via_points: bool = True
 
+    def __post_init__(self):
+        check_field_types(self)
+
 
 def _topp(solver: str):
     def solve(robot, task, options: ToppOptions) -> Result:
@@ -133,6 +138,10 @@ def _topp(solver: str):
         common: dict[str, Any] = {"constraint_set": options.constraint_set, "solver": solver, "n_grid": options.n_grid,
                                   "n_sub": options.n_sub, "torque_margin": options.torque_margin,
                                   "speed_margin": options.speed_margin}
+        ref = options.reference_trajectory
+        if ref is not None and ref.n_joints != robot.nq:
+            raise InvalidInputError(f"{solver} TOPP: reference_trajectory has {ref.n_joints} joints, the robot "
+                                    f"{robot.name} has {robot.nq}")
         if options.reference_trajectory is None:
             res = spline_toppra(robot, q, bc_type=options.bc_type, interpolant=options.interpolant, **common)
         else:
@@ -224,6 +233,7 @@ class CasadiOptions:
     stage_code: str = "auto"
 
     def __post_init__(self):
+        check_field_types(self)
         if self.initial_guess not in ("toppra", "quintic"):
             raise InvalidInputError(f"casadi: initial_guess must be 'toppra' or 'quintic', got {self.initial_guess!r}")
         if self.stage_code not in STAGE_CODES:

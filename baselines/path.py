@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
-from trajopt.core.errors import InvalidInputError, JointLimitError
+from trajopt.core.errors import InvalidInputError, JointLimitError, fmt_number, fmt_values
 from trajopt.core.robots.joints import fmt_joint, fmt_joint_change
 from trajopt.core.trajectory import Trajectory, evaluate_pieces, evaluate_pieces_upto, locate_pieces
 
@@ -32,6 +32,7 @@ STATIONARY_GRADING = 0.15  # near a stationary point, grid intervals are at most
 STATIONARY_REFINE_LEVELS = 6  # the graded grid stops at 2^-6 times the local spacing from a stationary point
 LIMIT_CHECK_SAMPLES = 2001  # samples of s used to check a path against the joint position limits
 POSITION_LIMIT_TOLERANCE_RAD = 1e-9  # [rad] allowed excursion of a path beyond a joint position limit
+BC_TYPES = ("natural", "clamped")  # the cubic spline's end conditions: q'' = 0 or q' = 0 at both ends
 
 
 @dataclass
@@ -65,11 +66,13 @@ class JointPath:
             raise InvalidInputError(f"{self.name}: non-finite path data{where}; every path point must be finite")
         if np.any(np.diff(s) <= 0) or s[0] != 0.0 or abs(s[-1] - 1.0) > 1e-12:
             raise InvalidInputError(f"{self.name}: breakpoints must increase strictly from 0 to 1, got "
-                                    f"{s[0]} .. {s[-1]} (min step {np.diff(s).min():.3g})")
+                                    f"{fmt_number(s[0])} .. {fmt_number(s[-1])} (min step "
+                                    f"{fmt_number(np.diff(s).min())})")
         self.breakpoints[-1] = 1.0
         v = self.via_parameters
         if len(v) < 2 or v[0] != 0.0 or abs(v[-1] - 1.0) > 1e-12 or np.any(np.diff(v) <= 0):
-            raise InvalidInputError(f"{self.name}: via parameters must increase strictly from 0 to 1, got {v}")
+            raise InvalidInputError(f"{self.name}: via parameters must increase strictly from 0 to 1, got "
+                                    f"{fmt_values(v)}")
         self.via_parameters[-1] = 1.0
         k = np.clip(np.searchsorted(s, v), 1, len(s) - 1)  # snap via parameters to knots within round-off
         for nb in (k - 1, k):
@@ -86,6 +89,9 @@ class JointPath:
 
         Pieces during which the trajectory does not move (dwells) are left out: they are no part of the path.
         """
+        if not isinstance(trajectory, Trajectory):
+            raise InvalidInputError(f"{name}: need a trajopt.core.trajectory.Trajectory, got "
+                                    f"{type(trajectory).__name__}")
         t = trajectory.breakpoints_s - trajectory.breakpoints_s[0]
         h = np.diff(t)
         c = trajectory.coefficients
@@ -112,6 +118,7 @@ class JointPath:
             bc_type: scipy CubicSpline end condition (``"natural"``: q'' = 0 at both ends; ``"clamped"``: q' = 0).
             name: a label for messages.
         """
+        _check_bc_type(bc_type, name)
         P, s = _chord_parameters(points, name)
         spline = CubicSpline(s, P, bc_type=bc_type, axis=0)
         return cls(s, _ascending(spline.c), s.copy(), name=name)
@@ -134,6 +141,10 @@ class JointPath:
         Both interpolants share the chord-length parameters and knots, so the mixed path is C1 (C2 where no joint
         is replaced) and stays within the limits. On via points whose spline stays inside, this is the spline.
         """
+        _check_bc_type(bc_type, name)
+        if not all(hasattr(limits, a) for a in ("q_lower_rad", "q_upper_rad")):
+            raise InvalidInputError(f"{name}: limits must be a robot's joint limits (robot.limits), got "
+                                    f"{type(limits).__name__}")
         P, s = _chord_parameters(points, name)
         c = _ascending(CubicSpline(s, P, bc_type=bc_type, axis=0).c)
         spline = cls(s, c, s.copy(), name=name)
@@ -263,15 +274,25 @@ class JointPath:
         return locate_pieces(self.breakpoints, s)[1]
 
 
+def _check_bc_type(bc_type, name: str) -> None:
+    if not (isinstance(bc_type, str) and bc_type in BC_TYPES):
+        raise InvalidInputError(f"{name}: bc_type must be one of {', '.join(BC_TYPES)} (the spline's end condition), "
+                                f"got {bc_type!r:.40}")
+
+
 def _chord_parameters(points, name: str) -> tuple[np.ndarray, np.ndarray]:
     """Validated joint points (n_points, n) [rad] and their chord-length parameters in [0, 1]."""
-    P = np.asarray(points, dtype=float)
+    try:
+        P = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name}: need an (n_points >= 2, n) array of joint points [rad], got "
+                                f"{type(points).__name__} {points!r:.40}") from None
     if P.ndim != 2 or P.shape[0] < 2:
         raise InvalidInputError(f"{name}: need an (n_points >= 2, n) array of joint points, got shape {P.shape}")
     bad = np.argwhere(~np.isfinite(P))
     if bad.size:
         k, i = bad[0]
-        raise InvalidInputError(f"{name}: via point {k + 1}, joint {i + 1} is not finite ({P[k, i]})")
+        raise InvalidInputError(f"{name}: via point {k + 1}, joint {i + 1} is not finite ({fmt_number(P[k, i])})")
     chord = np.linalg.norm(np.diff(P, axis=0), axis=1)
     if np.all(chord <= ZERO_LENGTH_TOLERANCE_RAD):
         raise InvalidInputError(f"{name}: all via points are the same configuration; the path has zero length")

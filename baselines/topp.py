@@ -22,12 +22,13 @@ the validator's 1.01. ``torque_margin`` and ``speed_margin`` tighten the limits 
 
 from __future__ import annotations
 
-from trajopt.core.errors import InvalidInputError, fmt_number
+from trajopt.core.errors import InvalidInputError
+from trajopt.core.option_types import describe_value, plain_value
 from trajopt.core.result import ConstraintSet, Result
 from trajopt.core.trajectory import Trajectory
 
 from .convex_topp import solve_convex_topp
-from .path import JointPath
+from .path import BC_TYPES, JointPath
 from .topp_common import DEFAULT_N_SUB, check_statically_feasible, torque_limits
 from .toppra_baseline import solve_toppra, solve_toppra_library
 
@@ -36,9 +37,9 @@ DEFAULT_N_GRID = 400  # grid intervals (see the module docstring for the measure
 # spline's timing report "the limits leave no motion"); 100,000 intervals are a few seconds of TOPP-RA already
 MIN_N_GRID, MAX_N_GRID = 10, 100_000
 MAX_N_SUB = 100  # torque check sub-intervals per grid interval
-BC_TYPES = ("natural", "clamped")
 INTERPOLANTS = ("limit_aware", "cubic", "pchip")
 DEFAULT_INTERPOLANT = "limit_aware"  # 150 random IRB-6 tasks: see benchmarks/README.md for refusals per interpolant
+TOPP_SETS = (ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED)  # what a TOPP keeps: the torques, and the speeds
 SOLVERS = {"toppra": solve_toppra, "toppra_library": solve_toppra_library, "convex": solve_convex_topp}
 
 
@@ -63,13 +64,22 @@ def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, 
         InfeasibleError: the limits admit no motion along the path (gravity alone, or the solver's verdict).
         SolverError: the solver failed otherwise.
     """
-    try:
-        solve = SOLVERS[solver]
-    except KeyError:
-        raise InvalidInputError(f"unknown TOPP solver {solver!r}; valid: {sorted(SOLVERS)}") from None
+    solve = SOLVERS.get(solver) if isinstance(solver, str) else None
+    if solve is None:
+        raise InvalidInputError(f"unknown TOPP solver {describe_value(solver)}; valid: {', '.join(sorted(SOLVERS))}")
+    if not isinstance(path, JointPath):
+        raise InvalidInputError(f"the path must be a baselines.path.JointPath (JointPath.cubic_spline(points), "
+                                f"JointPath.from_trajectory(trajectory)), got {describe_value(path)}")
+    if path.dof != robot.nq:
+        raise InvalidInputError(f"{path.name}: the path has {path.dof} joints, the robot {robot.name} has {robot.nq}")
+    if ConstraintSet(constraint_set) not in TOPP_SETS:
+        raise InvalidInputError(f"TOPP keeps the torque limits: constraint_set must be one of "
+                                f"{', '.join(c.value for c in TOPP_SETS)}, got {ConstraintSet(constraint_set).value!r}")
     check_grid(n_grid, n_sub)
-    if not 0.0 <= speed_margin < 1.0:  # (the torque margin is checked where the limits are tightened)
-        raise InvalidInputError(f"speed margin must be in [0, 1), got {fmt_number(speed_margin)}")
+    for name, margin in (("torque margin", torque_margin), ("speed margin", speed_margin)):
+        x = plain_value(margin, float)
+        if not (isinstance(x, float) and 0.0 <= x < 1.0):
+            raise InvalidInputError(f"{name} must be a number in [0, 1), got {describe_value(margin)}")
     path.check_position_limits(robot)
     grid = path.grid(n_grid)
     if solve is not solve_toppra:  # the closed form checks it on the gravity rows of its own coefficients
@@ -111,12 +121,13 @@ def retime_trajectory(robot, trajectory: Trajectory, *, constraint_set: Constrai
 
 def check_grid(n_grid, n_sub) -> None:
     """Refuse grid sizes outside [MIN_N_GRID, MAX_N_GRID] intervals and [1, MAX_N_SUB] check sub-intervals."""
-    if isinstance(n_grid, bool) or int(n_grid) != n_grid or not MIN_N_GRID <= n_grid <= MAX_N_GRID:
+    grid, sub = plain_value(n_grid, int), plain_value(n_sub, int)
+    if not (isinstance(grid, int) and MIN_N_GRID <= grid <= MAX_N_GRID):
         raise InvalidInputError(f"n_grid must be an integer in [{MIN_N_GRID}, {MAX_N_GRID}] (grid intervals along the "
-                                f"path; default {DEFAULT_N_GRID}), got {fmt_number(n_grid)}")
-    if isinstance(n_sub, bool) or int(n_sub) != n_sub or not 1 <= n_sub <= MAX_N_SUB:
+                                f"path; default {DEFAULT_N_GRID}), got {describe_value(n_grid)}")
+    if not (isinstance(sub, int) and 1 <= sub <= MAX_N_SUB):
         raise InvalidInputError(f"n_sub must be an integer in [1, {MAX_N_SUB}] (torque check sub-intervals per grid "
-                                f"interval; default {DEFAULT_N_SUB}), got {fmt_number(n_sub)}")
+                                f"interval; default {DEFAULT_N_SUB}), got {describe_value(n_sub)}")
 
 
 def spline_path(robot, joint_points, *, interpolant: str = DEFAULT_INTERPOLANT,

@@ -2,6 +2,7 @@
 
 import math
 import re
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -50,8 +51,10 @@ CASES = {  # name: (task file text or None, extra CLI arguments, what the one er
     "identical points": (_two(GOOD, 'q_deg = [0.000001, 97.5, 234.7, 72.75, -90.0, 90.0]'), [], "identical"),
     "unreachable pose": (_two("position_m = [5.0, 0.0, 0.8]\nrpy_deg = [0, 135, 0]"), [], "point 1"),
     "unknown method": (_two(GOOD), ["--method", "nope"], "unknown method 'nope'; valid methods: ap"),
-    "option of another method": (_two(GOOD), ["--method", "ila", "--epsilon", "nan"], "no option 'epsilon'"),
-    "tolerance for toppra": (_two(GOOD), ["--method", "toppra", "--tolerance", "nan"], "no option 'tolerance'"),
+    "option of another method": (_two(GOOD), ["--method", "ila", "--epsilon", "nan"],
+                                 "--epsilon is an option of ap, ap_plus; method 'ila' has none"),
+    "tolerance for toppra": (_two(GOOD), ["--method", "toppra", "--tolerance", "nan"],
+                             "--tolerance is an option of ap; method 'toppra' has none"),
     "epsilon out of range": (_two(GOOD), ["--epsilon", "1.5"], "epsilon must be in [0, 1]"),
     "epsilon nan": (_two(GOOD), ["--epsilon", "nan"], "not finite"),
     "option without value": (_two(GOOD), ["-o", "variant"], "--option expects KEY=VALUE"),
@@ -78,17 +81,42 @@ CASES = {  # name: (task file text or None, extra CLI arguments, what the one er
     "tolerance of 1e-9 (billions of step-6 samples)": (_two(GOOD), ["--tolerance", "1e-9"],
                                                        "tolerance must be in [0.0001, 1)"),
     "initial speed 1e308": (_two(GOOD), ["-o", "initial_speed_rad_s=1e308"],
-                            "initial_speed_rad_s must be a value in (0, 10000], got 1e+308"),
+                            "initial_speed_rad_s must be a value in [0.001, 10000], got 1e+308"),
     "deviation bound of 1 km": (_two(GOOD), ["--method", "ap_plus", "--max-deviation-cm", "1e5"],
                                 "--max-deviation-cm must be a distance in (0, 10000] cm, got 100000"),
     "ILA blend of 1e308 s": (_two(GOOD), ["--method", "ila", "-o", "t_acc_s=1e308"],
-                             "t_acc_s must be a time in (0, 10000] s"),
+                             "t_acc_s must be a time in [0.001, 10000] s (Table A.5: 0.2 s), got 1e+308"),
     "zero speed limit for ila": (_two(GOOD), ["--method", "ila", "-o", "qd_max_rad_s=0"],
-                                 "must be finite and > 0 rad/s, got 0"),
+                                 "qd_max_rad_s: the speed limit of joint 1 must be finite and >= 0.001 rad/s, got 0"),
     "gravity above the torque limit": (_two(GOOD, top='urdf = "weak.urdf"\nend_effector = "tool0"\n'),
                                        ["--method", "toppra"], "gravity"),
     "URDF mass not a number": (_two(GOOD, top='urdf = "nan_mass.urdf"\nend_effector = "tool0"\n'), [],
                                'nan_mass.urdf: link "base_link": <mass value="nan"> is not a finite number'),
+    # the thirty-second session's campaign (the plan command, its options, obstacles, URDFs)
+    "obstacles as one table": (_two(GOOD) + "[obstacles]\ncenter_m = [1.0, 0.0, 1.0]\nradius_m = 0.1\n", [],
+                               "got one [obstacles] table: write [[obstacles]], with double brackets"),
+    "reference trajectory as text": (_two(GOOD), ["--method", "toppra", "-o", "reference_trajectory=abc"],
+                                     "option reference_trajectory must be a trajopt.core.trajectory.Trajectory or "
+                                     "None, got the text 'abc'"),
+    "ila added point as text": (_two(GOOD), ["--method", "ila", "-o", "added_point=given", "-o",
+                                             "added_point_q_rad=abc"],
+                                "ILA: added_point_q_rad [rad] must be 6 numbers, got 'abc'"),
+    "initial speed 1e-300": (_two(GOOD), ["-o", "initial_speed_rad_s=1e-300"],
+                             "initial_speed_rad_s must be a value in [0.001, 10000], got 1e-300"),
+    "fixed duration 1e300": (_two(GOOD), ["-o", "fixed_durations_s=1e300"],
+                             "fixed_durations_s must be durations in [0.001, 10000] s, one per segment, got [1e+300]"),
+    "deviation bound for ap": (_two(GOOD), ["--max-deviation-cm", "3"],
+                               "--max-deviation-cm is an option of ap_plus, casadi; method 'ap' has none"),
+    "unreachable pose names the file": (_two("position_m = [5.0, 0.0, 0.85]\nrpy_deg = [0.0, 135.0, 0.0]"), [],
+                                        "task.toml: point 1: position [5.0, 0.0, 0.85] m is out of reach"),
+    "URDF effort zero": (_two(GOOD, top='urdf = "zero_effort.urdf"\nend_effector = "tool0"\n'), [],
+                         "zero_effort.urdf: joint 1 (shoulder_pan_joint): its <limit effort> is 0, not a finite "
+                         "positive limit"),
+    "URDF effort negative": (_two(GOOD, top='urdf = "negative_effort.urdf"\nend_effector = "tool0"\n'), [],
+                             'negative_effort.urdf: joint "shoulder_pan_joint": <limit effort="-5"> is negative'),
+    "branching URDF": ('urdf = "branch.urdf"\nend_effector = "tool"\n[[points]]\nq_deg = [0, 10, 20, 0]\n'
+                       '[[points]]\nq_deg = [30, 40, 50, 10]\n', [],
+                       "branch.urdf: joint jside not on the chain from the base to 'tool': a serial arm is planned"),
 }
 
 
@@ -101,6 +129,9 @@ def weak_ur5(tmp_path):
     (tmp_path / "weak.urdf").write_text(text)
     # urdfdom would drop the link's inertia (one line on stderr) and go on with a massless link
     (tmp_path / "nan_mass.urdf").write_text(re.sub(r'<mass value="[0-9.]+"', '<mass value="nan"', text, count=1))
+    (tmp_path / "zero_effort.urdf").write_text(re.sub(r'effort="[0-9.]+"', 'effort="0"', text, count=1))
+    (tmp_path / "negative_effort.urdf").write_text(re.sub(r'effort="[0-9.]+"', 'effort="-5"', text, count=1))
+    (tmp_path / "branch.urdf").write_text((Path(__file__).parent / "data" / "branch.urdf").read_text())
 
 
 @pytest.mark.parametrize("name", sorted(CASES))

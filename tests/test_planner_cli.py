@@ -79,7 +79,8 @@ def test_plan_ap_plus_with_a_deviation_bound(tmp_path):
 
 @pytest.mark.parametrize("method,value,expect", [("ap_plus", "-1", "must be a distance in (0, 10000] cm, got -1"),
                                                  ("ap_plus", "nan", "must be a distance in (0, 10000] cm, got nan"),
-                                                 ("ila", "3", "max_deviation_m")])
+                                                 ("ila", "3", "--max-deviation-cm is an option of ap_plus, casadi; "
+                                                                     "method 'ila' has none")])
 def test_plan_max_deviation_flag_refuses_bad_values(tmp_path, capsys, method, value, expect):
     task = tmp_path / "task.toml"
     task.write_text(TASK)

@@ -230,7 +230,7 @@ def test_urdf_errors_say_what_to_do(tmp_path):
         from_urdf(path, end_effector="tool", locked_joints=("wrist",))
     with pytest.raises(InvalidInputError, match="tau_max_nm must have 3 values"):
         from_urdf(path, end_effector="tool", tau_max_nm=[1.0, 2.0])
-    with pytest.raises(InvalidInputError, match=r"qd_max_rad_s\[1\].*pass qd_max_rad_s="):
+    with pytest.raises(InvalidInputError, match=r"qd_max_rad_s of joint 2 \(lift\) is 0, not a finite positive limit"):
         from_urdf(path, end_effector="tool", qd_max_rad_s=[1.0, 0.0, 1.0])
     with pytest.raises(InvalidInputError, match="lower limit"):
         from_urdf(path, end_effector="tool", q_lower_rad=0.5, q_upper_rad=0.2)
@@ -302,7 +302,8 @@ BAD_ARGUMENTS = {  # from_urdf keyword arguments on URDF_WITH_CONTINUOUS_AND_PRI
     "locked by number": ({"locked_joints": [1]}, "locked_joints holds 1; give joint names"),
     "every joint locked": ({"locked_joints": ("turn", "lift", "tilt")}, "no movable joint"),
     "torque limits of strings": ({"tau_max_nm": "abc"}, "tau_max_nm must be numbers, got 'abc'"),
-    "gravity as a string": ({"gravity_m_s2": "9.8"}, r"gravity_m_s2 must be a number in \[0, 1000\] m/s\^2, got '9.8'"),
+    "gravity as a string": ({"gravity_m_s2": "9.8"},
+                            r"gravity_m_s2 must be a number in \[0, 1000\] m/s\^2 \(along -z\), got the text '9.8'"),
     "gravity 1e300": ({"gravity_m_s2": 1e300}, r"gravity_m_s2 must be a number in \[0, 1000\]"),
     "hand frame None": ({"end_effector": None}, "end_effector and name must be strings, got None"),
     "name a number": ({"name": 5}, "end_effector and name must be strings"),

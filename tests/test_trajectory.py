@@ -132,3 +132,20 @@ def test_bad_construction_sampling_and_csv_raise_the_package_error(tmp_path):
             (tmp_path / name).write_text(text)
         with pytest.raises(InvalidInputError, match=message):
             read_csv(tmp_path / name)
+
+
+def test_csv_is_written_in_chunks_with_the_bytes_of_one_block(tmp_path):
+    """to_csv takes its samples in pieces (a motion longer than ``MAX_SAMPLES`` samples is written, not refused after
+    its plan: ILA with t_acc_s = 2000 s failed after 108 s of work); the file is the same as one savetxt block."""
+    from trajopt.core.trajectory import SAMPLE_CHUNK, quintic_hermite_piece
+
+    q0, q1 = np.zeros(2), np.array([1.0, -0.5])
+    c = quintic_hermite_piece(q0, np.zeros(2), np.zeros(2), q1, np.zeros(2), np.zeros(2), 2.0)
+    traj = Trajectory([0.0, 2.0], c[None], [0.0, 2.0])
+    step = 2.0 / (2.5 * SAMPLE_CHUNK)  # three chunks
+    traj.to_csv(tmp_path / "chunked.csv", step_s=step)
+    t, q, v, a = traj.sample(step)
+    assert len(t) > 2 * SAMPLE_CHUNK
+    np.savetxt(tmp_path / "block.csv", np.column_stack([t, q, v, a]), delimiter=",", comments="", fmt="%.10g",
+               header="t,q1,q2,v1,v2,a1,a2")
+    assert (tmp_path / "chunked.csv").read_bytes() == (tmp_path / "block.csv").read_bytes()

@@ -14,6 +14,7 @@ from baselines.methods import METHODS as BASELINE_METHODS
 
 from ..core.errors import InvalidInputError
 from ..core.methods import MethodSpec
+from ..core.option_types import describe_value
 from ..core.result import Result
 from ..planner.method import AP
 from ..planner.plus.method import AP_PLUS
@@ -23,10 +24,11 @@ METHODS: dict[str, MethodSpec] = {spec.name: spec for spec in (AP, AP_PLUS, *BAS
 
 def get_method(name: str) -> MethodSpec:
     """The spec of the method called ``name``."""
-    try:
-        return METHODS[name]
-    except KeyError:
-        raise InvalidInputError(f"unknown method {name!r}; valid methods: {', '.join(METHODS)}") from None
+    spec = METHODS.get(name) if isinstance(name, str) else None
+    if spec is None:
+        shown = f"{name!r:.40}" if isinstance(name, str) else describe_value(name)
+        raise InvalidInputError(f"unknown method {shown}; valid methods: {', '.join(METHODS)}")
+    return spec
 
 
 def make_options(name: str, values: Mapping[str, Any] | None = None) -> Any:

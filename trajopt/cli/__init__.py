@@ -105,7 +105,10 @@ MAX_MESSAGE_CHARS = 400  # an error line longer than this is cut (a 200-point ta
 def one_line(message: str) -> str:
     """The message on one line, cut to MAX_MESSAGE_CHARS."""
     text = " ".join(message.split())
-    return text if len(text) <= MAX_MESSAGE_CHARS else text[: MAX_MESSAGE_CHARS - 5] + " ..."
+    if len(text) <= MAX_MESSAGE_CHARS:
+        return text
+    cut = text[: MAX_MESSAGE_CHARS - 4]
+    return (cut.rsplit(" ", 1)[0] if " " in cut else cut).rstrip(",;:") + " ..."  # at a word's end, not inside it
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -65,6 +65,29 @@ def _option_values(args) -> dict[str, Any]:
     return values
 
 
+def _check_flags_apply(args, spec) -> None:
+    """Refuse a shortcut flag (``--tolerance``, ``--max-deviation-cm``, ...) for a method without its option.
+
+    The message names the flag as written and the methods that have it (the option list alone named
+    ``max_deviation_m`` for ``--max-deviation-cm``).
+    """
+    from ..bench.registry import METHODS
+    from ..core.errors import InvalidInputError
+
+    flags = {f"--{flag.replace('_', '-')}": name for flag, name in SHORTCUTS.items()
+             if getattr(args, flag, None) not in (None, False)}
+    if getattr(args, "max_deviation_cm", None) is not None:
+        flags["--max-deviation-cm"] = "max_deviation_m"
+    if args.keep_speed_limits:
+        flags["--keep-speed-limits"] = "constraint_set"
+    fields = {f.name for f in spec.option_fields()}
+    for flag, name in flags.items():
+        if name not in fields:
+            having = [m.name for m in METHODS.values() if name in {f.name for f in m.option_fields()}]
+            raise InvalidInputError(f"{flag} is an option of {', '.join(having)}; method {spec.name!r} has none "
+                                    f"(its options: trajopt methods)")
+
+
 def _jsonable(x: Any) -> Any:
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
         return {f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x) if not f.name.startswith("_")}
@@ -85,7 +108,7 @@ def _jsonable(x: Any) -> Any:
 
 def _cmd_plan(args) -> int:
     from ..bench.registry import get_method
-    from ..core.errors import InvalidInputError
+    from ..core.errors import InvalidInputError, JointLimitError, UnreachablePoseError
     from ..core.files import atomic_write_text, check_out_dir, prepare_out_dir
     from ..core.result import Status
     from ..core.tasks import load_task
@@ -93,11 +116,17 @@ def _cmd_plan(args) -> int:
     from . import one_line
 
     spec = get_method(args.method)
+    _check_flags_apply(args, spec)
     options = spec.make_options(_option_values(args))
     out = Path(args.out)
     check_out_dir(args.out)
     task = load_task(args.task)
-    robot = task.build_robot()
+    try:  # the task on its robot (IK, joint kinds, limits, obstacles): an error names the file, as load_task's do
+        robot = task.build_robot()
+        task.joint_points(robot)
+        task.check_obstacles(robot)
+    except (InvalidInputError, JointLimitError, UnreachablePoseError) as exc:
+        raise type(exc)(f"{args.task}: {exc}") from None
     print(f"{task.name}: planning with {spec.name} ({options.constraint_set.value}) ...", flush=True)
     result = spec.run(robot, task, options)
     out = prepare_out_dir(out, owned=OWNED_OUTPUTS)

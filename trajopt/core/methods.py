@@ -28,6 +28,7 @@ from .errors import (
     TrajoptError,
     UnreachablePoseError,
 )
+from .option_types import describe_value
 from .result import ConstraintSet, Result, Status
 
 SolveFn = Callable[[Any, Any, Any], Result]
@@ -221,7 +222,8 @@ def convert_option(method: str, name: str, value: Any, tp: Any) -> Any:
                 raise ValueError("not a string")
             return value
     except ValueError as exc:
-        shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+        shown = (repr(value[:57]) + ("..." if len(value) > 57 else "")) if isinstance(value, str) \
+            else describe_value(value)
         reason = str(exc) if len(str(exc)) <= 80 else str(exc)[:77] + "..."
         raise InvalidInputError(f"{where}: cannot read {shown} as {getattr(inner, '__name__', inner)} "
                                 f"({reason})") from None

@@ -132,7 +132,9 @@ def check_obstacles(path: Path, data: dict[str, Any]) -> list[dict[str, Any]]:
     """The ``[[obstacles]]`` entries checked: (center_m, radius_m, name) of each, in the file's order."""
     raw = data.get("obstacles", [])
     if not isinstance(raw, list):
-        raise InvalidInputError(f"{path}: obstacles must be [[obstacles]] tables, got {fmt_number(raw)}")
+        got = ("one [obstacles] table: write [[obstacles]], with double brackets, once per sphere"
+               if isinstance(raw, dict) else f"{fmt_number(raw)}"[:60])
+        raise InvalidInputError(f"{path}: obstacles must be [[obstacles]] tables, got {got}")
     out = []
     for k, entry in enumerate(raw, start=1):
         name, where = _entry(path, "obstacle", k, entry, OBSTACLE_KEYS,

@@ -20,6 +20,7 @@ import numpy as np
 
 from .errors import InvalidInputError, check_vector, fmt_number, fmt_values
 from .joint_points import SAME_POINT_TOLERANCE_RAD, outside_limits, same_point
+from .option_types import describe_value, plain_value
 from .robots.joints import PRISMATIC, fmt_joint, fmt_joint_range
 
 
@@ -31,6 +32,8 @@ class Command(StrEnum):
 
     @classmethod
     def _missing_(cls, value):
+        if isinstance(value, str) and value.strip().upper() in cls.__members__:  # "movel", as a task file may say
+            return cls[value.strip().upper()]
         raise InvalidInputError(f"unknown command {value!r:.40}; valid commands: {', '.join(m.value for m in cls)}")
 
 
@@ -102,10 +105,11 @@ class Obstacle:
         label = self.name or "obstacle"
         c = check_vector(f"{label}: center_m", self.center_m, 3)
         object.__setattr__(self, "center_m", tuple(c.tolist()))
-        r = self.radius_m
-        if isinstance(r, bool) or not isinstance(r, int | float) or not math.isfinite(r) or r <= 0.0:
-            raise InvalidInputError(f"{label}: radius_m must be a finite distance > 0 [m], got {fmt_number(r)}")
-        object.__setattr__(self, "radius_m", float(r))
+        r = plain_value(self.radius_m, float)
+        if not (isinstance(r, float) and math.isfinite(r) and r > 0.0):
+            raise InvalidInputError(f"{label}: radius_m must be a finite distance > 0 [m], got "
+                                    f"{describe_value(self.radius_m)}")
+        object.__setattr__(self, "radius_m", r)
 
     def clearance_m(self, xyz: np.ndarray) -> np.ndarray:
         """Distances [m] of points (N, 3) from the sphere's surface (negative inside)."""

@@ -6,14 +6,17 @@ q_i(t) = sum_m c[k, i, m] tau^m. Evaluation is vectorised over t.
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 from numbers import Real
+from os import PathLike
 from pathlib import Path
 
 import numpy as np
 
 from .errors import InvalidInputError, fmt_number, fmt_values
+from .option_types import describe_value, plain_value
 
 DEFAULT_SAMPLE_STEP_S = 1e-3  # [s] CSV export and dense validation step
 KNOT_MERGE_TOLERANCE_S = 1e-12  # [s] sample times closer than this to a knot are replaced by the knot
@@ -111,8 +114,8 @@ class Trajectory:
             raise InvalidInputError("trajectory: breakpoints and coefficients must be finite")
         if np.any(np.diff(t) <= 0):
             k = int(np.argmax(np.diff(t) <= 0))
-            raise InvalidInputError(f"trajectory: breakpoints must increase strictly (piece {k}: "
-                                    f"{t[k]} -> {t[k + 1]} s)")
+            raise InvalidInputError(f"trajectory: breakpoints must increase strictly (piece {k + 1}: "
+                                    f"{t[k]:.6g} -> {t[k + 1]:.6g} s)")
         v = self.via_times_s
         slack = VIA_TIME_SLACK_S * max(1.0, float(t[-1] - t[0]))
         if v.ndim != 1 or not np.all(np.isfinite(v)) or np.any(np.diff(v) < 0) or (
@@ -124,6 +127,11 @@ class Trajectory:
                                     f"q_ddot continuous), got {self.continuity_order!r:.40}")
         if not self.joint_names:
             self.joint_names = tuple(f"q{i + 1}" for i in range(c.shape[1]))
+        names = self.joint_names
+        if isinstance(names, str) or not all(isinstance(x, str) for x in names) or len(names) != c.shape[1]:
+            raise InvalidInputError(f"trajectory: joint_names must be {c.shape[1]} names, one per joint, got "
+                                    f"{describe_value(names) if isinstance(names, str) else len(tuple(names))}")
+        self.joint_names = tuple(names)
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -139,8 +147,10 @@ class Trajectory:
 
         Speeds scale by 1 / factor, accelerations by 1 / factor^2 (Hollerbach's uniform time scaling).
         """
-        if not (np.isfinite(factor) and factor > 0):
-            raise InvalidInputError(f"time-scaling factor must be finite and > 0, got {fmt_number(factor)}")
+        k = plain_value(factor, float)
+        if not (isinstance(k, float) and math.isfinite(k) and k > 0):
+            raise InvalidInputError(f"time-scaling factor must be finite and > 0, got {describe_value(factor)}")
+        factor = k
         powers = float(factor) ** -np.arange(self.coefficients.shape[2])
         return Trajectory(self.breakpoints_s * factor, self.coefficients * powers, self.via_times_s * factor,
                           self.continuity_order, self.joint_names)
@@ -275,13 +285,20 @@ class Trajectory:
         """Write ``t,q1..qn,v1..vn,a1..an`` (SI units: s, rad, rad/s, rad/s^2), 1 ms steps by default."""
         from .files import atomic_path
 
+        if not isinstance(path, str | PathLike):
+            raise InvalidInputError(f"trajectory CSV: the path must be a file name, got {describe_value(path)}")
         path = Path(path)
-        t, q, v, a = self.sample(step_s)
+        if path.is_dir():
+            raise InvalidInputError(f"trajectory CSV {path} is a folder; give a file name (e.g. "
+                                    f"{path / 'trajectory.csv'})")
         n = self.n_joints
         header = ",".join(["t"] + [f"q{i + 1}" for i in range(n)] + [f"v{i + 1}" for i in range(n)]
                           + [f"a{i + 1}" for i in range(n)])
-        with atomic_path(path) as tmp:
-            np.savetxt(tmp, np.column_stack([t, q, v, a]), delimiter=",", header=header, comments="", fmt="%.10g")
+        chunks = self.sample_chunks(step_s)  # in pieces: a motion of any length the sampler takes (hours at 1 ms)
+        with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
+            f.write(header + "\n")
+            for t, q, v, a in chunks:
+                np.savetxt(f, np.column_stack([t, q, v, a]), delimiter=",", fmt="%.10g")
         return path
 
     def knot_jumps(self) -> np.ndarray:
@@ -300,6 +317,8 @@ def read_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     Raises:
         InvalidInputError: no such file, or not a trajectory CSV (header ``t,q1..qn,v1..vn,a1..an``, numbers).
     """
+    if not isinstance(path, str | PathLike):
+        raise InvalidInputError(f"trajectory CSV: the path must be a file name, got {describe_value(path)}")
     path = Path(path)
     try:
         with path.open(encoding="utf-8") as f:
@@ -314,6 +333,15 @@ def read_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     if n < 1 or header != expected or data.shape[0] == 0 or data.shape[1] != len(header):
         raise InvalidInputError(f"{path}: not a trajectory CSV of Trajectory.to_csv (header t,q1..qn,v1..vn,a1..an "
                                 f"and one row per sample; got {len(header)} columns, {data.shape[0]} rows)")
+    bad = np.argwhere(~np.isfinite(data))
+    if bad.size:
+        row, col = bad[0]
+        raise InvalidInputError(f"{path}: sample {row + 1}, column {header[col]} is not finite "
+                                f"({fmt_number(data[row, col])})")
+    if np.any(np.diff(data[:, 0]) <= 0.0):
+        row = int(np.flatnonzero(np.diff(data[:, 0]) <= 0.0)[0])
+        raise InvalidInputError(f"{path}: the times must increase: sample {row + 2} is at {data[row + 1, 0]:.6g} s, "
+                                f"after {data[row, 0]:.6g} s")
     return data[:, 0], data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n], data[:, 1 + 2 * n:]
 
 

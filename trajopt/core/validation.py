@@ -13,7 +13,7 @@ from numbers import Real
 
 import numpy as np
 
-from .errors import InvalidInputError, fmt_values
+from .errors import InvalidInputError, fmt_number, fmt_values
 from .result import ConstraintSet
 from .robots.joints import fmt_joint_change
 from .trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
@@ -185,6 +185,7 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
         k = int(np.flatnonzero(~np.isfinite(via_points_q).all(axis=1))[0])
         raise InvalidInputError(f"validate: via point {k + 1} is not finite ({fmt_values(via_points_q[k])}); give "
                                 "the task's joint points [rad]")
+    obstacles = _check_obstacles(obstacles)
     failures: list[str] = []
     lim = robot.limits
 
@@ -217,13 +218,15 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
     speed_ratio, torque_ratio = peaks.speed / lim.qd_max_rad_s, peaks.torque / lim.tau_max_nm
     accel_ratio = (peaks.accel / lim.qdd_max_rad_s2) if lim.qdd_max_rad_s2 is not None else None
     pos_viol = np.maximum(peaks.above_upper, peaks.below_lower).clip(0.0)
-    if np.any(torque_ratio > tol.torque_ratio):
-        i = int(np.argmax(torque_ratio))
-        failures.append(f"motor {i + 1} torque reaches {torque_ratio[i]:.3f} x its limit "
+    # a non-finite peak (the dynamics of a model with non-finite data) is a failure, never a pass: not (x <= limit)
+    if np.any(~(torque_ratio <= tol.torque_ratio)):
+        i = int(np.argmax(np.where(np.isfinite(torque_ratio), torque_ratio, np.inf)))
+        failures.append(f"motor {i + 1} torque reaches {_ratio_text(torque_ratio[i])} x its limit "
                         f"{lim.tau_max_nm[i]:g} N m (t = {peaks.torque_time_s[i]:.3f} s)")
-    if constraint_set is ConstraintSet.TORQUE_SPEED and np.any(speed_ratio > tol.speed_ratio):
-        i = int(np.argmax(speed_ratio))
-        failures.append(f"joint {i + 1} speed reaches {speed_ratio[i]:.3f} x its limit {lim.qd_max_rad_s[i]:g} rad/s")
+    if constraint_set is ConstraintSet.TORQUE_SPEED and np.any(~(speed_ratio <= tol.speed_ratio)):
+        i = int(np.argmax(np.where(np.isfinite(speed_ratio), speed_ratio, np.inf)))
+        failures.append(f"joint {i + 1} speed reaches {_ratio_text(speed_ratio[i])} x its limit "
+                        f"{lim.qd_max_rad_s[i]:g} rad/s")
     if np.any(pos_viol > tol.position_rad):
         i = int(np.argmax(pos_viol))
         failures.append(f"joint {i + 1} leaves its position limits by {fmt_joint_change(robot, i, pos_viol[i])}")
@@ -238,6 +241,29 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
     return ValidationReport(trajectory.duration_s, max_jumps, via_err, cart_err, speed_ratio, torque_ratio,
                             pos_viol, dev, rest, peaks.n_samples, failures, tol.via_joint_rad, via_speed,
                             tol.rest_rad_s, accel_ratio, constraint_set, peaks.clearance_m)
+
+
+def _ratio_text(x: float) -> str:
+    """A peak ratio as a message shows it: 3 decimals, or 4 significant digits when large (1.883e+100)."""
+    return f"{x:.3f}" if abs(x) < 1e4 else fmt_number(x)
+
+
+def _check_obstacles(obstacles) -> tuple:
+    """The validator's obstacles as a tuple of :class:`~trajopt.core.tasks.Obstacle`, or InvalidInputError."""
+    from .tasks import Obstacle
+
+    if isinstance(obstacles, Obstacle):
+        obstacles = (obstacles,)
+    try:
+        items = tuple(obstacles)
+    except TypeError:
+        raise InvalidInputError(f"validate: obstacles must be a sequence of trajopt.core.tasks.Obstacle (the task's "
+                                f"obstacles), got {type(obstacles).__name__}") from None
+    for k, ob in enumerate(items):
+        if not isinstance(ob, Obstacle):
+            raise InvalidInputError(f"validate: obstacle {k + 1} must be a trajopt.core.tasks.Obstacle(center_m, "
+                                    f"radius_m), got {type(ob).__name__}")
+    return items
 
 
 class _DensePeaks:
@@ -330,6 +356,11 @@ def feasible_duration_s(trajectory: Trajectory, robot, *, constraint_set: Constr
         tolerances: the validator's tolerances.
         report: the validator's report of ``trajectory`` (same step and tolerances), if already computed.
     """
+    if not isinstance(trajectory, Trajectory):
+        raise InvalidInputError(f"feasible_duration_s: expected a Trajectory, got {type(trajectory).__name__}")
+    if report is not None and not isinstance(report, ValidationReport):
+        raise InvalidInputError(f"feasible_duration_s: report must be the ValidationReport of validate(trajectory, "
+                                f"...) or None, got {type(report).__name__}")
     cs = ConstraintSet(constraint_set).comparison_set
     if report is None:
         report = validate(trajectory, robot, np.asarray(trajectory.q(trajectory.via_times_s)), constraint_set=cs,

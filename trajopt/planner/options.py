@@ -5,12 +5,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..core.errors import InvalidInputError, fmt_number
+from ..core.errors import InvalidInputError, fmt_number, fmt_values
+from ..core.option_types import check_field_types
 from ..core.result import ConstraintSet
 from .shape import VARIANTS
 
 MIN_TOLERANCE = 1e-4  # step 6 samples every tolerance x segment time: at 1e-9, billions of samples a pass (a hang)
+# [s] a segment's fixed duration: at least the validator's 1 ms sampling step, at most what it can sample (1e9 s was
+# refused only by the sampler's cap, in a message that did not name the option)
+MIN_FIXED_DURATION_S, MAX_FIXED_DURATION_S = 1e-3, 1e4
 MAX_INITIAL_BOUND = 1e4  # [rad/s], [rad/s^2] initial bounds beyond are a unit mistake (1e308 overflowed step 3)
+MIN_INITIAL_BOUND = 1e-3  # [rad/s], [rad/s^2] and below (1e-300 made step 4's sub-segment durations -inf)
 
 @dataclass(frozen=True)
 class PlannerOptions:
@@ -85,6 +90,7 @@ class PlannerOptions:
     monotone_after_passes: int | None = 50
 
     def __post_init__(self):
+        check_field_types(self)
         if self.variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {self.variant!r}; valid: {', '.join(VARIANTS)}")
         if not (math.isfinite(self.epsilon) and 0.0 <= self.epsilon <= 1.0):
@@ -95,10 +101,11 @@ class PlannerOptions:
                                     f"tolerance x segment time), got {fmt_number(self.tolerance)}")
         for name in ("initial_speed_rad_s", "initial_acceleration_rad_s2"):
             v = getattr(self, name)
-            if v is not None and not (math.isfinite(v) and 0.0 < v <= MAX_INITIAL_BOUND):
-                raise InvalidInputError(f"{name} must be a value in (0, {MAX_INITIAL_BOUND:g}], got {fmt_number(v)}")
+            if v is not None and not (math.isfinite(v) and MIN_INITIAL_BOUND <= v <= MAX_INITIAL_BOUND):
+                raise InvalidInputError(f"{name} must be a value in [{MIN_INITIAL_BOUND:g}, {MAX_INITIAL_BOUND:g}], "
+                                        f"got {fmt_number(v)}")
         if self.jerk_max_rad_s3 is not None and not self.jerk_max_rad_s3 > 0.0:
-            raise InvalidInputError(f"jerk_max_rad_s3 must be > 0 or None, got {self.jerk_max_rad_s3!r}")
+            raise InvalidInputError(f"jerk_max_rad_s3 must be > 0 or None, got {fmt_number(self.jerk_max_rad_s3)}")
         if self.rescale_torque_ratio is not None and not self.rescale_torque_ratio >= 1.0:
             raise InvalidInputError(f"rescale_torque_ratio must be >= 1 or None, got "
                                     f"{fmt_number(self.rescale_torque_ratio)}")
@@ -116,12 +123,13 @@ class PlannerOptions:
             except (TypeError, ValueError):
                 raise InvalidInputError(f"fixed_durations_s must be one duration [s] per segment (a list, or "
                                         f"\"0.5,0.6\" on the command line), got {raw!r:.60}") from None
-            if not d or not all(math.isfinite(x) and x > 0.0 for x in d):
-                raise InvalidInputError(f"fixed_durations_s must be finite and > 0, got {self.fixed_durations_s!r}")
+            if not d or not all(math.isfinite(x) and MIN_FIXED_DURATION_S <= x <= MAX_FIXED_DURATION_S for x in d):
+                raise InvalidInputError(f"fixed_durations_s must be durations in [{MIN_FIXED_DURATION_S:g}, "
+                                        f"{MAX_FIXED_DURATION_S:g}] s, one per segment, got {fmt_values(d)}")
             object.__setattr__(self, "fixed_durations_s", d)
         for name in ("max_iterations_phase1", "max_iterations_phase2", "decoupling_count", "monotone_after_passes"):
             if getattr(self, name) is not None and int(getattr(self, name)) < 1:
-                raise InvalidInputError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+                raise InvalidInputError(f"{name} must be >= 1, got {fmt_number(getattr(self, name))}")
 
     @property
     def keep_speed_limits(self) -> bool:

@@ -16,10 +16,10 @@ def make_robot(name: str) -> Arm:
     """Build a robot by name (see ``ROBOTS``)."""
     from ..errors import InvalidInputError
 
-    try:
-        factory = ROBOTS[name]
-    except KeyError:
-        raise InvalidInputError(f"unknown robot {name!r}; valid names: {sorted(ROBOTS)}") from None
+    factory = ROBOTS.get(name) if isinstance(name, str) else None
+    if factory is None:
+        shown = f"{name!r:.40}" if isinstance(name, str) else f"a {type(name).__name__}"
+        raise InvalidInputError(f"unknown robot {shown}; valid names: {', '.join(sorted(ROBOTS))}")
     return factory()
 
 

@@ -17,7 +17,7 @@ import threading
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidInputError, check_vector
+from ..errors import InvalidInputError, check_vector, fmt_values
 from .base import JointLimits
 from .coupling import MotorCoupling
 from .ik import IkSolver, NumericalIK
@@ -143,24 +143,39 @@ class Arm:
 
     def tree_state(self, q, v, a) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Tree coordinates and their rates from planning coordinates."""
+        n = self.nq
+        return self._tree_state(check_vector("q", q, n), check_vector("v", v, n), check_vector("a", a, n))
+
+    def _tree_state(self, q, v, a) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         C = self.coupling.tree_from_q
         return C @ q + self.coupling.tree_offset, C @ v, C @ a
 
     def motor_angles(self, q) -> np.ndarray:
         """Motor coordinates u [rad] or [m] at q."""
-        return self.coupling.motor_from_q @ np.asarray(q, dtype=float) + self.coupling.motor_offset
+        return self.coupling.motor_from_q @ check_vector("q", q, self.nq) + self.coupling.motor_offset
 
     def _check_batch(self, name: str, X) -> np.ndarray:
-        X = np.atleast_2d(np.asarray(X, dtype=float))
+        """``X`` as a finite (N, nq) float array, or InvalidInputError naming the first bad sample."""
+        try:
+            X = np.atleast_2d(np.asarray(X, dtype=float))
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"{self.name}: {name} must be numbers of shape (N, {self.nq}), got "
+                                    f"{type(X).__name__}") from None
         if X.ndim != 2 or X.shape[1] != self.nq:
             raise InvalidInputError(f"{self.name}: {name} must have shape (N, {self.nq}), got {X.shape}")
+        if not np.isfinite(X).all():
+            k = int(np.flatnonzero(~np.isfinite(X).all(axis=1))[0])
+            raise InvalidInputError(f"{self.name}: {name} sample {k + 1} is not finite ({fmt_values(X[k])})")
         return X
 
-    def _tree_batch(self, Q, V=None, A=None):
+    def _tree_batch(self, Q, V=None, A=None, *, configurations_only: bool = False):
         C = self.coupling.tree_from_q.T
         Qt = self._check_batch("Q", Q) @ C + self.coupling.tree_offset
-        if V is None:
+        if configurations_only:
             return Qt
+        if V is None or A is None:
+            raise InvalidInputError(f"{self.name}: give the speeds V and the accelerations A, each (N, {self.nq}), "
+                                    "with the configurations Q")
         V, A = self._check_batch("V", V), self._check_batch("A", A)
         if not V.shape == A.shape == (Qt.shape[0], self.nq):
             raise InvalidInputError(f"{self.name}: Q, V, A of shapes {Qt.shape[0]}, {V.shape}, {A.shape} rows")
@@ -171,7 +186,7 @@ class Arm:
         """Motor torques [N m], shape (nq,), at q, v [rad/s], a [rad/s^2] (planning coordinates)."""
         n = self.nq
         q, v, a = check_vector("q", q, n), check_vector("v", v, n), check_vector("a", a, n)
-        qt, vt, at = self.tree_state(q, v, a)
+        qt, vt, at = self._tree_state(q, v, a)
         return self.coupling.motor_torque_from_tree @ pin.rnea(self.model, self.data, qt, vt, at)
 
     def gravity_torque(self, q) -> np.ndarray:
@@ -205,7 +220,7 @@ class Arm:
 
     def gravity_torque_batch(self, Q) -> np.ndarray:
         """Gravity motor torques [N m] for stacked configurations (N, nq) -> (N, nq)."""
-        Qt = self._tree_batch(Q)
+        Qt = self._tree_batch(Q, configurations_only=True)
         zero = np.zeros_like(Qt)
         return self._rnea_batch(Qt, zero, zero) @ self.coupling.motor_torque_from_tree.T
 
@@ -227,7 +242,10 @@ class Arm:
         """
         Qt, Vt, At = self._tree_batch(Q, V, A)
         n = Qt.shape[0]
-        sizes = [int(x) for x in sizes]
+        try:
+            sizes = [int(x) for x in sizes]
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"{self.name}: block sizes must be sample counts, got {sizes!r:.60}") from None
         if sum(sizes) != n or min(sizes, default=0) < 0:
             raise InvalidInputError(f"{self.name}: block sizes {sizes} do not split {n} samples")
         zero = np.zeros_like(Vt)
@@ -258,7 +276,7 @@ class Arm:
 
     def mechanical_energy(self, q, v) -> float:
         """Kinetic plus potential energy [J] (potential zero at base height)."""
-        qt, vt, _ = self.tree_state(np.asarray(q, float), np.asarray(v, float), np.zeros(self.nq))
+        qt, vt, _ = self.tree_state(q, v, np.zeros(self.nq))
         return float(pin.computeKineticEnergy(self.model, self.data, qt, vt)
                      + pin.computePotentialEnergy(self.model, self.data, qt))
 
@@ -281,7 +299,7 @@ class Arm:
         """Hand positions [m] for stacked configurations (N, nq) -> (N, 3), vectorised over the samples."""
         frame = self.model.frames[self.hand_frame_id]
         return frame_positions_batch(self._joints, int(frame.parentJoint), np.array(frame.placement.translation),
-                                     self._tree_batch(Q))
+                                     self._tree_batch(Q, configurations_only=True))
 
     def inverse_kinematics(self, position_m, rpy_deg, *, point_name: str = "pose", q_ref=None) -> np.ndarray:
         """Joint vector [rad] inside the joint limits reaching a hand pose (the arm's IK solver).
@@ -329,7 +347,7 @@ class Arm:
     def hand_jacobian_dot(self, q, v) -> np.ndarray:
         """Time derivative of :meth:`hand_jacobian` along v [rad/s], 6 x nq."""
         q, v = check_vector("q", q, self.nq), check_vector("v", v, self.nq)
-        qt, vt, _ = self.tree_state(q, v, np.zeros(self.nq))
+        qt, vt, _ = self._tree_state(q, v, np.zeros(self.nq))
         pin.computeJointJacobiansTimeVariation(self.model, self.data, qt, vt)
         pin.updateFramePlacements(self.model, self.data)
         Jd = pin.getFrameJacobianTimeVariation(self.model, self.data, self.hand_frame_id,

@@ -22,10 +22,13 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from ..errors import InvalidInputError
+from ..option_types import describe_value, plain_value
 from .arm import Arm
 from .base import JointLimits
 from .coupling import MotorCoupling
 from .kinematics_irb6 import Irb6ClosedFormIK, Irb6Geometry
+from .urdf import check_gravity_m_s2
 
 GRAVITY_M_S2 = 9.80621  # [m/s^2] the Fortran's VDG (Pinocchio's default is 9.81)
 
@@ -41,6 +44,7 @@ LINK_INERTIAS_KG_M2 = ((2.2, 2.1, 0.7), (0.06, 0.65, 0.64), (0.05, 0.63, 0.62), 
 CRANK_MASS_KG, ROD_MASS_KG = 16.0, 1.75
 CRANK_INERTIA_KG_M2, ROD_INERTIA_KG_M2 = (0.05, 0.075, 0.095), (0.0005, 0.07, 0.07)
 PAYLOAD_KG = 2.0  # Table A.5: point mass at the tool frame origin (frame 6)
+MAX_PAYLOAD_KG = 1000.0  # [kg] beyond it a value is a unit mistake (the arm carries 6 kg)
 # Table A.6: DH alpha [rad] of chain 1.
 DH_ALPHA_RAD = (math.pi / 2, 0.0, 0.0, math.pi / 2, math.pi / 2, 0.0)
 # Table A.4: joint limits.
@@ -145,6 +149,11 @@ def irb6(gravity_m_s2: float = GRAVITY_M_S2, payload_kg: float = PAYLOAD_KG) -> 
         gravity_m_s2: gravity [m/s^2] (the thesis: 9.80621).
         payload_kg: point mass at the tool frame origin [kg] (Table A.5: 2 kg).
     """
+    check_gravity_m_s2(gravity_m_s2)
+    m = plain_value(payload_kg, float)
+    if not (isinstance(m, float) and math.isfinite(m) and 0.0 <= m <= MAX_PAYLOAD_KG):
+        raise InvalidInputError(f"payload_kg must be a mass in [0, {MAX_PAYLOAD_KG:g}] kg (Table A.5: 2 kg), got "
+                                f"{describe_value(payload_kg)}")
     limits = JointLimits(np.radians(Q_LOWER_DEG), np.radians(Q_UPPER_DEG), np.array(QD_MAX_RAD_S),
                          np.array(TAU_MAX_NM), np.array(QDD_MAX_RAD_S2))
     geometry = Irb6Geometry(*[LINK_LENGTHS_M[i] for i in (0, 1, 2, 4, 5)])

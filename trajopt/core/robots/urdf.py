@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InvalidInputError, TrajoptError, fmt_number
+from ..option_types import describe_value, plain_value
 from .arm import Arm
 from .base import JointLimits
 from .coupling import MotorCoupling
@@ -105,6 +106,14 @@ def _numbers_of(root, path: Path):
                         yield who, el, attr, el.get(attr)
 
 
+def _number(raw: str | None) -> float:
+    """A URDF attribute as a number (NaN when absent or not one: refused by :func:`_check_numbers` first)."""
+    try:
+        return float(raw) if raw is not None else math.nan
+    except ValueError:
+        return math.nan
+
+
 def _check_numbers(path: Path, text: str) -> None:
     """Every number urdfdom reads is finite; masses are >= 0, inertias positive semi-definite, axes non-zero.
 
@@ -154,6 +163,11 @@ def _check_numbers(path: Path, text: str) -> None:
         if joint.get("type") in ("revolute", "prismatic") and joint.find("limit") is None:
             raise InvalidInputError(f'URDF {path.name}: joint "{joint.get("name")}": a {joint.get("type")} joint needs '
                                     '<limit lower="..." upper="..." effort="..." velocity="...">')
+        limit = joint.find("limit")
+        for attr in ("effort", "velocity"):  # (Pinocchio's own words for a negative one name no joint)
+            if limit is not None and _number(limit.get(attr)) < 0.0:
+                raise InvalidInputError(f'URDF {path.name}: joint "{joint.get("name")}": <limit {attr}="'
+                                        f'{limit.get(attr)}"> is negative; a limit is a magnitude >= 0')
         axis = joint.find("axis")
         if joint.get("type") in _MOVING and axis is not None and axis.get("xyz") is not None:
             if not any(float(x) != 0.0 for x in axis.get("xyz", "").split()):
@@ -214,7 +228,12 @@ def _lock(model: pin.Model, locked_joints: Sequence[str] | Mapping[str, float], 
     return pin.buildReducedModel(model, ids, q_ref)
 
 
-def _limit(name: str, given, from_urdf: np.ndarray | None, n: int, where: str, positive: bool) -> np.ndarray:
+URDF_LIMIT_ATTRIBUTES = {"q_lower_rad": "lower", "q_upper_rad": "upper", "qd_max_rad_s": "velocity",
+                         "tau_max_nm": "effort"}  # the <limit> attribute each limit comes from
+
+
+def _limit(name: str, given, from_urdf: np.ndarray | None, n: int, where: str, positive: bool,
+           joint_names: Sequence[str] = ()) -> np.ndarray:
     try:
         arr = np.array(from_urdf if given is None else given, dtype=float)
     except (TypeError, ValueError, OverflowError):
@@ -225,10 +244,43 @@ def _limit(name: str, given, from_urdf: np.ndarray | None, n: int, where: str, p
         raise InvalidInputError(f"{where}: {name} must have {n} values, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0.0)):
         bad = int(np.flatnonzero(~np.isfinite(arr) | ((arr <= 0.0) if positive else False))[0])
-        raise InvalidInputError(f"{where}: {name}[{bad}] = {fmt_number(arr[bad])} is not a "
-                                f"finite{' positive' * positive} "
-                                f"limit (the URDF gives none?); pass {name}=")
+        joint = f"joint {bad + 1}" + (f" ({joint_names[bad]})" if len(joint_names) == n else "")
+        kind = f"finite{' positive' * positive}"
+        if given is None:
+            raise InvalidInputError(f"{where}: {joint}: its <limit {URDF_LIMIT_ATTRIBUTES.get(name, name)}> is "
+                                    f"{fmt_number(arr[bad])}, not a {kind} limit; give one in the URDF (or {name} "
+                                    f"to from_urdf)")
+        raise InvalidInputError(f"{where}: {name} of {joint} is {fmt_number(arr[bad])}, not a {kind} limit")
     return arr
+
+
+def _check_serial(model: pin.Model, end_effector: str, where: str) -> None:
+    """Every movable joint lies on the chain from the base to the hand frame (a serial arm, not a tree).
+
+    A joint of another branch (a second arm, a gripper finger) does not move the hand: its coordinate would be planned
+    and its torques checked, but no via pose fixes it. Locking it (``locked_joints``) keeps the arm. Without a hand
+    frame of that name, :class:`~trajopt.core.robots.arm.Arm` says so.
+    """
+    if not model.existFrame(end_effector):
+        return
+    chain, j = set(), int(model.frames[model.getFrameId(end_effector)].parentJoint)
+    while j > 0:
+        chain.add(j)
+        j = int(model.parents[j])
+    off = [str(model.names[j]) for j in range(1, model.njoints) if j not in chain]
+    if off:
+        raise InvalidInputError(f"{where}: joint{'s' * (len(off) > 1)} {', '.join(off[:6])}"
+                                f"{' ...' if len(off) > 6 else ''} not on the chain from the base to "
+                                f"{end_effector!r}: a serial arm is planned; lock {'them' if len(off) > 1 else 'it'} "
+                                "(from_urdf's locked_joints) or remove the branch from the URDF")
+
+
+def check_gravity_m_s2(gravity_m_s2) -> None:
+    """Refuse a gravity [m/s^2] that is not a finite number in [0, MAX_GRAVITY_M_S2]."""
+    g = plain_value(gravity_m_s2, float)
+    if not (isinstance(g, float) and math.isfinite(g) and 0.0 <= g <= MAX_GRAVITY_M_S2):
+        raise InvalidInputError(f"gravity_m_s2 must be a number in [0, {MAX_GRAVITY_M_S2:g}] m/s^2 (along -z), got "
+                                f"{describe_value(gravity_m_s2)}")
 
 
 def from_urdf(path: str | Path, *, end_effector: str, name: str | None = None,
@@ -261,10 +313,16 @@ def from_urdf(path: str | Path, *, end_effector: str, name: str | None = None,
         raise InvalidInputError(f"URDF path must be a file name, got {path!r:.80}")
     if not isinstance(end_effector, str) or (name is not None and not isinstance(name, str)):
         raise InvalidInputError(f"end_effector and name must be strings, got {end_effector!r:.40} and {name!r:.40}")
-    if isinstance(gravity_m_s2, bool) or not isinstance(gravity_m_s2, Real) or not (
-            math.isfinite(gravity_m_s2) and 0.0 <= gravity_m_s2 <= MAX_GRAVITY_M_S2):
-        raise InvalidInputError(f"gravity_m_s2 must be a number in [0, {MAX_GRAVITY_M_S2:g}] m/s^2, got "
-                                f"{gravity_m_s2!r:.40}")
+    check_gravity_m_s2(gravity_m_s2)
+    if motor_coupling is not None and not isinstance(motor_coupling, MotorCoupling):
+        raise InvalidInputError(f"motor_coupling must be a trajopt.core.robots.MotorCoupling or None, got "
+                                f"{type(motor_coupling).__name__}")
+    if not isinstance(locked_joints, str | Sequence | Mapping):
+        raise InvalidInputError(f"locked_joints must be joint names or a mapping of joint names to values [rad] or "
+                                f"[m], got {type(locked_joints).__name__}")
+    if ik_solver is not None and not all(callable(getattr(ik_solver, a, None)) for a in ("solve", "listing_solve")):
+        raise InvalidInputError(f"ik_solver must be an IK solver (solve and listing_solve methods, e.g. "
+                                f"trajopt.core.robots.NumericalIK()) or None, got {type(ik_solver).__name__}")
     path = Path(path)
     if not path.is_file():
         what = "is a folder, not a file" if path.is_dir() else "does not exist"
@@ -291,14 +349,18 @@ def from_urdf(path: str | Path, *, end_effector: str, name: str | None = None,
     if model.nq != model.nv:
         raise InvalidInputError(f"{where}: the model has {model.nq} coordinates for {model.nv} speeds; every joint "
                                 "must be revolute or prismatic (lock the others)")
-    lo = _limit("q_lower_rad", q_lower_rad, model.lowerPositionLimit, n, where, False)
-    hi = _limit("q_upper_rad", q_upper_rad, model.upperPositionLimit, n, where, False)
+    if motor_coupling is None:
+        _check_serial(model, end_effector, where)
+    names = [str(model.names[j]) for j in range(1, model.njoints)] if motor_coupling is None else []
+    lo = _limit("q_lower_rad", q_lower_rad, model.lowerPositionLimit, n, where, False, names)
+    hi = _limit("q_upper_rad", q_upper_rad, model.upperPositionLimit, n, where, False, names)
     if np.any(lo >= hi):
         i = int(np.flatnonzero(lo >= hi)[0])
-        raise InvalidInputError(f"{where}: joint {i + 1}: lower limit {lo[i]} >= upper limit {hi[i]}")
-    qd = _limit("qd_max_rad_s", qd_max_rad_s, model.velocityLimit, n, where, True)
-    tau = _limit("tau_max_nm", tau_max_nm, model.effortLimit, n, where, True)
-    qdd = None if qdd_max_rad_s2 is None else _limit("qdd_max_rad_s2", qdd_max_rad_s2, None, n, where, True)
+        raise InvalidInputError(f"{where}: joint {i + 1}: lower limit {fmt_number(lo[i])} >= upper limit "
+                                f"{fmt_number(hi[i])}")
+    qd = _limit("qd_max_rad_s", qd_max_rad_s, model.velocityLimit, n, where, True, names)
+    tau = _limit("tau_max_nm", tau_max_nm, model.effortLimit, n, where, True, names)
+    qdd = None if qdd_max_rad_s2 is None else _limit("qdd_max_rad_s2", qdd_max_rad_s2, None, n, where, True, names)
     limits = JointLimits(lo, hi, qd, tau, qdd)
     robot_name = name or model.name or path.stem
     arm = Arm(model, name=robot_name, end_effector=end_effector, limits=limits, coupling=motor_coupling,

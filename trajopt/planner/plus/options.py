@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 from ...core.errors import InvalidInputError, fmt_number
+from ...core.option_types import check_field_types
 from ...core.result import ConstraintSet
 from ...core.validation import MAX_DEVIATION_BOUND_M
 from ..shape import VARIANTS
@@ -130,6 +131,7 @@ class ApPlusOptions:
     programme_bound_fraction: float = 0.95
 
     def __post_init__(self):
+        check_field_types(self)
         if self.variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {self.variant!r}; valid: {', '.join(VARIANTS)}")
         if not (math.isfinite(self.epsilon) and 0.0 <= self.epsilon <= 1.0):
@@ -151,9 +153,9 @@ class ApPlusOptions:
                                 ("programme_samples", 1, MAX_PROGRAMME_SAMPLES), ("programme_max_iterations", 1, None),
                                 ("knot_refinements", 0, MAX_KNOT_REFINEMENTS)):
             if int(getattr(self, name)) < low:
-                raise InvalidInputError(f"{name} must be >= {low}, got {getattr(self, name)!r}")
+                raise InvalidInputError(f"{name} must be >= {low}, got {fmt_number(getattr(self, name))}")
             if high is not None and int(getattr(self, name)) > high:
-                raise InvalidInputError(f"{name} must be <= {high}, got {getattr(self, name)!r}")
+                raise InvalidInputError(f"{name} must be <= {high}, got {fmt_number(getattr(self, name))}")
         if not (0.0 <= self.torque_margin < 0.5):
             raise InvalidInputError(f"torque_margin must be in [0, 0.5), got {fmt_number(self.torque_margin)}")
         if not (math.isfinite(self.programme_max_time_s) and self.programme_max_time_s > 0.0):
@@ -161,7 +163,7 @@ class ApPlusOptions:
                                     f"{fmt_number(self.programme_max_time_s)}")
         if not (0.0 < self.programme_bound_fraction <= 1.0):
             raise InvalidInputError(f"programme_bound_fraction must be in (0, 1], got "
-                                    f"{self.programme_bound_fraction!r}")
+                                    f"{fmt_number(self.programme_bound_fraction)}")
         if not (0.0 <= self.rectification_offset < 1.0):
             raise InvalidInputError(f"rectification_offset must be in [0, 1), got "
                                     f"{fmt_number(self.rectification_offset)}")
