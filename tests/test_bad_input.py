@@ -252,3 +252,19 @@ def test_casadi_options_are_refused_before_the_plan_starts(tmp_path, capsys, opt
     assert main(["plan", str(task), "--out", str(tmp_path / "out"), "--method", "casadi", "-o", option]) == 2
     out, err = capsys.readouterr()
     assert "planning with" not in out and len(err.strip().splitlines()) == 1 and option.split("=")[0] in err, err
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--rows", "ap_b", "--planner-acceleration", "-5"],
+     "--planner-acceleration (planner_acceleration_rad_s2): initial_acceleration_rad_s2 must be a value in "
+     "[0.001, 10000], got -5"),
+    (["--rows", "ila_a,toppra_ap_b", "--task", "experiments/tasks/ur5_four_points.toml"],
+     "robot 'ur5' has no joint acceleration limits: the thesis planner's rows (ap_b) need --planner-acceleration")])
+def test_reproduce_refuses_planner_settings_before_any_row(tmp_path, capsys, args, needle):
+    """Both ran every row and wrote a complete table.csv with the thesis planner's rows as errors (exit 0 or 1)."""
+    root = Path(__file__).resolve().parents[1]
+    args = [a.replace("experiments/", f"{root}/experiments/") for a in args]
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--quick", "--no-figures", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err, err
+    assert not (tmp_path / "r").exists()

@@ -95,6 +95,13 @@ def test_default_suites_read_and_expand(smoke):
      "constraint_sets is empty"),
     ('[[generators]]\nname = "g"\n[settings]\ntimeout_s = 0\n[[methods]]\nkey = "a"\nmethod = "ap"\n',
      "timeout_s must be > 0 s"),
+    # 1e300 s and 1e18 MiB overflowed the executor (every job "crashed", exit 0); 1e15 draws ran for days
+    ('[[generators]]\nname = "g"\n[settings]\ntimeout_s = 1e300\n[[methods]]\nkey = "a"\nmethod = "ap"\n',
+     "settings.timeout_s must be <= 604800, got 1e+300"),
+    ('[[generators]]\nname = "g"\n[settings]\nmemory_limit_mb = 1e18\n[[methods]]\nkey = "a"\nmethod = "ap"\n',
+     "settings.memory_limit_mb must be <= 16777216, got 1e+18"),
+    ('[[generators]]\nname = "g"\nmax_draws = 1e15\n[[methods]]\nkey = "a"\nmethod = "ap"\n',
+     "max_draws must be <= 1000000, got 1e+15"),
 ])
 def test_bad_suite_files_are_one_line_errors(tmp_path, text, needle):
     p = tmp_path / "bad.toml"
@@ -618,3 +625,77 @@ def test_the_pairing_at_the_same_deviation_divides_by_each_bounded_entry_and_by_
     assert best["pairs"] == 3 and best["source"] == "ap_plus"  # a: 1.2 / 1.0, b: 2.2 / 1.6, c: 3.0 / 2.5
     assert best["ratio_median"] == pytest.approx(1.2, rel=1e-15)
     assert best["ratio_max"] == pytest.approx(2.2 / 1.6, rel=1e-15)
+
+
+@pytest.mark.parametrize("damage, needle", [
+    ("truncated", "the file ends inside a row (truncated?)"),
+    ("status", "line 3, column status: 'banana' is not a status"),
+    ("empty", "the file is empty, not a suite export"), ("binary", "not a suite export (UnicodeDecodeError)")])
+def test_a_truncated_or_edited_export_is_refused_not_imported_as_complete(tmp_path, smoke, damage, needle):
+    """A jobs.csv cut inside its last row was imported with that row's empty cells as an ok job (never run again);
+    an edited status was imported; an empty or binary file was a pandas or codec traceback."""
+    from trajopt.bench.suite.store import export, load_jobs
+
+    jobs = [j for j in expand_jobs(smoke) if j.task_id == "irb6-0000"][:3]
+    with Store(tmp_path / "store.sqlite") as s:
+        for j in jobs:
+            s.add(j, {"status": "ok", "duration_s": 1.0, "duration_feasible_s": 1.0, "compute_time_s": 0.1})
+        export(s, tmp_path)
+    clone = tmp_path / "clone"
+    clone.mkdir()
+    raw = (tmp_path / "jobs.csv").read_bytes()
+    damaged = {"truncated": raw[:-40], "status": raw.replace(b",ok,", b",banana,", 2).replace(b",banana,", b",ok,", 1),
+               "empty": b"", "binary": b"\xff\xfe\x00garbage\n"}[damage]
+    (clone / "jobs.csv").write_bytes(damaged)
+    with pytest.raises(InvalidInputError, match=re.escape(needle)):
+        load_jobs(clone)
+
+
+def test_another_programs_sqlite_file_and_an_empty_store_are_one_line_errors(tmp_path, capsys):
+    import sqlite3
+
+    from trajopt.cli import main
+
+    other = tmp_path / "other"
+    other.mkdir()
+    with sqlite3.connect(other / "store.sqlite") as db:
+        db.execute("CREATE TABLE jobs (id INTEGER, name TEXT)")
+    empty = tmp_path / "empty"
+    Store(empty / "store.sqlite").close()
+    for args, needle in ((["suite-report", str(other)], "is not a suite store (its jobs table has no column job_key"),
+                         (["suite-report", str(empty)], "no job is stored yet (an interrupted or refused run)")):
+        assert main(args) == 2, args
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and needle in err, (args, err)
+
+
+@pytest.mark.parametrize("address", ["foo", "http://127.0.0.1:8786", "tcp://127.0.0.1", "tcp:/x:1"])
+def test_a_scheduler_address_that_is_not_tcp_host_port_is_refused_before_the_folder_is_made(tmp_path, capsys,
+                                                                                           address):
+    from trajopt.cli import main
+
+    assert main(["suite", str(SMOKE), "--out", str(tmp_path / "w"), "--scheduler", address]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--scheduler must be a Dask scheduler address tcp://HOST:PORT" in err, err
+    assert not (tmp_path / "w").exists()
+
+
+def test_a_service_that_accepts_the_connection_and_never_answers_is_a_timeout_not_a_hang(monkeypatch):
+    """Client's own timeout bounds the TCP connection, not the handshake: such a service held the suite (and SIGTERM)
+    until it closed (110 s). The connection is given SCHEDULER_ANSWER_S (here 1 s)."""
+    import socket
+    import time
+
+    from trajopt.bench.suite import runner
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    monkeypatch.setattr(runner, "SCHEDULER_ANSWER_S", 1.0)
+    t0 = time.perf_counter()
+    try:
+        with pytest.raises(TimeoutError, match="no answer within 1 s: not a Dask scheduler"):
+            runner._connect(f"tcp://127.0.0.1:{server.getsockname()[1]}")
+    finally:
+        server.close()
+    assert time.perf_counter() - t0 < 5.0

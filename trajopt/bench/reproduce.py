@@ -275,12 +275,32 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
                                 or not 1 <= workers <= MAX_WORKERS):
         raise InvalidInputError(f"workers must be an integer in [1, {MAX_WORKERS}] (processes computing rows side by "
                                 f"side), got {workers!r}")
+    if planner_acceleration_rad_s2 is not None:  # refused here, not as an error row of every thesis-planner row
+        from ..planner import PlannerOptions
+
+        try:
+            PlannerOptions(initial_acceleration_rad_s2=planner_acceleration_rad_s2)
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"--planner-acceleration (planner_acceleration_rad_s2): {exc}") from None
     thesis = task is None
     ctx = Context(robot if robot is not None else irb6(), task if task is not None else thesis_task(), quick,
                   thesis=thesis and robot is None, rows=specs, planner_acceleration_rad_s2=planner_acceleration_rad_s2)
     # the task's via points on this robot (IK, joint limits) before any row or output: an unreachable pose is one
     # error, not the same error in every row (34 of them with `--task T --robot ur5` on an IRB-6 task file)
     ctx.joint_points  # noqa: B018 - a cached property: computed (and checked) here, once
+    needed, todo = set(), list(keys)
+    while todo:  # the rows run: those asked for and those they derive from
+        key = todo.pop()
+        if key not in needed:
+            needed.add(key)
+            source = specs[key].source_row
+            if source is not None and source in specs:
+                todo.append(source)
+    planner_rows = sorted(k for k in needed if specs[k].method == "ap")
+    if planner_rows and ctx.robot.limits.qdd_max_rad_s2 is None and planner_acceleration_rad_s2 is None:
+        raise InvalidInputError(f"robot {ctx.robot.name!r} has no joint acceleration limits: the thesis planner's rows "
+                                f"({', '.join(planner_rows[:4])}{' ...' if len(planner_rows) > 4 else ''}) need "
+                                "--planner-acceleration A [rad/s^2] (planner_acceleration_rad_s2)")
     out = prepare_out_dir(out_dir, OWNED_OUTPUTS)
     if not ctx.thesis:  # the expected verdicts are the thesis task's; elsewhere the table reports, not judges
         specs = {k: replace(r, expected_verdict="", expected_reason="") for k, r in specs.items()}

@@ -44,13 +44,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ...core.errors import InvalidInputError
+from ...core.errors import InvalidInputError, fmt_number
 from ...core.result import ConstraintSet
 
 USES = ("retime", "warm_start", "via_speeds", "deviation_bound")
 SPACES = ("joint", "cartesian")
 TOP_KEYS = {"name", "description", "constraint_sets", "settings", "generators", "methods"}
 SETTINGS_KEYS = {"timeout_s", "memory_limit_mb", "store_trajectories"}
+# beyond these a value is a mistake: 1e300 s and 1e18 MiB overflowed the job executor (every job "crashed", exit 0),
+# and 1e15 draws per point made the generator run for days before refusing an impossible bound
+MAX_TIMEOUT_S = 7.0 * 24 * 3600  # [s] a week per job
+MAX_MEMORY_LIMIT_MB = 16 * 1024 * 1024  # [MiB] 16 TiB
+MAX_DRAWS = 1_000_000  # configurations per via point (10,000 by default)
 GENERATOR_KEYS = {"name", "robot", "seed", "n_tasks", "n_points", "movel_fraction", "space", "margin",
                   "min_hand_distance_m", "max_gravity_ratio", "max_draws", "obstacles", "obstacle_radius_m"}
 METHOD_KEYS = {"key", "method", "options", "constraint_sets", "sweep", "source", "use", "optimum"}
@@ -263,13 +268,13 @@ class SuiteConfig:
         s = data.get("settings", {})
         _table(where, "settings", s)
         _unknown(where, "settings.", s, SETTINGS_KEYS)
-        timeout_s = _num(where, "settings.timeout_s", s.get("timeout_s", 600.0), lo=0.0)
+        timeout_s = _num(where, "settings.timeout_s", s.get("timeout_s", 600.0), lo=0.0, hi=MAX_TIMEOUT_S)
         if timeout_s <= 0.0:
             raise InvalidInputError(f"{where}: settings.timeout_s must be > 0 s (a job's wall-time limit), got "
                                     f"{s.get('timeout_s')!r}")
         settings = Settings(timeout_s=timeout_s,
                             memory_limit_mb=int(_num(where, "settings.memory_limit_mb", s.get("memory_limit_mb", 4000),
-                                                     lo=100)),
+                                                     lo=100, hi=MAX_MEMORY_LIMIT_MB)),
                             store_trajectories=_bool(where, "settings.store_trajectories",
                                                      s.get("store_trajectories", False)))
         for part in ("generators", "methods"):
@@ -300,7 +305,8 @@ class SuiteConfig:
                 space=str(g.get("space", "joint")), margin=_num(where, label + ".margin", g.get("margin", 0.1)),
                 min_hand_distance_m=_num(where, label + ".min_hand_distance_m", g.get("min_hand_distance_m", 0.2)),
                 max_gravity_ratio=_num(where, label + ".max_gravity_ratio", g.get("max_gravity_ratio", 0.8)),
-                max_draws=int(_num(where, label + ".max_draws", g.get("max_draws", 10000), integer=True, lo=1)),
+                max_draws=int(_num(where, label + ".max_draws", g.get("max_draws", 10000), integer=True, lo=1,
+                                   hi=MAX_DRAWS)),
                 obstacles=int(_num(where, label + ".obstacles", g.get("obstacles", 0), integer=True, lo=0)),
                 obstacle_radius_m=_radius_range(where, label + ".obstacle_radius_m",
                                                 g.get("obstacle_radius_m", [0.05, 0.15]))))
@@ -366,7 +372,8 @@ def _bool(where: str, label: str, value: Any) -> bool:
     return value
 
 
-def _num(where: str, label: str, value: Any, *, integer: bool = False, lo: float | None = None) -> float:
+def _num(where: str, label: str, value: Any, *, integer: bool = False, lo: float | None = None,
+         hi: float | None = None) -> float:
     ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
     if ok and integer:
         ok = float(value).is_integer()
@@ -375,4 +382,6 @@ def _num(where: str, label: str, value: Any, *, integer: bool = False, lo: float
                                 f"{value!r}")
     if lo is not None and value < lo:
         raise InvalidInputError(f"{where}: {label} must be >= {lo:g}, got {value!r}")
+    if hi is not None and value > hi:
+        raise InvalidInputError(f"{where}: {label} must be <= {fmt_number(hi)}, got {fmt_number(value)}")
     return float(value)

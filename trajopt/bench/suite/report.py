@@ -245,6 +245,11 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
 
         raise InvalidInputError(f"{out} is a file; give the suite folder that `trajopt suite --out DIR` wrote")
     df = load_jobs(out)
+    if df.empty:
+        from ...core.errors import InvalidInputError
+
+        raise InvalidInputError(f"{out}: no job is stored yet (an interrupted or refused run); run `trajopt suite "
+                                f"CONFIG --out {out}` to complete it, then report")
     if (out / STORE_NAME).exists():
         with Store(out / STORE_NAME) as s:
             meta = s.meta()

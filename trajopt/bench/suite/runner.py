@@ -20,6 +20,7 @@ import os
 import shlex
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -207,14 +208,57 @@ def _sigint_ignored_here():
             signal.signal(signal.SIGINT, old)
 
 
+SCHEDULER_TIMEOUT_S = 5.0  # [s] to connect to a given scheduler
+SCHEDULER_ANSWER_S = 15.0  # [s] for it to answer the Client's handshake
+
+
+def check_scheduler_address(scheduler: str) -> None:
+    """Refuse a scheduler address that is not ``tcp://host:port`` (or ``tls://``), before any connection."""
+    import re
+
+    if not isinstance(scheduler, str) or not re.fullmatch(r"(tcp|tls)://[^\s/:]+(:\d{1,5})", scheduler.strip()):
+        raise InvalidInputError(f"--scheduler must be a Dask scheduler address tcp://HOST:PORT (e.g. "
+                                f"tcp://127.0.0.1:8786), got {scheduler!r:.60}")
+
+
+def _connect(scheduler: str):
+    """A Client of the scheduler, or TimeoutError when it has not answered within ``SCHEDULER_ANSWER_S``.
+
+    Client's own timeout bounds the TCP connection, not the handshake: a service that accepts the connection and
+    never answers held it (and SIGTERM) until that service closed, 110 s later. The Client is made in a daemon thread
+    that is left behind when it does not answer.
+    """
+    from distributed import Client
+
+    box: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s")
+        except BaseException as exc:  # handed to the caller
+            box["error"] = exc
+
+    thread = threading.Thread(target=connect, name="trajopt-scheduler-connect", daemon=True)
+    thread.start()
+    thread.join(SCHEDULER_ANSWER_S)
+    if thread.is_alive():
+        raise TimeoutError(f"no answer within {SCHEDULER_ANSWER_S:g} s: not a Dask scheduler?")
+    if "error" in box:
+        raise box["error"]
+    return box["client"]
+
+
 def _start_client(scheduler: str | None, workers: int, memory_limit_mb: int, say: Callable[..., Any]):
     from distributed import Client, LocalCluster
 
     if scheduler:
+        check_scheduler_address(scheduler)
         try:
-            client = Client(scheduler, timeout="5s")
-        except (OSError, TimeoutError) as exc:
-            raise InvalidInputError(f"--scheduler {scheduler}: cannot connect ({exc}); check the address and that "
+            client = _connect(scheduler)
+        except (OSError, TimeoutError, ValueError, MemoryError, RuntimeError) as exc:
+            # a service that is not a Dask scheduler answers with bytes that decode as a 3 EiB message
+            reason = "not a Dask scheduler" if isinstance(exc, MemoryError) else f"{type(exc).__name__}: {exc}"[:120]
+            raise InvalidInputError(f"--scheduler {scheduler}: cannot connect ({reason}); check the address and that "
                                     "`dask scheduler` runs there") from None
         return client, None
     # the workers' logs at CRITICAL only: a job's failure is its row (the guarded executor, KilledWorker), and at
@@ -277,6 +321,8 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
         raise InvalidInputError(f"--workers must be in [1, {MAX_WORKERS_PER_CORE * cores}] (local processes, at most "
                                 f"{MAX_WORKERS_PER_CORE} per core; this machine has {cores}), got {workers}; for more, "
                                 "start a Dask cluster and pass --scheduler")
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     out, resuming = prepare_out_dir(out_dir, force)
     tasks = generated_tasks(config)
     jobs = expand_jobs(config, tasks, check_options=check_options)

@@ -83,7 +83,10 @@ class Store:
                 if column not in have:
                     self.db.execute(f"ALTER TABLE jobs ADD COLUMN {column} {_sql_type(column)}")
             self.db.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT)")
-        except sqlite3.DatabaseError as exc:  # not an SQLite file (or a damaged one)
+            missing = [c for c in _FIELDS if c not in have and c not in RESOLUTION_COLUMNS]
+            if missing:  # another program's SQLite file with a table of the same name
+                raise sqlite3.DatabaseError(f"its jobs table has no column {', '.join(missing[:3])}")
+        except sqlite3.DatabaseError as exc:  # not an SQLite file (or a damaged one, or another program's)
             self.db.close()
             from ...core.errors import InvalidInputError
 
@@ -227,13 +230,34 @@ def read_csv_rows(csv_path: str | Path):
     """The rows of an exported ``jobs.csv`` as the store holds them (empty text as "", numbers as numbers)."""
     import pandas as pd
 
-    df = pd.read_csv(csv_path, keep_default_na=False, na_values={c: [""] for c in _REAL | _INT
-                                                                 | {"t_star_s", "ratio_to_optimum"}})
+    from ...core.errors import InvalidInputError
+    from ...core.result import Status
+    from .jobs import RUNNER_STATUSES
+
+    restore = "restore the file from the suite's export or start over with --force"
+    try:
+        raw = Path(csv_path).read_bytes()
+        raw.decode("utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidInputError(f"{csv_path}: not a suite export ({type(exc).__name__}); {restore}") from None
+    if not raw.strip():
+        raise InvalidInputError(f"{csv_path}: the file is empty, not a suite export; {restore}")
+    if not raw.endswith(b"\n"):  # pandas ends an export with a newline: a file cut inside a row is not complete
+        raise InvalidInputError(f"{csv_path}: the file ends inside a row (truncated?); {restore}")
+    try:
+        df = pd.read_csv(csv_path, keep_default_na=False, na_values={c: [""] for c in _REAL | _INT
+                                                                     | {"t_star_s", "ratio_to_optimum"}})
+    except (ValueError, pd.errors.ParserError) as exc:  # EmptyDataError is a ValueError
+        raise InvalidInputError(f"{csv_path}: not a suite export ({str(exc)[:80]}); {restore}") from None
     missing = [c for c in _FIELDS if c not in df.columns and c != "finished_at" and c not in RESOLUTION_COLUMNS]
     if missing:
-        from ...core.errors import InvalidInputError
-
         raise InvalidInputError(f"{csv_path}: not a suite export (missing columns {', '.join(missing)})")
+    statuses = {x.value for x in Status} | set(RUNNER_STATUSES)
+    bad_status = ~df["status"].astype(str).isin(statuses)
+    if bad_status.any():
+        i = int(bad_status.to_numpy().argmax())
+        raise InvalidInputError(f"{csv_path}: line {i + 2}, column status: {str(df['status'].iloc[i])[:40]!r} is not a "
+                                f"status ({', '.join(sorted(statuses))}); {restore}")
     for column in RESOLUTION_COLUMNS:  # an export made before these columns
         if column not in df.columns:
             df[column] = float("nan")
@@ -241,8 +265,6 @@ def read_csv_rows(csv_path: str | Path):
         values = pd.to_numeric(df[column], errors="coerce")
         bad = values.isna() & df[column].notna()  # a text where a number belongs (the CSV was edited or damaged)
         if bad.any():
-            from ...core.errors import InvalidInputError
-
             i = int(bad.to_numpy().argmax())
             raise InvalidInputError(f"{csv_path}: line {i + 2}, column {column}: {str(df[column].iloc[i])[:40]!r} "
                                     "is not a number; restore the file from the suite's export or start over "
