@@ -113,8 +113,13 @@ def test_rerun_replaces_what_it_owns(tmp_path):
     out = tmp_path / "out"
     run_reproduce(out, rows=["ila_a", "ila_b"], figures=False, progress=lambda *a, **k: None)
     (out / "notes.txt").write_text("mine")
+    (out / "trajectories" / "mine.csv").write_text("mine")  # the user's files beside the rows' (removed before)
+    (out / "figures").mkdir()
+    (out / "figures" / "my.png").write_text("mine")
+    (out / "figures" / "path_ila_b.png").write_text("an earlier run's figure")
     run_reproduce(out, rows=["ila_a"], figures=False, progress=lambda *a, **k: None)
-    assert sorted(p.name for p in (out / "trajectories").iterdir()) == ["ila_a.csv"]
+    assert sorted(p.name for p in (out / "trajectories").iterdir()) == ["ila_a.csv", "mine.csv"]
+    assert sorted(p.name for p in (out / "figures").iterdir()) == ["my.png"]
     assert (out / "notes.txt").read_text() == "mine"
 
 

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from trajopt.bench.sweep import SWEEP_COLUMNS, SweepConfig, run_epsilon_sweep
 
@@ -149,3 +150,31 @@ def test_a_script_without_a_main_guard_runs_once(tmp_path):
                        timeout=600, cwd=tmp_path)
     assert p.returncode == 0, p.stderr[-2000:]
     assert p.stdout.count("TOP LEVEL") == 1 and "ROWS 1" in p.stdout, p.stdout
+
+
+def test_an_interrupted_sweep_writes_its_rows_as_partial_and_no_complete_looking_csv(tmp_path, monkeypatch):
+    """An interrupted sweep wrote sweep.csv under its final name (27 of 63 rows, nothing marking it partial) and the
+    script exited 130 after SIGTERM. Its rows now go to sweep.partial.csv, an earlier sweep.csv is removed, and the
+    signal is recorded for the exit code (143); the next complete run writes sweep.csv and removes the partial file."""
+    import dataclasses
+
+    from trajopt.bench.suite import runner
+    from trajopt.core import interrupts
+
+    out = tmp_path / "sweep.csv"
+    cfg = SweepConfig(epsilons=(0.1,), frontier=False, workers=1)
+    complete = run_epsilon_sweep(cfg, out, progress=lambda *a, **k: None)
+    real = runner.run_suite
+
+    def interrupted(*args, **kwargs):
+        return dataclasses.replace(real(*args, **kwargs), interrupted_by="SIGTERM")
+
+    monkeypatch.setattr(runner, "run_suite", interrupted)
+    monkeypatch.setattr(interrupts.STATE, "signal_number", None)
+    with pytest.raises(KeyboardInterrupt, match=r"sweep interrupted by SIGTERM; 1 of 1 jobs kept .* \(no sweep.csv\)"):
+        run_epsilon_sweep(cfg, out, progress=lambda *a, **k: None)
+    assert not out.exists() and interrupts.exit_code() == 143
+    assert len(pd.read_csv(tmp_path / "sweep.partial.csv")) == len(complete)
+    monkeypatch.setattr(runner, "run_suite", real)
+    run_epsilon_sweep(cfg, out, progress=lambda *a, **k: None)
+    assert out.exists() and not (tmp_path / "sweep.partial.csv").exists()

@@ -9,15 +9,21 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from trajopt.bench.plotting import plot_time_vs_deviation, save
-from trajopt.bench.suite.plots import plot_sweep_frontier
-from trajopt.bench.suite.store import load_jobs
-from trajopt.bench.sweep import SweepConfig, run_epsilon_sweep
-from trajopt.core.errors import TrajoptError
+from trajopt.core import interrupts
 
 HERE = Path(__file__).resolve().parent
 
 if __name__ == "__main__":  # the suite engine starts worker processes that re-import this file
+    interrupts.install()  # SIGINT and SIGTERM from here on: one line, exit 130 or 143 (not a traceback while importing)
+    try:
+        from trajopt.bench.plotting import plot_time_vs_deviation, save
+        from trajopt.bench.suite.plots import plot_sweep_frontier
+        from trajopt.bench.suite.store import load_jobs
+        from trajopt.bench.sweep import SweepConfig, run_epsilon_sweep
+        from trajopt.core.errors import TrajoptError
+    except KeyboardInterrupt:
+        print("run.py: interrupted while starting; nothing was written", file=sys.stderr)
+        sys.exit(interrupts.exit_code())
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("config", nargs="?", default=HERE / "config.toml")
     parser.add_argument("--out", default=HERE / "results")
@@ -38,7 +44,7 @@ if __name__ == "__main__":  # the suite engine starts worker processes that re-i
         df = run_epsilon_sweep(config, out / "sweep.csv", scheduler=args.scheduler)
     except KeyboardInterrupt as exc:
         print(f"run.py: {exc}; run again to resume", file=sys.stderr)
-        sys.exit(130)
+        sys.exit(interrupts.exit_code())
     except TrajoptError as exc:  # a bad config, task or option: one line, exit 2
         print(f"run.py: {exc}", file=sys.stderr)
         sys.exit(2)

@@ -51,8 +51,19 @@ COLUMNS = ["row", "method", "case", "constraint_set", "compared_in", "expected_v
            "compute_time_s", "status", "source_row", "failures", "expected_reason", "thesis_compute_s",
            "thesis_deviation_cm", "thesis_time_s"]
 MAX_WORKERS = 64  # row worker processes (each imports the package and holds its own robot and results)
-OWNED_OUTPUTS = ("table.csv", "table.md", "table.partial.csv", "table.partial.md", "run.json", "trajectories",
-                 "figures", "errors")
+OWNED_OUTPUTS = ("table.csv", "table.md", "table.partial.csv", "table.partial.md", "run.json", "errors")
+
+
+def owned_outputs(row_keys: Iterable[str]) -> tuple[str, ...]:
+    """What a run writes into its folder, and a new run there replaces: the tables, each row's trajectory and figures.
+
+    Every row's, so that a run of some rows leaves none of an earlier run's other rows; a file of the user's in
+    ``trajectories/`` or ``figures/`` is kept.
+    """
+    per_row = [f"{folder}/{prefix}{key}{suffix}" for key in row_keys
+               for folder, prefix, suffix in (("trajectories", "", ".csv"), ("figures", "path_", ".png"),
+                                              ("figures", "torques_", ".png"))]
+    return OWNED_OUTPUTS + tuple(per_row)
 
 
 @dataclass
@@ -301,7 +312,7 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
         raise InvalidInputError(f"robot {ctx.robot.name!r} has no joint acceleration limits: the thesis planner's rows "
                                 f"({', '.join(planner_rows[:4])}{' ...' if len(planner_rows) > 4 else ''}) need "
                                 "--planner-acceleration A [rad/s^2] (planner_acceleration_rad_s2)")
-    out = prepare_out_dir(out_dir, OWNED_OUTPUTS)
+    out = prepare_out_dir(out_dir, owned_outputs(specs))
     if not ctx.thesis:  # the expected verdicts are the thesis task's; elsewhere the table reports, not judges
         specs = {k: replace(r, expected_verdict="", expected_reason="") for k, r in specs.items()}
         ctx.rows = specs

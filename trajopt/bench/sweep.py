@@ -12,12 +12,14 @@ CSV (one row per task, kind and epsilon) is written atomically at the end.
 from __future__ import annotations
 
 import math
+import signal
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..core import interrupts
 from ..core.errors import InvalidInputError, fmt_number
 from ..core.files import atomic_path, check_out_dir
 
@@ -230,10 +232,17 @@ def run_epsilon_sweep(config: SweepConfig, out_csv: str | Path, *, progress=prin
     keys = {j.key for j in expand_jobs(suite, check_options=False)}
     with Store(store_dir / STORE_NAME) as s:
         df = tidy(s.frame(keys))
+    partial = out_csv.with_name(f"{out_csv.stem}.partial{out_csv.suffix}")
+    if run.interrupted_by:  # what was kept, under a name that says so; no complete-looking CSV is left
+        with atomic_path(partial) as tmp:
+            df.to_csv(tmp, index=False)
+        out_csv.unlink(missing_ok=True)
+        interrupts.note_signal(signal.Signals[run.interrupted_by])  # the command line exits 130 or 143
+        raise KeyboardInterrupt(f"sweep interrupted by {run.interrupted_by}; {run.n_stored} of {run.n_jobs} jobs "
+                                f"kept in {store_dir}, their rows in {partial} (no {out_csv.name})")
     with atomic_path(out_csv) as tmp:
         df.to_csv(tmp, index=False)
+    partial.unlink(missing_ok=True)
     df.attrs["n_run"] = run.n_run
     df.attrs["interrupted_by"] = run.interrupted_by
-    if run.interrupted_by:
-        raise KeyboardInterrupt(f"sweep interrupted by {run.interrupted_by}; {run.n_stored} of {run.n_jobs} jobs kept")
     return df

@@ -68,7 +68,8 @@ def prepare_out_dir(out_dir: str | Path, owned: Iterable[str]) -> Path:
     """Check and create the output folder, and remove what an earlier run wrote there (the ``owned`` names).
 
     Files of the user's in the folder are left alone; so is everything not named in ``owned``, except the
-    temporary files of an owned output left by a run killed mid-write.
+    temporary files of an owned output left by a run killed mid-write. An owned name may be a file in a subfolder
+    (``figures/path_ap_a.png``): the user's other files there are kept.
     """
     out = check_out_dir(out_dir)
     owned = tuple(owned)
@@ -76,9 +77,11 @@ def prepare_out_dir(out_dir: str | Path, owned: Iterable[str]) -> Path:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InvalidInputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
-    for leftover in out.glob(".*.tmp*"):
-        if any(leftover.name.startswith(f".{name}.") for name in owned):
-            leftover.unlink()
+    for folder in {(out / name).parent for name in owned}:  # an owned name may lie in a subfolder (figures/x.png)
+        for leftover in folder.glob(".*.tmp*") if folder.is_dir() else ():
+            if any(leftover.name.startswith(f".{Path(name).name}.") for name in owned
+                   if (out / name).parent == folder):
+                leftover.unlink()
     for name in owned:
         p = out / name
         if p.is_dir():
