@@ -102,6 +102,8 @@ def test_default_suites_read_and_expand(smoke):
      "settings.memory_limit_mb must be <= 16777216, got 1e+18"),
     ('[[generators]]\nname = "g"\nmax_draws = 1e15\n[[methods]]\nkey = "a"\nmethod = "ap"\n',
      "max_draws must be <= 1000000, got 1e+15"),
+    ('[[generators]]\nname = "g"\n[[methods]]\nkey = "a"\nmethod = "ap"\noptions = { epsilon = 0.3 }\n'
+     'sweep = { epsilon = [0.5] }\n', "gives epsilon in both options and sweep; give it once"),
 ])
 def test_bad_suite_files_are_one_line_errors(tmp_path, text, needle):
     p = tmp_path / "bad.toml"
@@ -119,6 +121,15 @@ def test_bad_options_are_refused_before_running(smoke):
     entry = replace(smoke.methods[0], options={"colour": "red"})
     with pytest.raises(InvalidInputError, match="has no option 'colour'"):
         expand_jobs(replace(smoke, methods=(entry, *smoke.methods[1:])))
+
+
+def test_a_refused_suite_leaves_no_folder_behind(tmp_path, smoke):
+    from trajopt.bench.suite.runner import run_suite
+
+    entry = replace(smoke.methods[0], options={"colour": "red"})
+    with pytest.raises(InvalidInputError, match="has no option 'colour'"):
+        run_suite(replace(smoke, methods=(entry, *smoke.methods[1:])), tmp_path / "new", progress=lambda *a, **k: None)
+    assert not (tmp_path / "new").exists()
 
 
 def test_a_deviation_bound_entry_is_checked_with_the_bound_its_source_gives(smoke):
@@ -699,3 +710,17 @@ def test_a_service_that_accepts_the_connection_and_never_answers_is_a_timeout_no
     finally:
         server.close()
     assert time.perf_counter() - t0 < 5.0
+
+
+def test_a_folder_holding_another_suites_store_is_refused(tmp_path, smoke):
+    """Another suite's store was resumed: its rows were reported beside this suite's, with task names that repeat
+    (irb6-0000), so the optima and the ratios could come from the other suite."""
+    from trajopt.bench.suite.runner import run_suite
+
+    with Store(tmp_path / "store.sqlite") as s:
+        s.set_meta("suite", "another")
+    with pytest.raises(InvalidInputError, match=f"holds the store of suite 'another', not {smoke.name!r}; give "
+                                                "another folder, or --force"):
+        run_suite(smoke, tmp_path, progress=lambda *a, **k: None)
+    with Store(tmp_path / "store.sqlite") as s:
+        assert s.keys() == set() and s.meta()["suite"] == "another"  # refused, not overwritten

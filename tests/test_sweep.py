@@ -128,7 +128,8 @@ def test_bad_sweep_settings_are_refused_before_any_job(tmp_path):
                          ('epsilons = [0.1, "a"]', "epsilons[1] must be a finite number"),
                          ("n_epsilon = 3\nworkers = 0", "workers must be >= 1"),
                          ("suite = 0", "suite must be a non-empty string"),  # before: TypeError (Path / int)
-                         ('task = ["a.toml"]', "task must be a non-empty string")]:
+                         ('task = ["a.toml"]', "task must be a non-empty string"),
+                         ("epsilon_min = 0.2\nepsilons = [0.5]", "give epsilons or epsilon_min, not both")]:
         p = tmp_path / "sweep.toml"
         p.write_text(text + "\n" + (base if "frontier" not in text else ""))
         with pytest.raises(InvalidInputError, match=re.escape(needle)):

@@ -112,6 +112,9 @@ class SweepConfig:
 
         where = str(path)
         if "epsilons" in d:
+            both = sorted({"epsilon_min", "epsilon_max", "n_epsilon"} & set(d))
+            if both:  # one of the two would silently win
+                raise InvalidInputError(f"{where}: give epsilons or {', '.join(both)}, not both")
             values = d["epsilons"]
             if not isinstance(values, list):
                 raise InvalidInputError(f"{where}: epsilons must be a list of numbers, got {values!r}")

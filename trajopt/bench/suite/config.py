@@ -324,6 +324,8 @@ class SuiteConfig:
             for name, values in sweep.items():
                 if not isinstance(values, list) or not values:
                     raise InvalidInputError(f"{where}: {label}.sweep.{name} must be a non-empty list of values")
+                if name in options:  # one of the two would silently win
+                    raise InvalidInputError(f"{where}: {label} gives {name} in both options and sweep; give it once")
             cs = m.get("constraint_sets")
             for ref in ("source", "use"):
                 if ref in m and not isinstance(m[ref], str):

@@ -323,16 +323,21 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
                                 "start a Dask cluster and pass --scheduler")
     if scheduler is not None:
         check_scheduler_address(scheduler)
-    out, resuming = prepare_out_dir(out_dir, force)
+    if rerun is not None and not rerun.strip():
+        raise InvalidInputError("--rerun needs a piece of the messages to match, got an empty text")
+    from ...core.files import check_out_dir
+
+    check_out_dir(out_dir)
+    # the tasks and the jobs before the folder is made: a refused suite (an unknown option, a duplicate entry, an
+    # impossible generator) leaves no empty folder behind
     tasks = generated_tasks(config)
     jobs = expand_jobs(config, tasks, check_options=check_options)
     keys = [j.key for j in jobs]
     if len(set(keys)) != len(keys):
         raise InvalidInputError(f"suite {config.name!r}: two jobs have the same inputs (a method entry repeats "
                                 "another); remove the duplicate")
+    out, resuming = prepare_out_dir(out_dir, force)
     from_csv = resuming and not (out / STORE_NAME).exists()
-    if rerun is not None and not rerun.strip():
-        raise InvalidInputError("--rerun needs a piece of the messages to match, got an empty text")
     # a clone's export and report are read before a store exists: a refusal leaves the folder as it was, to be
     # imported by the next run
     clone_rows = read_csv_rows(out / "jobs.csv") if from_csv else None
@@ -343,6 +348,11 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
             n_in, n_skip = import_rows(store, clone_rows, {j.key: j for j in jobs}, clone_runs)
             progress(f"suite {config.name}: no store in {out}: {n_in} rows imported from jobs.csv"
                      + (f" ({n_skip} rows of other jobs skipped)" if n_skip else ""))
+        held = store.meta().get("suite")
+        if held is not None and held != config.name:  # its rows would be reported beside this suite's (task names
+            # such as irb6-0000 repeat from suite to suite, so their optima and ratios would mix)
+            raise InvalidInputError(f"--out {out} holds the store of suite {held!r}, not {config.name!r}; give another "
+                                    "folder, or --force to start it over")
         _write_inputs(out, config, tasks, jobs, config_text)
         store.set_meta("suite", config.name)
         if rerun is not None:
