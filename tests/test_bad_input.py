@@ -268,3 +268,21 @@ def test_reproduce_refuses_planner_settings_before_any_row(tmp_path, capsys, arg
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err, err
     assert not (tmp_path / "r").exists()
+
+
+def test_suite_and_reproduce_errors_name_the_file_they_come_from(tmp_path, capsys):
+    """An entry's option refused while the suite's jobs are built, and a task's point outside another robot's limits,
+    were one line that named no file."""
+    root = Path(__file__).resolve().parents[1]
+    suite = tmp_path / "v.toml"
+    suite.write_text('name = "v"\n[[generators]]\nname = "irb6"\nrobot = "irb6"\nn_tasks = 1\nn_points = 3\n'
+                     '[[methods]]\nkey = "a"\nmethod = "ap"\noptions = { variant = "lisitng" }\n')
+    task = root / "experiments" / "tasks" / "ur5_four_points.toml"
+    for args, needle in ((["suite", str(suite), "--out", str(tmp_path / "s")],
+                          f"{suite}: unknown variant 'lisitng'; valid: listing, text"),
+                         (["reproduce", "--out", str(tmp_path / "r"), "--quick", "--rows", "ila_a", "--task", str(task),
+                           "--robot", "irb6"], f"{task}: P1: theta2 = -19.12 deg is outside [50.0, 130.0] deg")):
+        assert main(args) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and needle in err, err
+    assert not (tmp_path / "s").exists() and not (tmp_path / "r").exists()

@@ -17,8 +17,13 @@ def _cmd_suite(args) -> int:
     text = Path(args.config).read_text(encoding="utf-8")
     if args.rerun is not None and args.force:
         raise InvalidInputError("--rerun and --force contradict each other: --force starts over")
-    run = run_suite(config, args.out, scheduler=args.scheduler, workers=args.workers, force=args.force,
-                    config_text=text, progress=lambda *a, **k: print(*a, **k, flush=True), rerun=args.rerun)
+    try:
+        run = run_suite(config, args.out, scheduler=args.scheduler, workers=args.workers, force=args.force,
+                        config_text=text, progress=lambda *a, **k: print(*a, **k, flush=True), rerun=args.rerun)
+    except InvalidInputError as exc:  # an entry's options, a generator's bounds: the message names the suite file
+        if str(exc).startswith(("--", str(args.config))):
+            raise
+        raise InvalidInputError(f"{args.config}: {exc}") from None
     if run.interrupted_by:
         return run.exit_code
     print(f"report: trajopt suite-report {args.out}")
