@@ -104,6 +104,12 @@ def test_default_suites_read_and_expand(smoke):
      "max_draws must be <= 1000000, got 1e+15"),
     ('[[generators]]\nname = "g"\n[[methods]]\nkey = "a"\nmethod = "ap"\noptions = { epsilon = 0.3 }\n'
      'sweep = { epsilon = [0.5] }\n', "gives epsilon in both options and sweep; give it once"),
+    ('[[generators]]\nname = "g"\n[[methods]]\nkey = 7\nmethod = "ap"\n',
+     "methods[0].key must be a text (in quotes), got 7"),
+    ('[[generators]]\nname = "g"\nseed = 1e30\n[[methods]]\nkey = "a"\nmethod = "ap"\n',
+     "generators[0].seed must be an integer >= 0 (a numpy.random seed), got 1e+30"),
+    ('description = { a = 1 }\n[[generators]]\nname = "g"\n[[methods]]\nkey = "a"\nmethod = "ap"\n',
+     "description must be a text (in quotes)"),
 ])
 def test_bad_suite_files_are_one_line_errors(tmp_path, text, needle):
     p = tmp_path / "bad.toml"

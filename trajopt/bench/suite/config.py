@@ -297,12 +297,14 @@ class SuiteConfig:
                 raise InvalidInputError(f"{where}: {label}.obstacle_radius_m is given but obstacles is "
                                         f"{g.get('obstacles', 0)!r}; set obstacles (spheres per task) or remove it")
             gens.append(GeneratorConfig(
-                name=str(g.get("name", f"gen{k}")), robot=str(g.get("robot", "irb6")),
-                seed=int(_num(where, label + ".seed", g.get("seed", 0), integer=True, lo=0)),
+                name=_text(where, label + ".name", g.get("name", f"gen{k}")),
+                robot=_text(where, label + ".robot", g.get("robot", "irb6")),
+                seed=_seed(where, label + ".seed", g.get("seed", 0)),
                 n_tasks=int(_num(where, label + ".n_tasks", g.get("n_tasks", 10), integer=True)),
                 n_points=(n_points[0], n_points[1]),
                 movel_fraction=_num(where, label + ".movel_fraction", g.get("movel_fraction", 0.5)),
-                space=str(g.get("space", "joint")), margin=_num(where, label + ".margin", g.get("margin", 0.1)),
+                space=_text(where, label + ".space", g.get("space", "joint")),
+                margin=_num(where, label + ".margin", g.get("margin", 0.1)),
                 min_hand_distance_m=_num(where, label + ".min_hand_distance_m", g.get("min_hand_distance_m", 0.2)),
                 max_gravity_ratio=_num(where, label + ".max_gravity_ratio", g.get("max_gravity_ratio", 0.8)),
                 max_draws=int(_num(where, label + ".max_draws", g.get("max_draws", 10000), integer=True, lo=1,
@@ -331,14 +333,16 @@ class SuiteConfig:
                 if ref in m and not isinstance(m[ref], str):
                     raise InvalidInputError(f"{where}: {label}.{ref} must be a string, got {m[ref]!r:.40}")
             methods.append(MethodEntry(
-                key=str(m["key"]), method=str(m["method"]), options=dict(options),
+                key=_text(where, label + ".key", m["key"]), method=_text(where, label + ".method", m["method"]),
+                options=dict(options),
                 constraint_sets=None if cs is None else tuple(_str_list(where, label + ".constraint_sets", cs)),
                 sweep={n: tuple(v) for n, v in sweep.items()}, source=m.get("source"), use=m.get("use"),
                 optimum=_bool(where, label + ".optimum", m.get("optimum", False))))
         if not methods:
             raise InvalidInputError(f"{where}: no [[methods]] entry")
-        return cls(name=str(data.get("name", default_name)), generators=tuple(gens), methods=tuple(methods),
-                   constraint_sets=sets, settings=settings, description=str(data.get("description", "")))
+        return cls(name=_text(where, "name", data.get("name", default_name)), generators=tuple(gens),
+                   methods=tuple(methods), constraint_sets=sets, settings=settings,
+                   description=_text(where, "description", data.get("description", "")))
 
 
 def _radius_range(where: str, label: str, value: Any) -> tuple[float, float]:
@@ -372,6 +376,21 @@ def _bool(where: str, label: str, value: Any) -> bool:
     if not isinstance(value, bool):
         raise InvalidInputError(f"{where}: {label} must be true or false, got {value!r}")
     return value
+
+
+def _text(where: str, label: str, value: Any) -> str:
+    """A text of the suite file (a name, a key, a method), not a number or a table made into one."""
+    if not isinstance(value, str):
+        raise InvalidInputError(f"{where}: {label} must be a text (in quotes), got {fmt_number(value)}"[:200])
+    return value
+
+
+def _seed(where: str, label: str, value: Any) -> int:
+    """A generator's seed: an integer >= 0 as written (1e30 is a float, not a seed)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise InvalidInputError(f"{where}: {label} must be an integer >= 0 (a numpy.random seed), got "
+                                f"{fmt_number(value)}"[:200])
+    return int(_num(where, label, value, integer=True, lo=0))
 
 
 def _num(where: str, label: str, value: Any, *, integer: bool = False, lo: float | None = None,
