@@ -286,3 +286,14 @@ def test_suite_and_reproduce_errors_name_the_file_they_come_from(tmp_path, capsy
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and needle in err, err
     assert not (tmp_path / "s").exists() and not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("args", [["suite", "x.toml", "--workers", "abc"], ["reproduce", "--workers", "1.5"],
+                                  ["plann"], ["plan"]])
+def test_a_command_line_argparse_refuses_is_one_line_too(capsys, args):
+    """argparse printed its usage before its error (four lines for --workers abc)."""
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("trajopt: error: trajopt") and "--help" in err, err

@@ -6,6 +6,7 @@ import argparse
 import math
 import os
 import sys
+from typing import NoReturn
 
 from ..core.errors import TrajoptError
 
@@ -31,9 +32,19 @@ def _cmd_methods(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, whose refusals are one line (exit 2) like the package's own.
+
+    argparse printed its usage first, so ``--workers abc`` gave four lines.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"trajopt: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``trajopt`` command."""
-    parser = argparse.ArgumentParser(prog="trajopt", description=__doc__)
+    parser = _Parser(prog="trajopt", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="print the IRB-6 model summary and the IK of the thesis task")
     p.set_defaults(func=_cmd_info)

@@ -11,6 +11,12 @@ import numpy as np
 from matplotlib.ticker import FormatStrFormatter
 
 
+def _legend(ax, **kwargs) -> None:
+    """A legend when something is labelled (a suite whose every job failed has nothing to plot: no warning)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kwargs)
+
+
 def _plain_log_ticks(axis) -> None:
     axis.set_major_formatter(FormatStrFormatter("%.3g"))
     axis.set_minor_formatter(FormatStrFormatter("%.3g"))
@@ -36,7 +42,7 @@ def plot_ratio_vs_deviation(df, title: str = ""):
     ax.set_yscale("log")
     _plain_log_ticks(ax.yaxis)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="best")
+    _legend(ax, fontsize=7, loc="best")
     ax.set_title(title or "time ratio against deviation")
     fig.tight_layout()
     return fig
@@ -56,7 +62,7 @@ def plot_ratio_ecdf(df, title: str = ""):
     ax.set_xlabel("T / T*")
     ax.set_ylabel("fraction of tasks")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="lower right")
+    _legend(ax, fontsize=7, loc="lower right")
     ax.set_title(title or "empirical CDF of T / T*")
     fig.tight_layout()
     return fig
@@ -91,7 +97,7 @@ def plot_sweep_frontier(df, title: str = "", max_tasks: int = 8):
     ax.set_xlabel("max hand deviation from the straight segments [cm]")
     ax.set_ylabel("feasible motion time [s]")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=6, loc="best")
+    _legend(ax, fontsize=6, loc="best")
     ax.set_title(title or "shape factor: time against deviation, with the deviation-bounded optimum")
     fig.tight_layout()
     return fig
