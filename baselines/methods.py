@@ -130,6 +130,9 @@ class ToppOptions:
 
     def __post_init__(self):
         check_field_types(self)
+        if not self.reference_visits_via_points and self.reference_trajectory is None:  # it was silently ignored
+            raise InvalidInputError("TOPP: reference_visits_via_points = false describes a reference_trajectory; "
+                                    "give one, or leave the option out (a spline visits its via points)")
 
 
 def _topp(solver: str):

@@ -98,9 +98,12 @@ CASES = {  # name: (task file text or None, extra CLI arguments, what the one er
     "reference trajectory as text": (_two(GOOD), ["--method", "toppra", "-o", "reference_trajectory=abc"],
                                      "option reference_trajectory must be a trajopt.core.trajectory.Trajectory or "
                                      "None, got the text 'abc'"),
+    "reference_visits without a reference": (_two(GOOD), ["--method", "toppra", "-o",
+                                                          "reference_visits_via_points=false"],
+                                             "reference_visits_via_points = false describes a reference_trajectory"),
     "ila added point as text": (_two(GOOD), ["--method", "ila", "-o", "added_point=given", "-o",
                                              "added_point_q_rad=abc"],
-                                "ILA: added_point_q_rad [rad] must be 6 numbers, got 'abc'"),
+                                "ILA: added_point_q_rad [rad] must be 6 real numbers, got 'abc'"),
     "initial speed 1e-300": (_two(GOOD), ["-o", "initial_speed_rad_s=1e-300"],
                              "initial_speed_rad_s must be a value in [0.001, 10000], got 1e-300"),
     "fixed duration 1e300": (_two(GOOD), ["-o", "fixed_durations_s=1e300"],

@@ -52,3 +52,21 @@ def test_readme_python_example_runs():
     assert abs(float(duration) - 1.7285) < 1e-4  # oracle, case A (listing)
     # motor 3 reaches 1.032 x its limit: outside the 1 % tolerance; 1.3 % slower keeps every limit
     assert passed == "False" and peak == "1.032" and abs(float(feasible) - 1.7503) < 1e-4
+
+
+def test_an_interrupt_is_one_line_on_stderr_and_ends_the_open_progress_line_on_stdout(capsys, monkeypatch):
+    """The interrupt line began with a newline on stderr (two lines) to end a progress line that stdout holds."""
+    from trajopt.cli import main
+    from trajopt.cli import plan as cli_plan
+    from trajopt.core import interrupts
+
+    def interrupted(args):
+        print("[ 3/34] ap_plus_b ...", end="")
+        interrupts.keep("kept 2 of 34 rows in out/table.partial.csv")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli_plan, "_cmd_plan", interrupted)
+    assert main(["plan", "task.toml", "--out", "o"]) == 130
+    out, err = capsys.readouterr()
+    assert out == "[ 3/34] ap_plus_b ...\n"
+    assert err == "trajopt: interrupted (SIGINT); kept 2 of 34 rows in out/table.partial.csv\n"

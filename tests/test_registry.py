@@ -266,6 +266,10 @@ def test_robot_batch_calls_refuse_non_finite_and_ill_formed_samples():
         robot.mechanical_energy(np.zeros(5), np.zeros(5))
     with pytest.raises(InvalidInputError, match="q must be finite"):
         robot.motor_angles(np.full(6, np.nan))
+    with pytest.raises(InvalidInputError, match="q must be 6 real numbers"):  # the imaginary part was dropped
+        robot.forward_kinematics(np.zeros(6) + 1j)
+    with pytest.raises(InvalidInputError, match="Q must be numbers of shape"):
+        robot.hand_positions(Q + 1j)
 
 
 def test_paths_trajectories_and_csv_files_refuse_what_they_cannot_hold(tmp_path):

@@ -85,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"trajopt: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"\ntrajopt: interrupted ({'SIGTERM' if interrupts.exit_code() == 143 else 'SIGINT'}); "
+        print(flush=True)  # ends a progress line left open on stdout ("[ 3/34] ap_plus_b ..."); stderr gets one line
+        print(f"trajopt: interrupted ({'SIGTERM' if interrupts.exit_code() == 143 else 'SIGINT'}); "
               f"{interrupts.summary()}", file=sys.stderr)
         return interrupts.exit_code()
     finally:

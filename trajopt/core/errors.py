@@ -69,9 +69,11 @@ def check_vector(name: str, value, size: int):
     import numpy as np
 
     try:
+        if np.iscomplexobj(value):  # numpy would drop the imaginary part with only a warning
+            raise TypeError("complex")
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
-        raise InvalidInputError(f"{name} must be {size} numbers, got {value!r:.80}") from None
+        raise InvalidInputError(f"{name} must be {size} real numbers, got {value!r:.80}") from None
     if arr.shape != (size,):
         raise InvalidInputError(f"{name} must have {size} values, got shape {arr.shape}: {fmt_values(arr.ravel())}")
     if not np.all(np.isfinite(arr)):

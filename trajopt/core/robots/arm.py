@@ -157,6 +157,8 @@ class Arm:
     def _check_batch(self, name: str, X) -> np.ndarray:
         """``X`` as a finite (N, nq) float array, or InvalidInputError naming the first bad sample."""
         try:
+            if np.iscomplexobj(X):  # numpy would drop the imaginary part with only a warning
+                raise TypeError("complex")
             X = np.atleast_2d(np.asarray(X, dtype=float))
         except (TypeError, ValueError):
             raise InvalidInputError(f"{self.name}: {name} must be numbers of shape (N, {self.nq}), got "
