@@ -53,5 +53,6 @@ if __name__ == "__main__":  # the suite engine starts worker processes that re-i
         frontier = df[(df.kind == "casadi_frontier") & (df.status == "ok")]
         save(plot_time_vs_deviation(ap, frontier), out / "time_vs_deviation.png")
     else:
-        save(plot_sweep_frontier(load_jobs(out / "sweep_store")), out / "time_vs_deviation.png")
+        jobs = load_jobs(out / "sweep_store")  # this sweep's jobs only: the store keeps those of earlier configs too
+        save(plot_sweep_frontier(jobs[jobs["job_key"].isin(df["job_key"])]), out / "time_vs_deviation.png")
     print(f"{len(df)} rows in {out / 'sweep.csv'}; plot in {out / 'time_vs_deviation.png'}")
