@@ -129,6 +129,19 @@ def test_bad_options_are_refused_before_running(smoke):
         expand_jobs(replace(smoke, methods=(entry, *smoke.methods[1:])))
 
 
+def test_an_entry_whose_use_its_method_cannot_take_or_an_unknown_set_is_named_as_written(smoke):
+    """Both named what the user did not write: the internal option (no option 'max_deviation_m') or no set at all."""
+    ap = smoke.methods[0]
+    ila = replace(ap, key="ila_bounded", method="ila", options={}, source=ap.key, use="deviation_bound")
+    with pytest.raises(InvalidInputError, match="method entry 'ila_bounded': use = 'deviation_bound' needs a method "
+                                                r"taking max_deviation_m \(ap_plus, casadi\), not 'ila'"):
+        expand_jobs(replace(smoke, methods=(ap, ila)))
+    speedy = replace(ap, constraint_sets=("speedy",))
+    with pytest.raises(InvalidInputError, match=r"unknown constraint set 'speedy'; valid sets: speed\+acceleration, "
+                                                r"torque, torque\+speed"):
+        expand_jobs(replace(smoke, methods=(speedy,)))
+
+
 def test_a_refused_suite_leaves_no_folder_behind(tmp_path, smoke):
     from trajopt.bench.suite.runner import run_suite
 

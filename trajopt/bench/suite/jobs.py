@@ -126,6 +126,11 @@ def _sets_of(entry: MethodEntry, suite_sets: tuple[str, ...]) -> list[str]:
     wanted = list(entry.constraint_sets) if entry.constraint_sets is not None else list(suite_sets)
     if "constraint_set" in entry.options:
         wanted = [str(entry.options["constraint_set"])]
+    known = {c.value for c in ConstraintSet}
+    unknown = [c for c in wanted if c not in known]
+    if unknown:
+        raise InvalidInputError(f"method entry {entry.key!r}: unknown constraint set {unknown[0]!r:.40}; valid sets: "
+                                f"{', '.join(sorted(known))}")
     sets = [c for c in wanted if c in enforced]
     if not sets:  # e.g. ILA (speed+acceleration): its own set, if it is compared in one of the wanted sets
         sets = [c for c in enforced if ConstraintSet(c).comparison_set.value in wanted]
@@ -174,6 +179,15 @@ def expand_jobs(config: SuiteConfig, tasks: list[GeneratedTask] | None = None, *
             # a ``deviation_bound`` entry gets its bound from its source's result at run time: checked with a
             # placeholder bound, so that options needing one (``local_deviation_margins``) are checked too
             bound = {"max_deviation_m": PROBE_DEVIATION_M} if entry.use == "deviation_bound" else {}
+            needed = {"deviation_bound": "max_deviation_m", "retime": "reference_trajectory",
+                      "warm_start": "warm_start", "via_speeds": "via_velocities_rad_s"}.get(entry.use or "")
+            fields = {f.name for f in spec.option_fields()}
+            if needed is not None and needed not in fields:  # (named the internal option the use sets)
+                from ..registry import METHODS
+
+                having = [m.name for m in METHODS.values() if needed in {f.name for f in m.option_fields()}]
+                raise InvalidInputError(f"method entry {entry.key!r}: use = {entry.use!r} needs a method taking "
+                                        f"{needed} ({', '.join(having)}), not {entry.method!r}")
             for values in entry.variants():
                 spec.make_options({**entry.options, **values, **bound})
     jobs: list[Job] = []
