@@ -84,7 +84,7 @@ def check_field_types(options: Any) -> None:
     """Refuse a scalar field of the wrong type, naming the options class and the option; make numpy scalars plain.
 
     Raises:
-        InvalidInputError: e.g. ``PlannerOptions: epsilon must be a number, got the text '0.1'``.
+        InvalidInputError: e.g. ``PlannerOptions: option epsilon must be a number, got the text '0.1'``.
     """
     cls: Any = type(options)
     for name, kind, optional in scalar_fields(cls):
