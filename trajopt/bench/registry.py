@@ -31,6 +31,11 @@ def get_method(name: str) -> MethodSpec:
     return spec
 
 
+def methods_with_option(option: str) -> list[str]:
+    """The names of the methods that have an option called ``option`` (for messages naming where it applies)."""
+    return [m.name for m in METHODS.values() if option in {f.name for f in m.option_fields()}]
+
+
 def make_options(name: str, values: Mapping[str, Any] | None = None) -> Any:
     """The options of method ``name`` with ``values`` (text or Python values) replacing the defaults."""
     return get_method(name).make_options(values)

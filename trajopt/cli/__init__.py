@@ -114,6 +114,20 @@ def entry() -> None:
 MAX_MESSAGE_CHARS = 400  # an error line longer than this is cut (a 200-point task's full list helps no one)
 
 
+def check_task_on_robot(task, robot, path) -> None:
+    """The task's points and obstacles on ``robot`` (IK, joint kinds, limits), checked before any work.
+
+    An error names the task file ``path``, as :func:`~trajopt.core.tasks.load_task`'s own do.
+    """
+    from ..core.errors import InvalidInputError, JointLimitError, UnreachablePoseError
+
+    try:
+        task.joint_points(robot)
+        task.check_obstacles(robot)
+    except (InvalidInputError, JointLimitError, UnreachablePoseError) as exc:
+        raise type(exc)(f"{path}: {exc}") from None
+
+
 def one_line(message: str) -> str:
     """The message on one line, cut to MAX_MESSAGE_CHARS."""
     text = " ".join(message.split())

@@ -27,18 +27,25 @@ SHORTCUTS = {"variant": "variant", "epsilon": "epsilon", "tolerance": "tolerance
              "constraint_set": "constraint_set", "keep_position_limits": "keep_position_limits"}
 
 
-def _option_values(args) -> dict[str, Any]:
+def _option_values(args, spec) -> dict[str, Any]:
     """The method options of the command line: ``-o KEY=VALUE`` and the shortcut flags, each given once.
 
     An option given twice (``-o epsilon=0.1 -o epsilon=0.2``, or ``--epsilon 0.2 -o epsilon=0.3``) is refused
-    rather than one value silently winning.
+    rather than one value silently winning. A shortcut flag for a method without its option is refused naming the
+    flag as written and the methods that have it (the option list alone named ``max_deviation_m`` for
+    ``--max-deviation-cm``); an unknown ``-o`` key is left to the method's own message.
     """
+    from ..bench.registry import methods_with_option
     from ..core.errors import InvalidInputError
 
     values: dict[str, Any] = {}
     given_as: dict[str, str] = {}
+    fields = {f.name for f in spec.option_fields()}
 
-    def put(name: str, value: Any, spelled: str) -> None:
+    def put(name: str, value: Any, spelled: str, flag: str | None = None) -> None:
+        if flag is not None and name not in fields:
+            raise InvalidInputError(f"{flag} is an option of {', '.join(methods_with_option(name))}; method "
+                                    f"{spec.name!r} has none (its options: trajopt methods)")
         if name in values:
             raise InvalidInputError(f"option {name!r} is given twice ({given_as[name]} and {spelled}); give it once")
         values[name], given_as[name] = value, spelled
@@ -51,9 +58,10 @@ def _option_values(args) -> dict[str, Any]:
     for flag, name in SHORTCUTS.items():
         v = getattr(args, flag, None)
         if v is not None and v is not False:
-            put(name, v, f"--{flag.replace('_', '-')}" + ("" if v is True else f" {v}"))
+            spelled = f"--{flag.replace('_', '-')}"
+            put(name, v, spelled + ("" if v is True else f" {v}"), spelled)
     if args.keep_speed_limits:
-        put("constraint_set", "torque+speed", "--keep-speed-limits")
+        put("constraint_set", "torque+speed", "--keep-speed-limits", "--keep-speed-limits")
     d = getattr(args, "max_deviation_cm", None)
     if d is not None:
         from ..core.validation import MAX_DEVIATION_BOUND_M
@@ -61,31 +69,8 @@ def _option_values(args) -> dict[str, Any]:
         if not (math.isfinite(d) and 0.0 < d <= 100.0 * MAX_DEVIATION_BOUND_M):
             raise InvalidInputError(f"--max-deviation-cm must be a distance in (0, {100.0 * MAX_DEVIATION_BOUND_M:g}] "
                                     f"cm, got {d:g}")
-        put("max_deviation_m", d / 100.0, f"--max-deviation-cm {d:g}")
+        put("max_deviation_m", d / 100.0, f"--max-deviation-cm {d:g}", "--max-deviation-cm")
     return values
-
-
-def _check_flags_apply(args, spec) -> None:
-    """Refuse a shortcut flag (``--tolerance``, ``--max-deviation-cm``, ...) for a method without its option.
-
-    The message names the flag as written and the methods that have it (the option list alone named
-    ``max_deviation_m`` for ``--max-deviation-cm``).
-    """
-    from ..bench.registry import METHODS
-    from ..core.errors import InvalidInputError
-
-    flags = {f"--{flag.replace('_', '-')}": name for flag, name in SHORTCUTS.items()
-             if getattr(args, flag, None) not in (None, False)}
-    if getattr(args, "max_deviation_cm", None) is not None:
-        flags["--max-deviation-cm"] = "max_deviation_m"
-    if args.keep_speed_limits:
-        flags["--keep-speed-limits"] = "constraint_set"
-    fields = {f.name for f in spec.option_fields()}
-    for flag, name in flags.items():
-        if name not in fields:
-            having = [m.name for m in METHODS.values() if name in {f.name for f in m.option_fields()}]
-            raise InvalidInputError(f"{flag} is an option of {', '.join(having)}; method {spec.name!r} has none "
-                                    f"(its options: trajopt methods)")
 
 
 def _jsonable(x: Any) -> Any:
@@ -108,25 +93,23 @@ def _jsonable(x: Any) -> Any:
 
 def _cmd_plan(args) -> int:
     from ..bench.registry import get_method
-    from ..core.errors import InvalidInputError, JointLimitError, UnreachablePoseError
+    from ..core.errors import InvalidInputError
     from ..core.files import atomic_write_text, check_out_dir, prepare_out_dir
     from ..core.result import Status
     from ..core.tasks import load_task
     from ..core.validation import validate
-    from . import one_line
+    from . import check_task_on_robot, one_line
 
     spec = get_method(args.method)
-    _check_flags_apply(args, spec)
-    options = spec.make_options(_option_values(args))
+    options = spec.make_options(_option_values(args, spec))
     out = Path(args.out)
     check_out_dir(args.out)
     task = load_task(args.task)
-    try:  # the task on its robot (IK, joint kinds, limits, obstacles): an error names the file, as load_task's do
+    try:
         robot = task.build_robot()
-        task.joint_points(robot)
-        task.check_obstacles(robot)
-    except (InvalidInputError, JointLimitError, UnreachablePoseError) as exc:
-        raise type(exc)(f"{args.task}: {exc}") from None
+    except InvalidInputError as exc:  # a joint kind the file's points cannot give (q_deg on a prismatic joint)
+        raise InvalidInputError(f"{args.task}: {exc}") from None
+    check_task_on_robot(task, robot, args.task)
     print(f"{task.name}: planning with {spec.name} ({options.constraint_set.value}) ...", flush=True)
     result = spec.run(robot, task, options)
     out = prepare_out_dir(out, owned=OWNED_OUTPUTS)

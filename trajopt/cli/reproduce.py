@@ -7,10 +7,11 @@ import sys
 
 def _cmd_reproduce(args) -> int:
     from ..bench.reproduce import MAX_WORKERS, mismatches, run_reproduce
-    from ..core.errors import InvalidInputError, JointLimitError, UnreachablePoseError
+    from ..core.errors import InvalidInputError
     from ..core.files import check_out_dir
     from ..core.robots import make_robot
     from ..core.tasks import load_task
+    from . import check_task_on_robot
 
     check_out_dir(args.out)
     rows = None
@@ -29,12 +30,8 @@ def _cmd_reproduce(args) -> int:
         robot = make_robot(args.robot)
     elif task is not None:
         robot = task.build_robot()
-    if task is not None:  # the task on its robot, before any row: an error names the file, as load_task's do
-        try:
-            task.joint_points(robot)
-            task.check_obstacles(robot)
-        except (InvalidInputError, JointLimitError, UnreachablePoseError) as exc:
-            raise type(exc)(f"{args.task}: {exc}") from None
+    if task is not None:
+        check_task_on_robot(task, robot, args.task)
     df = run_reproduce(args.out, rows=rows, quick=args.quick, figures=not args.no_figures, robot=robot, task=task,
                        planner_acceleration_rad_s2=args.planner_acceleration, workers=args.workers)
     print()

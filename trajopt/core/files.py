@@ -77,11 +77,10 @@ def prepare_out_dir(out_dir: str | Path, owned: Iterable[str]) -> Path:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InvalidInputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
-    for folder in {(out / name).parent for name in owned}:  # an owned name may lie in a subfolder (figures/x.png)
-        for leftover in folder.glob(".*.tmp*") if folder.is_dir() else ():
-            if any(leftover.name.startswith(f".{Path(name).name}.") for name in owned
-                   if (out / name).parent == folder):
-                leftover.unlink()
+    for name in owned:  # the temporary files of atomic_path (".NAME.XXXX.tmp..."), beside the name they were for
+        p = out / name
+        for leftover in p.parent.glob(f".{p.name}.*.tmp*") if p.parent.is_dir() else ():
+            leftover.unlink()
     for name in owned:
         p = out / name
         if p.is_dir():

@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-import types
 import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -28,7 +27,7 @@ from .errors import (
     TrajoptError,
     UnreachablePoseError,
 )
-from .option_types import describe_value
+from .option_types import describe_value, optional_of
 from .result import ConstraintSet, Result, Status
 
 SolveFn = Callable[[Any, Any, Any], Result]
@@ -174,18 +173,9 @@ def status_of(exc: BaseException) -> Status:
     return Status.SOLVER_FAILED
 
 
-def _is_optional(tp) -> tuple[bool, Any]:
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        if len(args) < len(typing.get_args(tp)) and len(args) == 1:
-            return True, args[0]
-    return False, tp
-
-
 def convert_option(method: str, name: str, value: Any, tp: Any) -> Any:
     """Convert a value given as text (command line, config file) or Python object to an option's type."""
-    optional, inner = _is_optional(tp)
+    optional, inner = optional_of(tp)
     where = f"method {method!r}, option {name!r}"
     if isinstance(value, str) and optional and value.strip().lower() in ("none", ""):
         return None

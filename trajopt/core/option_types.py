@@ -26,18 +26,22 @@ KINDS: dict[type, str] = {bool: "true or false", int: "an integer", float: "a nu
 _BAD = object()
 
 
+def optional_of(tp: Any) -> tuple[bool, Any]:
+    """(True, X) for a type hint ``X | None``, else (False, the hint)."""
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if len(args) < len(typing.get_args(tp)) and len(args) == 1:
+            return True, args[0]
+    return False, tp
+
+
 @functools.cache
 def scalar_fields(cls: type) -> tuple[tuple[str, type, bool], ...]:
     """(name, kind, optional) of the fields of ``cls`` annotated bool, int, float, str or a class (or one | None)."""
     hints = typing.get_type_hints(cls)
     out = []
     for f in dataclasses.fields(cls):
-        tp, optional = hints.get(f.name), False
-        if typing.get_origin(tp) in (typing.Union, types.UnionType):
-            args = [a for a in typing.get_args(tp) if a is not type(None)]
-            if len(args) != 1 or len(args) == len(typing.get_args(tp)):
-                continue
-            tp, optional = args[0], True
+        optional, tp = optional_of(hints.get(f.name))
         if tp in KINDS or (isinstance(tp, type) and tp not in (Any, object) and not issubclass(tp, enum.Enum)):
             out.append((f.name, tp, optional))  # an enum's own constructor reads its text (ConstraintSet("torque"))
     return tuple(out)

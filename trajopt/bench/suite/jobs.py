@@ -183,11 +183,10 @@ def expand_jobs(config: SuiteConfig, tasks: list[GeneratedTask] | None = None, *
                       "warm_start": "warm_start", "via_speeds": "via_velocities_rad_s"}.get(entry.use or "")
             fields = {f.name for f in spec.option_fields()}
             if needed is not None and needed not in fields:  # (named the internal option the use sets)
-                from ..registry import METHODS
+                from ..registry import methods_with_option
 
-                having = [m.name for m in METHODS.values() if needed in {f.name for f in m.option_fields()}]
                 raise InvalidInputError(f"method entry {entry.key!r}: use = {entry.use!r} needs a method taking "
-                                        f"{needed} ({', '.join(having)}), not {entry.method!r}")
+                                        f"{needed} ({', '.join(methods_with_option(needed))}), not {entry.method!r}")
             for values in entry.variants():
                 spec.make_options({**entry.options, **values, **bound})
     jobs: list[Job] = []

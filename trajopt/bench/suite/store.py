@@ -16,6 +16,7 @@ where one is shorter than every free-path solve, those stopped in poorer local o
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import re
@@ -237,7 +238,7 @@ def read_csv_rows(csv_path: str | Path):
     restore = "restore the file from the suite's export or start over with --force"
     try:
         raw = Path(csv_path).read_bytes()
-        raw.decode("utf-8")
+        text = raw.decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InvalidInputError(f"{csv_path}: not a suite export ({type(exc).__name__}); {restore}") from None
     if not raw.strip():
@@ -245,8 +246,8 @@ def read_csv_rows(csv_path: str | Path):
     if not raw.endswith(b"\n"):  # pandas ends an export with a newline: a file cut inside a row is not complete
         raise InvalidInputError(f"{csv_path}: the file ends inside a row (truncated?); {restore}")
     try:
-        df = pd.read_csv(csv_path, keep_default_na=False, na_values={c: [""] for c in _REAL | _INT
-                                                                     | {"t_star_s", "ratio_to_optimum"}})
+        df = pd.read_csv(io.StringIO(text), keep_default_na=False,  # the text read once above
+                         na_values={c: [""] for c in _REAL | _INT | {"t_star_s", "ratio_to_optimum"}})
     except (ValueError, pd.errors.ParserError) as exc:  # EmptyDataError is a ValueError
         raise InvalidInputError(f"{csv_path}: not a suite export ({str(exc)[:80]}); {restore}") from None
     missing = [c for c in _FIELDS if c not in df.columns and c != "finished_at" and c not in RESOLUTION_COLUMNS]
