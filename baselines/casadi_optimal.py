@@ -55,7 +55,7 @@ from trajopt.core.errors import (
     fmt_number,
     fmt_values,
 )
-from trajopt.core.joint_points import check_joint_points
+from trajopt.core.joint_points import check_joint_points, check_rest_gravity
 from trajopt.core.option_types import describe_value
 from trajopt.core.result import ConstraintSet, Result, Status
 from trajopt.core.robots.symbolic import SymbolicRobot
@@ -249,6 +249,9 @@ class TimeOptimalProblem:
             raise InvalidInputError(f"constraint_set must be one of {[c.value for c in ConstraintSet]}, got "
                                     f"{constraint_set!r}") from None
         check_transcription(n_nodes_per_phase, checks_per_interval, max_deviation_m, torque_margin, solver, hessian)
+        # at rest at the ends (and at every via point with stop_at_via): IPOPT would end Infeasible_Problem_Detected
+        check_rest_gravity(robot, self.points, who="casadi", torque_margin=torque_margin,
+                           rest_points=range(len(self.points)) if stop_at_via else None)
         if not speed_cap_factor >= 1.0:
             raise InvalidInputError(f"speed_cap_factor must be >= 1 (or inf), got {fmt_number(speed_cap_factor)}")
         if not (np.isfinite(regularization) and regularization >= 0):

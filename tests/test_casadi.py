@@ -11,7 +11,7 @@ from baselines.casadi_optimal import (
     plan_casadi,
 )
 from baselines.topp import retime_trajectory
-from trajopt.core.errors import ConvergenceError, InvalidInputError, SolverError
+from trajopt.core.errors import ConvergenceError, InfeasibleError, InvalidInputError, SolverError
 from trajopt.core.robots import irb6
 from trajopt.core.robots.symbolic import SymbolicRobot, rnea_tree_expr
 from trajopt.core.tasks import thesis_task
@@ -190,11 +190,29 @@ def test_bad_input_raises(robot, points):
         plan_casadi(robot, outside)
 
 
-def test_solver_failure_raises_with_status(points):
+def test_gravity_above_a_limit_at_a_rest_point_is_infeasible_before_ipopt(points):
     weak = irb6()
-    weak.limits = weak.limits.with_torque(5.0)  # below the gravity torque of motors 2 and 3
-    with pytest.raises(SolverError) as err:
+    weak.limits = weak.limits.with_torque(5.0)  # below the gravity torque of motors 2 and 3 at every point
+    with pytest.raises(InfeasibleError, match=r"casadi: via point 1 \(at rest\): motor 2 gravity torque -26.\d\d N m "
+                                              r"exceeds its limit 5 N m"):
         plan_casadi(weak, points[:2], n_nodes_per_phase=3)
+    # the method's own margin can do the same: it is named
+    with pytest.raises(InfeasibleError, match=r"limit 300 N m tightened by torque_margin 0.99 to 3.00 N m; lower"):
+        plan_casadi(irb6(), points[:2], n_nodes_per_phase=3, torque_margin=0.99)
+    # at the method boundary: a status, not an exception
+    from trajopt.bench.registry import get_method
+    method = get_method("casadi")
+    res = method.run(weak, thesis_task(), method.make_options({"n_nodes_per_phase": 3, "refine": False}))
+    assert res.status == "infeasible" and "motor 2 gravity torque" in res.message
+
+
+def test_solver_failure_raises_with_status(robot, points):
+    # per-solve margins (NLP parameters, not checked at the build) leaving every motor 0.1 % of its limit: no motion
+    # joins the two points. Motor 2 alone at 5 % is not enough: the transcription lets the arm start by falling (an
+    # acceleration at t = 0 that meets gravity), which the build's rest check refuses for a robot held there before
+    problem = TimeOptimalProblem(robot, points[:2], n_nodes_per_phase=3)
+    with pytest.raises(SolverError) as err:
+        problem.solve(torque_margins=[0.999] * 6)
     assert err.value.status == "Infeasible_Problem_Detected"
     # an iteration cap is a non-convergence (status not_converged), with the cap and what to do
     with pytest.raises(ConvergenceError, match=r"IPOPT stopped at its iteration cap of 3 from the quintic guess "

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InvalidInputError, JointLimitError, fmt_number
+from .errors import InfeasibleError, InvalidInputError, JointLimitError, fmt_number
 from .robots.joints import fmt_joint, fmt_joint_range
 
 # [rad] consecutive via points closer than this on every joint are the same point: a segment that short has no
@@ -70,3 +70,35 @@ def check_joint_points(robot, joint_points, *, who: str = "via points", check_li
         raise InvalidInputError(f"{who}: point {k + 2} is identical to point {k + 1} (segment {k + 1} has zero "
                                 "length); remove one of them")
     return q
+
+
+def check_rest_gravity(robot, joint_points: np.ndarray, *, who: str = "", rest_points=None,
+                       torque_margin: float = 0.0) -> None:
+    """Raise :class:`InfeasibleError` if gravity alone at a rest point exceeds a motor's torque limit.
+
+    A motion at rest at a via point holds the robot there against gravity: no trajectory through it keeps a
+    torque limit below that point's gravity torque (Table A.1's check in the thesis's program). A transcription
+    alone would accept a start where the arm falls (an acceleration at t = 0 that meets gravity), but the robot
+    could not have been held there before it.
+
+    Args:
+        robot: the robot (its ``gravity_torque`` and torque limits).
+        joint_points: the via points [rad], (n_points, nq), already checked.
+        who: the method, for the message (empty: none).
+        rest_points: indices of the points where the motion is at rest (default: the first and the last).
+        torque_margin: fraction by which the method tightens the limits (the message then says so).
+    """
+    q = np.asarray(joint_points, float)
+    tau_max = np.asarray(robot.limits.tau_max_nm, float)
+    limit = tau_max * (1.0 - torque_margin)
+    for k in (0, len(q) - 1) if rest_points is None else rest_points:
+        g = np.asarray(robot.gravity_torque(q[k]), float)
+        bad = np.flatnonzero(np.abs(g) > limit)
+        if bad.size:
+            i = int(bad[0])
+            head = (f"{who}: " if who else "") + (f"via point {k + 1} (at rest): motor {i + 1} gravity torque "
+                                                  f"{g[i]:.2f} N m exceeds its limit {tau_max[i]:g} N m")
+            if np.abs(g[i]) > tau_max[i]:
+                raise InfeasibleError(f"{head}; raise the torque limit or move the point")
+            raise InfeasibleError(f"{head} tightened by torque_margin {fmt_number(torque_margin)} to {limit[i]:.2f} "
+                                  "N m; lower torque_margin")

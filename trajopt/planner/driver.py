@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError
+from ..core.joint_points import check_rest_gravity
 from ..core.result import Result, Status
 from ..core.robots.joints import fmt_joint, fmt_joint_range
 from ..core.tasks import Command
@@ -322,20 +323,6 @@ def first_point_into_limits(robot, model: SegmentModel) -> np.ndarray:
                 turns[i] = k
     model.A += 2.0 * math.pi * turns[:, None, None]
     return turns
-
-
-def check_rest_gravity(robot, q_pts: np.ndarray) -> None:
-    """The motion starts and ends at rest: gravity there must be within the torque limits (Table A.1)."""
-    nq = q_pts.shape[1]
-    tau_max = np.asarray(robot.limits.tau_max_nm, float)
-    for k in (0, len(q_pts) - 1):
-        g = robot.inverse_dynamics(q_pts[k], np.zeros(nq), np.zeros(nq))
-        bad = np.flatnonzero(np.abs(g) > tau_max)
-        if bad.size:
-            i = int(bad[0])
-            raise InfeasibleError(f"via point {k + 1} (at rest): motor {i + 1} gravity torque {g[i]:.2f} N m "
-                                  f"exceeds its limit {tau_max[i]:g} N m (Table A.1: infeasible); raise the "
-                                  "torque limit or move the point")
 
 
 def _notes(robot, t: np.ndarray, q: np.ndarray, peak_torque: np.ndarray) -> list[str]:

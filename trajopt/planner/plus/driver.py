@@ -45,6 +45,7 @@ from ...core.errors import (
     SolverError,
     TrajoptError,
 )
+from ...core.joint_points import check_rest_gravity
 from ...core.result import ConstraintSet, Result, Status
 from ...core.tasks import Command
 from ...core.trajectory import DEFAULT_SAMPLE_STEP_S, Trajectory
@@ -141,18 +142,6 @@ class ApPlusDiagnostics:
     def max_deviation_m(self) -> float:
         """Largest deviation over the segments [m]."""
         return max(self.deviation_m) if self.deviation_m else 0.0
-
-
-def _check_rest_gravity(robot, q_pts: np.ndarray) -> None:
-    """The motion starts and ends at rest: gravity there must be within the torque limits (Table A.1)."""
-    tau_max = np.asarray(robot.limits.tau_max_nm, float)
-    for k in (0, len(q_pts) - 1):
-        g = robot.gravity_torque(q_pts[k])
-        bad = np.flatnonzero(np.abs(g) > tau_max)
-        if bad.size:
-            i = int(bad[0])
-            raise InfeasibleError(f"via point {k + 1} (at rest): motor {i + 1} gravity torque {g[i]:.2f} N m exceeds "
-                                  f"its limit {tau_max[i]:g} N m; raise the torque limit or move the point")
 
 
 def _limit_excess_rad(robot, path: Trajectory) -> tuple[np.ndarray, np.ndarray]:
@@ -762,7 +751,7 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
     options = options or ApPlusOptions()
     t0 = time.perf_counter()
     q_pts = task.joint_points(robot)
-    _check_rest_gravity(robot, q_pts)
+    check_rest_gravity(robot, q_pts)
     shape = step1_shape_constraints(robot, task, q_pts, epsilon=options.epsilon, variant=options.variant)
     t1 = time.perf_counter()
     planner = _Planner(robot, shape, options, task.obstacles if options.avoid_obstacles else ())
