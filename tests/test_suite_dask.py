@@ -232,6 +232,7 @@ def test_cli_errors_are_one_line(tmp_path):
     assert p.returncode == 2 and "no suite store" in p.stderr and p.stderr.count("\n") == 1
     p = _suite(["--out", str(tmp_path / "x"), "--scheduler", f"tcp://127.0.0.1:{_free_port()}"])
     assert p.returncode == 2 and "cannot connect" in p.stderr and p.stderr.count("\n") == 1
+    assert not (tmp_path / "x").exists()  # the scheduler is reached before the folder is made
 
 
 def test_ok_rows_of_exact_methods_pass_the_validator(reference):

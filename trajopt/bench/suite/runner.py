@@ -336,6 +336,19 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
     if len(set(keys)) != len(keys):
         raise InvalidInputError(f"suite {config.name!r}: two jobs have the same inputs (a method entry repeats "
                                 "another); remove the duplicate")
+    # an external scheduler is reached before the folder is made too: one that refuses leaves nothing behind
+    remote = _start_client(scheduler, 1, config.settings.memory_limit_mb, progress) if scheduler is not None else None
+    try:
+        return _run_into(config, out_dir, force, tasks, jobs, keys, scheduler, remote, workers, config_text, progress,
+                         progress_bar, rerun, t_start)
+    finally:
+        if remote is not None:  # closed by _run_pending when jobs ran; a second close is harmless
+            _close(*remote)
+
+
+def _run_into(config: SuiteConfig, out_dir, force: bool, tasks, jobs: list[Job], keys: list[str],
+              scheduler: str | None, remote, workers: int | None, config_text: str | None,
+              progress: Callable[..., Any], progress_bar: bool | None, rerun: str | None, t_start: float) -> SuiteRun:
     out, resuming = prepare_out_dir(out_dir, force)
     from_csv = resuming and not (out / STORE_NAME).exists()
     # a clone's export and report are read before a store exists: a refusal leaves the folder as it was, to be
@@ -368,7 +381,7 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
         n_run = n_failed = 0
         if pending and stop.signal is None:
             n_run, n_failed = _run_pending(config, pending, store, stop, scheduler,
-                                           workers or os.cpu_count() or 1, progress, progress_bar)
+                                           workers or os.cpu_count() or 1, progress, progress_bar, remote)
         complete = store.keys() >= set(keys)
         csv = export(store, out, keys, partial=not complete)
         run = SuiteRun(out, len(jobs), n_skipped, n_run, n_failed, time.perf_counter() - t_start,
@@ -388,7 +401,8 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
 
 
 def _run_pending(config: SuiteConfig, pending: list[Job], store: Store, stop: _Stop, scheduler: str | None,
-                 workers: int, progress: Callable[..., Any], progress_bar: bool | None) -> tuple[int, int]:
+                 workers: int, progress: Callable[..., Any], progress_bar: bool | None,
+                 remote=None) -> tuple[int, int]:
     from distributed import as_completed
     from tqdm import tqdm
 
@@ -396,7 +410,7 @@ def _run_pending(config: SuiteConfig, pending: list[Job], store: Store, stop: _S
 
     s = config.settings
     try:
-        client, cluster = _start_client(scheduler, workers, s.memory_limit_mb, progress)
+        client, cluster = remote or _start_client(scheduler, workers, s.memory_limit_mb, progress)
     except Exception:
         if stop.signal is not None:  # a Ctrl-C to the process group reached a worker still starting: no job ran
             return 0, 0
