@@ -16,7 +16,7 @@ import numpy as np
 from trajopt.core.codegen import STAGE_CODES
 from trajopt.core.errors import InvalidInputError, check_vector
 from trajopt.core.methods import MethodSpec
-from trajopt.core.option_types import check_field_types
+from trajopt.core.option_types import Inactive, check_field_types, check_no_inactive
 from trajopt.core.result import ConstraintSet, Result
 from trajopt.core.trajectory import Trajectory
 from trajopt.core.validation import slowed_to_pass
@@ -133,6 +133,19 @@ class ToppOptions:
         if not self.reference_visits_via_points and self.reference_trajectory is None:  # it was silently ignored
             raise InvalidInputError("TOPP: reference_visits_via_points = false describes a reference_trajectory; "
                                     "give one, or leave the option out (a spline visits its via points)")
+        check_no_inactive(self, TOPP_INACTIVE)
+
+
+# options that act only in some configurations: the speed margin on the speed limits, the spline's settings when
+# the path is a spline through the via points
+TOPP_INACTIVE: tuple[Inactive, ...] = (
+    Inactive(("speed_margin",), lambda o: o.constraint_set != ConstraintSet.TORQUE,
+             "constraint_set = 'torque+speed' (the torque set has no speed limits)"),
+    Inactive(("bc_type", "interpolant"), lambda o: o.reference_trajectory is None,
+             "the path is the spline through the via points (no reference_trajectory)"),
+    Inactive(("bc_type",), lambda o: o.interpolant != "pchip", "interpolant is 'limit_aware' or 'cubic' (a PCHIP "
+             "has no end condition)"),
+)
 
 
 def _topp(solver: str):
@@ -250,6 +263,14 @@ class CasadiOptions:
                          self.verify_rounds, self.local_margin_rounds)
         check_local_deviation(self.local_deviation_margins, self.max_deviation_m, self.local_margin_rounds)
         check_retime(self.retime, self.via_velocities_rad_s)
+        check_no_inactive(self, CASADI_INACTIVE)
+
+
+# the refinement's settings act only when it runs (warm_first_solve and initial_guess depend on a warm start that a
+# suite entry's ``use = "warm_start"`` supplies at run time, after its options are checked: not listed)
+CASADI_INACTIVE: tuple[Inactive, ...] = (
+    Inactive(("gap_target", "max_nodes_per_phase"), lambda o: o.refine, "refine = true (the mesh refinement)"),
+)
 
 
 def solve_casadi(robot, task, options: CasadiOptions) -> Result:

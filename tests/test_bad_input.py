@@ -257,6 +257,41 @@ def test_casadi_options_are_refused_before_the_plan_starts(tmp_path, capsys, opt
     assert "planning with" not in out and len(err.strip().splitlines()) == 1 and option.split("=")[0] in err, err
 
 
+@pytest.mark.parametrize("method, options, needle", [
+    ("ap_plus", ["knot_programme=false", "knot_refinements=2"],
+     "knot_refinements = 2 has no effect unless knot_programme = true and dynamic_via_speeds = true"),
+    ("ap_plus", ["dynamic_via_speeds=false", "movel_midpoints=true"], "movel_midpoints = true has no effect unless"),
+    ("ap_plus", ["dynamic_via_speeds=false", "max_evaluations=5"], "max_evaluations = 5 has no effect unless"),
+    ("ap_plus", ["free_rectification_points=false", "free_midpoints=false", "fixed_stage=fallback"],
+     "fixed_stage = 'fallback' has no effect unless free_rectification_points, free_midpoints or movel_midpoints"),
+    ("ap_plus", ["rectification_offset=0.2"], "rectification_offset = 0.2 has no effect unless max_deviation_m"),
+    ("toppra", ["speed_margin=0.1"], "speed_margin = 0.1 has no effect unless constraint_set = 'torque+speed'"),
+    ("toppra", ["interpolant=pchip", "bc_type=clamped"], "bc_type = 'clamped' has no effect unless interpolant"),
+    ("convex_topp", ["speed_margin=0.1"], "speed_margin = 0.1 has no effect unless"),
+    ("casadi", ["refine=false", "gap_target=0.01"], "gap_target = 0.01 has no effect unless refine = true"),
+])
+def test_an_option_that_would_have_no_effect_is_refused(tmp_path, capsys, method, options, needle):
+    """An option set where another switches off what it acts on was silently ignored; switching off what is
+    already off is accepted (the ablation rows)."""
+    task = tmp_path / "task.toml"
+    task.write_text(_two(GOOD))
+    args = ["plan", str(task), "--out", str(tmp_path / "out"), "--method", method]
+    assert main([*args, *(a for o in options for a in ("-o", o))]) == 2
+    out, err = capsys.readouterr()
+    assert "planning with" not in out and len(err.strip().splitlines()) == 1 and needle in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_switching_off_what_is_already_off_is_accepted():
+    from baselines.methods import ToppOptions
+    from trajopt.planner.plus import ApPlusOptions
+
+    ApPlusOptions(knot_programme=False, free_directions=False, path_start=False, free_midpoints=False)
+    ApPlusOptions(dynamic_via_speeds=False, free_rectification_points=False, free_midpoints=False)
+    ApPlusOptions(free_orientation=False)  # no deviation bound: improvement 3's points are not added anyway
+    ToppOptions(speed_margin=0.0, interpolant="pchip", bc_type="natural")  # the defaults
+
+
 @pytest.mark.parametrize("args, needle", [
     (["--rows", "ap_b", "--planner-acceleration", "-5"],
      "--planner-acceleration (planner_acceleration_rad_s2): initial_acceleration_rad_s2 must be a value in "

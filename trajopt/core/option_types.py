@@ -16,6 +16,7 @@ import functools
 import math
 import types
 import typing
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -102,3 +103,53 @@ def check_field_types(options: Any) -> None:
                                     f"{' or None' if optional else ''}, got {describe_value(value)}")
         if plain is not value:
             object.__setattr__(options, name, plain)
+
+
+@dataclasses.dataclass(frozen=True)
+class Inactive:
+    """Options of a class that act only when ``active(options)`` holds.
+
+    Attributes:
+        names: the options.
+        active: whether they act, given the options object.
+        unless: what makes them act, as the message says it (``"knot_programme = true"``).
+    """
+
+    names: tuple[str, ...]
+    active: Callable[[Any], bool]
+    unless: str
+
+
+def check_no_inactive(options: Any, rules: tuple[Inactive, ...]) -> None:
+    """Refuse an option set to something it cannot do: a value other than its default where it has no effect.
+
+    Switching off what is already off is accepted (a bool option set to false where it does not act: the ablation
+    rows name every improvement they switch off). Called by the options classes after their own checks.
+
+    Raises:
+        InvalidInputError: e.g. ``ApPlusOptions: knot_refinements = 2 has no effect unless knot_programme = true
+            and dynamic_via_speeds = true; drop the option or set that``.
+    """
+    defaults = {f.name: f.default for f in dataclasses.fields(options)}
+    for rule in rules:
+        if rule.active(options):
+            continue
+        for name in rule.names:
+            value, default = getattr(options, name), defaults[name]
+            if value is default or value is False or (_is_scalar(value) and value == default):
+                continue
+            raise InvalidInputError(f"{type(options).__name__}: {name} = {_as_written(value)} has no effect unless "
+                                    f"{rule.unless}; drop the option or set that")
+
+
+def _is_scalar(value: Any) -> bool:
+    return isinstance(value, bool | int | float | str | enum.Enum) or value is None
+
+
+def _as_written(value: Any) -> str:
+    """A value as a task file or ``-o`` writes it: ``true``, ``'fallback'``, ``2``."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return repr(value)
+    return describe_value(value)

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from ...core.errors import InvalidInputError, fmt_number
-from ...core.option_types import check_field_types
+from ...core.option_types import Inactive, check_field_types, check_no_inactive
 from ...core.result import ConstraintSet
 from ...core.validation import MAX_DEVIATION_BOUND_M
 from ..shape import VARIANTS
@@ -18,6 +18,22 @@ MAX_GRID = 100_000  # TOPP-RA grid intervals (the final timing and the search's)
 MAX_PROGRAMME_SAMPLES = 200
 # rounds of step 6's refinement: each doubles the transitions, and a round took 5-15 s on UR5 suite tasks
 MAX_KNOT_REFINEMENTS = 4
+
+STEP6 = "knot_programme = true and dynamic_via_speeds = true (step 6 runs after the speed search)"
+# options that act only in some configurations (plan_ap_plus: step 6 runs when both knot_programme and
+# dynamic_via_speeds; its moving stage when a knot may move; steps 3-5's added points only under a deviation bound)
+INACTIVE: tuple[Inactive, ...] = (
+    Inactive(("max_evaluations",), lambda o: o.dynamic_via_speeds, "dynamic_via_speeds = true (the speed search)"),
+    Inactive(("free_directions", "free_rectification_points", "free_midpoints", "movel_midpoints", "path_start",
+              "fixed_stage", "knot_refinements", "programme_samples", "programme_max_iterations",
+              "programme_max_time_s", "programme_bound_fraction"),
+             lambda o: o.knot_programme and o.dynamic_via_speeds, STEP6),
+    Inactive(("path_start", "fixed_stage"),
+             lambda o: o.free_rectification_points or o.free_midpoints or o.movel_midpoints,
+             "free_rectification_points, free_midpoints or movel_midpoints is true (step 6's moving stage)"),
+    Inactive(("rectification_offset", "max_rectification_points", "free_orientation"),
+             lambda o: o.max_deviation_m is not None, "max_deviation_m is set (improvement 3's added points)"),
+)
 
 
 @dataclass(frozen=True)
@@ -167,3 +183,4 @@ class ApPlusOptions:
         if not (0.0 <= self.rectification_offset < 1.0):
             raise InvalidInputError(f"rectification_offset must be in [0, 1), got "
                                     f"{fmt_number(self.rectification_offset)}")
+        check_no_inactive(self, INACTIVE)
