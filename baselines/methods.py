@@ -35,7 +35,7 @@ from .casadi_optimal import (
     plan_casadi,
 )
 from .ila import THESIS_T_ACC_S, midpoint_q, plan_ila
-from .topp import DEFAULT_INTERPOLANT, DEFAULT_N_GRID, retime_trajectory, spline_toppra
+from .topp import DEFAULT_INTERPOLANT, DEFAULT_N_GRID, check_margins, retime_trajectory, spline_toppra
 from .topp_common import DEFAULT_N_SUB
 
 TORQUE, TORQUE_SPEED = ConstraintSet.TORQUE, ConstraintSet.TORQUE_SPEED
@@ -133,6 +133,7 @@ class ToppOptions:
         if not self.reference_visits_via_points and self.reference_trajectory is None:  # it was silently ignored
             raise InvalidInputError("TOPP: reference_visits_via_points = false describes a reference_trajectory; "
                                     "give one, or leave the option out (a spline visits its via points)")
+        check_margins(self.torque_margin, self.speed_margin)
         check_no_inactive(self, TOPP_INACTIVE)
 
 

@@ -76,10 +76,7 @@ def retime_path(robot, path: JointPath, *, constraint_set: ConstraintSet | str, 
         raise InvalidInputError(f"TOPP keeps the torque limits: constraint_set must be one of "
                                 f"{', '.join(c.value for c in TOPP_SETS)}, got {ConstraintSet(constraint_set).value!r}")
     check_grid(n_grid, n_sub)
-    for name, margin in (("torque margin", torque_margin), ("speed margin", speed_margin)):
-        x = plain_value(margin, float)
-        if not (isinstance(x, float) and 0.0 <= x < 1.0):
-            raise InvalidInputError(f"{name} must be a number in [0, 1), got {describe_value(margin)}")
+    check_margins(torque_margin, speed_margin)
     path.check_position_limits(robot)
     grid = path.grid(n_grid)
     if solve is not solve_toppra:  # the closed form checks it on the gravity rows of its own coefficients
@@ -171,3 +168,11 @@ def spline_toppra(robot, joint_points, *, constraint_set: ConstraintSet | str, s
     path = spline_path(robot, joint_points, interpolant=interpolant, bc_type=bc_type)
     return retime_path(robot, path, constraint_set=constraint_set, solver=solver, n_grid=n_grid, n_sub=n_sub,
                        torque_margin=torque_margin, speed_margin=speed_margin)
+
+
+def check_margins(torque_margin, speed_margin) -> None:
+    """Refuse a torque or speed margin (the fraction by which the limits are tightened) outside [0, 1)."""
+    for name, margin in (("torque margin", torque_margin), ("speed margin", speed_margin)):
+        x = plain_value(margin, float)
+        if not (isinstance(x, float) and 0.0 <= x < 1.0):
+            raise InvalidInputError(f"{name} must be a number in [0, 1), got {describe_value(margin)}")

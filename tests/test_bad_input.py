@@ -335,3 +335,36 @@ def test_a_command_line_argparse_refuses_is_one_line_too(capsys, args):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("trajopt: error: trajopt") and "--help" in err, err
+
+
+@pytest.mark.parametrize("method", ["ap_plus", "casadi"])
+@pytest.mark.parametrize("env, needle", [
+    ({"TRAJOPT_CASADI_STAGE_CODE": "garbage"}, "$TRAJOPT_CASADI_STAGE_CODE must be 'compiled' or 'vm', got 'garbage'"),
+    ({"TRAJOPT_CASADI_OPT_LEVEL": "9"}, "$TRAJOPT_CASADI_OPT_LEVEL must be one of"),
+    ({"TRAJOPT_CACHE_DIR": "{file}"}, "cache {file}/casadi cannot be made (Not a directory); set $TRAJOPT_CACHE_DIR"),
+])
+def test_a_bad_compiled_stage_setting_is_one_line_for_every_method_that_compiles(tmp_path, capsys, monkeypatch,
+                                                                                  method, env, needle):
+    """ap_plus's step 6 compiles its programme's functions as CasADi's T* does: a bad setting of the machine was
+    recorded as every programme's failure and the plan returned ok without step 6 (1.2938 s instead of 1.1316 s)."""
+    (tmp_path / "afile").write_text("")
+    for name, value in env.items():
+        monkeypatch.setenv(name, value.format(file=tmp_path / "afile"))
+    task = tmp_path / "task.toml"
+    task.write_text(_two(GOOD))
+    assert main(["plan", str(task), "--out", str(tmp_path / "out"), "--method", method, "-o",
+                 "stage_code=auto" if method == "casadi" else "epsilon=0.1"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and needle.format(file=tmp_path / "afile") in err, err
+
+
+def test_a_compiler_that_fails_is_a_solver_failure_of_ap_plus_too(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("CC", "/bin/false")
+    monkeypatch.setenv("TRAJOPT_CACHE_DIR", str(tmp_path / "empty_cache"))
+    monkeypatch.delenv("TRAJOPT_CASADI_STAGE_CODE", raising=False)
+    task = tmp_path / "task.toml"
+    task.write_text(_two(GOOD))
+    assert main(["plan", str(task), "--out", str(tmp_path / "out"), "--method", "ap_plus"]) == 1
+    out = capsys.readouterr().out
+    assert "ap_plus solver_failed: casadi: false failed to compile the stage function" in out, out
+    assert "$TRAJOPT_CASADI_STAGE_CODE=vm" in out

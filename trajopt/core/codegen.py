@@ -45,6 +45,7 @@ LINK_FLAGS = ("-shared", "-fPIC")
 OPT_LEVEL_ENV = "TRAJOPT_CASADI_OPT_LEVEL"  # the compiler's -O level for new libraries (the tests take 0)
 COMPILE_TIMEOUT_S = 1800.0  # [s] a compilation that takes longer is a failure (about 1 min is usual)
 CACHE_ENV = "TRAJOPT_CACHE_DIR"
+VM_HINT = "use stage_code = 'vm' (or $TRAJOPT_CASADI_STAGE_CODE=vm)"  # where compiling fails
 LIBRARY_FORMAT = "2"  # in every library key; raised when the generated layout changes (2: symbols keyed)
 STAGE_CODES = ("auto", "compiled", "vm")  # auto: compiled when a C compiler is found, else CasADi's virtual machine
 STAGE_CODE_ENV = "TRAJOPT_CASADI_STAGE_CODE"  # "compiled" or "vm": what "auto" means in this process (and children)
@@ -58,13 +59,28 @@ def c_compiler() -> str | None:
     return None
 
 
+class SetupError(InvalidInputError):
+    """A setting of the machine the compiled stage cannot work with.
+
+    ``$TRAJOPT_CASADI_STAGE_CODE`` or ``$TRAJOPT_CASADI_OPT_LEVEL`` set to an unknown value, a cache folder that
+    cannot be made or written.
+    """
+
+
+class CompileError(SolverError):
+    """The stage function could not be compiled or loaded: the machine's set-up, not the problem.
+
+    No compiler, a failed compilation, a library that does not load; ``stage_code = "vm"`` avoids compiling.
+    """
+
+
 def resolve_stage_code(option: str) -> str:
     """``compiled`` or ``vm`` for a ``stage_code`` option.
 
     ``auto`` takes ``$TRAJOPT_CASADI_STAGE_CODE`` if set, else ``compiled`` when a C compiler is found.
 
     Raises:
-        InvalidInputError: an unknown option or environment value.
+        InvalidInputError: an unknown option. SetupError: an unknown environment value.
     """
     if option not in STAGE_CODES:
         raise InvalidInputError(f"stage_code must be one of {list(STAGE_CODES)}, got {option!r}")
@@ -73,7 +89,7 @@ def resolve_stage_code(option: str) -> str:
     env = os.environ.get(STAGE_CODE_ENV, "").strip()
     if env:
         if env not in ("compiled", "vm"):
-            raise InvalidInputError(f"${STAGE_CODE_ENV} must be 'compiled' or 'vm', got {env!r}")
+            raise SetupError(f"${STAGE_CODE_ENV} must be 'compiled' or 'vm', got {env!r}")
         return env
     return "compiled" if c_compiler() is not None else "vm"
 
@@ -85,11 +101,11 @@ def compiler_flags() -> tuple[str, ...]:
     N = 10 in 0.50 s; -O1 takes 40-60 s and 0.38 s; the virtual machine 2.8 s. The level is part of a library's key.
 
     Raises:
-        InvalidInputError: a level other than 0-3.
+        SetupError: a level other than 0-3.
     """
     level = os.environ.get(OPT_LEVEL_ENV, "").strip() or DEFAULT_OPT_LEVEL
     if level not in OPT_LEVELS:
-        raise InvalidInputError(f"${OPT_LEVEL_ENV} must be one of {list(OPT_LEVELS)}, got {level!r}")
+        raise SetupError(f"${OPT_LEVEL_ENV} must be one of {list(OPT_LEVELS)}, got {level!r}")
     return (f"-O{level}", *LINK_FLAGS)
 
 
@@ -124,11 +140,16 @@ def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function
     Returns (function, library path, True if it was compiled by this call).
 
     Raises:
-        SolverError: no C compiler, or the compilation failed (the compiler's last line is in the message);
+        CompileError: no C compiler, or the compilation failed (the compiler's last line is in the message);
             ``stage_code = "vm"`` avoids compiling.
+        SetupError: the cache folder cannot be made or written.
     """
     folder = cache_dir() if folder is None else Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # $TRAJOPT_CACHE_DIR naming a file, a read-only home
+        raise SetupError(f"the compiled-function cache {folder} cannot be made ({exc.strerror or exc}); set "
+                         f"${CACHE_ENV} to a writable folder, or {VM_HINT}") from None
     # the library's symbols carry the key too: two libraries loaded in one process never share a name
     name = f"{f.name()}_{library_key(f)[:20]}"
     f = ca.Function(name, f.sx_in(), f.call(f.sx_in()))
@@ -137,8 +158,11 @@ def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function
     if not so.exists():
         cc = c_compiler()
         if cc is None:
-            raise SolverError("casadi: no C compiler found ($CC, cc, gcc) to compile the stage function; install "
-                              "one or use stage_code = 'vm'")
+            raise CompileError("casadi: no C compiler found ($CC, cc, gcc) to compile the stage function; install "
+                               f"one, or {VM_HINT}")
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise SetupError(f"the compiled-function cache {folder} cannot be written; set ${CACHE_ENV} to a "
+                             f"writable folder, or {VM_HINT}")
         # one lock per library: one compilation of it, whoever asks first, while other libraries compile beside it
         with open(folder / f".{name}.lock", "a") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
@@ -153,8 +177,8 @@ def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function
     try:
         return ca.external(name, str(so)), so, built
     except RuntimeError as exc:
-        raise SolverError(f"casadi: the compiled stage library {so} does not load ({str(exc).strip()[:200]}); delete "
-                          "it to compile it again, or use stage_code = 'vm'") from None
+        raise CompileError(f"casadi: the compiled stage library {so} does not load ({str(exc).strip()[:200]}); delete "
+                           f"it to compile it again, or {VM_HINT}") from None
 
 
 def _compile(f: ca.Function, cc: str, so: Path) -> None:
@@ -170,10 +194,10 @@ def _compile(f: ca.Function, cc: str, so: Path) -> None:
             proc = subprocess.run([cc, *compiler_flags(), source, "-o", str(out), "-lm"], cwd=tmp,
                                   capture_output=True, text=True, timeout=COMPILE_TIMEOUT_S)
         except subprocess.TimeoutExpired:
-            raise SolverError(f"casadi: compiling the stage function took over {COMPILE_TIMEOUT_S:g} s; use "
-                              "stage_code = 'vm'") from None
+            raise CompileError(f"casadi: compiling the stage function took over {COMPILE_TIMEOUT_S:g} s; "
+                               f"{VM_HINT}") from None
         if proc.returncode != 0 or not out.exists():
             tail = (proc.stderr.strip().splitlines() or ["no output"])[-1][:300]
-            raise SolverError(f"casadi: {Path(cc).name} failed to compile the stage function ({tail}); use "
-                              "stage_code = 'vm'")
+            raise CompileError(f"casadi: {Path(cc).name} failed to compile the stage function ({tail}); "
+                               f"{VM_HINT}")
         os.replace(out, so)

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ...core.codegen import CompileError, SetupError
 from ...core.errors import (
     ConvergenceError,
     InfeasibleError,
@@ -557,6 +558,8 @@ class _Planner:
                 info["reason"] = f"its path leaves a joint position limit by {np.degrees(excess):.3g} deg"
                 return info | {"solve_time_s": time.perf_counter() - t0}, None
             new, timing, new_dev = self.timed(path)
+        except (SetupError, CompileError):
+            raise  # the machine's set-up, not this programme's outcome: it would fail every programme alike
         except TrajoptError as exc:
             info["reason"] = f"{type(exc).__name__}: {exc}"[:300]
             return info | {"solve_time_s": time.perf_counter() - t0}, None
@@ -625,6 +628,8 @@ class _Planner:
         bound = self.shape_bound_m(dev)
         try:  # one programme for both starts (it depends on the stage only)
             built: StageProgramme | None = self.stage_knots(knots, traj, movable=True)
+        except (SetupError, CompileError):
+            raise
         except TrajoptError:
             built = None  # each start's programme() meets the error again and records it
         info, best = self.programme(knots, traj, bound, movable=True, built=built)
