@@ -702,6 +702,9 @@ def check_transcription(n_nodes_per_phase, checks_per_interval, max_deviation_m,
         raise InvalidInputError(f"solver must be one of {list(SOLVERS)}, got {solver!r}")
     if hessian not in HESSIANS:
         raise InvalidInputError(f"hessian must be one of {list(HESSIANS)}, got {hessian!r}")
+    if solver == "fatrop" and hessian != "exact":  # CasADi 3.8's FatropInterface::init fails an assertion with it
+        raise InvalidInputError(f"solver 'fatrop' takes hessian = 'exact' only, got {hessian!r}; use solver = 'ipopt' "
+                                "for a limited-memory Hessian")
 
 
 def check_refinement(n_nodes_per_phase, refine: bool, gap_target, max_nodes_per_phase, verify_rounds,

@@ -368,3 +368,22 @@ def test_a_compiler_that_fails_is_a_solver_failure_of_ap_plus_too(tmp_path, caps
     out = capsys.readouterr().out
     assert "ap_plus solver_failed: casadi: false failed to compile the stage function" in out, out
     assert "$TRAJOPT_CASADI_STAGE_CODE=vm" in out
+
+
+@pytest.mark.parametrize("command", [["info"], ["plan", "{task}", "--method", "ila", "--out", "{out}"]])
+def test_a_closed_or_full_standard_output_is_no_traceback(tmp_path, command):
+    """`trajopt plan ... | head -1` ended in a BrokenPipeError traceback (exit 1), `> /dev/full` in an OSError one."""
+    import subprocess
+    import sys
+
+    task = tmp_path / "task.toml"
+    task.write_text(_two(GOOD))
+    args = [sys.executable, "-m", "trajopt.cli", *(a.format(task=task, out=tmp_path / "out") for a in command)]
+    p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout is not None and p.stdout.readline()  # the first line, as `head -1` reads it
+    p.stdout.close()
+    err = p.communicate(timeout=120)[1]
+    assert p.returncode == 141 and err == "", err  # 128 + SIGPIPE, quietly
+    with open("/dev/full", "w") as full:
+        q = subprocess.run(args, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
+    assert q.returncode == 2 and q.stderr == "trajopt: error: writing the standard output: No space left on device\n"

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import math
 import os
+import signal
 import sys
 from typing import NoReturn
 
@@ -68,6 +71,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# a closed pipe (`trajopt plan ... | head -1`), a full device (/dev/full, a full disk), a vanished terminal
+OUTPUT_ERRNOS = (errno.EPIPE, errno.ENOSPC, errno.EIO)
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE  # 141, as a process ended by SIGPIPE
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's last flush does not fail again at exit."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``trajopt`` command.
 
@@ -83,6 +98,17 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except TrajoptError as exc:
         print(f"trajopt: error: {one_line(str(exc))}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if exc.errno not in OUTPUT_ERRNOS:
+            raise
+        # the reader of stdout left, or a device is full: what was written to files stays (each whole or absent,
+        # trajopt.core.files); no traceback. A closed pipe ends quietly with the shell's code for SIGPIPE
+        _silence_stdout()
+        if exc.errno == errno.EPIPE:
+            return EXIT_BROKEN_PIPE
+        where = f" writing {exc.filename}" if exc.filename else " writing the standard output"
+        print(f"trajopt: error:{where}: {exc.strerror}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(flush=True)  # ends a progress line left open on stdout ("[ 3/34] ap_plus_b ..."); stderr gets one line
