@@ -279,6 +279,9 @@ def solve_casadi(robot, task, options: CasadiOptions) -> Result:
     q = task.joint_points(robot)
     extra = {} if options.via_velocities_rad_s is None else {"via_velocities_rad_s": options.via_velocities_rad_s}
     warm = options.warm_start
+    if warm is None and options.warm_first_solve:  # a suite entry's `use = "warm_start"` gives one at run time
+        raise InvalidInputError("casadi: warm_first_solve = true needs a warm_start (a suite entry's use = "
+                                "'warm_start', or CasadiOptions(warm_start=...)); drop the option")
     if warm is None and options.initial_guess == "toppra":
         warm = spline_toppra(robot, q, constraint_set=options.constraint_set).trajectory
     res = plan_casadi(robot, q, constraint_set=options.constraint_set, n_nodes_per_phase=options.n_nodes_per_phase,

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from trajopt.cli import main
-from trajopt.core.errors import TrajoptError
+from trajopt.core.errors import InvalidInputError, TrajoptError
 from trajopt.core.robots import irb6
 from trajopt.core.tasks import load_task
 
@@ -282,13 +282,24 @@ def test_an_option_that_would_have_no_effect_is_refused(tmp_path, capsys, method
     assert not (tmp_path / "out").exists()
 
 
+def test_warm_first_solve_without_a_warm_start_is_refused_when_the_plan_starts(tmp_path, capsys):
+    """Checked at the run, not with the options: a suite entry's use = "warm_start" brings the warm start then."""
+    task = tmp_path / "task.toml"
+    task.write_text(_two(GOOD))
+    assert main(["plan", str(task), "--out", str(tmp_path / "out"), "--method", "casadi", "-o",
+                 "warm_first_solve=true"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("trajopt: error: casadi: warm_first_solve = true needs a warm_start") and err.count("\n") == 1
+
+
 def test_switching_off_what_is_already_off_is_accepted():
     from baselines.methods import ToppOptions
     from trajopt.planner.plus import ApPlusOptions
 
     ApPlusOptions(knot_programme=False, free_directions=False, path_start=False, free_midpoints=False)
     ApPlusOptions(dynamic_via_speeds=False, free_rectification_points=False, free_midpoints=False)
-    ApPlusOptions(free_orientation=False)  # no deviation bound: improvement 3's points are not added anyway
+    with pytest.raises(InvalidInputError, match="free_orientation = false has no effect unless max_deviation_m"):
+        ApPlusOptions(free_orientation=False)  # false chooses a placement of improvement 3's points, not "off"
     ToppOptions(speed_margin=0.0, interpolant="pchip", bc_type="natural")  # the defaults
 
 

@@ -136,6 +136,11 @@ def test_an_entry_whose_use_its_method_cannot_take_or_an_unknown_set_is_named_as
     with pytest.raises(InvalidInputError, match="method entry 'ila_bounded': use = 'deviation_bound' needs a method "
                                                 r"taking max_deviation_m \(ap_plus, casadi\), not 'ila'"):
         expand_jobs(replace(smoke, methods=(ap, ila)))
+    cold = MethodEntry("casadi_cold", "casadi", options={"refine": False, "warm_first_solve": True},
+                       constraint_sets=("torque",))
+    with pytest.raises(InvalidInputError, match="method entry 'casadi_cold': warm_first_solve = true needs a warm "
+                                                "start: give it a source and use = 'warm_start'"):
+        expand_jobs(replace(smoke, methods=(ap, cold)))
     speedy = replace(ap, constraint_sets=("speedy",))
     with pytest.raises(InvalidInputError, match=r"unknown constraint set 'speedy'; valid sets: speed\+acceleration, "
                                                 r"torque, torque\+speed"):
@@ -405,6 +410,13 @@ def test_bad_folders_and_counts_are_one_line_errors(tmp_path, capsys):
         assert main(args) == 2, args
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and needle in err, (args, err)
+    # an empty file given as the store is read, not made into a new store
+    from trajopt.bench.suite.store import load_jobs
+
+    (tmp_path / "zero.sqlite").write_bytes(b"")
+    with pytest.raises(InvalidInputError, match="zero.sqlite is empty: not a suite store"):
+        load_jobs(tmp_path / "zero.sqlite")
+    assert (tmp_path / "zero.sqlite").stat().st_size == 0
     assert not (tmp_path / "w").exists() and not (tmp_path / "r").exists()
     assert (damaged / "store.sqlite").read_text() == "not a database\n"  # refused, not overwritten
 

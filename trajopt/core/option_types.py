@@ -113,11 +113,14 @@ class Inactive:
         names: the options.
         active: whether they act, given the options object.
         unless: what makes them act, as the message says it (``"knot_programme = true"``).
+        false_is_off: a bool option set to false switches its feature off, which is accepted where the feature
+            does not act; False where false chooses a mode instead (``free_orientation``).
     """
 
     names: tuple[str, ...]
     active: Callable[[Any], bool]
     unless: str
+    false_is_off: bool = True  # false switches the option's feature off (accepted where it does not act)
 
 
 def check_no_inactive(options: Any, rules: tuple[Inactive, ...]) -> None:
@@ -136,7 +139,7 @@ def check_no_inactive(options: Any, rules: tuple[Inactive, ...]) -> None:
             continue
         for name in rule.names:
             value, default = getattr(options, name), defaults[name]
-            if value is default or value is False or (_is_scalar(value) and value == default):
+            if value is default or (value is False and rule.false_is_off) or (_is_scalar(value) and value == default):
                 continue
             raise InvalidInputError(f"{type(options).__name__}: {name} = {_as_written(value)} has no effect unless "
                                     f"{rule.unless}; drop the option or set that")

@@ -187,6 +187,9 @@ def expand_jobs(config: SuiteConfig, tasks: list[GeneratedTask] | None = None, *
 
                 raise InvalidInputError(f"method entry {entry.key!r}: use = {entry.use!r} needs a method taking "
                                         f"{needed} ({', '.join(methods_with_option(needed))}), not {entry.method!r}")
+            if entry.options.get("warm_first_solve") is True and entry.use != "warm_start":
+                raise InvalidInputError(f"method entry {entry.key!r}: warm_first_solve = true needs a warm start: give "
+                                        "it a source and use = 'warm_start', or drop the option")
             for values in entry.variants():
                 spec.make_options({**entry.options, **values, **bound})
     jobs: list[Job] = []

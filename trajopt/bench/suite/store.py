@@ -335,6 +335,10 @@ def load_jobs(path: str | Path):
 
         raise InvalidInputError(f"{path}: no suite store ({STORE_NAME}) and no jobs.csv; run "
                                 f"`trajopt suite CONFIG --out {path}`")
+    if db.is_file() and db.stat().st_size == 0:  # SQLite would make it a new, empty store (20 KB): read, not write
+        from ...core.errors import InvalidInputError
+
+        raise InvalidInputError(f"{db} is empty: not a suite store; give the suite folder that `trajopt suite` wrote")
     with Store(db) as s:
         return s.frame()
 

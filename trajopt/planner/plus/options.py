@@ -32,7 +32,8 @@ INACTIVE: tuple[Inactive, ...] = (
              lambda o: o.free_rectification_points or o.free_midpoints or o.movel_midpoints,
              "free_rectification_points, free_midpoints or movel_midpoints is true (step 6's moving stage)"),
     Inactive(("rectification_offset", "max_rectification_points", "free_orientation"),
-             lambda o: o.max_deviation_m is not None, "max_deviation_m is set (improvement 3's added points)"),
+             lambda o: o.max_deviation_m is not None, "max_deviation_m is set (improvement 3's added points)",
+             false_is_off=False),  # free_orientation = false chooses how the points are placed: a mode
 )
 
 
