@@ -46,6 +46,15 @@ def test_batch_dynamics_equals_single(robot, rng):
     np.testing.assert_allclose(robot.gravity_torque_batch(Q), [robot.gravity_torque(x) for x in Q], atol=1e-12)
 
 
+@pytest.mark.parametrize("threads", [0, -2, 65, 100_000, 2.5, "2", True, None])
+def test_batch_threads_outside_its_range_is_refused_before_pinocchio(threads):
+    """100,000 threads crashed the process in pin.ModelPool (SIGSEGV); 0 and -2 ran on one thread."""
+    robot = make_robot("ur5")
+    with pytest.raises(InvalidInputError, match=r"ur5: batch_threads must be an integer in \[1, 64\]"):
+        robot.batch_threads = threads
+    assert robot.batch_threads == 1
+
+
 def _random_batch(name, n, rng):
     """A robot and n random states inside its joint limits: (robot, Q, V, A), each (n, nq)."""
     robot = make_robot(name)

@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InvalidInputError, check_vector, fmt_values
+from ..option_types import describe_value
 from .base import JointLimits
 from .coupling import MotorCoupling
 from .ik import IkSolver, NumericalIK
@@ -26,6 +27,7 @@ from .joints import REVOLUTE, frame_positions_batch, joint_axes
 # Threads of pinocchio.rneaInParallel: one by default, since sweeps and suites run methods in parallel processes
 # and more threads per process oversubscribe the cores (measured: 2 threads on a loaded 2-core machine are slower).
 DEFAULT_BATCH_THREADS = 1
+MAX_BATCH_THREADS = 64  # pin.ModelPool holds one Data per thread; more threads than cores only add contention
 
 
 class Arm:
@@ -90,11 +92,25 @@ class Arm:
                                                          self.nq))
         self.ik_solver: IkSolver = NumericalIK() if ik_solver is None else ik_solver
         self.description = description or f"{name} ({self.nq} joints)"
-        self.batch_threads = DEFAULT_BATCH_THREADS
+        self._batch_threads = DEFAULT_BATCH_THREADS
         # the batched calls' pin.ModelPool (its Data), one per thread: the model is shared read-only, the Data are
         # not, so a thread drawing figures (reproduce) never writes into the Data another thread reads. A guard:
         # pin 4.1's rneaInParallel keeps the GIL (one shared pool gave bit-identical torques from two threads)
         self._pools = threading.local()
+
+    @property
+    def batch_threads(self) -> int:
+        """Threads of the batched inverse dynamics (``pinocchio.rneaInParallel``), in [1, MAX_BATCH_THREADS]."""
+        return self._batch_threads
+
+    @batch_threads.setter
+    def batch_threads(self, value: int) -> None:
+        integral = isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_)
+        n = int(value) if integral else 0
+        if not 1 <= n <= MAX_BATCH_THREADS:  # 100,000 pools of Data crashed the process (SIGSEGV)
+            raise InvalidInputError(f"{self.name}: batch_threads must be an integer in [1, {MAX_BATCH_THREADS}], got "
+                                    f"{describe_value(value)}")
+        self._batch_threads = n
 
     def __getstate__(self) -> dict:
         """The state to pickle: all but the per-thread pools and the ``pin.Data``, which loading rebuilds.
@@ -206,7 +222,7 @@ class Arm:
         """Tree generalized forces for stacked tree states (N, nt) in one call of pinocchio.rneaInParallel."""
         if Qt.shape[0] == 0:
             return np.zeros((0, self.model.nv))
-        threads = max(1, int(self.batch_threads))
+        threads = self._batch_threads
         pool = getattr(self._pools, "pool", None)
         if pool is None or self._pools.size != threads:
             pool = self._pools.pool = pin.ModelPool(self.model, threads)
