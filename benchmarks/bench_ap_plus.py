@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from trajopt.bench.registry import solve
+from trajopt.cli.arguments import int_in, number_in, output_file
 from trajopt.core.errors import TrajoptError
 from trajopt.core.robots import irb6
 from trajopt.core.tasks import Task, ViaPoint, thesis_task
@@ -158,10 +159,11 @@ def random_table(robot, bound_m: float, n: int) -> list[str]:
 def main(argv=None) -> None:
     """Run the benchmark and print (and optionally write) its markdown tables."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--bound-cm", type=float, default=3.0, help="deviation bound of improvement 3 [cm]")
-    ap.add_argument("--random", type=int, default=5, help="number of random tasks (0: none)")
-    ap.add_argument("--nodes", type=int, default=40, help="CasADi nodes per phase")
-    ap.add_argument("--out", default=None, help="markdown file to write")
+    ap.add_argument("--bound-cm", type=number_in(0.0, 100.0, low_open=True), default=3.0,
+                    help="deviation bound of improvement 3 [cm]")
+    ap.add_argument("--random", type=int_in(0), default=5, help="number of random tasks (0: none)")
+    ap.add_argument("--nodes", type=int_in(2), default=40, help="CasADi nodes per phase")
+    ap.add_argument("--out", type=output_file, default=None, help="markdown file to write")
     args = ap.parse_args(argv)
     robot = irb6()
     lines = thesis_table(robot, args.bound_cm / 100, args.nodes)

@@ -20,6 +20,7 @@ import numpy as np
 
 from baselines.casadi_optimal import TimeOptimalProblem, plan_casadi
 from baselines.topp import spline_toppra
+from trajopt.cli.arguments import int_in
 from trajopt.core.errors import TrajoptError
 from trajopt.core.robots import irb6
 from trajopt.core.tasks import thesis_task
@@ -100,8 +101,8 @@ def refined(robot, points, max_nodes: int) -> None:
 def main(argv=None) -> None:
     """Run the benchmark and print Markdown tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--lever-nodes", type=int, default=20)
-    parser.add_argument("--max-nodes", type=int, default=80)
+    parser.add_argument("--lever-nodes", type=int_in(2), default=20)
+    parser.add_argument("--max-nodes", type=int_in(2), default=80)
     parser.add_argument("--skip-levers", action="store_true")
     parser.add_argument("--skip-refined", action="store_true", help="skip part 3 (benchmarks/run.py has it too)")
     args = parser.parse_args(argv)

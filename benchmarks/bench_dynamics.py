@@ -22,7 +22,9 @@ import time
 import numpy as np
 import pinocchio as pin
 
+from trajopt.cli.arguments import int_in
 from trajopt.core.robots import make_robot
+from trajopt.core.robots.arm import MAX_BATCH_THREADS
 
 
 def median_time_s(fn, repeat: int) -> tuple[float, float, np.ndarray]:
@@ -63,16 +65,23 @@ def cases(robot, Q, V, A):
             ("hand positions", lambda: robot.hand_positions(Q), lambda: loop_hand(robot, Q))]
 
 
+def thread_counts(text: str) -> list[int]:
+    """``--threads 1,2``: thread counts of the batched inverse dynamics, each in [1, MAX_BATCH_THREADS]."""
+    one = int_in(1, MAX_BATCH_THREADS)
+    return [one(x) for x in text.split(",")]
+
+
 def main(argv=None) -> int:
     """Run the benchmark and print one row per robot and quantity."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples", type=int, default=10_000)
-    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--samples", type=int_in(1), default=10_000)
+    ap.add_argument("--repeat", type=int_in(1), default=7)
     ap.add_argument("--robots", default="irb6,ur5,panda")
-    ap.add_argument("--threads", default="1,2", help="rneaInParallel thread counts to measure")
+    ap.add_argument("--threads", type=thread_counts, default="1,2",
+                    help="rneaInParallel thread counts to measure (1-64)")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(2026)
-    threads = [int(x) for x in args.threads.split(",")]
+    threads = args.threads
     print(f"# {args.samples} samples, median of {args.repeat} runs, Pinocchio {pin.__version__}, "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
     print(f"{'robot':7s} {'quantity':17s} {'threads':>7s} {'batch [ms]':>10s} {'(CPU)':>7s} {'loop [ms]':>9s} "

@@ -27,8 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
+from trajopt.cli.arguments import existing_folder, int_in
 from trajopt.core.errors import TrajoptError
 from trajopt.core.robots import irb6
+from trajopt.core.robots.arm import MAX_BATCH_THREADS
 from trajopt.core.tasks import thesis_task
 from trajopt.planner import PlannerOptions, plan_ap
 
@@ -134,9 +136,9 @@ def growth() -> None:
 def main() -> None:
     """Print the table (and the profile)."""
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--repeat", type=int, default=7)
-    ap.add_argument("--oracle", type=Path, default=None, help="the oracle folder (optional, needs gfortran)")
-    ap.add_argument("--threads", type=int, default=1,
+    ap.add_argument("--repeat", type=int_in(1), default=7)
+    ap.add_argument("--oracle", type=existing_folder, default=None, help="the oracle folder (optional, needs gfortran)")
+    ap.add_argument("--threads", type=int_in(1, MAX_BATCH_THREADS), default=1,
                     help="threads of the batched inverse dynamics (default 1, as in the suites' worker processes)")
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--growth", action="store_true", help="plan time against the number of via points instead")

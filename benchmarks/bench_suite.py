@@ -17,12 +17,13 @@ from dataclasses import replace
 from pathlib import Path
 
 from trajopt.bench.suite import MethodEntry, SuiteConfig, load_jobs, run_suite
+from trajopt.cli.arguments import int_in
 
 ROOT = Path(__file__).resolve().parents[1]
 
 if __name__ == "__main__":  # Dask's worker processes re-import this file
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--tasks", type=int, default=24)
+    parser.add_argument("--tasks", type=int_in(1), default=24)
     args = parser.parse_args()
     smoke = SuiteConfig.from_toml(ROOT / "experiments" / "suites" / "smoke.toml")
     methods = (MethodEntry("casadi_free", "casadi", {"n_nodes_per_phase": 10, "refine": False}, optimum=True),

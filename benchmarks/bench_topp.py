@@ -16,7 +16,8 @@ import statistics
 import time
 
 from baselines.path import JointPath
-from baselines.topp import DEFAULT_N_GRID, retime_path
+from baselines.topp import DEFAULT_N_GRID, MAX_N_GRID, MIN_N_GRID, retime_path
+from trajopt.cli.arguments import int_in
 from trajopt.core.result import ConstraintSet
 from trajopt.core.robots import irb6
 from trajopt.core.tasks import thesis_task
@@ -61,8 +62,8 @@ def timed(robot, path, constraint_set, solver, n_grid, repeat):
 def main(argv=None) -> None:
     """Run the benchmark and print one table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--n-grid", type=int, default=DEFAULT_N_GRID)
+    parser.add_argument("--repeat", type=int_in(1), default=5)
+    parser.add_argument("--n-grid", type=int_in(MIN_N_GRID, MAX_N_GRID), default=DEFAULT_N_GRID)
     args = parser.parse_args(argv)
     robot = irb6()
     print(f"{'path':8s} {'set':13s} {'N':>5s} {'T_toppra':>9s} {'T_convex':>9s} {'rel.diff':>9s} {'tau_pk':>7s} "

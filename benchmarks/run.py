@@ -30,6 +30,7 @@ from baselines.topp import retime_path, spline_toppra
 from baselines.toppra_baseline import TOPPRA_PARAMETER_SCALE, ToppraPath, toppra_constraints
 from trajopt.bench.registry import solve
 from trajopt.bench.rows import TABLE_CASADI_LOCAL, TABLE_CASADI_RETIMED
+from trajopt.cli.arguments import int_in, output_file
 from trajopt.core.errors import TrajoptError
 from trajopt.core.result import ConstraintSet
 from trajopt.core.robots import irb6
@@ -218,10 +219,10 @@ def _table(rows: list[dict]) -> str:
 def main(argv=None) -> None:
     """Run everything and write ``benchmarks/results.md`` and ``benchmarks/growth.png``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=5, help="runs per fast method (median)")
-    parser.add_argument("--casadi-repeat", type=int, default=1, help="runs per CasADi row (median)")
-    parser.add_argument("--growth-tasks", type=int, default=3, help="random tasks per via-point count")
-    parser.add_argument("--out", type=Path, default=HERE / "results.md")
+    parser.add_argument("--repeat", type=int_in(1), default=5, help="runs per fast method (median)")
+    parser.add_argument("--casadi-repeat", type=int_in(1), default=1, help="runs per CasADi row (median)")
+    parser.add_argument("--growth-tasks", type=int_in(1), default=3, help="random tasks per via-point count")
+    parser.add_argument("--out", type=output_file, default=HERE / "results.md")
     args = parser.parse_args(argv)
     robot = irb6()
     t0 = time.perf_counter()

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -70,3 +71,29 @@ def test_an_interrupt_is_one_line_on_stderr_and_ends_the_open_progress_line_on_s
     out, err = capsys.readouterr()
     assert out == "[ 3/34] ap_plus_b ...\n"
     assert err == "trajopt: interrupted (SIGINT); kept 2 of 34 rows in out/table.partial.csv\n"
+
+
+def test_the_research_scripts_argument_types_refuse_what_would_fail_later(tmp_path):
+    """``--repeat 0`` ended a benchmark in a StatisticsError after its first part, ``--out DIR`` after the whole run,
+    ``--timeout 0`` made every oracle run a loop; the scripts' types refuse these while parsing."""
+    import argparse
+
+    from trajopt.cli.arguments import existing_folder, int_in, number_in, output_file, output_folder
+
+    assert int_in(1)("3") == 3 and int_in(1, 64)("64") == 64 and number_in(0.0, 1.0)("0.5") == 0.5
+    assert number_in(0.0, low_open=True)("1e-3") == 1e-3
+    (tmp_path / "f").write_text("")
+    for parse, text, needle in ((int_in(1), "0", "must be an integer >= 1, got 0"),
+                                (int_in(1, 64), "65", "must be an integer in [1, 64], got 65"),
+                                (int_in(0), "1.5", "must be an integer >= 0, got '1.5'"),
+                                (number_in(0.0, 1.0), "nan", "must be a number in [0, 1], got nan"),
+                                (number_in(0.0, low_open=True), "0", "must be a number > 0, got 0"),
+                                (number_in(0.0, low_open=True), "inf", "must be a number > 0, got inf"),
+                                (output_file, str(tmp_path), "is a folder; give a file name"),
+                                (output_file, str(tmp_path / "no" / "x.md"), "is not a folder; make it first"),
+                                (output_folder, str(tmp_path / "f"), "is a file; give a folder"),
+                                (existing_folder, str(tmp_path / "none"), "is not a folder")):
+        with pytest.raises(argparse.ArgumentTypeError, match=re.escape(needle)):
+            parse(text)
+    assert output_file(str(tmp_path / "x.md")) == tmp_path / "x.md"
+    assert output_folder(str(tmp_path / "new")) == tmp_path / "new"

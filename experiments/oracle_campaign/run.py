@@ -36,8 +36,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from trajopt.cli.arguments import existing_folder, int_in, number_in, output_folder
+
 HERE = Path(__file__).resolve().parent
-DEFAULT_ORACLE = os.environ.get("TRAJOPT_ORACLE", "/work/shared/oracle")
+FALLBACK_ORACLE = "/work/shared/oracle"
+DEFAULT_ORACLE = os.environ.get("TRAJOPT_ORACLE", "").strip() or FALLBACK_ORACLE  # an empty variable is unset
 VARIANTS = (("listing", "main"), ("text", "eqfix"))  # project variant <-> the program's build
 MIN_HAND_DISTANCE_M = 0.2  # [m] consecutive via points' hand positions at least this far apart
 N_POINTS = (3, 8)  # via points per task, inclusive
@@ -251,16 +254,20 @@ def write_fixtures(tasks: list[dict], rows: list[dict], folder: Path, n: int, rn
 def main(argv=None) -> int:
     """Run the campaign; see the module docstring."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--tasks", type=int, default=300)
-    ap.add_argument("--seed", type=int, default=11)
-    ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--movel-probability", type=float, default=0.5)
-    ap.add_argument("--timeout", type=float, default=3.0, help="[s] the program loops when it takes longer")
-    ap.add_argument("--oracle", default=DEFAULT_ORACLE)
-    ap.add_argument("--out", default=str(HERE / "results"))
-    ap.add_argument("--fixtures", default=None, help="write a sample of the tasks with the program's outputs here")
-    ap.add_argument("--n-fixtures", type=int, default=60)
+    ap.add_argument("--tasks", type=int_in(1), default=300)
+    ap.add_argument("--seed", type=int_in(0), default=11)
+    ap.add_argument("--jobs", type=int_in(1, 256), default=2)
+    ap.add_argument("--movel-probability", type=number_in(0.0, 1.0), default=0.5)
+    ap.add_argument("--timeout", type=number_in(0.0, low_open=True), default=3.0,
+                    help="[s] the program loops when it takes longer")
+    ap.add_argument("--oracle", type=existing_folder, default=None,
+                    help=f"the thesis's program (default $TRAJOPT_ORACLE or {FALLBACK_ORACLE})")
+    ap.add_argument("--out", type=output_folder, default=HERE / "results")
+    ap.add_argument("--fixtures", type=output_folder, default=None,
+                    help="write a sample of the tasks with the program's outputs here")
+    ap.add_argument("--n-fixtures", type=int_in(0), default=60)
     a = ap.parse_args(argv)
+    a.oracle = str(a.oracle or DEFAULT_ORACLE)  # a given --oracle is a folder (checked by argparse)
     if not (Path(a.oracle) / "oracle.py").exists():
         print(f"the thesis's program is not at {a.oracle} (oracle.py); give --oracle DIR or $TRAJOPT_ORACLE. "
               "Nothing to do.")

@@ -26,13 +26,22 @@ from pathlib import Path
 
 from trajopt.bench.suite.report import markdown_table, summary_table
 from trajopt.bench.suite.store import load_jobs
+from trajopt.cli import one_line
+from trajopt.cli.arguments import existing_folder
+from trajopt.core.errors import InvalidInputError, TrajoptError
 from trajopt.core.files import atomic_write_text
 
 
 def check(folder: Path) -> tuple[bool, str]:
     """(contract kept, Markdown report) for one suite folder."""
     df = load_jobs(folder)
-    n_expected = json.loads((folder / "suite.json").read_text(encoding="utf-8")).get("n_jobs")
+    if df.empty:
+        raise InvalidInputError(f"{folder}: no job is stored yet; run the suite first")
+    try:
+        n_expected = json.loads((folder / "suite.json").read_text(encoding="utf-8")).get("n_jobs")
+    except (OSError, ValueError, AttributeError) as exc:  # missing, unreadable, not JSON, not an object
+        raise InvalidInputError(f"{folder / 'suite.json'}: not the record `trajopt suite` writes ({type(exc).__name__}"
+                                "); give the suite folder") from None
     keys = ["robot", "compared_in", "method"]
     counts = (df.assign(uncaught=df["status"] == "crashed", timeout=df["status"] == "timeout",
                         blamed_input=df["status"] == "invalid_input")
@@ -62,11 +71,15 @@ def check(folder: Path) -> tuple[bool, str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("folders", nargs="+", type=Path, help="suite folders (each holding store.sqlite)")
+    parser.add_argument("folders", nargs="+", type=existing_folder, help="suite folders (each holding store.sqlite)")
     args = parser.parse_args(argv)
     ok_all = True
     for folder in args.folders:
-        ok, text = check(folder)
+        try:
+            ok, text = check(folder)
+        except TrajoptError as exc:
+            print(f"check.py: error: {one_line(str(exc))}", file=sys.stderr)
+            return 2
         atomic_write_text(folder / "check.md", text)
         print(text)
         ok_all &= ok
