@@ -64,3 +64,36 @@ def test_a_robot_survives_pickling_bit_exactly(robot):
     Q, V, A = (rng.uniform(-1, 1, (5, robot.nq)) for _ in range(3))
     assert np.array_equal(copy.inverse_dynamics_batch(Q, V, A), robot.inverse_dynamics_batch(Q, V, A))
     assert np.array_equal(copy.forward_kinematics(Q[0]), robot.forward_kinematics(Q[0]))
+
+
+def test_the_notebooks_plot_helpers_name_a_failed_result_instead_of_an_attribute_error(robot):
+    """A failed result has no trajectory: plot_hand_path / plot_motor_torques raised AttributeError on None, and
+    plot_methods_joints lost every method's figure for one failed method; a UR5 context got the IRB-6's Table 4.2."""
+    import matplotlib.pyplot as plt
+
+    from trajopt.bench.plotting import plot_hand_path, plot_methods_joints, plot_motor_torques
+    from trajopt.bench.registry import solve
+    from trajopt.bench.reproduce import Context
+    from trajopt.core.errors import InvalidInputError
+    from trajopt.core.robots import ur5
+    from trajopt.core.tasks import ViaPoint
+
+    with pytest.raises(InvalidInputError, match="no trajectory to plot"):
+        plot_hand_path(robot, None, None)
+    with pytest.raises(InvalidInputError, match="no trajectory to plot"):
+        plot_motor_torques(robot, None)
+    res = solve("ila", robot, thesis_task())
+    with pytest.raises(InvalidInputError, match="the trajectory has 6 joints, the robot panda has 7"):
+        from trajopt.core.robots import panda
+
+        plot_motor_torques(panda(), res.trajectory)
+    fig = plot_methods_joints(robot, {"ila": res.trajectory, "casadi": None}, "position")
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels[0].startswith("ila (") and labels[1] == "casadi: no trajectory"
+    plt.close(fig)
+    two = Task((ViaPoint(q_rad=(0.0,) * 6), ViaPoint(q_rad=(0.5,) * 6)), name="two")
+    assert Context(robot, thesis_task()).thesis and not Context(ur5(), two).thesis
+    with pytest.raises(InvalidInputError, match="is not the thesis task on the IRB-6"):
+        Context(ur5(), two, thesis=True)
+    with pytest.raises(InvalidInputError, match="case must be 'A'"):
+        Context(robot, thesis_task()).task("Z")

@@ -65,9 +65,26 @@ class HandPathFigure:
         return self.fig
 
 
+def check_plotted(robot, trajectory, label: str = "the trajectory") -> Trajectory:
+    """The trajectory to plot, checked against the robot.
+
+    Raises:
+        InvalidInputError: None (a failed result has none), another type, or another number of joints.
+    """
+    if trajectory is None:
+        raise InvalidInputError(f"{label}: no trajectory to plot (a result whose status is not ok has none); plot the "
+                                "results that succeeded")
+    if not isinstance(trajectory, Trajectory):
+        raise InvalidInputError(f"{label}: expected a Trajectory, got {type(trajectory).__name__}")
+    if trajectory.n_joints != robot.nq:
+        raise InvalidInputError(f"{label}: the trajectory has {trajectory.n_joints} joints, the robot "
+                                f"{getattr(robot, 'name', '')} has {robot.nq}")
+    return trajectory
+
+
 def plot_hand_path(robot, trajectory: Trajectory, via_points_q, title: str = "", ax=None, step_s: float = 5e-3):
     """Three projections of the hand's Cartesian path [m] with the via points and the straight segments."""
-    return HandPathFigure(ax).show(robot, trajectory, via_points_q, title, step_s)
+    return HandPathFigure(ax).show(robot, check_plotted(robot, trajectory), via_points_q, title, step_s)
 
 
 def joint_grid(n: int, *, sharex: bool = True, height_per_row_in: float = 3.0):
@@ -142,7 +159,7 @@ class MotorTorqueFigure:
 
 def plot_motor_torques(robot, trajectory: Trajectory, title: str = "", step_s: float = 2e-3):
     """The motor torques [N m] against their limits, via-point times dashed (fig. 4.6), one axis per motor."""
-    return MotorTorqueFigure(robot).show(robot, trajectory, title, step_s)
+    return MotorTorqueFigure(robot).show(robot, check_plotted(robot, trajectory), title, step_s)
 
 
 def plot_methods_joints(robot, trajectories, quantity: str = "torque", title: str = "", step_s: float = 2e-3):
@@ -150,7 +167,8 @@ def plot_methods_joints(robot, trajectories, quantity: str = "torque", title: st
 
     Args:
         robot: the robot (its limits are drawn in red).
-        trajectories: mapping label -> :class:`~trajopt.core.trajectory.Trajectory`.
+        trajectories: mapping label -> :class:`~trajopt.core.trajectory.Trajectory`; a None (a failed result's)
+            is drawn as a legend entry "label: no trajectory", so one failed method leaves the others' figure.
         quantity: ``"torque"`` (motor torques [N m] against the torque limits), ``"speed"`` (joint speeds
             [rad/s] against the speed limits) or ``"position"`` (joint positions [rad] against the position limits).
         title: figure title.
@@ -158,10 +176,15 @@ def plot_methods_joints(robot, trajectories, quantity: str = "torque", title: st
     """
     if quantity not in ("torque", "speed", "position"):
         raise InvalidInputError(f"quantity must be 'torque', 'speed' or 'position', got {quantity!r}")
+    if not hasattr(trajectories, "items"):
+        raise InvalidInputError(f"trajectories must map labels to trajectories, got {type(trajectories).__name__}")
     lim = robot.limits
     fig, axes = joint_grid(robot.nq)
     for label, traj in trajectories.items():
-        t, q, qd, qdd = traj.sample(step_s)
+        if traj is None:
+            axes[0].plot([], [], " ", label=f"{label}: no trajectory")
+            continue
+        t, q, qd, qdd = check_plotted(robot, traj, str(label)).sample(step_s)
         y = robot.inverse_dynamics_batch(q, qd, qdd) if quantity == "torque" else qd if quantity == "speed" else q
         for i, a in enumerate(axes):
             line, = a.plot(t, y[:, i], lw=1.3, label=f"{label} ({traj.duration_s:.3f} s)")

@@ -29,7 +29,7 @@ from ..core.errors import InvalidInputError, TrajoptError
 from ..core.files import atomic_write_text, prepare_out_dir
 from ..core.processes import available_cores
 from ..core.result import ConstraintSet, Result
-from ..core.tasks import Command, Task
+from ..core.tasks import Command, Task, thesis_task
 from ..core.validation import feasible_duration_s, validate
 from .figures import FigureJob, draw_all
 from .registry import get_method
@@ -66,6 +66,15 @@ def owned_outputs(row_keys: Iterable[str]) -> tuple[str, ...]:
     return OWNED_OUTPUTS + tuple(per_row)
 
 
+def is_thesis_task(robot, task: Task) -> bool:
+    """True for the thesis task (its via points, any commands) on the IRB-6: the rows the thesis's numbers describe."""
+    reference = thesis_task()
+    return (getattr(robot, "name", None) == "irb6" and isinstance(task, Task)
+            and len(task.points) == len(reference.points)
+            and all(p.position_m == r.position_m and p.rpy_deg == r.rpy_deg and p.q_rad == r.q_rad
+                    for p, r in zip(task.points, reference.points, strict=True)))
+
+
 @dataclass
 class Context:
     """What rows share: the robot, the task, the results other rows build on, and the run's settings.
@@ -74,19 +83,32 @@ class Context:
         robot: the robot.
         base_task: the task; case A gives every segment MOVEA, case B MOVEL.
         quick: a short configuration (coarser CasADi nodes) for tests and notebooks.
-        thesis: True on the thesis task (the thesis's columns are filled in).
+        thesis: True on the thesis task (the thesis's columns are filled in); None (default): True when the task's
+            via points are the thesis's and the robot is the IRB-6 (a UR5 context got Table 4.2's numbers before).
     """
 
     robot: Any
     base_task: Task
     quick: bool = False
-    thesis: bool = True
+    thesis: bool | None = None
     results: dict[str, Result] = field(default_factory=dict)
     rows: dict[str, Row] = field(default_factory=lambda: dict(ROWS))
     planner_acceleration_rad_s2: float | None = None
 
+    def __post_init__(self):
+        if self.thesis is None:
+            self.thesis = is_thesis_task(self.robot, self.base_task)
+        elif self.thesis and not is_thesis_task(self.robot, self.base_task):
+            robot = getattr(self.robot, "name", self.robot)
+            raise InvalidInputError(f"thesis = True fills in the thesis's numbers (Table 4.2), but the task "
+                                    f"{self.base_task.name!r} on {robot!r} is not the thesis task on the IRB-6; leave "
+                                    "thesis out")
+
     def task(self, case: str) -> Task:
         """The task of a case: A every segment MOVEA, B every segment MOVEL."""
+        if case not in ("A", "B"):
+            raise InvalidInputError(f"case must be 'A' (every segment MOVEA) or 'B' (every segment MOVEL), got "
+                                    f"{case!r}")
         return self.base_task.with_commands(Command.MOVEA if case == "A" else Command.MOVEL)
 
     @cached_property
@@ -163,14 +185,14 @@ def evaluate_row(ctx: Context, row: Row) -> dict:
     except TrajoptError as exc:
         return {"row": row.key, "method": row.method, "case": row.case, "expected_verdict": row.expected_verdict,
                 "expected_reason": row.expected_reason, "status": "invalid_input", "source_row": row.source_row,
-                "verdict": "error", "failures": f"{type(exc).__name__}: {exc}", **_thesis_columns(row.key, ctx.thesis),
-                "_result": None}
+                "verdict": "error", "failures": f"{type(exc).__name__}: {exc}",
+                **_thesis_columns(row.key, bool(ctx.thesis)), "_result": None}
     compared = res.constraint_set.comparison_set
     entry: dict[str, Any] = {"row": row.key, "method": row.method, "case": row.case,
                              "constraint_set": res.constraint_set.value, "compared_in": compared.value,
                              "expected_verdict": row.expected_verdict, "expected_reason": row.expected_reason,
                              "status": res.status.value, "source_row": row.source_row,
-                             "compute_time_s": res.compute_time_s, **_thesis_columns(row.key, ctx.thesis),
+                             "compute_time_s": res.compute_time_s, **_thesis_columns(row.key, bool(ctx.thesis)),
                              "_result": res}
     if not res.planned or res.trajectory is None:  # validation_failed keeps its trajectory: the validator's verdict
         return entry | {"verdict": "error", "failures": f"{res.status.value}: {res.message}"}
