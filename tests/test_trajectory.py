@@ -103,7 +103,7 @@ def test_position_range_is_exact_between_samples():
 
 def test_bad_construction_sampling_and_csv_raise_the_package_error(tmp_path):
     ok = (np.array([0.0, 1.0]), np.zeros((1, 6, 4)))
-    with pytest.raises(InvalidInputError, match="must be numbers"):
+    with pytest.raises(InvalidInputError, match="must be real numbers"):
         Trajectory(["a", "b"], ok[1], [0.0, 1.0])
     with pytest.raises(InvalidInputError, match=r"via times must be .* within \[0, 1\] s, got \[0, 5\]"):
         Trajectory(*ok, np.array([0.0, 5.0]))
@@ -149,3 +149,20 @@ def test_csv_is_written_in_chunks_with_the_bytes_of_one_block(tmp_path):
     np.savetxt(tmp_path / "block.csv", np.column_stack([t, q, v, a]), delimiter=",", comments="", fmt="%.10g",
                header="t,q1,q2,v1,v2,a1,a2")
     assert (tmp_path / "chunked.csv").read_bytes() == (tmp_path / "block.csv").read_bytes()
+
+
+def test_complex_huge_or_jointless_trajectories_are_refused():
+    """Complex coefficients lost their imaginary parts with a warning only, breakpoints at 1e308 made the duration inf
+    (sampling then raised OverflowError), a 0-joint trajectory wrote a CSV that could not be read back."""
+    c = np.zeros((1, 2, 4))
+    with pytest.raises(InvalidInputError, match="must be real numbers"):
+        Trajectory([0.0, 1.0], c + 1j, [0.0, 1.0])
+    with pytest.raises(InvalidInputError, match="must be real numbers"):
+        Trajectory(np.array([0.0, 1.0 + 0j]), c, [0.0, 1.0])
+    with pytest.raises(InvalidInputError, match=r"breakpoints must lie within \+-1e\+09 s, got 1e\+308 s"):
+        Trajectory([-1e308, 1e308], c, [-1e308, 1e308])
+    with pytest.raises(InvalidInputError, match="at least one joint"):
+        Trajectory([0.0, 1.0], np.zeros((1, 0, 4)), [0.0, 1.0])
+    with pytest.raises(InvalidInputError, match="continuity_order must be 0"):
+        Trajectory([0.0, 1.0], c, [0.0, 1.0], continuity_order=2.0)
+    assert Trajectory([0.0, 1.0], c, [0.0, 1.0], continuity_order=np.int64(1)).continuity_order == 1

@@ -22,6 +22,7 @@ DEFAULT_SAMPLE_STEP_S = 1e-3  # [s] CSV export and dense validation step
 KNOT_MERGE_TOLERANCE_S = 1e-12  # [s] sample times closer than this to a knot are replaced by the knot
 MAX_SAMPLES = 2_000_000  # samples :meth:`Trajectory.sample` returns at once (2000 s at 1 ms, about 0.3 GB for 6 joints)
 SAMPLE_CHUNK = 200_000  # samples per piece of :meth:`Trajectory.sample_chunks` (the validator's working set)
+MAX_TIME_S = 1e9  # [s] (31 years) breakpoints beyond this are refused: 1e308 overflowed the duration
 VIA_TIME_SLACK_S = 1e-9  # [s] (per s of motion beyond 1 s) a via time may lie this far outside the breakpoints
 MAX_DENSE_SAMPLES = 20_000_000  # sample times at most (5.6 h at 1 ms, 160 MB of times): beyond, refused
 
@@ -87,9 +88,11 @@ class Trajectory:
     """Piecewise-polynomial joint trajectory.
 
     Attributes:
-        breakpoints_s: knot times [s], shape (K + 1,), strictly increasing, starting at 0.
-        coefficients: shape (K, n, M + 1); coefficients[k, i, m] multiplies (t - t_k)^m [rad / s^m].
-        via_times_s: times [s] at which the via points are (meant to be) visited, first 0, last the duration.
+        breakpoints_s: knot times [s], shape (K + 1,), strictly increasing, within +-MAX_TIME_S; every method
+            starts its trajectories at 0 (another start is accepted and kept by every operation).
+        coefficients: shape (K, n, M + 1), n >= 1; coefficients[k, i, m] multiplies (t - t_k)^m [rad / s^m].
+        via_times_s: times [s] at which the via points are (meant to be) visited; a method's are the first and the
+            last breakpoint at the ends.
         continuity_order: highest derivative the method claims continuous (1: q and q_dot, 2: also q_ddot).
     """
 
@@ -101,17 +104,22 @@ class Trajectory:
 
     def __post_init__(self):
         try:
-            self.breakpoints_s = np.asarray(self.breakpoints_s, dtype=float)
-            self.coefficients = np.asarray(self.coefficients, dtype=float)
-            self.via_times_s = np.asarray(self.via_times_s, dtype=float)
+            raw = [np.asarray(x) for x in (self.breakpoints_s, self.coefficients, self.via_times_s)]
+            if any(np.iscomplexobj(x) for x in raw):  # float() would drop the imaginary parts with a warning only
+                raise TypeError
+            self.breakpoints_s, self.coefficients, self.via_times_s = (np.asarray(x, dtype=float) for x in raw)
         except (TypeError, ValueError):
-            raise InvalidInputError("trajectory: breakpoints, coefficients and via times must be numbers") from None
+            raise InvalidInputError("trajectory: breakpoints, coefficients and via times must be real "
+                                    "numbers") from None
         t, c = self.breakpoints_s, self.coefficients
-        if c.ndim != 3 or t.ndim != 1 or len(t) != c.shape[0] + 1 or c.shape[0] == 0:
-            raise InvalidInputError(f"trajectory: need K >= 1 pieces with K + 1 breakpoints, got "
-                                    f"{len(t)} breakpoints and coefficients of shape {c.shape}")
+        if c.ndim != 3 or t.ndim != 1 or len(t) != c.shape[0] + 1 or c.shape[0] == 0 or c.shape[1] == 0:
+            raise InvalidInputError(f"trajectory: need K >= 1 pieces with K + 1 breakpoints and at least one joint, "
+                                    f"got {len(t)} breakpoints and coefficients of shape {c.shape}")
         if not np.all(np.isfinite(t)) or not np.all(np.isfinite(c)):
             raise InvalidInputError("trajectory: breakpoints and coefficients must be finite")
+        if np.max(np.abs(t)) > MAX_TIME_S:  # 1e308 made the duration inf and sampling an OverflowError
+            raise InvalidInputError(f"trajectory: breakpoints must lie within +-{MAX_TIME_S:g} s, got "
+                                    f"{fmt_number(float(np.max(np.abs(t))))} s")
         if np.any(np.diff(t) <= 0):
             k = int(np.argmax(np.diff(t) <= 0))
             raise InvalidInputError(f"trajectory: breakpoints must increase strictly (piece {k + 1}: "
@@ -122,7 +130,8 @@ class Trajectory:
                 v.size and (v[0] < t[0] - slack or v[-1] > t[-1] + slack)):
             raise InvalidInputError(f"trajectory: via times must be finite, non-decreasing and within "
                                     f"[{fmt_number(t[0])}, {fmt_number(t[-1])}] s, got {fmt_values(v)}")
-        if isinstance(self.continuity_order, bool) or self.continuity_order not in (0, 1, 2):
+        if not isinstance(self.continuity_order, int | np.integer) or isinstance(self.continuity_order, bool) or \
+                self.continuity_order not in (0, 1, 2):
             raise InvalidInputError(f"trajectory: continuity_order must be 0 (q), 1 (q, q_dot) or 2 (q, q_dot, "
                                     f"q_ddot continuous), got {self.continuity_order!r:.40}")
         if not self.joint_names:
@@ -132,6 +141,7 @@ class Trajectory:
             raise InvalidInputError(f"trajectory: joint_names must be {c.shape[1]} names, one per joint, got "
                                     f"{describe_value(names) if isinstance(names, str) else len(tuple(names))}")
         self.joint_names = tuple(names)
+        self.continuity_order = int(self.continuity_order)
 
     # ----------------------------------------------------------------- construction
     @classmethod
