@@ -97,3 +97,21 @@ def test_the_notebooks_plot_helpers_name_a_failed_result_instead_of_an_attribute
         Context(ur5(), two, thesis=True)
     with pytest.raises(InvalidInputError, match="case must be 'A'"):
         Context(robot, thesis_task()).task("Z")
+
+
+def test_the_suboptimality_breakdown_refuses_what_it_cannot_divide():
+    import pandas as pd
+
+    from trajopt.bench.metrics import suboptimality_breakdown
+    from trajopt.core.errors import InvalidInputError
+
+    rows = {"row": ["ap_b", "toppra_ap_b", "casadi_ap_b_via", "casadi_free"], "duration_s": [1.59, 1.35, 1.2, 0.97]}
+    out = suboptimality_breakdown(pd.DataFrame(rows))
+    assert out and out[0]["ratio_ap_to_optimum"] == pytest.approx(1.59 / 0.97, rel=1e-12)
+    zero = pd.DataFrame({**rows, "duration_s": [1.59, 1.35, 1.2, 0.0]})
+    for table, needle in ((zero, "'casadi_free' has duration 0"),
+                          (pd.concat([pd.DataFrame(rows)] * 2), "appears twice"),
+                          ([1, 2], "expected the table trajopt reproduce writes"),
+                          (pd.DataFrame({"row": ["x"]}), "columns row and duration_s")):
+        with pytest.raises(InvalidInputError, match=needle):
+            suboptimality_breakdown(table)

@@ -17,13 +17,31 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.errors import InvalidInputError
+
 BREAKDOWN_ROWS = {"A": ("ap_a", "toppra_ap_a", "casadi_ap_a_via"), "B": ("ap_b", "toppra_ap_b", "casadi_ap_b_via")}
 
 
 def suboptimality_breakdown(table) -> list[dict]:
-    """Rows of the decomposition from a benchmark table (a DataFrame as written by ``trajopt reproduce``)."""
+    """Rows of the decomposition from a benchmark table (a DataFrame as written by ``trajopt reproduce``).
+
+    Raises:
+        InvalidInputError: not a table with ``row`` and ``duration_s`` columns, a row given twice, or a duration
+            that is not > 0.
+    """
+    columns = getattr(table, "columns", None)
+    if columns is None or not {"row", "duration_s"} <= set(columns):
+        raise InvalidInputError("suboptimality_breakdown: expected the table trajopt reproduce writes (a DataFrame "
+                                f"with columns row and duration_s), got {type(table).__name__}")
+    repeated = table["row"][table["row"].duplicated()].tolist()
+    if repeated:
+        raise InvalidInputError(f"suboptimality_breakdown: row {repeated[0]!r} appears twice; give one table")
     t = {r.row: float(r.duration_s) for r in table.itertuples() if r.duration_s is not None
          and np.isfinite(float(r.duration_s))}
+    bad = [k for k, v in t.items() if v <= 0.0]
+    if bad:
+        raise InvalidInputError(f"suboptimality_breakdown: row {bad[0]!r} has duration {t[bad[0]]:g} s; a motion "
+                                "time is > 0")
     out = []
     free = t.get("casadi_free")
     for case, (ap, topp, via) in BREAKDOWN_ROWS.items():
