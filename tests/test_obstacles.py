@@ -121,6 +121,19 @@ def test_an_obstacle_ap_plus_cannot_clear_is_a_status(robot, monkeypatch):
     assert res.message.startswith("ap_plus: the hand still enters ball by 7.99 cm (t = 0.5"), res.message
 
 
+def test_free_knots_that_push_a_movel_segment_past_its_bound_are_named_not_the_rectification_points(robot):
+    """A 5 cm ball on the line P2 -> P3 under a 6 cm bound (room exists, so no up-front refusal): the free knot out
+    of the ball leaves the hand 7.29 cm from the line. The message blamed the rectification points (0 were added)
+    and advised raising max_rectification_points, which changed nothing."""
+    base = thesis_task("MOVEL")
+    task = dataclasses.replace(base, obstacles=(Obstacle((0.91, 0.0, 1.48), 0.05, name="online"),))
+    res = solve("ap_plus", robot, task, {"max_deviation_m": 0.06})
+    assert res.status.value == "not_converged", res.status
+    assert res.message.startswith("ap_plus: segment 2 (P2 -> P3) keeps the hand 7.29 cm from its line, over the 6 cm "
+                                  "bound: its 1 free knot(s) around the obstacles (online) leave the bound; raise "
+                                  "max_deviation_m, move the obstacle, or plan the segment with MOVEA"), res.message
+
+
 def test_with_avoid_obstacles_off_the_method_boundary_refuses_the_path(robot):
     """The ablation switch: ap_plus ignores the ball, and its trajectory, through it, is validation_failed."""
     task, _ = ball_on_step5_path(robot, "MOVEA")

@@ -827,6 +827,15 @@ def plan_ap_plus(robot, task, options: ApPlusOptions | None = None) -> Result:
         if over:
             j = over[0]
             names = _point_names(task)
+            free = sum(1 for k in np.flatnonzero(~knots.is_via)
+                       if knots.kind and knots.kind[k] == "free" and int(knots.segment[k]) == j)
+            if free and planner.obstacles:  # improvement 4's knots pushed the hand out, not a lack of points
+                around = ", ".join(ob.name or f"obstacle {k + 1}" for k, ob in enumerate(planner.obstacles))
+                raise ConvergenceError(
+                    f"ap_plus: segment {j + 1} ({names[j]} -> {names[j + 1]}) keeps the hand {100 * dev[j][0]:.2f} "
+                    f"cm from its line, over the {100 * bound:g} cm bound: its {free} free knot(s) around the "
+                    f"obstacles ({around}) leave the bound; raise max_deviation_m, move the obstacle, or plan the "
+                    "segment with MOVEA")
             raise ConvergenceError(
                 f"ap_plus: segment {j + 1} ({names[j]} -> {names[j + 1]}) keeps the hand {100 * dev[j][0]:.2f} cm "
                 f"from its line, over the {100 * bound:g} cm bound, after {rounds} rounds "
