@@ -115,3 +115,18 @@ def test_the_suboptimality_breakdown_refuses_what_it_cannot_divide():
                           (pd.DataFrame({"row": ["x"]}), "columns row and duration_s")):
         with pytest.raises(InvalidInputError, match=needle):
             suboptimality_breakdown(table)
+
+
+def test_save_refuses_an_unknown_format_or_a_folder_before_drawing(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from trajopt.bench.plotting import save
+    from trajopt.core.errors import InvalidInputError
+
+    for target, needle in ((tmp_path / "x.xyz", "matplotlib writes .*not 'xyz'"), (tmp_path, "a folder; give a file")):
+        fig = plt.figure()
+        with pytest.raises(InvalidInputError, match=needle):
+            save(fig, target)
+        assert not plt.fignum_exists(fig.number)  # closed all the same
+    assert save(plt.figure(), tmp_path / "ok.png").stat().st_size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.png"]

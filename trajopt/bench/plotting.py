@@ -231,9 +231,18 @@ def save(fig, path: str | Path, *, close: bool = True) -> Path:
     from ..core.files import atomic_path
 
     path = Path(path)
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    formats = fig.canvas.get_supported_filetypes()
+    problem = (f"matplotlib writes {', '.join(sorted(formats))}, not {fmt!r}; give one of those suffixes"
+               if fmt not in formats else f"a folder; give a file name such as {path / 'figure.png'}"
+               if path.is_dir() else "")
+    if problem:
+        if close:
+            plt.close(fig)
+        raise InvalidInputError(f"{path}: {problem}")
     try:
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
+            fig.savefig(tmp, dpi=110, format=fmt)
     finally:
         if close:
             plt.close(fig)
