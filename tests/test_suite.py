@@ -755,3 +755,31 @@ def test_a_folder_holding_another_suites_store_is_refused(tmp_path, smoke):
         run_suite(smoke, tmp_path, progress=lambda *a, **k: None)
     with Store(tmp_path / "store.sqlite") as s:
         assert s.keys() == set() and s.meta()["suite"] == "another"  # refused, not overwritten
+
+
+def test_the_suite_tables_and_plots_name_a_frame_they_cannot_read():
+    """``same_deviation_table("a/path")`` returned an empty table, ``headline_table`` of an empty frame and the plots
+    of a frame without columns raised KeyError."""
+    import pandas as pd
+
+    from trajopt.bench.plotting import plot_time_vs_deviation
+    from trajopt.bench.suite.plots import plot_ratio_ecdf
+    from trajopt.bench.suite.report import (
+        JOB_COLUMNS,
+        SUMMARY_COLUMNS,
+        headline_table,
+        same_deviation_table,
+        summary_table,
+    )
+
+    empty = pd.DataFrame(columns=list(JOB_COLUMNS))
+    assert list(headline_table(empty).columns) == ["robot", "compared_in", "method", "n_ratio", "ratio_median",
+                                                   "ratio_p90", "success_rate"]
+    assert len(headline_table(empty)) == 0 and tuple(summary_table(empty).columns) == SUMMARY_COLUMNS
+    for call, needle in ((lambda: same_deviation_table("a/path"), "same_deviation_table: expected a pandas DataFrame"),
+                         (lambda: summary_table(pd.DataFrame()), "summary_table: the table has no column robot"),
+                         (lambda: plot_ratio_ecdf(pd.DataFrame({"x": [1]})), "suite plot: the table has no column"),
+                         (lambda: plot_time_vs_deviation(pd.DataFrame()), "plot_time_vs_deviation (a sweep's table): "
+                                                                          "the table has no column max_deviation_cm")):
+        with pytest.raises(InvalidInputError, match=re.escape(needle)):
+            call()

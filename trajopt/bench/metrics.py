@@ -22,6 +22,19 @@ from ..core.errors import InvalidInputError
 BREAKDOWN_ROWS = {"A": ("ap_a", "toppra_ap_a", "casadi_ap_a_via"), "B": ("ap_b", "toppra_ap_b", "casadi_ap_b_via")}
 
 
+def require_columns(table, columns, who: str):
+    """``table`` if it is a DataFrame holding ``columns``; else InvalidInputError naming ``who`` and what is missing."""
+    have = getattr(table, "columns", None)
+    if have is None or not hasattr(table, "itertuples"):
+        raise InvalidInputError(f"{who}: expected a pandas DataFrame (trajopt.bench.suite.store.load_jobs, or the "
+                                f"table a run writes), got {type(table).__name__}")
+    missing = [c for c in columns if c not in set(have)]
+    if missing:
+        raise InvalidInputError(f"{who}: the table has no column {', '.join(missing[:4])}"
+                                + (f" (and {len(missing) - 4} more)" if len(missing) > 4 else ""))
+    return table
+
+
 def suboptimality_breakdown(table) -> list[dict]:
     """Rows of the decomposition from a benchmark table (a DataFrame as written by ``trajopt reproduce``).
 
@@ -29,10 +42,7 @@ def suboptimality_breakdown(table) -> list[dict]:
         InvalidInputError: not a table with ``row`` and ``duration_s`` columns, a row given twice, or a duration
             that is not > 0.
     """
-    columns = getattr(table, "columns", None)
-    if columns is None or not {"row", "duration_s"} <= set(columns):
-        raise InvalidInputError("suboptimality_breakdown: expected the table trajopt reproduce writes (a DataFrame "
-                                f"with columns row and duration_s), got {type(table).__name__}")
+    require_columns(table, ("row", "duration_s"), "suboptimality_breakdown (the table trajopt reproduce writes)")
     repeated = table["row"][table["row"].duplicated()].tolist()
     if repeated:
         raise InvalidInputError(f"suboptimality_breakdown: row {repeated[0]!r} appears twice; give one table")

@@ -207,6 +207,11 @@ def plot_methods_joints(robot, trajectories, quantity: str = "torque", title: st
 
 def plot_time_vs_deviation(df, frontier=None, title: str = "shape factor trade-off"):
     """Motion time [s] against max deviation [cm] (epsilon sweep), with an optional optimal frontier."""
+    from .metrics import require_columns
+
+    require_columns(df, ("max_deviation_cm", "duration_s", "epsilon"), "plot_time_vs_deviation (a sweep's table)")
+    if frontier is not None:
+        require_columns(frontier, ("max_deviation_cm", "duration_s"), "plot_time_vs_deviation's frontier")
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     ok = df[df["status"] == "ok"] if "status" in df else df
     sc = ax.scatter(ok["max_deviation_cm"], ok["duration_s"], c=ok["epsilon"], cmap="viridis", label="AP (epsilon)")

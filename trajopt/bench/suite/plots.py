@@ -23,6 +23,9 @@ def _plain_log_ticks(axis) -> None:
 
 
 def _ok(df):
+    from ..metrics import require_columns
+
+    require_columns(df, ("method", "compared_in", "status", "ratio_to_optimum", "max_deviation_cm"), "suite plot")
     return df[(df["status"] == "ok") & np.isfinite(df["ratio_to_optimum"].astype(float))]
 
 

@@ -25,12 +25,23 @@ def _q(x, p: float) -> float:
     return float(np.percentile(x, p)) if x.size else math.nan
 
 
+SUMMARY_COLUMNS = ("robot", "compared_in", "method", "jobs", "ok", "success_rate", "refusals", "validator_pass_rate",
+                   "ok_failing_contract", "n_ratio", "ratio_median", "ratio_p90", "ratio_max", "deviation_median_cm",
+                   "peak_torque_ratio_median", "peak_torque_ratio_max", "peak_speed_ratio_median",
+                   "peak_speed_ratio_max", "compute_median_s", "compute_p90_s")
+# the columns of load_jobs' frame the tables and plots read
+JOB_COLUMNS = ("robot", "compared_in", "method", "status", "verdict", "duration_feasible_s", "ratio_to_optimum",
+               "max_deviation_cm", "peak_torque_ratio", "peak_speed_ratio", "compute_time_s")
+
+
 def summary_table(df):
     """One row per robot, comparison set and method: counts, success rate, T/T*, deviation, peaks, compute time."""
     import pandas as pd
 
+    from ..metrics import require_columns
     from ..registry import METHODS
 
+    require_columns(df, JOB_COLUMNS, "summary_table")
     rows = []
     for (robot, cs, method), g in df.groupby(["robot", "compared_in", "method"], sort=True):
         ok = g[g["status"] == "ok"]
@@ -56,7 +67,7 @@ def summary_table(df):
             "peak_speed_ratio_median": _q(ok["peak_speed_ratio"], 50),
             "peak_speed_ratio_max": _q(ok["peak_speed_ratio"], 100),
             "compute_median_s": _q(g["compute_time_s"], 50), "compute_p90_s": _q(g["compute_time_s"], 90)})
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
 
 
 def headline_table(df):
@@ -76,6 +87,9 @@ def same_deviation_table(df):
     """
     import pandas as pd
 
+    from ..metrics import require_columns
+
+    require_columns(df, JOB_COLUMNS, "same_deviation_table")
     cols = ["robot", "source", "bounded_optimum", "pairs", "ratio_median", "ratio_p90", "ratio_max",
             "deviation_median_cm"]
     if "source_use" not in df or not (df["source_use"] == "deviation_bound").any():
