@@ -1,6 +1,7 @@
 """Reproduce's figures, drawn after the rows in worker processes (trajopt.bench.figures)."""
 
 import pickle
+import re
 
 import numpy as np
 import pytest
@@ -111,9 +112,10 @@ def test_the_suboptimality_breakdown_refuses_what_it_cannot_divide():
     zero = pd.DataFrame({**rows, "duration_s": [1.59, 1.35, 1.2, 0.0]})
     for table, needle in ((zero, "'casadi_free' has duration 0"),
                           (pd.concat([pd.DataFrame(rows)] * 2), "appears twice"),
-                          ([1, 2], "expected the table trajopt reproduce writes"),
-                          (pd.DataFrame({"row": ["x"]}), "columns row and duration_s")):
-        with pytest.raises(InvalidInputError, match=needle):
+                          ([1, 2], "suboptimality_breakdown (the table trajopt reproduce writes): expected a pandas "
+                                   "DataFrame"),
+                          (pd.DataFrame({"row": ["x"]}), "the table has no column duration_s")):
+        with pytest.raises(InvalidInputError, match=re.escape(needle)):
             suboptimality_breakdown(table)
 
 

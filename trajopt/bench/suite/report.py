@@ -89,7 +89,8 @@ def same_deviation_table(df):
 
     from ..metrics import require_columns
 
-    require_columns(df, JOB_COLUMNS, "same_deviation_table")
+    require_columns(df, ("robot", "method", "status", "duration_feasible_s", "max_deviation_cm", "job_key"),
+                    "same_deviation_table")
     cols = ["robot", "source", "bounded_optimum", "pairs", "ratio_median", "ratio_p90", "ratio_max",
             "deviation_median_cm"]
     if "source_use" not in df or not (df["source_use"] == "deviation_bound").any():
