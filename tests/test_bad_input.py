@@ -398,3 +398,11 @@ def test_a_closed_or_full_standard_output_is_no_traceback(tmp_path, command):
     with open("/dev/full", "w") as full:
         q = subprocess.run(args, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
     assert q.returncode == 2 and q.stderr == "trajopt: error: writing the standard output: No space left on device\n"
+
+
+def test_a_monotone_rule_after_both_caps_is_refused():
+    from trajopt.planner import PlannerOptions
+
+    with pytest.raises(InvalidInputError, match="monotone_after_passes = 45 has no effect unless it is below a loop's"):
+        PlannerOptions(monotone_after_passes=45, max_iterations_phase1=40, max_iterations_phase2=40)
+    PlannerOptions(monotone_after_passes=45, max_iterations_phase1=40)  # phase 2's cap is 200: it acts there

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from ..core.errors import InvalidInputError, fmt_number, fmt_values
-from ..core.option_types import check_field_types
+from ..core.option_types import Inactive, check_field_types, check_no_inactive
 from ..core.result import ConstraintSet
 from .shape import VARIANTS
 
@@ -16,6 +16,15 @@ MIN_TOLERANCE = 1e-4  # step 6 samples every tolerance x segment time: at 1e-9, 
 MIN_FIXED_DURATION_S, MAX_FIXED_DURATION_S = 1e-3, 1e4
 MAX_INITIAL_BOUND = 1e4  # [rad/s], [rad/s^2] initial bounds beyond are a unit mistake (1e308 overflowed step 3)
 MIN_INITIAL_BOUND = 1e-3  # [rad/s], [rad/s^2] and below (1e-300 made step 4's sub-segment durations -inf)
+
+# a monotone rule that starts at or after both loops' caps never acts (the loops stop first)
+INACTIVE: tuple[Inactive, ...] = (
+    Inactive(("monotone_after_passes",),
+             lambda o: o.monotone_after_passes is None
+             or o.monotone_after_passes < max(o.max_iterations_phase1, o.max_iterations_phase2),
+             "it is below a loop's iteration cap (max_iterations_phase1, max_iterations_phase2)"),
+)
+
 
 @dataclass(frozen=True)
 class PlannerOptions:
@@ -130,6 +139,8 @@ class PlannerOptions:
         for name in ("max_iterations_phase1", "max_iterations_phase2", "decoupling_count", "monotone_after_passes"):
             if getattr(self, name) is not None and int(getattr(self, name)) < 1:
                 raise InvalidInputError(f"{name} must be >= 1, got {fmt_number(getattr(self, name))}")
+        check_no_inactive(self, INACTIVE)
+
 
     @property
     def keep_speed_limits(self) -> bool:
