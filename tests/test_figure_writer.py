@@ -109,6 +109,12 @@ def test_the_suboptimality_breakdown_refuses_what_it_cannot_divide():
     rows = {"row": ["ap_b", "toppra_ap_b", "casadi_ap_b_via", "casadi_free"], "duration_s": [1.59, 1.35, 1.2, 0.97]}
     out = suboptimality_breakdown(pd.DataFrame(rows))
     assert out and out[0]["ratio_ap_to_optimum"] == pytest.approx(1.59 / 0.97, rel=1e-12)
+    # a table with feasible durations and ratios: AP's plan slowed to keep its limits, T* the ratios' divisor
+    table = pd.DataFrame({**rows, "duration_feasible_s": [1.62, 1.35, 1.2, 0.97],
+                          "ratio_to_optimum": [1.62 / 0.96, 1.35 / 0.96, 1.2 / 0.96, 0.97 / 0.96]})
+    b = suboptimality_breakdown(table)[0]
+    assert b["ratio_ap_to_optimum"] == pytest.approx(table["ratio_to_optimum"][0], rel=1e-12)
+    assert b["time_scaling_loss_s"] + b["path_loss_s"] + b["via_speed_loss_s"] == pytest.approx(1.62 - 0.96, rel=1e-12)
     zero = pd.DataFrame({**rows, "duration_s": [1.59, 1.35, 1.2, 0.0]})
     for table, needle in ((zero, "'casadi_free' has duration 0"),
                           (pd.concat([pd.DataFrame(rows)] * 2), "appears twice"),

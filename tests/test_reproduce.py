@@ -157,3 +157,20 @@ def test_a_row_worker_that_dies_is_named_with_its_error():
     with pytest.raises(TrajoptError, match=r"row ila_[ab]: its worker process died \(exit code 1: TypeError: .*bogus"):
         run_rows({"bogus": 1}, ["ila_a", "ila_b"], 2, lambda key, entry: seen.append(key))
     assert seen == []
+
+
+def test_a_t_star_row_that_fails_the_validator_supplies_no_ratio():
+    """A casadi_free through an obstacle of the task (validation_failed) gave every ratio of its set before."""
+    from trajopt.bench.reproduce import Context, _add_ratios
+    from trajopt.core.robots import irb6
+    from trajopt.core.tasks import thesis_task
+
+    ctx = Context(irb6(), thesis_task(), quick=True)
+    entries = [{"row": "casadi_free", "verdict": "fail", "status": "validation_failed", "compared_in": "torque",
+                "duration_s": 0.98, "duration_feasible_s": float("nan"), "compute_time_s": 1.0},
+               {"row": "ap_b", "verdict": "fail", "status": "ok", "compared_in": "torque", "duration_s": 1.59,
+                "duration_feasible_s": 1.62, "compute_time_s": 0.1}]
+    said: list[str] = []
+    _add_ratios(ctx, entries, said.append)
+    assert "ratio_to_optimum" not in entries[1] and "t_star_s" not in entries[1]
+    assert said == ["T* (torque): the row casadi_free is validation_failed with verdict fail: no ratio in this set"]

@@ -171,3 +171,25 @@ def test_via_points_that_are_not_finite_are_refused(robot):
     bad[1, 2] = np.nan
     with pytest.raises(InvalidInputError, match=r"validate: via point 2 is not finite \(.*nan"):
         validate(_rest_to_rest(q0, q1, 3.0), robot, bad)
+
+
+def test_the_motion_must_start_and_end_on_the_tasks_first_and_last_points(robot):
+    """With the via check off (ILA without stops, a re-timed reference) nothing tied the trajectory to the task: a
+    motion 10 deg from both ends passed; with it on, one that reached via point 1 only at t = 1 s (via times
+    [1, 2, 3]) passed too."""
+    q0 = np.radians([0.0, 97.5, 234.7, 72.75, -90.0, 90.0])
+    q1, q2 = q0 + 0.1, q0 + 0.2
+    away = q0 + np.radians([10.0, 0, 0, 0, 0, 0])
+    z = np.zeros(6)
+    shifted = _rest_to_rest(away, q2 + np.radians([10.0, 0, 0, 0, 0, 0]), 3.0)
+    rep = validate(shifted, robot, np.array([q0, q2]), require_via=False)
+    assert not rep.passed
+    assert rep.failures[0].startswith("the motion starts 0.175 rad (") and "from via point 1" in rep.failures[0]
+    assert rep.failures[1].startswith("the motion ends 0.175 rad (") and "from via point 2" in rep.failures[1]
+    pieces = np.array([quintic_hermite_piece(a, z, z, b, z, z, 1.0) for a, b in ((away, q0), (q0, q1), (q1, q2))])
+    late = Trajectory.from_pieces([1.0, 1.0, 1.0], pieces, [1.0, 2.0, 3.0])
+    rep = validate(late, robot, np.array([q0, q1, q2]))
+    assert [f for f in rep.failures if f.startswith("the motion")] == [rep.failures[0]]
+    assert "starts 0.175 rad" in rep.failures[0]
+    # the same motions that start and end on the points pass
+    assert validate(_rest_to_rest(q0, q2, 3.0), robot, np.array([q0, q2]), require_via=False).passed

@@ -9,8 +9,12 @@ thesis planner keeps):
 - via-speed loss: T_casadi(AP's via speeds) - T_casadi_free, what free via-point speeds save on top;
 - for reference, the cost of stopping at the via points: T_casadi_stop - T_casadi_free.
 
-The three losses add up to T_AP - T*. The path term compares a TOPP timing of AP's path (whose via speeds are
-TOPP's, not AP's) with the optimum at AP's via speeds, so it can in principle be negative; it is reported as is.
+Each time is the row's feasible duration (``duration_feasible_s``: AP's plan slowed until it keeps the limits, as the
+table divides it) and T* the table's (the divisor of its ratios), so T_AP / T* here is the table's ratio; with the
+raw durations a quick table's AP case A (motor 3 at 1.032 x its limit) gave 1.766 against its 1.788. A table without
+those columns (an older one) falls back on ``duration_s``. The three losses add up to T_AP - T*. The path term
+compares a TOPP timing of AP's path (whose via speeds are TOPP's, not AP's) with the optimum at AP's via speeds, so
+it can in principle be negative; it is reported as is.
 """
 
 from __future__ import annotations
@@ -46,8 +50,16 @@ def suboptimality_breakdown(table) -> list[dict]:
     repeated = table["row"][table["row"].duplicated()].tolist()
     if repeated:
         raise InvalidInputError(f"suboptimality_breakdown: row {repeated[0]!r} appears twice; give one table")
-    t = {r.row: float(r.duration_s) for r in table.itertuples() if r.duration_s is not None
-         and np.isfinite(float(r.duration_s))}
+    feasible = "duration_feasible_s" in table.columns
+    t = {}
+    for r in table.itertuples():
+        value = r.duration_feasible_s if feasible else r.duration_s
+        if value is not None and np.isfinite(float(value)):
+            t[r.row] = float(value)
+    if feasible and "ratio_to_optimum" in table.columns and "casadi_free" in t:  # the table's T*, its ratios' divisor
+        ratio = float(table.set_index("row").loc["casadi_free", "ratio_to_optimum"])
+        if np.isfinite(ratio) and ratio > 0:
+            t["casadi_free"] = t["casadi_free"] / ratio
     bad = [k for k, v in t.items() if v <= 0.0]
     if bad:
         raise InvalidInputError(f"suboptimality_breakdown: row {bad[0]!r} has duration {t[bad[0]]:g} s; a motion "

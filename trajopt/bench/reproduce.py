@@ -235,11 +235,16 @@ def _add_ratios(ctx: Context, entries: list[dict], progress: Callable[..., Any])
 
     The ratios divide by the shortest of the transcription's T* at N and 2N and the T* row's own feasible duration
     (its path re-timed, when the row re-times it, is a valid motion shorter than the transcription's 2N solution).
+    A T* row supplies T* only when it is ok and passes the validator, as in the suites: a ``validation_failed`` T*
+    (its hand through an obstacle of the task) gave every ratio before; then its set has no ratio, and says so.
     """
     optimum: dict[str, tuple[float, float, float]] = {}
     for e in entries:
         row = ctx.rows[e["row"]]
-        if row.optimum and e.get("verdict") in ("pass", "fail"):
+        if row.optimum and e.get("verdict") != "pass":
+            progress(f"T* ({e.get('compared_in', '?')}): the row {row.key} is {e.get('status')} with verdict "
+                     f"{e.get('verdict')}: no ratio in this set")
+        if row.optimum and e.get("verdict") == "pass" and e.get("status") == "ok":
             t_n, t_2n, extra_s = t_star_refined(ctx, row.key)
             e["compute_time_s"] += extra_s
             own = e.get("duration_feasible_s")

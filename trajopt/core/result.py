@@ -17,7 +17,10 @@ class ConstraintSet(StrEnum):
     ``torque``: motor torques and joint positions (what the thesis planner keeps; its joints reach 4.2 rad/s).
     ``torque+speed``: plus the joint speed limits (Table A.4's 1.75 rad/s on the IRB-6).
     ``speed+acceleration``: joint speeds and accelerations only, no torque (ILA); such a row is compared in
-    ``torque+speed`` (see :attr:`comparison_set`).
+    ``torque+speed`` (see :attr:`comparison_set`). Its accelerations are ILA's blends (a fixed T_acc, Table A.5),
+    not a limit: the validator reports ``peak_acceleration_ratio`` against the robot's ``qdd_max_rad_s2`` (on the
+    IRB-6 the listing's initial approximation ADM = 6.5 rad/s^2; a URDF has none) and never fails on it. The table's
+    rows ``ila_a`` and ``ila_b`` reach 1.08 and 1.20 of it.
     """
 
     TORQUE = "torque"

@@ -156,7 +156,8 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
         robot: a :class:`~trajopt.core.robots.SerialRobot`.
         via_points_q: the via points in joint space [rad], (n_points, nq).
         constraint_set: ``torque`` checks torques and positions; ``torque+speed`` checks joint speeds too
-            (speed ratios are reported in both cases).
+            (speed ratios are reported in both cases); ``speed+acceleration`` is checked as ``torque+speed``, its
+            acceleration ratios reported, not limits (see :class:`~trajopt.core.result.ConstraintSet`).
         require_via: fail if the via points are not visited at the via times (ILA case A does not visit them).
         require_rest: fail if q_dot is not zero at start and end.
         step_s: sampling step [s].
@@ -212,6 +213,17 @@ def validate(trajectory: Trajectory, robot, via_points_q: np.ndarray, *,
         if require_via and np.any(via_err > tol.via_joint_rad):
             k = int(np.argmax(via_err))
             failures.append(f"via point {k + 1} missed by {via_err[k]:.3g} rad ({cart_err[k] * 100:.3g} cm)")
+
+    # the motion joins the task's first and last points, whatever it claims of its via times (with require_via off,
+    # ILA without stops, a re-timed reference, nothing tied a trajectory 10 deg away from them to the task)
+    q_ends = trajectory.q(trajectory.breakpoints_s[[0, -1]])
+    for k, (label, q_end) in enumerate((("starts", q_ends[0]), ("ends", q_ends[1]))):
+        point = 0 if k == 0 else len(via_points_q) - 1
+        err = float(np.max(np.abs(q_end - via_points_q[point])))
+        if err > tol.via_joint_rad:
+            cm = 100 * float(np.linalg.norm(robot.hand_positions(q_end[None])[0]
+                                            - robot.hand_positions(via_points_q[point:point + 1])[0]))
+            failures.append(f"the motion {label} {err:.3g} rad ({cm:.3g} cm) from via point {point + 1}")
 
     via_xyz = robot.hand_positions(via_points_q)
     peaks = _DensePeaks(trajectory, robot, step_s, via_xyz if len(vt) == len(via_points_q) else None, obstacles)

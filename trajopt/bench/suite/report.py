@@ -151,7 +151,10 @@ def t_star_table(df):
     return pd.DataFrame(rows, columns=cols)
 
 
-BEST_KNOWN_METHODS = ("casadi", "ap_plus")  # methods whose ok rows hold their limits and visit every via point
+# methods whose ok rows that pass the validator as they are are motions through every via point within the set's
+# limits: all but ILA, which passes near its intermediate points (AP and TOPP-RA rows had been left out, and on a UR5
+# task under torque+speed an AP row 3.0 % below T* went unreported)
+BEST_KNOWN_METHODS = ("casadi", "ap_plus", "ap", "toppra", "convex_topp")
 BEST_KNOWN_REL_TOL = 1e-9  # relative margin below T* that counts as a shorter motion (not T*'s own row again)
 
 
@@ -162,7 +165,7 @@ def best_known_table(df):
     entry: a bounded optimum, one warm-started from another method, ``ap_plus`` itself) that pass the validator as
     they are. Each is a motion through the task's via points within the set's limits, so it bounds the true optimum
     from above as T* does; where it is shorter, T* is a local optimum and T/T* understates the gap (T* counts every
-    CasADi motion, so only an ``ap_plus`` row can be shorter since 2026-12-24). Columns: the
+    CasADi motion, so a shorter one is another method's row since 2026-12-24). Columns: the
     tasks with a T*, those where a row is shorter than T* by more than :data:`BEST_KNOWN_REL_TOL` (and the
     entries holding those best motions), and T* over the best known motion (median, p90, max) over the tasks.
     """
@@ -316,9 +319,9 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
         lines += ["## T* against the best known motion", "",
                   "T* is a local optimum. The best known motion of a task is the shortest feasible duration among "
                   "its ok rows of " + ", ".join(f"`{m}`" for m in BEST_KNOWN_METHODS) + " that pass the validator "
-                  "as they are (T* counts every CasADi motion, so a shorter one is an `ap_plus` row); each is a motion "
-                  "through the via points within the set's limits. Where one is shorter than T*, T/T* understates "
-                  "the gap by the factor T*/best.", "", markdown_table(best), ""]
+                  "as they are (T* counts every CasADi motion, so a shorter one is another method's row); each is a "
+                  "motion through the via points within the set's limits. Where one is shorter than T*, T/T* "
+                  "understates the gap by the factor T*/best.", "", markdown_table(best), ""]
     paired = same_deviation_table(df)
     if len(paired):
         lines += ["## Against the optimum at the same deviation", "",

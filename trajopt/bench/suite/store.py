@@ -188,7 +188,8 @@ def t_star_candidates(df):
 def with_ratios(df):
     """Add ``t_star_s``, ``t_star_method`` and ``ratio_to_optimum``.
 
-    T* is the shortest T* candidate (:func:`t_star_candidates`) of the same task and comparison set.
+    T* is the shortest T* candidate (:func:`t_star_candidates`) of the same task and comparison set; only ok rows get a
+    ratio (a refusal's feasible duration, when it has one, is kept, not divided).
     """
     import pandas as pd
 
@@ -200,7 +201,9 @@ def with_ratios(df):
     best = cand.sort_values(["_t", "_other"], kind="stable").drop_duplicates(["task", "compared_in"])
     best = best[["task", "compared_in", "_t", "method"]].rename(columns={"_t": "t_star_s", "method": "t_star_method"})
     df = df.merge(best, on=["task", "compared_in"], how="left")
-    df["ratio_to_optimum"] = pd.to_numeric(df["duration_feasible_s"], errors="coerce") / df["t_star_s"]
+    # a refusal has no ratio (a validation_failed AP plan had 575.9, from a 159 x scaling of a refused trajectory)
+    ratio = pd.to_numeric(df["duration_feasible_s"], errors="coerce") / df["t_star_s"]
+    df["ratio_to_optimum"] = ratio.where(df["status"] == "ok")
     return df[CSV_COLUMNS + [c for c in EXTRA_COLUMNS if c in df.columns] + ["t_star_method"]]
 
 
