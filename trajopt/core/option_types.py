@@ -6,6 +6,9 @@ An options class (``PlannerOptions``, ``ApPlusOptions``, ``IlaOptions``, ``ToppO
 ``keep_position_limits="no"`` is refused rather than read as true, and ``np.float64(-1.0)`` becomes ``-1.0`` before
 any message shows it. Text is converted only on the way in from a command line or a config file
 (:func:`trajopt.core.methods.convert_option`); a Python caller passes numbers.
+
+Each class also lists the options that act only in some configurations (:class:`Inactive` rules, checked by
+:func:`check_no_inactive`): ``knot_refinements = 2`` with ``knot_programme = false`` was accepted and ignored.
 """
 
 from __future__ import annotations
