@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -101,6 +101,18 @@ ILA = MethodSpec("ila", "Paul's linear joint interpolation with quartic blends (
 
 
 # ----------------------------------------------------------------------------------------------------- TOPP
+# options that act only in some configurations: the speed margin on the speed limits, the spline's settings when
+# the path is a spline through the via points
+TOPP_INACTIVE: tuple[Inactive, ...] = (
+    Inactive(("speed_margin",), lambda o: o.constraint_set != ConstraintSet.TORQUE,
+             "constraint_set = 'torque+speed' (the torque set has no speed limits)"),
+    Inactive(("bc_type", "interpolant"), lambda o: o.reference_trajectory is None,
+             "the path is the spline through the via points (no reference_trajectory)"),
+    Inactive(("bc_type",), lambda o: o.interpolant != "pchip", "interpolant is 'limit_aware' or 'cubic' (a PCHIP "
+             "has no end condition)"),
+)
+
+
 @dataclass(frozen=True)
 class ToppOptions:
     """Options of the time-optimal path parameterisations (TOPP-RA, convex TOPP).
@@ -127,6 +139,7 @@ class ToppOptions:
     speed_margin: float = 0.0
     reference_trajectory: Trajectory | None = None
     reference_visits_via_points: bool = True
+    INACTIVE_RULES: ClassVar[tuple[Inactive, ...]] = TOPP_INACTIVE
 
     def __post_init__(self):
         check_field_types(self)
@@ -136,17 +149,6 @@ class ToppOptions:
         check_margins(self.torque_margin, self.speed_margin)
         check_no_inactive(self, TOPP_INACTIVE)
 
-
-# options that act only in some configurations: the speed margin on the speed limits, the spline's settings when
-# the path is a spline through the via points
-TOPP_INACTIVE: tuple[Inactive, ...] = (
-    Inactive(("speed_margin",), lambda o: o.constraint_set != ConstraintSet.TORQUE,
-             "constraint_set = 'torque+speed' (the torque set has no speed limits)"),
-    Inactive(("bc_type", "interpolant"), lambda o: o.reference_trajectory is None,
-             "the path is the spline through the via points (no reference_trajectory)"),
-    Inactive(("bc_type",), lambda o: o.interpolant != "pchip", "interpolant is 'limit_aware' or 'cubic' (a PCHIP "
-             "has no end condition)"),
-)
 
 
 def _topp(solver: str):
@@ -184,6 +186,13 @@ CONVEX_TOPP = MethodSpec("convex_topp", "convex time-optimal path parameterisati
 
 
 # --------------------------------------------------------------------------------------------------- CasADi
+# the refinement's settings act only when it runs (warm_first_solve and initial_guess depend on a warm start that a
+# suite entry's ``use = "warm_start"`` supplies at run time, after its options are checked: not listed)
+CASADI_INACTIVE: tuple[Inactive, ...] = (
+    Inactive(("gap_target", "max_nodes_per_phase"), lambda o: o.refine, "refine = true (the mesh refinement)"),
+)
+
+
 @dataclass(frozen=True)
 class CasadiOptions:
     """Options of the full time-optimal trajectory through the via points (CasADi).
@@ -248,6 +257,7 @@ class CasadiOptions:
     warm_first_solve: bool = False
     initial_guess: str = "quintic"
     stage_code: str = "auto"
+    INACTIVE_RULES: ClassVar[tuple[Inactive, ...]] = CASADI_INACTIVE
 
     def __post_init__(self):
         check_field_types(self)
@@ -266,12 +276,6 @@ class CasadiOptions:
         check_retime(self.retime, self.via_velocities_rad_s)
         check_no_inactive(self, CASADI_INACTIVE)
 
-
-# the refinement's settings act only when it runs (warm_first_solve and initial_guess depend on a warm start that a
-# suite entry's ``use = "warm_start"`` supplies at run time, after its options are checked: not listed)
-CASADI_INACTIVE: tuple[Inactive, ...] = (
-    Inactive(("gap_target", "max_nodes_per_phase"), lambda o: o.refine, "refine = true (the mesh refinement)"),
-)
 
 
 def solve_casadi(robot, task, options: CasadiOptions) -> Result:

@@ -269,6 +269,10 @@ def test_casadi_options_are_refused_before_the_plan_starts(tmp_path, capsys, opt
     ("toppra", ["interpolant=pchip", "bc_type=clamped"], "bc_type = 'clamped' has no effect unless interpolant"),
     ("convex_topp", ["speed_margin=0.1"], "speed_margin = 0.1 has no effect unless"),
     ("casadi", ["refine=false", "gap_target=0.01"], "gap_target = 0.01 has no effect unless refine = true"),
+    # named on the command line at its default value: refused too (the class alone cannot tell it was named)
+    ("ap_plus", ["dynamic_via_speeds=false", "knot_programme=true"],
+     "knot_programme = true has no effect unless dynamic_via_speeds = true"),
+    ("casadi", ["refine=false", "gap_target=0.002"], "gap_target = 0.002 has no effect unless refine = true"),
 ])
 def test_an_option_that_would_have_no_effect_is_refused(tmp_path, capsys, method, options, needle):
     """An option set where another switches off what it acts on was silently ignored; switching off what is

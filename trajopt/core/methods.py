@@ -27,7 +27,7 @@ from .errors import (
     TrajoptError,
     UnreachablePoseError,
 )
-from .option_types import describe_value, optional_of
+from .option_types import check_no_inactive, describe_value, optional_of
 from .result import ConstraintSet, Result, Status
 
 SolveFn = Callable[[Any, Any, Any], Result]
@@ -159,7 +159,10 @@ class MethodSpec:
                                     f"valid options: {', '.join(fields) or 'none'}")
         hints = typing.get_type_hints(self.options_type)
         converted = {k: convert_option(self.name, k, v, hints[k]) for k, v in values.items()}
-        return dataclasses.replace(base, **converted)
+        options = dataclasses.replace(base, **converted)
+        # the options named here are refused where they do not act, even at their default value
+        check_no_inactive(options, getattr(self.options_type, "INACTIVE_RULES", ()), given=converted)
+        return options
 
 
 def status_of(exc: BaseException) -> Status:

@@ -19,7 +19,7 @@ import functools
 import math
 import types
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
@@ -126,23 +126,29 @@ class Inactive:
     false_is_off: bool = True  # false switches the option's feature off (accepted where it does not act)
 
 
-def check_no_inactive(options: Any, rules: tuple[Inactive, ...]) -> None:
+def check_no_inactive(options: Any, rules: tuple[Inactive, ...], given: Iterable[str] | None = None) -> None:
     """Refuse an option set to something it cannot do: a value other than its default where it has no effect.
 
     Switching off what is already off is accepted (a bool option set to false where it does not act: the ablation
-    rows name every improvement they switch off). Called by the options classes after their own checks.
+    rows name every improvement they switch off). Called by the options classes after their own checks, and by
+    :meth:`~trajopt.core.methods.MethodSpec.make_options` with ``given``, the options a command line or a config
+    file named: those are refused where they do not act even at their default value (``knot_programme = true``
+    with ``dynamic_via_speeds = false``), which the class alone cannot tell from an option left out.
 
     Raises:
         InvalidInputError: e.g. ``ApPlusOptions: knot_refinements = 2 has no effect unless knot_programme = true
             and dynamic_via_speeds = true; drop the option or set that``.
     """
     defaults = {f.name: f.default for f in dataclasses.fields(options)}
+    named = set(given or ())
     for rule in rules:
         if rule.active(options):
             continue
         for name in rule.names:
             value, default = getattr(options, name), defaults[name]
-            if value is default or (value is False and rule.false_is_off) or (_is_scalar(value) and value == default):
+            if value is False and rule.false_is_off:
+                continue
+            if name not in named and (value is default or (_is_scalar(value) and value == default)):
                 continue
             raise InvalidInputError(f"{type(options).__name__}: {name} = {_as_written(value)} has no effect unless "
                                     f"{rule.unless}; drop the option or set that")

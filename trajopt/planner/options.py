@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from ..core.errors import InvalidInputError, fmt_number, fmt_values
 from ..core.option_types import Inactive, check_field_types, check_no_inactive
@@ -97,6 +98,7 @@ class PlannerOptions:
     max_iterations_phase1: int = 100
     max_iterations_phase2: int = 200
     monotone_after_passes: int | None = 50
+    INACTIVE_RULES: ClassVar[tuple[Inactive, ...]] = INACTIVE
 
     def __post_init__(self):
         check_field_types(self)

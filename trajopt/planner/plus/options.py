@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from ...core.errors import InvalidInputError, fmt_number
 from ...core.option_types import Inactive, check_field_types, check_no_inactive
@@ -23,7 +24,8 @@ STEP6 = "knot_programme = true and dynamic_via_speeds = true (step 6 runs after 
 # options that act only in some configurations (plan_ap_plus: step 6 runs when both knot_programme and
 # dynamic_via_speeds; its moving stage when a knot may move; steps 3-5's added points only under a deviation bound)
 INACTIVE: tuple[Inactive, ...] = (
-    Inactive(("max_evaluations",), lambda o: o.dynamic_via_speeds, "dynamic_via_speeds = true (the speed search)"),
+    Inactive(("max_evaluations", "knot_programme"), lambda o: o.dynamic_via_speeds,
+             "dynamic_via_speeds = true (the speed search, which step 6 starts from)"),
     Inactive(("free_directions", "free_rectification_points", "free_midpoints", "movel_midpoints", "path_start",
               "fixed_stage", "knot_refinements", "programme_samples", "programme_max_iterations",
               "programme_max_time_s", "programme_bound_fraction"),
@@ -146,6 +148,7 @@ class ApPlusOptions:
     programme_max_iterations: int = 300
     programme_max_time_s: float = 30.0
     programme_bound_fraction: float = 0.95
+    INACTIVE_RULES: ClassVar[tuple[Inactive, ...]] = INACTIVE
 
     def __post_init__(self):
         check_field_types(self)
