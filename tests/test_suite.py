@@ -346,6 +346,25 @@ def test_ratios_use_the_optimum_of_the_same_task_and_set():
     assert r["b"] == 2.0 and r["d"] == 1.25 and math.isnan(r["e"])
 
 
+def test_a_refused_job_has_no_ratio_and_an_ap_row_below_t_star_is_a_best_known_motion():
+    """A validation_failed AP plan had ratio 575.9 (a 159 x scaling of a refused trajectory); an ok AP row that passes
+    as it is, shorter than T*, went unreported by the best-known-motion section (only casadi and ap_plus counted)."""
+    from trajopt.bench.suite.report import best_known_table
+
+    rows = [("casadi_free", "casadi", 1, "ok", "pass", 2.0), ("ap_listing", "ap", 0, "ok", "pass", 1.94),
+            ("ap_text", "ap", 0, "validation_failed", "fail", 644.2), ("ila", "ila", 0, "ok", "pass", 1.5)]
+    df = pd.DataFrame([{"job_key": m, "robot": "r", "task": "t", "method": m, "method_name": name, "optimum": opt,
+                        "constraint_set": "torque", "compared_in": "torque", "status": st, "verdict": v,
+                        "duration_s": d, "duration_feasible_s": d, "max_deviation_cm": 0.0, "compute_time_s": 0.0,
+                        "message": ""} for m, name, opt, st, v, d in rows])
+    out = with_ratios(df).set_index("job_key")
+    assert math.isnan(out.loc["ap_text", "ratio_to_optimum"]) and out.loc["ap_text", "duration_feasible_s"] == 644.2
+    assert out.loc["ap_listing", "ratio_to_optimum"] == 1.94 / 2.0
+    best = best_known_table(out.reset_index()).iloc[0]
+    assert best["t_star_above_best"] == 1 and best["best_held_by"] == "ap_listing 1"  # not ILA, which passes near
+    assert best["t_star_over_best_median"] == pytest.approx(2.0 / 1.94, rel=1e-12)
+
+
 def test_t_star_counts_every_ok_casadi_motion_and_names_its_entry():
     """A bounded CasADi optimum shorter than the free-path solve is T* (a motion of the free-path problem too), an
     equal one is not named; an ap_plus row, a CasADi row that is not ok and one without a feasible duration are not
