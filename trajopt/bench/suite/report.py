@@ -67,7 +67,7 @@ def summary_table(df):
             "peak_speed_ratio_median": _q(ok["peak_speed_ratio"], 50),
             "peak_speed_ratio_max": _q(ok["peak_speed_ratio"], 100),
             "compute_median_s": _q(g["compute_time_s"], 50), "compute_p90_s": _q(g["compute_time_s"], 90)})
-    return pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
+    return pd.DataFrame(rows) if rows else pd.DataFrame(columns=list(SUMMARY_COLUMNS))
 
 
 def headline_table(df):

@@ -338,66 +338,59 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
                                 "another); remove the duplicate")
     # an external scheduler is reached before the folder is made too: one that refuses leaves nothing behind
     remote = _start_client(scheduler, 1, config.settings.memory_limit_mb, progress) if scheduler is not None else None
-    try:
-        return _run_into(config, out_dir, force, tasks, jobs, keys, scheduler, remote, workers, config_text, progress,
-                         progress_bar, rerun, t_start)
-    finally:
+    with contextlib.ExitStack() as cleanup:
         if remote is not None:  # closed by _run_pending when jobs ran; a second close is harmless
-            _close(*remote)
-
-
-def _run_into(config: SuiteConfig, out_dir, force: bool, tasks, jobs: list[Job], keys: list[str],
-              scheduler: str | None, remote, workers: int | None, config_text: str | None,
-              progress: Callable[..., Any], progress_bar: bool | None, rerun: str | None, t_start: float) -> SuiteRun:
-    out, resuming = prepare_out_dir(out_dir, force)
-    from_csv = resuming and not (out / STORE_NAME).exists()
-    # a clone's export and report are read before a store exists: a refusal leaves the folder as it was, to be
-    # imported by the next run
-    clone_rows = read_csv_rows(out / "jobs.csv") if from_csv else None
-    clone_runs = runs_of_report(out / "report.md") if from_csv else {}
-    stop = _Stop()
-    with Store(out / STORE_NAME) as store, _signals(stop):
-        if from_csv:  # a clone's folder: its exported rows first (the report keeps its run lines)
-            n_in, n_skip = import_rows(store, clone_rows, {j.key: j for j in jobs}, clone_runs)
-            progress(f"suite {config.name}: no store in {out}: {n_in} rows imported from jobs.csv"
-                     + (f" ({n_skip} rows of other jobs skipped)" if n_skip else ""))
-        held = store.meta().get("suite")
-        if held is not None and held != config.name:  # its rows would be reported beside this suite's (task names
-            # such as irb6-0000 repeat from suite to suite, so their optima and ratios would mix)
-            raise InvalidInputError(f"--out {out} holds the store of suite {held!r}, not {config.name!r}; give another "
-                                    "folder, or --force to start it over")
-        _write_inputs(out, config, tasks, jobs, config_text)
-        store.set_meta("suite", config.name)
-        if rerun is not None:
-            n_forgot = store.forget(rerun)
-            progress(f"suite {config.name}: {n_forgot} stored jobs not ok with {rerun!r} in their message: run again")
-        stored = store.keys()
-        pending = [j for j in jobs if j.key not in stored]
-        n_skipped = len(jobs) - len(pending)
-        extra = len(stored - set(keys))
-        progress(f"suite {config.name}: {len(tasks)} tasks, {len(jobs)} jobs"
-                 + (f", {n_skipped} already in the store (resume)" if resuming else "")
-                 + (f"; {extra} stored jobs belong to no job of this suite (kept, not exported)" if extra else ""))
-        n_run = n_failed = 0
-        if pending and stop.signal is None:
-            n_run, n_failed = _run_pending(config, pending, store, stop, scheduler,
-                                           workers or os.cpu_count() or 1, progress, progress_bar, remote)
-        complete = store.keys() >= set(keys)
-        csv = export(store, out, keys, partial=not complete)
-        run = SuiteRun(out, len(jobs), n_skipped, n_run, n_failed, time.perf_counter() - t_start,
-                       stop.signal.name if stop.signal is not None else "", csv)
-        if n_run:
-            store.set_meta(f"run {time.strftime('%Y-%m-%dT%H:%M:%S')}", json.dumps({
-                "command": shlex.join(["trajopt", *sys.argv[1:]]) if config_text is not None else "run_suite(...)",
-                "n_run": n_run, "n_failed": n_failed, "wall_time_s": run.wall_time_s,
-                "workers": scheduler or (workers or os.cpu_count()), "interrupted_by": run.interrupted_by}))
-    if run.interrupted_by:
-        progress(f"trajopt suite: interrupted by {run.interrupted_by}: kept {run.n_stored} of {run.n_jobs} jobs in "
-                 f"{out / STORE_NAME} (exported {csv.name}); run the same command again to resume")
-    else:
-        progress(f"suite {config.name}: {run.n_stored}/{run.n_jobs} jobs stored ({n_run} run, {n_failed} not ok), "
-                 f"{run.wall_time_s:.1f} s; wrote {csv}")
-    return run
+            cleanup.callback(_close, *remote)
+        out, resuming = prepare_out_dir(out_dir, force)
+        from_csv = resuming and not (out / STORE_NAME).exists()
+        # a clone's export and report are read before a store exists: a refusal leaves the folder as it was, to be
+        # imported by the next run
+        clone_rows = read_csv_rows(out / "jobs.csv") if from_csv else None
+        clone_runs = runs_of_report(out / "report.md") if from_csv else {}
+        stop = _Stop()
+        with Store(out / STORE_NAME) as store, _signals(stop):
+            if from_csv:  # a clone's folder: its exported rows first (the report keeps its run lines)
+                n_in, n_skip = import_rows(store, clone_rows, {j.key: j for j in jobs}, clone_runs)
+                progress(f"suite {config.name}: no store in {out}: {n_in} rows imported from jobs.csv"
+                         + (f" ({n_skip} rows of other jobs skipped)" if n_skip else ""))
+            held = store.meta().get("suite")
+            if held is not None and held != config.name:  # its rows would be reported beside this suite's (task names
+                # such as irb6-0000 repeat from suite to suite, so their optima and ratios would mix)
+                raise InvalidInputError(f"--out {out} holds the store of suite {held!r}, not {config.name!r}; give "
+                                        "another folder, or --force to start it over")
+            _write_inputs(out, config, tasks, jobs, config_text)
+            store.set_meta("suite", config.name)
+            if rerun is not None:
+                n_forgot = store.forget(rerun)
+                progress(f"suite {config.name}: {n_forgot} stored jobs not ok with {rerun!r} in their message: run "
+                         "again")
+            stored = store.keys()
+            pending = [j for j in jobs if j.key not in stored]
+            n_skipped = len(jobs) - len(pending)
+            extra = len(stored - set(keys))
+            progress(f"suite {config.name}: {len(tasks)} tasks, {len(jobs)} jobs"
+                     + (f", {n_skipped} already in the store (resume)" if resuming else "")
+                     + (f"; {extra} stored jobs belong to no job of this suite (kept, not exported)" if extra else ""))
+            n_run = n_failed = 0
+            if pending and stop.signal is None:
+                n_run, n_failed = _run_pending(config, pending, store, stop, scheduler,
+                                               workers or os.cpu_count() or 1, progress, progress_bar, remote)
+            complete = store.keys() >= set(keys)
+            csv = export(store, out, keys, partial=not complete)
+            run = SuiteRun(out, len(jobs), n_skipped, n_run, n_failed, time.perf_counter() - t_start,
+                           stop.signal.name if stop.signal is not None else "", csv)
+            if n_run:
+                store.set_meta(f"run {time.strftime('%Y-%m-%dT%H:%M:%S')}", json.dumps({
+                    "command": shlex.join(["trajopt", *sys.argv[1:]]) if config_text is not None else "run_suite(...)",
+                    "n_run": n_run, "n_failed": n_failed, "wall_time_s": run.wall_time_s,
+                    "workers": scheduler or (workers or os.cpu_count()), "interrupted_by": run.interrupted_by}))
+        if run.interrupted_by:
+            progress(f"trajopt suite: interrupted by {run.interrupted_by}: kept {run.n_stored} of {run.n_jobs} jobs in "
+                     f"{out / STORE_NAME} (exported {csv.name}); run the same command again to resume")
+        else:
+            progress(f"suite {config.name}: {run.n_stored}/{run.n_jobs} jobs stored ({n_run} run, {n_failed} not ok), "
+                     f"{run.wall_time_s:.1f} s; wrote {csv}")
+        return run
 
 
 def _run_pending(config: SuiteConfig, pending: list[Job], store: Store, stop: _Stop, scheduler: str | None,
