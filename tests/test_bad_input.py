@@ -1,6 +1,7 @@
 """Malformed input: every bad task file or option gives exit code 2 and one line naming the value, no traceback."""
 
 import math
+import os
 import re
 from pathlib import Path
 
@@ -394,11 +395,16 @@ def test_a_closed_or_full_standard_output_is_no_traceback(tmp_path, command):
     task = tmp_path / "task.toml"
     task.write_text(_two(GOOD))
     args = [sys.executable, "-m", "trajopt.cli", *(a.format(task=task, out=tmp_path / "out") for a in command)]
-    p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert p.stdout is not None and p.stdout.readline()  # the first line, as `head -1` reads it
-    p.stdout.close()
-    err = p.communicate(timeout=120)[1]
-    assert p.returncode == 141 and err == "", err  # 128 + SIGPIPE, quietly
+    # A pipe whose reader has already gone, as `head -1` leaves it: closing the reader before the command starts
+    # makes its first write fail every time. (Reading one line and then closing raced: `info` could write all it
+    # had into the pipe's buffer and exit 0 before the reader closed.)
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        p = subprocess.run(args, stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert p.returncode == 141 and p.stderr == "", p.stderr  # 128 + SIGPIPE, quietly
     with open("/dev/full", "w") as full:
         q = subprocess.run(args, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
     assert q.returncode == 2 and q.stderr == "trajopt: error: writing the standard output: No space left on device\n"
