@@ -416,3 +416,51 @@ def test_a_monotone_rule_after_both_caps_is_refused():
     with pytest.raises(InvalidInputError, match="monotone_after_passes = 45 has no effect unless it is below a loop's"):
         PlannerOptions(monotone_after_passes=45, max_iterations_phase1=40, max_iterations_phase2=40)
     PlannerOptions(monotone_after_passes=45, max_iterations_phase1=40)  # phase 2's cap is 200: it acts there
+
+
+def test_a_second_run_into_a_folder_in_use_is_refused_and_leaves_the_first_runs_files(tmp_path, capsys):
+    """Two runs into one --out at once: the second's clean-up deleted the first's temporary files (a
+    FileNotFoundError traceback at its rename) and the folder could end with one run's summary.json beside the
+    other's trajectory.csv (campaign 5: 4 tracebacks and 1 mixed folder in 32 pairs of `plan`)."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("the running plan's\n")
+    task = tmp_path / "task.toml"
+    task.write_text(_two(GOOD))
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom trajopt.core.files import locked_out_dir\n"
+                               "with locked_out_dir(sys.argv[1]):\n    print('held', flush=True)\n    time.sleep(120)",
+                               str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline() == "held\n"
+        suite = Path(__file__).resolve().parents[1] / "experiments" / "suites" / "smoke.toml"
+        for argv in (["plan", str(task), "--method", "ila"], ["reproduce", "--rows", "ila_a", "--no-figures"],
+                     ["suite", str(suite), "--force"]):
+            assert main([*argv, "--out", str(out)]) == 2
+            assert capsys.readouterr().err == (f"trajopt: error: --out {out}: another trajopt run is writing into this "
+                                               "folder; wait for it to end, or choose another folder\n"), argv
+        assert [p.name for p in out.iterdir()] == ["summary.json"]
+        assert (out / "summary.json").read_text() == "the running plan's\n"
+    finally:
+        holder.kill()  # SIGKILL: the lock ends with the process
+        holder.wait()
+    assert main(["plan", str(task), "--method", "ila", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "trajectory.csv"]
+
+
+def test_a_path_too_long_for_the_system_is_one_line(tmp_path, capsys):
+    """A path component over 255 bytes: `Path.exists` raises ENAMETOOLONG (it answers False only for a missing
+    path), a 22-26-line traceback in every command."""
+    task = tmp_path / "task.toml"
+    task.write_text(_two(GOOD))
+    long = tmp_path / ("a" * 300)
+    for argv, what in ((["plan", str(task), "--method", "ila", "--out", str(long)], "--out"),
+                       (["plan", f"{long}.toml", "--out", str(tmp_path / "o")], "task file"),
+                       (["reproduce", "--rows", "ila_a", "--out", str(long / "x")], "--out"),
+                       (["suite-report", str(long)], "suite folder")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"trajopt: error: {what} ") and err.endswith(
+            "characters): File name too long; choose a shorter path\n") and err.count("\n") == 1, err

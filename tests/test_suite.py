@@ -802,3 +802,33 @@ def test_the_suite_tables_and_plots_name_a_frame_they_cannot_read():
                                                                           "the table has no column max_deviation_cm")):
         with pytest.raises(InvalidInputError, match=re.escape(needle)):
             call()
+
+
+def test_a_store_resumed_under_another_configuration_reports_that_configurations_jobs_only(tmp_path, smoke):
+    """A suite file changed under the same name (its generator's seed 14 -> 15) and resumed into the same folder:
+    suite-report read every stored row, and the two seeds' different tasks have the same name (irb6-0000), so T*
+    was the shorter over two tasks (campaign 5: ap_listing's ratio 1.932 instead of 1.348)."""
+    from trajopt.bench.suite.runner import run_suite
+    from trajopt.bench.suite.store import load_jobs
+
+    methods = tuple(m for m in smoke.methods if m.key in ("ap_listing", "casadi_free"))
+    first = replace(smoke, generators=(replace(smoke.generators[0], n_tasks=1),), methods=methods)
+    second = replace(first, generators=(replace(first.generators[0], seed=15),))
+    old, new = expand_jobs(first), expand_jobs(second)
+    assert {j.task_id for j in old} == {j.task_id for j in new} == {"irb6-0000"}
+    assert not {j.key for j in old} & {j.key for j in new}
+    durations_s = {(0, "casadi_free"): 0.5, (0, "ap_listing"): 1.0, (1, "casadi_free"): 0.8, (1, "ap_listing"): 1.2}
+    with Store(tmp_path / "store.sqlite") as s:  # the first configuration's rows, then the second's: nothing to run
+        for n, jobs in enumerate((old, new)):
+            for j in jobs:
+                d = durations_s[(n, j.entry)]
+                assert s.add(j, {"status": "ok", "duration_s": d, "duration_feasible_s": d,
+                                 "compared_in": j.compared_in, "compute_time_s": 0.1})
+        s.set_meta("suite", first.name)
+    assert run_suite(second, tmp_path, progress=lambda *a, **k: None).n_run == 0
+    df = load_jobs(tmp_path)
+    assert sorted(df["job_key"]) == sorted(j.key for j in new)
+    row = df.set_index("method").loc["ap_listing"]
+    assert row["t_star_s"] == 0.8 and row["ratio_to_optimum"] == 1.2 / 0.8  # this task's optimum, not 0.5
+    with Store(tmp_path / "store.sqlite") as s:
+        assert s.count() == 4  # the first configuration's rows are kept (a later run of it resumes from them)

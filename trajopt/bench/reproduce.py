@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import InvalidInputError, TrajoptError
-from ..core.files import atomic_write_text, prepare_out_dir
+from ..core.files import atomic_write_text, claim_out_dir
 from ..core.processes import available_cores
 from ..core.result import ConstraintSet, Result
 from ..core.tasks import Command, Task, thesis_task
@@ -339,85 +339,85 @@ def run_reproduce(out_dir: str | Path, *, rows: Iterable[str] | None = None, qui
         raise InvalidInputError(f"robot {ctx.robot.name!r} has no joint acceleration limits: the thesis planner's rows "
                                 f"({', '.join(planner_rows[:4])}{' ...' if len(planner_rows) > 4 else ''}) need "
                                 "--planner-acceleration A [rad/s^2] (planner_acceleration_rad_s2)")
-    out = prepare_out_dir(out_dir, owned_outputs(specs))
-    if not ctx.thesis:  # the expected verdicts are the thesis task's; elsewhere the table reports, not judges
-        specs = {k: replace(r, expected_verdict="", expected_reason="") for k, r in specs.items()}
-        ctx.rows = specs
-    entries: list[dict] = []
-    t_start = time.perf_counter()
-    figure_jobs: list = []
-    figures_drawn = not figures
-    n_workers = min(len(keys), available_cores() if workers is None else int(workers))
+    with claim_out_dir(out_dir, owned_outputs(specs)) as out:  # held to the last write: a second run is refused
+        if not ctx.thesis:  # the expected verdicts are the thesis task's; elsewhere the table reports, not judges
+            specs = {k: replace(r, expected_verdict="", expected_reason="") for k, r in specs.items()}
+            ctx.rows = specs
+        entries: list[dict] = []
+        t_start = time.perf_counter()
+        figure_jobs: list = []
+        figures_drawn = not figures
+        n_workers = min(len(keys), available_cores() if workers is None else int(workers))
 
-    def finished(key: str, entry: dict) -> None:  # a row's entry: kept, its trajectory and figures queued
-        entries.append(entry)
-        if entry["_result"] is not None:
-            ctx.results[key] = entry["_result"]
-        if entry["verdict"] == "error":
-            return
-        entry["_result"].trajectory.to_csv(out / "trajectories" / f"{key}.csv")
-        if figures and entry["_result"].planned:
-            figure_jobs.append(_figure_job(ctx, entry, out / "figures"))
+        def finished(key: str, entry: dict) -> None:  # a row's entry: kept, its trajectory and figures queued
+            entries.append(entry)
+            if entry["_result"] is not None:
+                ctx.results[key] = entry["_result"]
+            if entry["verdict"] == "error":
+                return
+            entry["_result"].trajectory.to_csv(out / "trajectories" / f"{key}.csv")
+            if figures and entry["_result"].planned:
+                figure_jobs.append(_figure_job(ctx, entry, out / "figures"))
 
-    def outcome(entry: dict) -> str:
-        if entry["verdict"] == "error":
-            return f" {entry['failures'][:100]}"
-        return f" {entry['duration_s']:.4f} s, {entry['verdict']} ({entry['compute_time_s']:.1f} s of compute)"
+        def outcome(entry: dict) -> str:
+            if entry["verdict"] == "error":
+                return f" {entry['failures'][:100]}"
+            return f" {entry['duration_s']:.4f} s, {entry['verdict']} ({entry['compute_time_s']:.1f} s of compute)"
 
-    try:
-        if n_workers <= 1:
-            for n, key in enumerate(keys, 1):
-                progress(f"[{n:2d}/{len(keys)}] {key:18s} {specs[key].description} ...", end="", flush=True)
-                finished(key, evaluate_row(ctx, specs[key]))
-                progress(outcome(entries[-1]))
-        else:
-            progress(f"{len(keys)} rows in {n_workers} worker processes, the longest first")
+        try:
+            if n_workers <= 1:
+                for n, key in enumerate(keys, 1):
+                    progress(f"[{n:2d}/{len(keys)}] {key:18s} {specs[key].description} ...", end="", flush=True)
+                    finished(key, evaluate_row(ctx, specs[key]))
+                    progress(outcome(entries[-1]))
+            else:
+                progress(f"{len(keys)} rows in {n_workers} worker processes, the longest first")
 
-            def report(key: str, entry: dict) -> None:
-                finished(key, entry)
-                progress(f"[{len(entries):2d}/{len(keys)}] {key:18s} {specs[key].description}:{outcome(entry)}")
+                def report(key: str, entry: dict) -> None:
+                    finished(key, entry)
+                    progress(f"[{len(entries):2d}/{len(keys)}] {key:18s} {specs[key].description}:{outcome(entry)}")
 
-            settings = {"robot": ctx.robot, "base_task": ctx.base_task, "quick": quick, "thesis": ctx.thesis,
-                        "rows": specs, "planner_acceleration_rad_s2": planner_acceleration_rad_s2}
-            run_rows(settings, sorted(keys, key=lambda k: _cost_class(specs[k])), n_workers, report)
-            entries.sort(key=lambda e: keys.index(e["row"]))  # table order
-        _add_ratios(ctx, entries, progress)
-        rows_time_s = time.perf_counter() - t_start
-        if figure_jobs:  # after the rows, so that nothing runs beside a row's timed solve (trajopt.bench.figures)
-            t0 = time.perf_counter()
-            progress(f"drawing {2 * len(figure_jobs)} figures ...", end="", flush=True)
-            draw_all(ctx.robot, figure_jobs)
-            progress(f" in {out / 'figures'} ({time.perf_counter() - t0:.1f} s)")
-        figures_drawn = True
-    except KeyboardInterrupt:
-        entries.sort(key=lambda e: keys.index(e["row"]))  # row workers finish in any order
-        done = [e["row"] for e in entries]
-        partial = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
+                settings = {"robot": ctx.robot, "base_task": ctx.base_task, "quick": quick, "thesis": ctx.thesis,
+                            "rows": specs, "planner_acceleration_rad_s2": planner_acceleration_rad_s2}
+                run_rows(settings, sorted(keys, key=lambda k: _cost_class(specs[k])), n_workers, report)
+                entries.sort(key=lambda e: keys.index(e["row"]))  # table order
+            _add_ratios(ctx, entries, progress)
+            rows_time_s = time.perf_counter() - t_start
+            if figure_jobs:  # after the rows, so that nothing runs beside a row's timed solve (trajopt.bench.figures)
+                t0 = time.perf_counter()
+                progress(f"drawing {2 * len(figure_jobs)} figures ...", end="", flush=True)
+                draw_all(ctx.robot, figure_jobs)
+                progress(f" in {out / 'figures'} ({time.perf_counter() - t0:.1f} s)")
+            figures_drawn = True
+        except KeyboardInterrupt:
+            entries.sort(key=lambda e: keys.index(e["row"]))  # row workers finish in any order
+            done = [e["row"] for e in entries]
+            partial = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
+            from ..core.files import atomic_path
+
+            with atomic_path(out / "table.partial.csv") as tmp:
+                partial.to_csv(tmp, index=False)
+            missing = [k for k in keys if k not in done]
+            atomic_write_text(out / "table.partial.md", "# Partial table: the run was interrupted\n\nMissing rows: "
+                              + (", ".join(missing) or "none") + "\n"
+                              + ("" if figures_drawn else "\nNot every figure was drawn.\n"))
+            from ..core import interrupts
+
+            interrupts.keep(f"kept {len(done)} of {len(keys)} rows in {out / 'table.partial.csv'} (no table.csv)")
+            raise
+        df = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
+        meta = {"python": sys.version.split()[0], "platform": platform.platform(), "cpu": platform.processor(),
+                "robot": ctx.robot.name, "task": ctx.base_task.name, "quick": quick,
+                "casadi_nodes_per_phase": ctx.casadi_nodes, "rows_time_s": rows_time_s,
+                "total_time_s": time.perf_counter() - t_start, "mismatches": mismatches(df), "versions": _versions()}
+        atomic_write_text(out / "table.md", to_markdown(df, ctx))
+        atomic_write_text(out / "run.json", json.dumps(meta, indent=2))
         from ..core.files import atomic_path
 
-        with atomic_path(out / "table.partial.csv") as tmp:
-            partial.to_csv(tmp, index=False)
-        missing = [k for k in keys if k not in done]
-        atomic_write_text(out / "table.partial.md", "# Partial table: the run was interrupted\n\nMissing rows: "
-                          + (", ".join(missing) or "none") + "\n"
-                          + ("" if figures_drawn else "\nNot every figure was drawn.\n"))
-        from ..core import interrupts
-
-        interrupts.keep(f"kept {len(done)} of {len(keys)} rows in {out / 'table.partial.csv'} (no table.csv)")
-        raise
-    df = pd.DataFrame([{c: e.get(c) for c in COLUMNS} for e in entries], columns=COLUMNS)
-    meta = {"python": sys.version.split()[0], "platform": platform.platform(), "cpu": platform.processor(),
-            "robot": ctx.robot.name, "task": ctx.base_task.name, "quick": quick,
-            "casadi_nodes_per_phase": ctx.casadi_nodes, "rows_time_s": rows_time_s,
-            "total_time_s": time.perf_counter() - t_start, "mismatches": mismatches(df), "versions": _versions()}
-    atomic_write_text(out / "table.md", to_markdown(df, ctx))
-    atomic_write_text(out / "run.json", json.dumps(meta, indent=2))
-    from ..core.files import atomic_path
-
-    with atomic_path(out / "table.csv") as tmp:  # last: a table.csv means a complete run
-        df.to_csv(tmp, index=False)
-    progress(f"wrote {out / 'table.csv'} ({len(df)} rows, {time.perf_counter() - t_start:.1f} s)")
-    return df
+        with atomic_path(out / "table.csv") as tmp:  # last: a table.csv means a complete run
+            df.to_csv(tmp, index=False)
+        progress(f"wrote {out / 'table.csv'} ({len(df)} rows, {time.perf_counter() - t_start:.1f} s)")
+        return df
 
 
 def _versions() -> dict:

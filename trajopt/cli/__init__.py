@@ -100,6 +100,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"trajopt: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:
+        if exc.errno == errno.ENAMETOOLONG:  # a path the system refuses, wherever a command first touched it
+            shown = str(exc.filename or "")
+            shown = shown if len(shown) <= 80 else f"{shown[:40]}...{shown[-30:]} ({len(shown)} characters)"
+            print(f"trajopt: error: {shown}: {exc.strerror}; choose a shorter path", file=sys.stderr)
+            return 2
         if exc.errno not in OUTPUT_ERRNOS:
             raise
         # the reader of stdout left, or a device is full: what was written to files stays (each whole or absent,

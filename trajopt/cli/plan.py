@@ -94,7 +94,7 @@ def _jsonable(x: Any) -> Any:
 def _cmd_plan(args) -> int:
     from ..bench.registry import get_method
     from ..core.errors import InvalidInputError
-    from ..core.files import atomic_write_text, check_out_dir, prepare_out_dir
+    from ..core.files import atomic_write_text, check_out_dir, claim_out_dir
     from ..core.result import Status
     from ..core.tasks import load_task
     from ..core.validation import validate
@@ -112,46 +112,46 @@ def _cmd_plan(args) -> int:
     check_task_on_robot(task, robot, args.task)
     print(f"{task.name}: planning with {spec.name} ({options.constraint_set.value}) ...", flush=True)
     result = spec.run(robot, task, options)
-    out = prepare_out_dir(out, owned=OWNED_OUTPUTS)
-    summary: dict[str, Any] = {"task": str(args.task), "method": result.method, "options": _jsonable(options),
-                               "constraint_set": result.constraint_set.value, "status": result.status.value,
-                               "message": result.message}
-    if not result.ok and result.status is not Status.VALIDATION_FAILED:  # that one keeps its trajectory: exit 3
+    with claim_out_dir(out, OWNED_OUTPUTS) as out:  # held to the last write: a second run into it is refused
+        summary: dict[str, Any] = {"task": str(args.task), "method": result.method, "options": _jsonable(options),
+                                   "constraint_set": result.constraint_set.value, "status": result.status.value,
+                                   "message": result.message}
+        if not result.ok and result.status is not Status.VALIDATION_FAILED:  # that one keeps its trajectory: exit 3
+            atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+            if result.status is Status.INFEASIBLE:  # the limits admit no motion: a problem of the input
+                raise InvalidInputError(f"{task.name}: {result.method}: {result.message}")
+            print(f"{task.name}: {result.method} {result.status.value}: {one_line(result.message)}")
+            return METHOD_FAILED
+        assert result.trajectory is not None and result.via_points_q is not None
+        report = validate(result.trajectory, robot, result.via_points_q,
+                          constraint_set=result.constraint_set.comparison_set, require_via=result.visits_via_points,
+                          obstacles=task.obstacles)
+        result.trajectory.to_csv(out / "trajectory.csv")
+        summary |= {
+            "duration_s": result.duration_s,
+            "via_times_s": [float(x) for x in result.trajectory.via_times_s],
+            "segment_durations_s": [float(x) for x in np.diff(result.trajectory.via_times_s)],
+            "diagnostics": _jsonable(result.diagnostics),
+            "peak_torque_ratio": float(report.peak_torque_ratio.max()),
+            "peak_speed_ratio": float(report.peak_speed_ratio.max()),
+            "peak_torque_ratio_per_motor": report.peak_torque_ratio.tolist(),
+            "peak_speed_ratio_per_joint": report.peak_speed_ratio.tolist(),
+            "max_deviation_cm": report.max_deviation_cm,
+            "deviation_cm": report.deviation_cm.tolist(),
+            "obstacle_clearance_m": report.obstacle_clearance_m.tolist(),
+            "validation": {"passed": report.passed, "failures": report.failures,
+                           "checked_in": result.constraint_set.comparison_set.value},
+            "build_time_s": result.build_time_s,
+            "solve_time_s": result.solve_time_s,
+        }
         atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-        if result.status is Status.INFEASIBLE:  # the limits admit no motion: a problem of the input
-            raise InvalidInputError(f"{task.name}: {result.method}: {result.message}")
-        print(f"{task.name}: {result.method} {result.status.value}: {one_line(result.message)}")
-        return METHOD_FAILED
-    assert result.trajectory is not None and result.via_points_q is not None
-    report = validate(result.trajectory, robot, result.via_points_q,
-                      constraint_set=result.constraint_set.comparison_set, require_via=result.visits_via_points,
-                      obstacles=task.obstacles)
-    result.trajectory.to_csv(out / "trajectory.csv")
-    summary |= {
-        "duration_s": result.duration_s,
-        "via_times_s": [float(x) for x in result.trajectory.via_times_s],
-        "segment_durations_s": [float(x) for x in np.diff(result.trajectory.via_times_s)],
-        "diagnostics": _jsonable(result.diagnostics),
-        "peak_torque_ratio": float(report.peak_torque_ratio.max()),
-        "peak_speed_ratio": float(report.peak_speed_ratio.max()),
-        "peak_torque_ratio_per_motor": report.peak_torque_ratio.tolist(),
-        "peak_speed_ratio_per_joint": report.peak_speed_ratio.tolist(),
-        "max_deviation_cm": report.max_deviation_cm,
-        "deviation_cm": report.deviation_cm.tolist(),
-        "obstacle_clearance_m": report.obstacle_clearance_m.tolist(),
-        "validation": {"passed": report.passed, "failures": report.failures,
-                       "checked_in": result.constraint_set.comparison_set.value},
-        "build_time_s": result.build_time_s,
-        "solve_time_s": result.solve_time_s,
-    }
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    vt = result.trajectory.via_times_s[1:]
-    shown = ", ".join(f"{t:.4f}" for t in vt[:SHOWN_VIA_TIMES]) + (f", ... ({len(vt)} in all)"
-                                                                     if len(vt) > SHOWN_VIA_TIMES else "")
-    print(f"{task.name}: {result.method} {result.duration_s:.4f} s ({result.constraint_set.value}), via times "
-          f"{shown} s; validator: {one_line(report.verdict)}; wrote {out / 'trajectory.csv'} and "
-          f"{out / 'summary.json'}")
-    return 0 if report.passed else VALIDATOR_FAILED
+        vt = result.trajectory.via_times_s[1:]
+        shown = ", ".join(f"{t:.4f}" for t in vt[:SHOWN_VIA_TIMES]) + (f", ... ({len(vt)} in all)"
+                                                                         if len(vt) > SHOWN_VIA_TIMES else "")
+        print(f"{task.name}: {result.method} {result.duration_s:.4f} s ({result.constraint_set.value}), via times "
+              f"{shown} s; validator: {one_line(report.verdict)}; wrote {out / 'trajectory.csv'} and "
+              f"{out / 'summary.json'}")
+        return 0 if report.passed else VALIDATOR_FAILED
 
 
 def register(subparsers) -> None:

@@ -38,6 +38,7 @@ from pathlib import Path
 import casadi as ca
 
 from .errors import InvalidInputError, SolverError
+from .processes import run_as_group
 
 DEFAULT_OPT_LEVEL = "1"  # -O1: the Hessian runs 1.8x faster than at -O0, for 3x to 5x the compile
 OPT_LEVELS = ("0", "1", "2", "3")
@@ -191,8 +192,9 @@ def _compile(f: ca.Function, cc: str, so: Path) -> None:
         gen.generate(tmp + os.sep)
         out = Path(tmp) / so.name
         try:
-            proc = subprocess.run([cc, *compiler_flags(), source, "-o", str(out), "-lm"], cwd=tmp,
-                                  capture_output=True, text=True, timeout=COMPILE_TIMEOUT_S)
+            # the compiler's own children (cc1, as) end with it when the compile is interrupted or times out
+            proc = run_as_group([cc, *compiler_flags(), source, "-o", str(out), "-lm"], cwd=tmp,
+                                timeout_s=COMPILE_TIMEOUT_S)
         except subprocess.TimeoutExpired:
             raise CompileError(f"casadi: compiling the stage function took over {COMPILE_TIMEOUT_S:g} s; "
                                f"{VM_HINT}") from None

@@ -1,11 +1,15 @@
 """Atomic file output: a file is written under a temporary name in its folder, then renamed into place.
 
-A reader (or a run killed half-way) never sees a half-written table, summary, trajectory or figure.
+A reader (or a run killed half-way) never sees a half-written table, summary, trajectory or figure. A run holds its
+output folder (:func:`claim_out_dir`): a second run into the same folder at the same time is refused, since its
+clean-up would delete the first run's files and temporaries and the two runs' files would mix.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
+import fcntl
 import os
 import shutil
 import tempfile
@@ -53,30 +57,79 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
+def path_exists(path: Path, what: str) -> bool:
+    """``path.exists()``, with a path the system refuses (a name over 255 bytes, a path over 4096) one error.
+
+    ``Path.exists`` answers False for a missing path but raises ``OSError`` (ENAMETOOLONG) for one too long.
+    """
+    try:
+        return path.exists()
+    except OSError as exc:
+        raise InvalidInputError(f"{what} {_shown(path)}: {exc.strerror}; choose a shorter path") from None
+
+
+def _shown(path: Path) -> str:
+    text = str(path)
+    return text if len(text) <= 80 else f"{text[:40]}...{text[-30:]} ({len(text)} characters)"
+
+
 def check_out_dir(out_dir: str | Path) -> Path:
     """Refuse an empty output path or one that is (or lies under) a file, before any work is done."""
     if str(out_dir).strip() == "":
         raise InvalidInputError("--out: give an output folder (got an empty path)")
     out = Path(out_dir)
     for parent in (out, *out.parents):
-        if parent.exists() and not parent.is_dir():
+        if path_exists(parent, "--out") and not parent.is_dir():
             raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
     return out
 
 
-def prepare_out_dir(out_dir: str | Path, owned: Iterable[str]) -> Path:
-    """Check and create the output folder, and remove what an earlier run wrote there (the ``owned`` names).
+@contextlib.contextmanager
+def locked_out_dir(out_dir: str | Path) -> Iterator[Path]:
+    """Check and create the output folder and hold it for the block: another claim of it is refused.
+
+    The lock is the folder's own (``flock`` on the folder, nothing written into it): it ends with the block, or with
+    the process however it ends (SIGKILL included), so a killed run never leaves a folder locked. Two claims of one
+    folder are refused in one process too (two threads writing into it).
+    """
+    out = check_out_dir(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError as exc:
+        raise InvalidInputError(f"--out {_shown(out)}: cannot create the folder ({exc.strerror})") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                raise
+            raise InvalidInputError(f"--out {_shown(out)}: another trajopt run is writing into this folder; wait for "
+                                    "it to end, or choose another folder") from None
+        yield out
+    finally:
+        os.close(fd)  # the lock ends here
+
+
+@contextlib.contextmanager
+def claim_out_dir(out_dir: str | Path, owned: Iterable[str]) -> Iterator[Path]:
+    """Hold the output folder for the block (:func:`locked_out_dir`) and first remove what an earlier run wrote.
+
+    The ``owned`` names are removed (:func:`remove_owned`) under the lock, so never while another run writes them.
+    """
+    with locked_out_dir(out_dir) as out:
+        remove_owned(out, owned)
+        yield out
+
+
+def remove_owned(out: Path, owned: Iterable[str]) -> None:
+    """Remove what an earlier run wrote in the folder ``out`` (the ``owned`` names); call it holding the folder.
 
     Files of the user's in the folder are left alone; so is everything not named in ``owned``, except the
     temporary files of an owned output left by a run killed mid-write. An owned name may be a file in a subfolder
     (``figures/path_ap_a.png``): the user's other files there are kept.
     """
-    out = check_out_dir(out_dir)
     owned = tuple(owned)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InvalidInputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
     for name in owned:  # the temporary files of atomic_path (".NAME.XXXX.tmp..."), beside the name they were for
         p = out / name
         for leftover in p.parent.glob(f".{p.name}.*.tmp*") if p.parent.is_dir() else ():
@@ -87,4 +140,3 @@ def prepare_out_dir(out_dir: str | Path, owned: Iterable[str]) -> Path:
             shutil.rmtree(p)
         elif p.exists():
             p.unlink()
-    return out

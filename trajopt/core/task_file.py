@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import InvalidInputError, fmt_number, fmt_values
+from .files import path_exists
 
 TOP_KEYS = ("robot", "urdf", "end_effector", "points", "obstacles")
 POINT_KEYS = ("position_m", "rpy_deg", "q_deg", "q_rad", "command", "name")
@@ -38,7 +39,7 @@ COMMANDS = ("MOVEA", "MOVEL")
 
 def read_task_text(path: Path) -> str:
     """The file's text, or a clear error (missing, a folder, too large, not UTF-8, binary)."""
-    if not path.exists():
+    if not path_exists(path, "task file"):
         raise InvalidInputError(f"task file {path} does not exist")
     if path.is_dir():
         raise InvalidInputError(f"task file {path} is a folder; give a .toml file")

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...core.files import atomic_write_text
+from ...core.files import atomic_write_text, path_exists
 from .store import STORE_NAME, Store, load_jobs, runs_of_report
 
 
@@ -258,7 +258,7 @@ def _suite_info(path: Path) -> dict:
 def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
     """Write ``report.md`` (and figures) for a suite folder; return the report's path."""
     out = Path(suite_dir)
-    if out.exists() and not out.is_dir():
+    if path_exists(out, "suite folder") and not out.is_dir():
         from ...core.errors import InvalidInputError
 
         raise InvalidInputError(f"{out} is a file; give the suite folder that `trajopt suite --out DIR` wrote")

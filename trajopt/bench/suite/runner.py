@@ -31,7 +31,7 @@ from ...core.errors import InvalidInputError
 from ...core.files import atomic_write_text
 from .config import SuiteConfig
 from .jobs import Job, expand_jobs, generated_tasks
-from .store import STORE_NAME, Store, export, import_rows, read_csv_rows, runs_of_report
+from .store import JOB_KEYS_META, STORE_NAME, Store, export, import_rows, read_csv_rows, runs_of_report
 
 OWNED = (STORE_NAME, STORE_NAME + "-wal", STORE_NAME + "-shm", "jobs.csv", "jobs.parquet", "jobs.partial.csv",
          "jobs.partial.parquet", "tasks.json", "suite.json", "report.md", "figures")
@@ -78,26 +78,24 @@ class SuiteRun:
         return self.n_skipped + self.n_run
 
 
-def prepare_out_dir(out_dir: str | Path, force: bool) -> tuple[Path, bool]:
-    """Check the suite folder; with ``force`` remove what a suite run owns there. Returns (path, resuming).
+def prepare_out_dir(out: Path, force: bool) -> bool:
+    """Check the suite folder ``out``; with ``force`` remove what a suite run owns there. Returns whether it resumes.
 
-    A folder with a store is resumed from it; one with an exported ``jobs.csv`` and no store (a clone's) is
-    resumed from the CSV (:func:`~.store.import_csv`).
+    The run holds the folder (:func:`~trajopt.core.files.locked_out_dir`) before this. A folder with a store is
+    resumed from it; one with an exported ``jobs.csv`` and no store (a clone's) is resumed from the CSV
+    (:func:`~.store.import_csv`).
     """
-    from ...core.files import check_out_dir
-    from ...core.files import prepare_out_dir as remove_owned
+    from ...core.files import remove_owned
 
-    out = check_out_dir(out_dir)
     has_store = (out / STORE_NAME).exists()
     has_export = (out / "jobs.csv").exists()
-    if out.exists() and not has_store and not has_export and not force and any(out.iterdir()):
+    if not has_store and not has_export and not force and any(out.iterdir()):
         raise InvalidInputError(f"--out {out}: the folder exists and holds no suite store; choose an empty or new "
                                 "folder, or give --force to use it anyway")
     if force:
         remove_owned(out, OWNED)
         has_store = False
-    out.mkdir(parents=True, exist_ok=True)
-    return out, has_store or (has_export and not force)
+    return has_store or (has_export and not force)
 
 
 class _Stop:
@@ -325,7 +323,7 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
         check_scheduler_address(scheduler)
     if rerun is not None and not rerun.strip():
         raise InvalidInputError("--rerun needs a piece of the messages to match, got an empty text")
-    from ...core.files import check_out_dir
+    from ...core.files import check_out_dir, locked_out_dir
 
     check_out_dir(out_dir)
     # the tasks and the jobs before the folder is made: a refused suite (an unknown option, a duplicate entry, an
@@ -341,7 +339,9 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
     with contextlib.ExitStack() as cleanup:
         if remote is not None:  # closed by _run_pending when jobs ran; a second close is harmless
             cleanup.callback(_close, *remote)
-        out, resuming = prepare_out_dir(out_dir, force)
+        # held to the end of the run: a second run (or a --force) on the same store is refused while this one runs
+        out = cleanup.enter_context(locked_out_dir(out_dir))
+        resuming = prepare_out_dir(out, force)
         from_csv = resuming and not (out / STORE_NAME).exists()
         # a clone's export and report are read before a store exists: a refusal leaves the folder as it was, to be
         # imported by the next run
@@ -360,6 +360,10 @@ def run_suite(config: SuiteConfig, out_dir: str | Path, *, scheduler: str | None
                                         "another folder, or --force to start it over")
             _write_inputs(out, config, tasks, jobs, config_text)
             store.set_meta("suite", config.name)
+            # the jobs of the suite as it is now: the report reads these rows only. A store keeps the rows of an
+            # earlier configuration under the same name (another seed, other entries), whose tasks may have the same
+            # names as this one's (irb6-0000): their optima would be joined to this suite's rows
+            store.set_meta(JOB_KEYS_META, json.dumps(sorted(keys)))
             if rerun is not None:
                 n_forgot = store.forget(rerun)
                 progress(f"suite {config.name}: {n_forgot} stored jobs not ok with {rerun!r} in their message: run "

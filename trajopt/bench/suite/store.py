@@ -26,10 +26,11 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from ...core.files import atomic_path
+from ...core.files import atomic_path, path_exists
 from .jobs import Job
 
 STORE_NAME = "store.sqlite"
+JOB_KEYS_META = "job_keys"  # meta entry: the JSON list of the suite's job keys at its last run (what is reported)
 CSV_COLUMNS = ["job_key", "robot", "task", "method", "constraint_set", "status", "duration_s", "duration_feasible_s",
                "t_star_s", "ratio_to_optimum", "max_deviation_cm", "compute_time_s", "message"]
 # a transcription's resolution (CasADi): the nodes per phase of the reported solve, and the relative N-to-2N gap of
@@ -331,7 +332,7 @@ def load_jobs(path: str | Path):
     """
     path = Path(path)
     db = path / STORE_NAME if path.is_dir() else path
-    if not db.exists():
+    if not path_exists(db, "suite folder"):
         if path.is_dir() and (path / "jobs.csv").exists():
             return with_ratios(read_csv_rows(path / "jobs.csv"))
         from ...core.errors import InvalidInputError
@@ -343,7 +344,8 @@ def load_jobs(path: str | Path):
 
         raise InvalidInputError(f"{db} is empty: not a suite store; give the suite folder that `trajopt suite` wrote")
     with Store(db) as s:
-        return s.frame()
+        keys = s.meta().get(JOB_KEYS_META)  # the suite's jobs at its last run (a store written before 2026-12-25
+        return s.frame(json.loads(keys) if keys is not None else None)  # has none: all its rows)
 
 
 def finite(x: Any) -> bool:
