@@ -5,6 +5,7 @@ import os
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -464,3 +465,98 @@ def test_a_path_too_long_for_the_system_is_one_line(tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.startswith(f"trajopt: error: {what} ") and err.endswith(
             "characters): File name too long; choose a shorter path\n") and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("move_rad", [1.3e-6, 1e-5, 1e-4])
+def test_a_segment_below_the_thesis_planners_resolution_is_refused_by_ap_and_planned_by_the_others(move_rad):
+    """Joint 1 moved by 1.3e-6 to 1e-4 rad (above the task's 1e-6 rad "identical point" threshold): the listing's
+    STEP4/STEP5 take such a move for no move, the segment got no time, and `ap` ended in a ValueError (a NaN in step
+    6's sampling; campaign 5). The other methods plan it."""
+    from trajopt.bench.registry import solve
+    from trajopt.core.tasks import Task, ViaPoint
+    from trajopt.core.validation import validate
+
+    robot = irb6()
+    q0 = np.radians([0.0, 97.5, 234.7, 72.75, -90.0, 90.0])
+    for command in ("MOVEA", "MOVEL"):
+        task = Task(points=(ViaPoint(q_rad=tuple(q0)), ViaPoint(q_rad=tuple(q0 + np.r_[move_rad, 0, 0, 0, 0, 0]),
+                                                                 command=command, name="P2")), name="tiny")
+        with pytest.raises(InvalidInputError, match=re.escape(
+                "P2: segment 1 moves no joint by more than the thesis planner's 0.00573 deg (0.0001 rad or m; the "
+                f"most: joint 1 by {math.degrees(move_rad):.3g} deg), which its coordination (STEP5's EPS) takes for "
+                "no move; remove one of the two points or move them apart")):
+            solve("ap", robot, task)
+    res = solve("toppra", robot, task)
+    assert res.ok and validate(res.trajectory, robot, res.via_points_q, constraint_set=res.constraint_set).passed
+
+
+def test_a_segment_just_above_the_thesis_planners_resolution_is_planned():
+    from trajopt.bench.registry import solve
+    from trajopt.core.tasks import Task, ViaPoint
+    from trajopt.core.validation import validate
+
+    robot = irb6()
+    q0 = np.radians([0.0, 97.5, 234.7, 72.75, -90.0, 90.0])
+    task = Task(points=(ViaPoint(q_rad=tuple(q0)), ViaPoint(q_rad=tuple(q0 + np.r_[1.3e-4, 0, 0, 0, 0, 0]))))
+    res = solve("ap", robot, task)
+    assert res.ok and 0 < res.duration_s < 0.01
+    assert validate(res.trajectory, robot, res.via_points_q, constraint_set=res.constraint_set).passed
+
+
+@pytest.fixture
+def read_only_folder(tmp_path):
+    """A folder nobody may write into: mode 555, or for root (whom modes do not stop) the immutable attribute."""
+    import os
+    import subprocess
+
+    folder = tmp_path / "ro"
+    folder.mkdir()
+
+    def protect(on: bool) -> None:
+        if os.geteuid() != 0:
+            folder.chmod(0o555 if on else 0o755)
+        elif subprocess.run(["chattr", "+i" if on else "-i", str(folder)], capture_output=True).returncode != 0:
+            pytest.skip("root, and the file system has no immutable attribute (chattr)")
+
+    yield folder, protect
+    protect(False)
+
+
+def test_a_folder_that_cannot_be_written_is_refused_before_the_work(tmp_path, capsys, read_only_folder):
+    """A read-only --out: `plan` planned, then ended in an OSError traceback at its first write (exit 1), `suite`
+    in sqlite3's "unable to open database file" (campaign 5)."""
+    folder, protect = read_only_folder
+    protect(True)
+    task = tmp_path / "task.toml"
+    task.write_text(_two(GOOD))
+    suite = Path(__file__).resolve().parents[1] / "experiments" / "suites" / "smoke.toml"
+    for argv, shown in ((["plan", str(task), "--method", "ila", "--out", str(folder)], f"{folder}: the folder"),
+                        (["reproduce", "--rows", "ila_a", "--out", str(folder / "sub")], f"{folder / 'sub'}: {folder}"),
+                        (["suite", str(suite), "--out", str(folder)], f"{folder}: the folder")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err == f"trajopt: error: --out {shown} is not writable; choose another output folder\n"
+
+
+def test_a_suite_folder_that_cannot_be_written_is_read_as_it_is(tmp_path, capsys, read_only_folder, monkeypatch):
+    """An intact store in a folder that cannot be written was "not a suite store ... or start over with --force":
+    the wrong diagnosis, and advice that deletes every stored job (campaign 5). SQLite in WAL mode writes its journal
+    beside the store even to read it; the store is now read as it is."""
+    from trajopt.bench.suite import SuiteConfig, expand_jobs
+    from trajopt.bench.suite.store import STORE_NAME, Store, load_jobs
+
+    folder, protect = read_only_folder
+    job = next(j for j in expand_jobs(SuiteConfig.from_toml(Path(__file__).resolve().parents[1] / "experiments"
+                                                              / "suites" / "smoke.toml")) if j.entry == "ila")
+    with Store(folder / STORE_NAME) as s:
+        s.add(job, {"status": "ok", "duration_s": 1.5, "duration_feasible_s": 1.5, "compared_in": job.compared_in,
+                    "compute_time_s": 0.1})
+    protect(True)
+    df = load_jobs(folder)
+    assert list(df["job_key"]) == [job.key] and df["duration_s"].iloc[0] == 1.5
+    assert main(["suite-report", str(folder), "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"trajopt: error: cannot write {folder / 'report.md'}: ") and err.count("\n") == 1, err
+    with pytest.raises(InvalidInputError, match="the suite folder is not writable .* make it writable, or copy the "
+                                                "folder elsewhere"):
+        Store(folder / STORE_NAME)

@@ -101,9 +101,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except OSError as exc:
         if exc.errno == errno.ENAMETOOLONG:  # a path the system refuses, wherever a command first touched it
-            shown = str(exc.filename or "")
-            shown = shown if len(shown) <= 80 else f"{shown[:40]}...{shown[-30:]} ({len(shown)} characters)"
-            print(f"trajopt: error: {shown}: {exc.strerror}; choose a shorter path", file=sys.stderr)
+            from ..core.files import shown_path
+
+            print(f"trajopt: error: {shown_path(exc.filename or '')}: {exc.strerror}; choose a shorter path",
+                  file=sys.stderr)
             return 2
         if exc.errno not in OUTPUT_ERRNOS:
             raise

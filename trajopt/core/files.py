@@ -37,8 +37,14 @@ _UMASK = _process_umask()
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success rename it to ``path``, on error remove it."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    except OSError as exc:  # a read-only or full file system, a folder of another user's, one removed meanwhile
+        if exc.errno in (errno.ENOSPC, errno.EIO):  # the command line's one line for a full or failing device
+            raise
+        raise InvalidInputError(f"cannot write {shown_path(path)}: {exc.strerror}; choose another output "
+                                "folder") from None
     os.close(fd)
     os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes the file private (0600); give it the mode a plain open() would
     try:
@@ -65,12 +71,16 @@ def path_exists(path: Path, what: str) -> bool:
     try:
         return path.exists()
     except OSError as exc:
-        raise InvalidInputError(f"{what} {_shown(path)}: {exc.strerror}; choose a shorter path") from None
+        raise InvalidInputError(f"{what} {shown_path(path)}: {exc.strerror}; choose a shorter path") from None
 
 
-def _shown(path: Path) -> str:
+SHOWN_PATH_CHARS = 250  # a path longer than this is shown by its two ends in a message (one of 4096 would be 4096)
+
+
+def shown_path(path: str | Path) -> str:
+    """A path for a message: whole, or its two ends and its length when longer than ``SHOWN_PATH_CHARS``."""
     text = str(path)
-    return text if len(text) <= 80 else f"{text[:40]}...{text[-30:]} ({len(text)} characters)"
+    return text if len(text) <= SHOWN_PATH_CHARS else f"{text[:40]}...{text[-30:]} ({len(text)} characters)"
 
 
 def check_out_dir(out_dir: str | Path) -> Path:
@@ -79,8 +89,15 @@ def check_out_dir(out_dir: str | Path) -> Path:
         raise InvalidInputError("--out: give an output folder (got an empty path)")
     out = Path(out_dir)
     for parent in (out, *out.parents):
-        if path_exists(parent, "--out") and not parent.is_dir():
-            raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
+        if path_exists(parent, "--out"):
+            if not parent.is_dir():
+                raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
+            # the nearest folder that exists must take new files (a read-only mount, another user's folder): found
+            # before the work, not at the first write after it
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise InvalidInputError(f"--out {out}: {'the folder' if parent == out else parent} is not writable; "
+                                        "choose another output folder")
+            break
     return out
 
 
@@ -97,15 +114,15 @@ def locked_out_dir(out_dir: str | Path) -> Iterator[Path]:
         out.mkdir(parents=True, exist_ok=True)
         fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
     except OSError as exc:
-        raise InvalidInputError(f"--out {_shown(out)}: cannot create the folder ({exc.strerror})") from None
+        raise InvalidInputError(f"--out {shown_path(out)}: cannot create the folder ({exc.strerror})") from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
             if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
                 raise
-            raise InvalidInputError(f"--out {_shown(out)}: another trajopt run is writing into this folder; wait for "
-                                    "it to end, or choose another folder") from None
+            raise InvalidInputError(f"--out {shown_path(out)}: another trajopt run is writing into this folder; wait "
+                                    "for it to end, or choose another folder") from None
         yield out
     finally:
         os.close(fd)  # the lock ends here

@@ -23,9 +23,9 @@ import numpy as np
 from ..core.errors import ConvergenceError, InfeasibleError, InvalidInputError, JointLimitError
 from ..core.joint_points import check_rest_gravity
 from ..core.result import Result, Status
-from ..core.robots.joints import fmt_joint, fmt_joint_range
+from ..core.robots.joints import fmt_joint, fmt_joint_change, fmt_joint_range
 from ..core.tasks import Command
-from .coordination import step4_coordinate
+from .coordination import SAME_DISTANCE_TOLERANCE_RAD, step4_coordinate
 from .diagnostics import ApDiagnostics
 from .limiting import step3_limiting_profile
 from .options import PlannerOptions
@@ -346,6 +346,25 @@ def _notes(robot, t: np.ndarray, q: np.ndarray, peak_torque: np.ndarray) -> list
     return notes
 
 
+def check_shortest_segment(robot, task, joint_points: np.ndarray) -> None:
+    """Refuse a segment on which no joint moves more than STEP5's EPS (``SAME_DISTANCE_TOLERANCE_RAD``).
+
+    The listing takes such a move for no move: the limiting joint's profile (step 3) gets no time, and the
+    coordination (step 4) then divides by that zero segment time (a NaN that ended in a ``ValueError`` in step 6's
+    sampling, for moves of 1.3e-6 to 1e-4 rad). The other methods plan such a segment (in a few milliseconds).
+    """
+    moves = np.abs(np.diff(np.asarray(joint_points, dtype=float), axis=0))
+    for k, move in enumerate(moves):
+        if move.max() <= SAME_DISTANCE_TOLERANCE_RAD:  # STEP4 / STEP5 compare with <=
+            i = int(move.argmax())
+            p = task.points[k + 1]
+            raise InvalidInputError(
+                f"{p.name or f'point {k + 2}'}: segment {k + 1} moves no joint by more than the thesis planner's "
+                f"{fmt_joint_change(robot, i, SAME_DISTANCE_TOLERANCE_RAD)} ({SAME_DISTANCE_TOLERANCE_RAD:g} rad or m; "
+                f"the most: joint {i + 1} by {fmt_joint_change(robot, i, float(move[i]))}), which its coordination "
+                "(STEP5's EPS) takes for no move; remove one of the two points or move them apart")
+
+
 def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
     """Plan a task with the thesis planner (PLT, chapter 3), method ``"ap"``.
 
@@ -369,6 +388,7 @@ def plan_ap(robot, task, options: PlannerOptions | None = None) -> Result:
     if options.keep_position_limits:  # not the listing: every via point in the robot's limits, the shorter way
         q_pts = whole_turns_into_limits(robot, listing_joint_points(robot, task))
     shape = step1_shape_constraints(robot, task, q_pts, epsilon=options.epsilon, variant=options.variant)
+    check_shortest_segment(robot, task, shape.joint_points)
     check_rest_gravity(robot, shape.joint_points)
     t1 = time.perf_counter()
     forced: set[int] = set()

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ...core.files import atomic_write_text, path_exists
-from .store import STORE_NAME, Store, load_jobs, runs_of_report
+from .store import STORE_NAME, load_jobs, reading, runs_of_report
 
 
 def _q(x, p: float) -> float:
@@ -269,7 +269,7 @@ def write_report(suite_dir: str | Path, *, figures: bool = True) -> Path:
         raise InvalidInputError(f"{out}: no job is stored yet (an interrupted or refused run); run `trajopt suite "
                                 f"CONFIG --out {out}` to complete it, then report")
     if (out / STORE_NAME).exists():
-        with Store(out / STORE_NAME) as s:
+        with reading(out / STORE_NAME) as s:
             meta = s.meta()
     else:  # a clone's folder (jobs.csv, no store): the run lines of its report are kept
         meta = runs_of_report(out / "report.md")

@@ -19,6 +19,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 import re
 import sqlite3
 import time
@@ -70,28 +71,48 @@ class Store:
 
     Args:
         path: the database file (``DIR/store.sqlite``).
+        read_only: open an existing store for reading only, in a folder that cannot be written (a read-only
+            checkout, a colleague's results): SQLite in WAL mode writes files beside its store even to read it, so
+            the store is read as immutable (nothing else may be writing it). Default: read and write.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, read_only: bool = False):
+        from ...core.errors import InvalidInputError
+
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+        if read_only:
+            self.db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro&immutable=1", uri=True)
+        else:
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise InvalidInputError(f"--out {self.path.parent}: cannot create the folder "
+                                        f"({exc.strerror})") from None
+            if not os.access(self.path.parent, os.W_OK | os.X_OK):  # SQLite's "unable to open database file"
+                raise InvalidInputError(f"{self.path.parent}: the suite folder is not writable (the store's journal "
+                                        "is written beside it); make it writable, or copy the folder elsewhere")
+            self.db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
         try:
-            self.db.execute("PRAGMA journal_mode=WAL")
-            self.db.execute("PRAGMA synchronous=NORMAL")
-            self.db.execute(SCHEMA)
+            if not read_only:
+                self.db.execute("PRAGMA journal_mode=WAL")
+                self.db.execute("PRAGMA synchronous=NORMAL")
+                self.db.execute(SCHEMA)
             have = {r[1] for r in self.db.execute("PRAGMA table_info(jobs)")}
+            if read_only and not have:
+                raise sqlite3.DatabaseError("it has no jobs table")
             for column in RESOLUTION_COLUMNS:  # a store written before these columns: its rows have them empty
                 if column not in have:
+                    if read_only:
+                        raise sqlite3.DatabaseError(f"its jobs table has no column {column} (a store written before "
+                                                    "2026-12-18: open it once in a writable folder to add it)")
                     self.db.execute(f"ALTER TABLE jobs ADD COLUMN {column} {_sql_type(column)}")
-            self.db.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT)")
+            if not read_only:
+                self.db.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT)")
             missing = [c for c in _FIELDS if c not in have and c not in RESOLUTION_COLUMNS]
             if missing:  # another program's SQLite file with a table of the same name
                 raise sqlite3.DatabaseError(f"its jobs table has no column {', '.join(missing[:3])}")
         except sqlite3.DatabaseError as exc:  # not an SQLite file (or a damaged one, or another program's)
             self.db.close()
-            from ...core.errors import InvalidInputError
-
             raise InvalidInputError(f"{self.path} is not a suite store ({exc}); give the suite folder that "
                                     "`trajopt suite` wrote, or start over with --force") from None
 
@@ -325,6 +346,14 @@ def runs_of_report(report_path: str | Path) -> dict[str, str]:
         "workers": m["workers"], "interrupted_by": "SIGINT" if m["interrupted"] else ""}) for i, m in enumerate(runs)}
 
 
+def reading(db: Path) -> Store:
+    """The store ``db`` opened to be read, as it is (``read_only``) in a folder that cannot be written.
+
+    A read-only checkout or a colleague's results are read without the journal SQLite writes beside its store.
+    """
+    return Store(db, read_only=not os.access(db.parent, os.W_OK | os.X_OK))
+
+
 def load_jobs(path: str | Path):
     """A suite folder's (or a store file's) rows as a DataFrame, T* and ratio joined.
 
@@ -343,7 +372,7 @@ def load_jobs(path: str | Path):
         from ...core.errors import InvalidInputError
 
         raise InvalidInputError(f"{db} is empty: not a suite store; give the suite folder that `trajopt suite` wrote")
-    with Store(db) as s:
+    with reading(db) as s:
         keys = s.meta().get(JOB_KEYS_META)  # the suite's jobs at its last run (a store written before 2026-12-25
         return s.frame(json.loads(keys) if keys is not None else None)  # has none: all its rows)
 
