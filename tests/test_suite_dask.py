@@ -114,6 +114,12 @@ def test_scheduler_and_worker_subprocesses_give_the_same_store(reference, tmp_pa
         assert f"dask: {address}, 1 worker(s)" in p.stdout
         _same(_results(out), _results(reference))
         assert sorted(_results(out).index) == keys
+        # a second run on the same worker: registering the teardown plugin again tore the first instance down, which
+        # killed the executor child the run's first job then ran in (a `crashed` row; campaign 5)
+        again = tmp_path / "remote_again"
+        p = _suite(["--out", str(again), "--scheduler", address])
+        assert p.returncode == 0, p.stderr[-2000:]
+        _same(_results(again), _results(reference))
     finally:
         for proc in (worker, sched):
             if proc is not None:
@@ -283,3 +289,23 @@ def test_a_clone_folder_resumes_from_its_csv_and_reruns_refused_jobs(reference, 
                        timeout=300)
     lines = [ln for ln in (clone / "report.md").read_text().splitlines() if ln.startswith("- run: ")]
     assert lines[:-1] == runs and "--rerun 'by the old check'`: 1 jobs in" in lines[-1]
+
+
+def test_the_teardown_plugin_kills_the_executor_child_of_a_closing_worker_only(monkeypatch):
+    """Dask tears a plugin down when a client registers one of the same name on a running worker: on an external
+    worker (--scheduler) every suite run after the first killed the executor child of its first job, stored as
+    `crashed` ("killed by SIGKILL (memory limit?)") in 3 runs of 3 (campaign 5)."""
+    from types import SimpleNamespace
+
+    from distributed.core import Status
+
+    from trajopt.bench.suite import worker_plugin
+
+    killed = []
+    monkeypatch.setattr(worker_plugin, "kill_child", lambda: killed.append(True))
+    plugin = worker_plugin.ExecutorTeardown()
+    for status, kills in ((Status.running, False), (Status.paused, False), (Status.closing, True),
+                          (Status.closing_gracefully, True), (Status.closed, True)):
+        killed.clear()
+        plugin.teardown(SimpleNamespace(status=status))
+        assert bool(killed) == kills, status

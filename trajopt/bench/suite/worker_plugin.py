@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from distributed import WorkerPlugin
+from distributed.core import Status
 
 from .executor import kill_child
 
@@ -19,5 +20,13 @@ class ExecutorTeardown(WorkerPlugin):
     name = "trajopt-executor-teardown"
 
     def teardown(self, worker) -> None:
-        """Kill the executor child of the closing worker's process (a job waiting on it returns at once)."""
+        """Kill the executor child of the closing worker's process (a job waiting on it returns at once).
+
+        Dask also tears a plugin down when a client registers one of the same name on a running worker: every suite
+        run after the first on an external worker (``--scheduler``) did, and killed the executor child its first
+        job was then given, stored as ``crashed`` ("killed by SIGKILL (memory limit?)"; campaign 5). A running or
+        paused worker keeps its child.
+        """
+        if getattr(worker, "status", None) in (Status.running, Status.paused):
+            return
         kill_child()
