@@ -560,3 +560,16 @@ def test_a_suite_folder_that_cannot_be_written_is_read_as_it_is(tmp_path, capsys
     with pytest.raises(InvalidInputError, match="the suite folder is not writable .* make it writable, or copy the "
                                                 "folder elsewhere"):
         Store(folder / STORE_NAME)
+
+
+def test_an_out_through_a_dangling_symbolic_link_is_refused_before_the_work(tmp_path, capsys):
+    """`plan` planned, then said "cannot create the folder (File exists)": `exists()` is False for a dangling link,
+    and mkdir cannot make the folder through it (campaign 5)."""
+    task = tmp_path / "task.toml"
+    task.write_text(_two(GOOD))
+    link = tmp_path / "results"
+    link.symlink_to(tmp_path / "gone" / "x")
+    assert main(["plan", str(task), "--method", "ila", "--out", str(link / "run1")]) == 2
+    assert capsys.readouterr().err == (f"trajopt: error: --out {link / 'run1'}: {link} is a symbolic link to "
+                                       f"{tmp_path / 'gone' / 'x'}, which does not exist; create it, or choose another "
+                                       "output folder\n")

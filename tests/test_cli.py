@@ -97,3 +97,34 @@ def test_the_research_scripts_argument_types_refuse_what_would_fail_later(tmp_pa
             parse(text)
     assert output_file(str(tmp_path / "x.md")) == tmp_path / "x.md"
     assert output_folder(str(tmp_path / "new")) == tmp_path / "new"
+
+
+def test_a_second_signal_right_after_the_first_is_the_same_request():
+    """A double Ctrl-C 5-30 ms apart: the second KeyboardInterrupt landed in the clean-up after the one-line message
+    (restoring the handlers) and ended in a traceback, the process killed by SIGINT (campaign 5)."""
+    import os
+    import signal
+
+    from trajopt.core import interrupts
+
+    previous = interrupts.install()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):  # the handler runs between bytecodes, soon after the signal
+                pass
+        try:  # within REPEAT_WINDOW_S: the same request, not raised (a KeyboardInterrupt here would end the session)
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):
+                pass
+        except KeyboardInterrupt:
+            pytest.fail("the second signal raised KeyboardInterrupt again")
+        assert interrupts.exit_code() == 130  # the first signal's
+        interrupts.STATE.first_at_s -= interrupts.REPEAT_WINDOW_S  # later: a stop the first did not reach
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):
+                pass
+        assert interrupts.exit_code() == 143
+    finally:
+        interrupts.restore(previous)

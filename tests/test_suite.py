@@ -691,10 +691,11 @@ def test_the_pairing_at_the_same_deviation_divides_by_each_bounded_entry_and_by_
 @pytest.mark.parametrize("damage, needle", [
     ("truncated", "the file ends inside a row (truncated?)"),
     ("status", "line 3, column status: 'banana' is not a status"),
-    ("empty", "the file is empty, not a suite export"), ("binary", "not a suite export (UnicodeDecodeError)")])
+    ("empty", "the file is empty, not a suite export"), ("binary", "not a suite export (UnicodeDecodeError)"),
+    ("repeated", "lines 2 and 5 hold the same job")])
 def test_a_truncated_or_edited_export_is_refused_not_imported_as_complete(tmp_path, smoke, damage, needle):
     """A jobs.csv cut inside its last row was imported with that row's empty cells as an ok job (never run again);
-    an edited status was imported; an empty or binary file was a pandas or codec traceback."""
+    an edited status or a repeated row was imported; an empty or binary file was a pandas or codec traceback."""
     from trajopt.bench.suite.store import export, load_jobs
 
     jobs = [j for j in expand_jobs(smoke) if j.task_id == "irb6-0000"][:3]
@@ -706,7 +707,9 @@ def test_a_truncated_or_edited_export_is_refused_not_imported_as_complete(tmp_pa
     clone.mkdir()
     raw = (tmp_path / "jobs.csv").read_bytes()
     damaged = {"truncated": raw[:-40], "status": raw.replace(b",ok,", b",banana,", 2).replace(b",banana,", b",ok,", 1),
-               "empty": b"", "binary": b"\xff\xfe\x00garbage\n"}[damage]
+               "empty": b"", "binary": b"\xff\xfe\x00garbage\n",
+               # a row repeated (campaign 5: an edited copy first was imported, and the report counted both)
+               "repeated": raw + raw.splitlines(keepends=True)[1]}[damage]
     (clone / "jobs.csv").write_bytes(damaged)
     with pytest.raises(InvalidInputError, match=re.escape(needle)):
         load_jobs(clone)
@@ -832,3 +835,23 @@ def test_a_store_resumed_under_another_configuration_reports_that_configurations
     assert row["t_star_s"] == 0.8 and row["ratio_to_optimum"] == 1.2 / 0.8  # this task's optimum, not 0.5
     with Store(tmp_path / "store.sqlite") as s:
         assert s.count() == 4  # the first configuration's rows are kept (a later run of it resumes from them)
+
+
+def test_a_store_damaged_in_a_data_page_is_one_error(tmp_path, smoke):
+    """Bytes overwritten in the middle of a store (a disk or copy error): the pages Store's opening read were
+    intact, and the first query that read a damaged one raised a raw sqlite3.DatabaseError (campaign 5)."""
+    from trajopt.bench.suite.store import load_jobs
+
+    jobs = expand_jobs(smoke)
+    with Store(tmp_path / "store.sqlite") as s:
+        for j in jobs:
+            s.add(j, {"status": "ok", "duration_s": 1.0, "duration_feasible_s": 1.0, "compared_in": j.compared_in,
+                      "compute_time_s": 0.1, "message": "x" * 3000})  # many pages
+    data = bytearray((tmp_path / "store.sqlite").read_bytes())
+    assert len(data) > 16 * 4096
+    middle = len(data) // 2
+    data[middle:middle + 3000] = bytes(range(256)) * 11 + bytes(184)
+    (tmp_path / "store.sqlite").write_bytes(bytes(data))
+    with pytest.raises(InvalidInputError, match="store.sqlite is not a suite store .database disk image is malformed|"
+                                                "store.sqlite is damaged"):
+        load_jobs(tmp_path)

@@ -89,6 +89,9 @@ def check_out_dir(out_dir: str | Path) -> Path:
         raise InvalidInputError("--out: give an output folder (got an empty path)")
     out = Path(out_dir)
     for parent in (out, *out.parents):
+        if not path_exists(parent, "--out") and parent.is_symlink():  # the folder could not be made through it
+            raise InvalidInputError(f"--out {out}: {parent} is a symbolic link to {os.readlink(parent)}, which does "
+                                    "not exist; create it, or choose another output folder")
         if path_exists(parent, "--out"):
             if not parent.is_dir():
                 raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")

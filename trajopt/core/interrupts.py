@@ -9,12 +9,14 @@ store) is registered with :func:`keep` and printed by the command line.
 from __future__ import annotations
 
 import signal
+import time
 from dataclasses import dataclass, field
 
 
 @dataclass
 class _State:
     signal_number: int | None = None
+    first_at_s: float = 0.0  # time.monotonic() of the first signal
     kept: list[str] = field(default_factory=list)
 
 
@@ -22,8 +24,17 @@ STATE = _State()
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
+REPEAT_WINDOW_S = 1.0  # [s] a second signal this soon after the first is the same request (a double Ctrl-C)
+
+
 def _handler(signum, frame):
-    STATE.signal_number = signum
+    now = time.monotonic()
+    if STATE.signal_number is not None and now - STATE.first_at_s < REPEAT_WINDOW_S:
+        # the run is already stopping: a second KeyboardInterrupt would land in its clean-up (restoring the handlers
+        # after the one-line message) and end in a traceback (campaign 5: 1 in 4 double Ctrl-Cs 5-30 ms apart). A
+        # later one is raised again, for a stop the first did not reach
+        return
+    STATE.signal_number, STATE.first_at_s = signum, now
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 

@@ -111,6 +111,14 @@ class Store:
             missing = [c for c in _FIELDS if c not in have and c not in RESOLUTION_COLUMNS]
             if missing:  # another program's SQLite file with a table of the same name
                 raise sqlite3.DatabaseError(f"its jobs table has no column {', '.join(missing[:3])}")
+            # every page once: a damaged data page (a disk or copy error) was a raw sqlite3.DatabaseError at the
+            # first query that read it (campaign 5); about 10 ms per MB
+            check = self.db.execute("PRAGMA quick_check").fetchone()[0]
+            if check != "ok":
+                self.db.close()
+                raise InvalidInputError(f"{self.path} is damaged (SQLite: {str(check)[:120]}); restore it from a "
+                                        "copy, or import the folder's last export: move the store away and run the "
+                                        "suite again (it resumes from jobs.csv)")
         except sqlite3.DatabaseError as exc:  # not an SQLite file (or a damaged one, or another program's)
             self.db.close()
             raise InvalidInputError(f"{self.path} is not a suite store ({exc}); give the suite folder that "
@@ -278,6 +286,11 @@ def read_csv_rows(csv_path: str | Path):
     missing = [c for c in _FIELDS if c not in df.columns and c != "finished_at" and c not in RESOLUTION_COLUMNS]
     if missing:
         raise InvalidInputError(f"{csv_path}: not a suite export (missing columns {', '.join(missing)})")
+    repeated = df["job_key"].duplicated(keep=False)
+    if repeated.any():  # no export repeats a key (the store's primary key): an edited file, whose first copy won
+        first, second = (int(i) + 2 for i in repeated.to_numpy().nonzero()[0][:2])
+        raise InvalidInputError(f"{csv_path}: lines {first} and {second} hold the same job "
+                                f"({str(df['job_key'].iloc[first - 2])[:40]}); {restore}")
     statuses = {x.value for x in Status} | set(RUNNER_STATUSES)
     bad_status = ~df["status"].astype(str).isin(statuses)
     if bad_status.any():
