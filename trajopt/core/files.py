@@ -84,15 +84,20 @@ def shown_path(path: str | Path) -> str:
 
 
 def check_out_dir(out_dir: str | Path) -> Path:
-    """Refuse an empty output path or one that is (or lies under) a file, before any work is done."""
+    """Refuse a bad output path before any work is done.
+
+    Refused: an empty path, one too long for the system, one that is (or lies under) a file or a dangling symbolic
+    link, and one whose nearest existing folder cannot be written.
+    """
     if str(out_dir).strip() == "":
         raise InvalidInputError("--out: give an output folder (got an empty path)")
     out = Path(out_dir)
     for parent in (out, *out.parents):
-        if not path_exists(parent, "--out") and parent.is_symlink():  # the folder could not be made through it
+        exists = path_exists(parent, "--out")
+        if not exists and parent.is_symlink():  # the folder could not be made through it
             raise InvalidInputError(f"--out {out}: {parent} is a symbolic link to {os.readlink(parent)}, which does "
                                     "not exist; create it, or choose another output folder")
-        if path_exists(parent, "--out"):
+        if exists:
             if not parent.is_dir():
                 raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
             # the nearest folder that exists must take new files (a read-only mount, another user's folder): found
