@@ -1,4 +1,5 @@
-"""Interrupts: SIGINT / SIGTERM stop plan and reproduce within seconds; SIGKILL leaves no complete-looking table."""
+"""Interrupts: SIGINT / SIGTERM / SIGHUP stop plan and reproduce within seconds; SIGKILL leaves no complete-looking
+table."""
 
 import os
 import signal
@@ -54,6 +55,7 @@ def _stop(proc, sig) -> tuple[int, float, str]:
 @pytest.mark.parametrize("sig,code,workers,marker", [
     (signal.SIGINT, 130, "1", "casadi_free"),  # in this process: IPOPT's callback sees the signal
     (signal.SIGTERM, 143, "1", "casadi_free"),
+    (signal.SIGHUP, 129, "1", "casadi_free"),  # the terminal closed (campaign 5: killed silently, nothing kept)
     (signal.SIGINT, 130, "2", "[ 1/2] ila_a"),  # in a row worker (trajopt.bench.row_workers), which is killed
     (signal.SIGTERM, 143, "2", "[ 1/2] ila_a"),
 ])

@@ -152,8 +152,10 @@ def test_sigkill_then_resume_holds_every_job_once(reference, tmp_path, keys):
     _same(_results(out), _results(reference))
 
 
-@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)])
 def test_a_signal_stops_the_run_and_keeps_the_store(tmp_path, keys, sig, code):
+    """SIGHUP (the terminal or ssh session closed) killed the run with no message and no partial export, and the
+    workers with it (campaign 5); it now stops the run as SIGINT does."""
     out = tmp_path / sig.name
     proc = subprocess.Popen([*CLI, "suite", str(SMOKE), "--out", str(out), "--workers", "1"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
@@ -162,8 +164,8 @@ def test_a_signal_stops_the_run_and_keeps_the_store(tmp_path, keys, sig, code):
         time.sleep(0.2)
     assert proc.poll() is None
     t_sig = time.monotonic()
-    if sig is signal.SIGINT:
-        os.killpg(proc.pid, sig)  # a terminal's Ctrl-C reaches the whole process group
+    if sig is not signal.SIGTERM:
+        os.killpg(proc.pid, sig)  # a terminal's Ctrl-C, or its closing, reaches the whole process group
     else:
         proc.send_signal(sig)  # `kill PID`: the coordinator only
     stdout, stderr = proc.communicate(timeout=60)
@@ -175,6 +177,7 @@ def test_a_signal_stops_the_run_and_keeps_the_store(tmp_path, keys, sig, code):
     assert "Traceback" not in stderr
     partial = pd.read_csv(out / "jobs.partial.csv")
     assert len(partial) == n and not (out / "jobs.csv").exists()
+    assert "crashed" not in set(partial["status"])  # the workers and their jobs' processes left the signal to it
 
 
 def _spawned_children(pid: int) -> list[int]:

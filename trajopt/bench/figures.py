@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core import interrupts
 from ..core.errors import TrajoptError
 from ..core.processes import SINGLE_THREAD_ENV, available_cores, last_line, set_parent_death_signal
 from ..core.trajectory import Trajectory
@@ -73,7 +74,7 @@ def _exit_on_sigterm(signum, frame):
 
 def worker_main() -> int:
     """A worker: draw the jobs pickled on stdin as (robot, jobs)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    interrupts.ignore_in_child()
     signal.signal(signal.SIGTERM, _exit_on_sigterm)
     set_parent_death_signal()
     robot, jobs = pickle.load(sys.stdin.buffer)

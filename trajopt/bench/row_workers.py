@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -26,13 +25,14 @@ from collections.abc import Callable, Iterable
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
+from ..core import interrupts
 from ..core.errors import TrajoptError
 from ..core.processes import SINGLE_THREAD_ENV, last_line, set_parent_death_signal
 
 
 def worker_main(argv: list[str]) -> int:
     """A worker: read the run's settings, then row keys, from fd ``argv[0]``; write entries to fd ``argv[1]``."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    interrupts.ignore_in_child()
     set_parent_death_signal()
     inbox, outbox = Connection(int(argv[0]), writable=False), Connection(int(argv[1]), readable=False)
     from .reproduce import Context, evaluate_row

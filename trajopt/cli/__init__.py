@@ -87,8 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``trajopt`` command.
 
     Exit codes: 0 success, 1 a result other than expected (a method's failure status, a table row's verdict),
-    2 invalid input (one line on stderr), 3 a planned trajectory that fails the validator, 130 / 143 after
-    SIGINT / SIGTERM (one line saying what was kept).
+    2 invalid input (one line on stderr), 3 a planned trajectory that fails the validator, 130 / 143 / 129 after
+    SIGINT / SIGTERM / SIGHUP (one line saying what was kept).
     """
     from ..core import interrupts
 
@@ -117,9 +117,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"trajopt: error:{where}: {exc.strerror}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(flush=True)  # ends a progress line left open on stdout ("[ 3/34] ap_plus_b ..."); stderr gets one line
-        print(f"trajopt: interrupted ({'SIGTERM' if interrupts.exit_code() == 143 else 'SIGINT'}); "
-              f"{interrupts.summary()}", file=sys.stderr)
+        with contextlib.suppress(OSError):  # after SIGHUP the terminal may be gone
+            print(flush=True)  # ends a progress line left open on stdout ("[ 3/34] ap_plus_b ..."); stderr: one line
+            print(f"trajopt: interrupted ({interrupts.signal_name()}); {interrupts.summary()}", file=sys.stderr)
         return interrupts.exit_code()
     finally:
         interrupts.restore(previous)

@@ -1,7 +1,9 @@
-"""Graceful interrupts: SIGINT and SIGTERM end a run with what it kept said in one line.
+"""Graceful interrupts: SIGINT, SIGTERM and SIGHUP end a run with what it kept said in one line.
 
-:func:`install` makes SIGTERM raise :class:`KeyboardInterrupt` like SIGINT does, and records which signal came,
-so the command line can exit with 130 (SIGINT) or 143 (SIGTERM). Long solver calls that hold the interpreter
+:func:`install` makes SIGTERM and SIGHUP (a closed terminal or ssh session) raise :class:`KeyboardInterrupt` like
+SIGINT does, and records which signal came, so the command line can exit with 130 (SIGINT), 143 (SIGTERM) or 129
+(SIGHUP). The package's child processes ignore ``CHILD_IGNORED``: those signals reach a terminal's whole process
+group, and the parent stops its children itself. Long solver calls that hold the interpreter
 (IPOPT) poll :func:`requested` from an iteration callback and stop. What a command kept (a partial table, a
 store) is registered with :func:`keep` and printed by the command line.
 """
@@ -21,7 +23,9 @@ class _State:
 
 
 STATE = _State()
-EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}  # 128 + the signal's number
+STOP_SIGNALS = tuple(EXIT_CODES)
+CHILD_IGNORED = (signal.SIGINT, signal.SIGHUP)  # a terminal's signals to its process group; SIGTERM is sent to one
 
 
 REPEAT_WINDOW_S = 1.0  # [s] a second signal this soon after the first is the same request (a double Ctrl-C)
@@ -39,13 +43,13 @@ def _handler(signum, frame):
 
 
 def install() -> dict:
-    """Route SIGINT and SIGTERM to KeyboardInterrupt, remembering which came (main thread only).
+    """Route SIGINT, SIGTERM and SIGHUP to KeyboardInterrupt, remembering which came (main thread only).
 
     Returns the previous handlers, for :func:`restore`.
     """
     STATE.signal_number = None
     STATE.kept.clear()
-    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.getsignal(s) for s in STOP_SIGNALS}
     for s in previous:
         signal.signal(s, _handler)
     return previous
@@ -73,8 +77,19 @@ def keep(message: str) -> None:
 
 
 def exit_code() -> int:
-    """130 after SIGINT (or an interrupt of unknown origin), 143 after SIGTERM."""
+    """130 after SIGINT (or an interrupt of unknown origin), 143 after SIGTERM, 129 after SIGHUP."""
     return EXIT_CODES.get(signal.Signals(STATE.signal_number), 130) if STATE.signal_number else 130
+
+
+def signal_name() -> str:
+    """The name of the signal that came (SIGINT for an interrupt of unknown origin)."""
+    return signal.Signals(STATE.signal_number).name if STATE.signal_number else "SIGINT"
+
+
+def ignore_in_child() -> None:
+    """In a child process: leave the terminal's signals (``CHILD_IGNORED``) to the parent, which stops it."""
+    for s in CHILD_IGNORED:
+        signal.signal(s, signal.SIG_IGN)
 
 
 def summary() -> str:

@@ -29,6 +29,7 @@ import time
 from multiprocessing.connection import Connection
 from typing import Any
 
+from ...core import interrupts
 from ...core.processes import SINGLE_THREAD_ENV, last_line, set_parent_death_signal
 
 _LOCK = threading.Lock()
@@ -41,7 +42,7 @@ _CHILD: dict[str, Any] = {}
 def child_main(argv: list[str]) -> int:
     """Entry point of the child: read jobs from fd ``argv[0]``, write rows to fd ``argv[1]``."""
     r_fd, w_fd, mem_mb, parent = int(argv[0]), int(argv[1]), int(argv[2]), int(argv[3])
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    interrupts.ignore_in_child()
     set_parent_death_signal()
     if os.getppid() != parent:
         return 0

@@ -5,10 +5,10 @@ default when the folder exists; ``force`` starts over), submits the rest to Dask
 arrives (one SQLite transaction per job), and ends by exporting ``jobs.csv`` and ``jobs.parquet``. Each job
 runs in the worker's guarded executor (:mod:`.executor`): a timeout or a crash is a row with its status.
 
-SIGINT and SIGTERM stop a run: pending jobs are cancelled, the cluster is closed, the store keeps every job
-finished so far (and ``jobs.partial.csv`` is exported); :attr:`SuiteRun.exit_code` is then 130 or 143.
-Worker processes of a LocalCluster ignore SIGINT (a terminal's Ctrl-C reaches the whole process group; the
-coordinating process alone decides).
+SIGINT, SIGTERM and SIGHUP stop a run: pending jobs are cancelled, the cluster is closed, the store keeps every job
+finished so far (and ``jobs.partial.csv`` is exported); :attr:`SuiteRun.exit_code` is then 130, 143 or 129.
+Worker processes of a LocalCluster ignore SIGINT and SIGHUP (a terminal's Ctrl-C, or its closing, reaches the whole
+process group; the coordinating process alone decides).
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ...core import interrupts
 from ...core.errors import InvalidInputError
 from ...core.files import atomic_write_text
 from .config import SuiteConfig
@@ -35,7 +36,7 @@ from .store import JOB_KEYS_META, STORE_NAME, Store, export, import_rows, read_c
 
 OWNED = (STORE_NAME, STORE_NAME + "-wal", STORE_NAME + "-shm", "jobs.csv", "jobs.parquet", "jobs.partial.csv",
          "jobs.partial.parquet", "tasks.json", "suite.json", "report.md", "figures")
-EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+EXIT_CODES = interrupts.EXIT_CODES
 # local worker processes per core at most: each job is single-threaded, so more only share the cores; --workers 100000
 # spawned processes for minutes (and a SIGTERM waited for the cluster's start)
 MAX_WORKERS_PER_CORE = 4
@@ -99,7 +100,7 @@ def prepare_out_dir(out: Path, force: bool) -> bool:
 
 
 class _Stop:
-    """Signal flag: the first SIGINT / SIGTERM asks the run to stop."""
+    """Signal flag: the first SIGINT / SIGTERM / SIGHUP asks the run to stop."""
 
     def __init__(self):
         self.signal: signal.Signals | None = None
@@ -114,7 +115,7 @@ def _signals(stop: _Stop):
     if not _main_thread():
         yield
         return
-    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    old = {s: signal.signal(s, stop) for s in interrupts.STOP_SIGNALS}
     try:
         yield
     finally:
@@ -152,7 +153,7 @@ def _children_ignore_sigint():
     real = os.fsdecode(multiprocessing.spawn.get_executable())  # bytes in Python 3.11
     with tempfile.TemporaryDirectory(prefix="trajopt-workers-") as tmp:
         wrapper = Path(tmp) / "python"
-        wrapper.write_text(f"#!/bin/sh\ntrap '' INT\nexec {shlex.quote(real)} \"$@\"\n")
+        wrapper.write_text(f"#!/bin/sh\ntrap '' INT HUP\nexec {shlex.quote(real)} \"$@\"\n")
         wrapper.chmod(0o755)
         if not os.access(wrapper, os.X_OK):  # a temporary folder mounted noexec
             with _sigint_ignored_here():
@@ -198,12 +199,12 @@ def _sigint_ignored_here():
     The fallback of :func:`_children_ignore_sigint`: a Ctrl-C of those seconds is then lost (the run goes on; a
     second one stops it).
     """
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
+    old = {s: signal.signal(s, signal.SIG_IGN) for s in interrupts.CHILD_IGNORED} if _main_thread() else {}
     try:
         yield
     finally:
-        if old is not None:
-            signal.signal(signal.SIGINT, old)
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 SCHEDULER_TIMEOUT_S = 5.0  # [s] to connect to a given scheduler
