@@ -99,7 +99,7 @@ def test_the_research_scripts_argument_types_refuse_what_would_fail_later(tmp_pa
     assert output_folder(str(tmp_path / "new")) == tmp_path / "new"
 
 
-def test_a_second_signal_right_after_the_first_is_the_same_request():
+def test_a_second_signal_right_after_the_first_is_the_same_request(monkeypatch):
     """A double Ctrl-C 5-30 ms apart: the second KeyboardInterrupt landed in the clean-up after the one-line message
     (restoring the handlers) and ended in a traceback, the process killed by SIGINT (campaign 5)."""
     import os
@@ -107,6 +107,9 @@ def test_a_second_signal_right_after_the_first_is_the_same_request():
 
     from trajopt.core import interrupts
 
+    # a state of this test's own: the signal it records must not outlive it (requested() would then stop the next
+    # test's solves and figure workers in this process)
+    monkeypatch.setattr(interrupts, "STATE", interrupts._State())
     previous = interrupts.install()
     try:
         with pytest.raises(KeyboardInterrupt):

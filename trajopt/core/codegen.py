@@ -184,7 +184,8 @@ def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function
 
 def _compile(f: ca.Function, cc: str, so: Path) -> None:
     """Generate the C code of f and its derivatives in a temporary folder, compile, rename the library into place."""
-    with tempfile.TemporaryDirectory(dir=so.parent, prefix=f".build-{f.name()}-") as tmp:
+    # a cache folder removed or replaced while it compiles: the compile's own error, not one from the clean-up
+    with tempfile.TemporaryDirectory(dir=so.parent, prefix=f".build-{f.name()}-", ignore_cleanup_errors=True) as tmp:
         source = f"{f.name()}.c"
         gen = ca.CodeGenerator(source, {"with_header": False})
         for g in derivative_functions(f):
