@@ -38,6 +38,7 @@ from pathlib import Path
 import casadi as ca
 
 from .errors import InvalidInputError, SolverError
+from .files import writable_folder
 from .processes import run_as_group
 
 DEFAULT_OPT_LEVEL = "1"  # -O1: the Hessian runs 1.8x faster than at -O0, for 3x to 5x the compile
@@ -161,7 +162,7 @@ def compiled(f: ca.Function, *, folder: Path | None = None) -> tuple[ca.Function
         if cc is None:
             raise CompileError("casadi: no C compiler found ($CC, cc, gcc) to compile the stage function; install "
                                f"one, or {VM_HINT}")
-        if not os.access(folder, os.W_OK | os.X_OK):
+        if not writable_folder(folder):
             raise SetupError(f"the compiled-function cache {folder} cannot be written; set ${CACHE_ENV} to a "
                              f"writable folder, or {VM_HINT}")
         # one lock per library: one compilation of it, whoever asks first, while other libraries compile beside it

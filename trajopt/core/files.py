@@ -63,6 +63,11 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
+def writable_folder(folder: str | Path) -> bool:
+    """True when new files can be made in ``folder`` (write and search permission, a file system not read-only)."""
+    return os.access(folder, os.W_OK | os.X_OK)
+
+
 def path_exists(path: Path, what: str) -> bool:
     """``path.exists()``, with a path the system refuses (a name over 255 bytes, a path over 4096) one error.
 
@@ -102,7 +107,7 @@ def check_out_dir(out_dir: str | Path) -> Path:
                 raise InvalidInputError(f"--out {out}: {parent} is a file, not a folder; choose another output folder")
             # the nearest folder that exists must take new files (a read-only mount, another user's folder): found
             # before the work, not at the first write after it
-            if not os.access(parent, os.W_OK | os.X_OK):
+            if not writable_folder(parent):
                 raise InvalidInputError(f"--out {out}: {'the folder' if parent == out else parent} is not writable; "
                                         "choose another output folder")
             break

@@ -36,7 +36,6 @@ from .store import JOB_KEYS_META, STORE_NAME, Store, export, import_rows, read_c
 
 OWNED = (STORE_NAME, STORE_NAME + "-wal", STORE_NAME + "-shm", "jobs.csv", "jobs.parquet", "jobs.partial.csv",
          "jobs.partial.parquet", "tasks.json", "suite.json", "report.md", "figures")
-EXIT_CODES = interrupts.EXIT_CODES
 # local worker processes per core at most: each job is single-threaded, so more only share the cores; --workers 100000
 # spawned processes for minutes (and a SIGTERM waited for the cluster's start)
 MAX_WORKERS_PER_CORE = 4
@@ -71,7 +70,7 @@ class SuiteRun:
         """0, or 130 (SIGINT) / 143 (SIGTERM) after an interrupt."""
         if not self.interrupted_by:
             return 0
-        return EXIT_CODES[signal.Signals[self.interrupted_by]]
+        return interrupts.EXIT_CODES[signal.Signals[self.interrupted_by]]
 
     @property
     def n_stored(self) -> int:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import io
 import json
 import math
-import os
 import re
 import sqlite3
 import time
@@ -27,7 +26,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from ...core.files import atomic_path, path_exists
+from ...core.files import atomic_path, path_exists, writable_folder
 from .jobs import Job
 
 STORE_NAME = "store.sqlite"
@@ -88,7 +87,7 @@ class Store:
             except OSError as exc:
                 raise InvalidInputError(f"--out {self.path.parent}: cannot create the folder "
                                         f"({exc.strerror})") from None
-            if not os.access(self.path.parent, os.W_OK | os.X_OK):  # SQLite's "unable to open database file"
+            if not writable_folder(self.path.parent):  # SQLite's "unable to open database file"
                 raise InvalidInputError(f"{self.path.parent}: the suite folder is not writable (the store's journal "
                                         "is written beside it); make it writable, or copy the folder elsewhere")
             self.db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
@@ -364,7 +363,7 @@ def reading(db: Path) -> Store:
 
     A read-only checkout or a colleague's results are read without the journal SQLite writes beside its store.
     """
-    return Store(db, read_only=not os.access(db.parent, os.W_OK | os.X_OK))
+    return Store(db, read_only=not writable_folder(db.parent))
 
 
 def load_jobs(path: str | Path):
